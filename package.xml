@@ -1,0 +1,45 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>wmr_adp_control</name>
+  <version>0.1.0</version>
+  <description>
+    Trajectory tracking of a differential-drive wheeled mobile robot with wheel slip:
+    a nonlinear disturbance observer combined with a single-critic online adaptive dynamic
+    programming controller, a simulated plant (wmr_sim), a reference trajectory node, a
+    recorder, and offline simulation, reporting and benchmark tools.
+  </description>
+  <maintainer email="dev@wmr-adp-control.org">wmr_adp_control developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <!-- ROS 2 client library and interfaces used by the nodes -->
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+
+  <!-- Python libraries (rosdep keys) -->
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!--
+    rosbags (pure-Python rosbag2 reader/writer, used by the recorder and report tools) has no
+    standard rosdep key: install it with pip (`pip install "rosbags==0.11.9"`, as pinned in
+    requirements.txt). It is deliberately not declared here, so that `rosdep install` does not
+    fail on an unknown key.
+  -->
+
+  <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
