@@ -1,0 +1,41 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'wmr_adp_control'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        # glob() returns [] for an empty folder; setuptools accepts an empty file list.
+        ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
+        ('share/' + package_name + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
+        ('share/' + package_name + '/launch', sorted(glob('launch/*.py'))),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='wmr_adp_control developers',
+    maintainer_email='dev@wmr-adp-control.org',
+    description=(
+        'Disturbance observer + single-critic ADP trajectory tracking for a wheeled '
+        'mobile robot with slip (ROS 2 Jazzy).'
+    ),
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'plant = wmr_sim.plant_node:main',
+            'trajectory = wmr_adp_control.trajectory_node:main',
+            'controller = wmr_adp_control.controller_node:main',
+            'recorder = wmr_adp_control.recorder_node:main',
+            'demo = wmr_adp_control.tools.demo:main',
+            'report = wmr_adp_control.tools.report:main',
+            'simulate = wmr_adp_control.tools.simulate:main',
+            'bench = wmr_adp_control.tools.bench:main',
+        ],
+    },
+)
