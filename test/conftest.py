@@ -1,0 +1,64 @@
+"""Shared pytest setup for wmr_adp_control.
+
+At import time (before any test creates a ROS context or starts a subprocess) this keeps DDS
+traffic on this host and gives the run its own ROS domain, so parallel runs and other ROS graphs
+on the machine do not see each other. Subprocesses inherit both through os.environ.
+"""
+
+import os
+import pathlib
+
+import pytest
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+if not os.environ.get('ROS_DOMAIN_ID'):
+    # 1..100: never the default domain 0, well inside the range Fast DDS maps to valid ports.
+    os.environ['ROS_DOMAIN_ID'] = str(os.getpid() % 100 + 1)
+
+PACKAGE_NAME = 'wmr_adp_control'
+SOURCE_ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+# Set by `make test`: a package missing from the ament index is then a failure, not a skip.
+REQUIRE_INSTALL_ENV = 'WMR_ADP_CONTROL_REQUIRE_INSTALL'
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        'markers', 'integration: runs ROS nodes or installed executables (needs a build)')
+    config.addinivalue_line(
+        'markers', 'soak: long-running test, deselected by default; run with `make soak`')
+
+
+def _not_available(reason):
+    if os.environ.get(REQUIRE_INSTALL_ENV):
+        pytest.fail(f'{reason} ({REQUIRE_INSTALL_ENV} is set)', pytrace=False)
+    pytest.skip(reason)
+
+
+@pytest.fixture(scope='session')
+def not_available():
+    """Call with a reason: skips, or fails when `make test` requires the build."""
+    return _not_available
+
+
+@pytest.fixture(scope='session')
+def source_root():
+    """The package's source tree (where package.xml is)."""
+    return SOURCE_ROOT
+
+
+@pytest.fixture(scope='session')
+def install_prefix():
+    """The colcon install prefix of wmr_adp_control, found through the ament index."""
+    hint = ('build it (`make build`, or `colcon build`) and put the install on the path '
+            '(`source install/setup.bash`; `make test` does both)')
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    except ImportError as exc:
+        _not_available(f'ament_index_python is not importable ({exc}); {hint}')
+    try:
+        return pathlib.Path(get_package_prefix(PACKAGE_NAME))
+    except (PackageNotFoundError, OSError) as exc:
+        _not_available(
+            f'{PACKAGE_NAME} is not in the ament index (AMENT_PREFIX_PATH='
+            f'{os.environ.get("AMENT_PREFIX_PATH", "")!r}: {exc}); {hint}')
