@@ -1,0 +1,115 @@
+# Default scenario of wmr_adp_control: a circle crossing a slippery floor patch under a
+# sinusoidal wheel-torque disturbance, the paper's Table 1 robot, R = I and a 4x4 Q.
+#
+# One file serves every node (ros2 run ... --ros-args --params-file config/wmr.yaml) and the
+# offline tools (simulate --config config/wmr.yaml). Nested keys become dotted ROS parameter
+# names: plant.ros__parameters.robot.m_G is the parameter robot.m_G of the node 'plant'.
+# Units are SI throughout; every key, its range and its meaning are listed by the node's
+# parameter descriptors (and in README.md, "Parameters").
+
+plant:
+  ros__parameters:
+    use_sim_time: false          # the plant owns time in lockstep; it publishes /clock
+    integration_rate_hz: 1000.0  # RK4 rate; torque is held (ZOH) between commands
+    lockstep: true               # publish state, wait for that step's command, integrate one period
+    control_period_s: 0.01       # simulated time per lockstep step (= 1 / controller rate_hz)
+    lockstep_timeout_s: 2.0      # longest wall-clock wait for a command before stepping with zero torque
+    publish_rate_hz: 100.0       # real-time mode only
+    command_timeout_s: 0.1       # zero torque when the last command is older than this
+    max_effort: 40.0             # actuator limit [N m]
+    initial_pose: [0.0, -2.1, 0.0]   # M starts 10 cm outside the circle, at rest
+    robot:                       # the plant's true robot: paper Table 1
+      m_G: 10.0
+      m_W: 2.0
+      I_G: 4.0
+      I_W: 0.1
+      I_D: 0.05
+      a: 0.2
+      b: 0.3
+      r: 0.15
+    payload: {mass: 0.0, inertia: 0.0}   # plant-only mismatch
+    slip:
+      ratio: [0.0, 0.0]          # uniform slip ratio of the floor [right, left]
+      lateral_gain: 0.0          # uniform lateral skid
+      patch:                     # a wet strip across the right-hand side of the circle
+        enabled: true
+        x: [1.0, 3.0]
+        y: [-1.0, 1.0]
+        edge_width: 0.05
+        ratio: 0.3               # 30 % traction loss inside
+        lateral_gain: 0.2        # and the robot skids outward in the turn
+        active_from_s: -1.0e9
+        active_until_s: 1.0e9
+        time_ramp_s: 0.1
+      exogenous:
+        delta_amplitude: [0.0, 0.0]
+        delta_frequency_hz: 0.0
+        delta_phase: [0.0, 0.0]
+        eta_amplitude: 0.0
+        eta_frequency_hz: 0.0
+        eta_phase: 0.0
+    disturbance:
+      constant: [0.0, 0.0]
+      step: {time_s: 0.0, value: [0.0, 0.0]}
+      sinusoid:                  # external torque on the wheels
+        amplitude: [1.0, -1.0]
+        frequency_hz: 0.2
+        phase: [0.0, 0.5]
+      noise: {rms: 0.0, bandwidth_hz: 1.0, components: 16, seed: 0}
+
+trajectory:
+  ros__parameters:
+    use_sim_time: true
+    type: circle
+    speed: 0.5                   # m/s (0.25 rad/s on the 2 m circle)
+    ramp_time_s: 2.0
+    rate_hz: 100.0
+    frame_id: odom
+    circle: {center: [0.0, 0.0], radius: 2.0, start_angle: -1.5707963267948966}
+
+controller:
+  ros__parameters:
+    use_sim_time: true
+    method: dob_adp
+    rate_hz: 100.0
+    torque_limit: 20.0
+    lookahead: 0.2               # L [m]
+    lambda: 1.0
+    e1_min: 0.05
+    state_timeout_s: 0.1
+    lockstep: true
+    weights_file: ""
+    weights_save_period_s: 5.0
+    nominal:                     # the controller's model of the robot (Table 1)
+      m_G: 10.0
+      m_W: 2.0
+      I_G: 4.0
+      I_W: 0.1
+      I_D: 0.05
+      a: 0.2
+      b: 0.3
+      r: 0.15
+    observer:
+      gain: 10.0                 # l_d [1/s]: 0.1 s time constant
+    critic:
+      Q: [40.0, 0.0, 0.0, 0.0,
+          0.0, 40.0, 0.0, 0.0,
+          0.0, 0.0, 4.0, 0.0,
+          0.0, 0.0, 0.0, 4.0]
+      R: [1.0, 0.0, 0.0, 1.0]    # the paper's R = I
+      alpha_c: 20.0
+      alpha_s: 0.5
+      update_law: gradient
+      initial_weights: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+      weight_bound: 10000.0
+      learn: true
+    probing:
+      amplitude: 0.0
+      until_s: 0.0
+      decay_s: 1.0e9
+
+simulation:
+  ros__parameters:
+    duration_s: 120.0
+    eval_window_s: [60.0, 120.0]
+    convergence_tolerance: 0.05

@@ -1,0 +1,67 @@
+"""Run metrics of DESIGN 9, computed the same way from a simulate log or a bag."""
+from __future__ import annotations
+
+from typing import Any, Dict, Optional, Sequence, Tuple
+
+import numpy as np
+
+__all__ = ["compute_metrics", "convergence_time"]
+
+
+def convergence_time(t: np.ndarray, W: np.ndarray, tol: float = 0.05) -> Optional[float]:
+    """Earliest time after which ``||W(t) - W_end|| <= tol ||W_end||`` holds to the end.
+
+    Returns None when the final weights are zero (nothing was learned).
+    """
+    if len(t) == 0:
+        return None
+    final = W[-1]
+    scale = float(np.linalg.norm(final))
+    if scale == 0.0:
+        return None
+    dev = np.linalg.norm(W - final, axis=1) > tol * scale
+    if not dev.any():
+        return float(t[0])
+    last = int(np.nonzero(dev)[0][-1])
+    return float(t[min(last + 1, len(t) - 1)])
+
+
+def compute_metrics(t: np.ndarray, control_point_error: np.ndarray, position_error: np.ndarray,
+                    heading_error: np.ndarray, tau: np.ndarray, weights: np.ndarray,
+                    eval_window: Sequence[float], tol: float = 0.05,
+                    weights_t: Optional[np.ndarray] = None,
+                    extra: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+    """Metrics over the evaluation window ``[start, end]``.
+
+    Parameters
+    ----------
+    t : (n,) times [s]; control_point_error, position_error : (n,) [m];
+    heading_error : (n,) [rad]; tau : (n, 2) [N m]; weights : (m, 10) critic weights at
+    ``weights_t`` (default ``t``).
+    """
+    lo, hi = float(eval_window[0]), float(eval_window[1])
+    sel = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+    if not sel.any():
+        raise ValueError(f"no samples in the evaluation window [{lo}, {hi}]")
+
+    def rms(a: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.square(a[sel]))))
+
+    wt = t if weights_t is None else weights_t
+    out: Dict[str, Any] = {
+        "rms_control_point_error_m": rms(control_point_error),
+        "max_control_point_error_m": float(np.max(np.abs(control_point_error[sel]))),
+        "rms_position_error_m": rms(position_error),
+        "max_position_error_m": float(np.max(np.abs(position_error[sel]))),
+        "rms_heading_error_rad": rms(heading_error),
+        "max_heading_error_rad": float(np.max(np.abs(heading_error[sel]))),
+        "mean_abs_torque_Nm": float(np.mean(np.abs(tau[sel]))),
+        "critic_convergence_time_s": convergence_time(wt, weights, tol) if len(weights) else None,
+        "critic_weights_final": [float(w) for w in weights[-1]] if len(weights) else [],
+        "duration_s": float(t[-1] - t[0]) if len(t) > 1 else 0.0,
+        "eval_window_s": [lo, hi],
+        "samples_in_window": int(sel.sum()),
+    }
+    if extra:
+        out.update(extra)
+    return out
