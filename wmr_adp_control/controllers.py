@@ -153,6 +153,21 @@ class DobAdpController:
         """Restart the observer (e.g. after a data gap); the critic keeps its weights."""
         self.observer.reset()
 
+    def set_params(self, params: ControllerParams) -> None:
+        """Apply new gains at run time, keeping the learned weights and the observer state."""
+        if params.method != self.params.method:
+            raise ValueError("controller.method cannot change at run time")
+        weights = list(self.critic.W)
+        sigma = list(self.observer.sigma)
+        initialised = self.observer.initialised
+        self.params = params
+        self.dt = 1.0 / params.rate_hz
+        self.critic = Critic(params.critic)
+        self.critic.reset(weights)
+        self.observer = DisturbanceObserver(params.observer_gain, params.tracking.lam)
+        self.observer.sigma[:] = sigma
+        self.observer.initialised = initialised
+
     def step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:
         """Torques ``(tau_R, tau_L)`` [N m] for the measurement and reference at ``t`` [s]."""
         st = self.status
