@@ -90,7 +90,7 @@ controller:
       b: 0.3
       r: 0.15
     observer:
-      gain: 10.0                 # l_d [1/s]: 0.1 s time constant
+      gain: 50.0                 # l_d [1/s]: 20 ms time constant (sigma is propagated exactly)
     critic:
       Q: [40.0, 0.0, 0.0, 0.0,
           0.0, 40.0, 0.0, 0.0,
@@ -99,10 +99,16 @@ controller:
       R: [1.0, 0.0, 0.0, 1.0]    # the paper's R = I
       alpha_c: 20.0
       alpha_s: 0.5
-      update_law: gradient
+      update_law: concurrent     # 'gradient' = the paper's law (eq. 25) alone
       initial_weights: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
       weight_bound: 10000.0
       learn: true
+      concurrent:                # value iteration on HJB residuals at stored states (no probing)
+        samples: 32
+        samples_per_step: 2
+        sample_scale: [0.1, 0.1, 0.1, 0.1]
+        alpha: 5.0
+        seed: 1
     probing:
       amplitude: 0.0
       until_s: 0.0

@@ -85,7 +85,7 @@ class ControllerParams:
     rate_hz: float = 100.0
     torque_limit: float = 20.0
     tracking: TrackingParams = field(default_factory=TrackingParams)
-    observer_gain: float = 10.0
+    observer_gain: float = 50.0
     critic: CriticParams = field(default_factory=CriticParams)
     probing: ProbingParams = field(default_factory=ProbingParams)
     learn: bool = True

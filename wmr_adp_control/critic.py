@@ -17,9 +17,11 @@ normalised gradient descent on ``e_c^2 / 2``. Everything is written out for
 n = 4, m = 2 in plain floats: one step allocates a handful of tuples only.
 
 ``update_law: gradient`` is the paper's law on the measured state alone;
-``update_law: concurrent`` adds the same normalised HJB-residual gradient at
-stored states extrapolated with the current model (Bellman-error extrapolation,
-Kamalapurkar, Walters and Dixon 2016), which needs no excitation of the robot.
+``update_law: concurrent`` adds the HJB residual at stored states extrapolated
+with the current nominal model (Bellman-error extrapolation, Kamalapurkar,
+Walters and Dixon 2016), used as a least-squares value-iteration step
+(continuous-time VI, Bian and Jiang 2016): it needs no excitation of the robot
+and no initial stabilising policy, and converges to the local Riccati weights.
 """
 from __future__ import annotations
 
@@ -60,7 +62,8 @@ class CriticParams:
     sample_scale : tuple of 4 floats
         Concurrent law: half-widths of the sampling box for x1 [m] and x2 [m/s].
     alpha_cl : float
-        Concurrent law: learning rate of the extrapolated terms.
+        Concurrent law: rate of the value-iteration term [1/s] (Euler-stable for
+        ``alpha_cl * dt`` well below 1 / |2 lambda_min| of the closed loop).
     seed : int
         Seed of the stored states.
     """
@@ -69,13 +72,13 @@ class CriticParams:
     R: Tuple[float, ...] = (1.0, 0.0, 0.0, 1.0)
     alpha_c: float = 20.0
     alpha_s: float = 0.5
-    update_law: str = "gradient"
+    update_law: str = "concurrent"
     initial_weights: Tuple[float, ...] = (0.0,) * 10
     weight_bound: float = 1.0e4
     samples: int = 32
     samples_per_step: int = 2
     sample_scale: Tuple[float, float, float, float] = (0.1, 0.1, 0.1, 0.1)
-    alpha_cl: float = 20.0
+    alpha_cl: float = 5.0
     seed: int = 1
 
     def __post_init__(self) -> None:
@@ -160,6 +163,7 @@ class Critic:
         sc = params.sample_scale
         self._samples = [tuple(rng.uniform(-s, s) for s in sc) for _ in range(params.samples)]
         self._next_sample = 0
+        self._gamma = self._least_squares_gain(self._samples) if params.update_law == "concurrent" else ()
         self.last_residual = 0.0
         self.updates = 0
 
@@ -169,6 +173,45 @@ class Critic:
         if len(src) != 10 or not all(math.isfinite(w) for w in src):
             raise ValueError("critic weights must be 10 finite numbers")
         self.W[:] = [float(w) for w in src]
+
+    @staticmethod
+    def _least_squares_gain(samples) -> Tuple[Tuple[float, ...], ...]:
+        """Gamma = (sum_j Phi_j Phi_j^T)^-1 of the stored states (computed once)."""
+        import numpy as np
+
+        phi = np.array([[x[i] * x[j] for i, j in PAIRS] for x in samples])
+        gram = phi.T @ phi
+        if np.linalg.matrix_rank(gram) < len(PAIRS):
+            raise ValueError("controller.critic.concurrent.samples: the stored states do not span the "
+                             "quadratic basis; use at least 10 samples")
+        return tuple(tuple(float(v) for v in row) for row in np.linalg.inv(gram))
+
+    def _extrapolate(self, A, N, dW: List[float]) -> None:
+        """Value-iteration term from the HJB residual at stored states.
+
+        ``W_dot += alpha_cl Gamma sum_j Phi(x_j) e_c(x_j) (n / m)`` over the m states
+        visited this step (cycling through all n). With every state visited this is
+        the least-squares fit of ``Phi^T W_dot = e_c``, i.e. ``P_dot = A^T P + P A + Q -
+        P B R^-1 B^T P``: the Riccati flow from P = 0 converges to the stabilising
+        solution, so zero weights need no initial stabilising policy and no excitation.
+        """
+        p = self.params
+        m = p.samples_per_step
+        samples = self._samples
+        j = self._next_sample
+        acc = [0.0] * 10
+        for _ in range(m):
+            x = samples[j]
+            e = self._residual(x, A, N)[2]
+            x0, x1, x2, x3 = x
+            for k, phi in enumerate((x0 * x0, x0 * x1, x0 * x2, x0 * x3, x1 * x1, x1 * x2, x1 * x3,
+                                     x2 * x2, x2 * x3, x3 * x3)):
+                acc[k] += phi * e
+            j = (j + 1) % len(samples)
+        self._next_sample = j
+        k = p.alpha_cl * len(samples) / m
+        for i, row in enumerate(self._gamma):
+            dW[i] += k * sum(g * a for g, a in zip(row, acc))
 
     # -- closed-form pieces ------------------------------------------------------------------
     def grad_value(self, x: Sequence[float]) -> Tuple[float, float, float, float]:
@@ -218,19 +261,17 @@ class Critic:
                 A[8] * x0 + A[9] * x1 + A[10] * x2 + A[11] * x3,
                 A[12] * x0 + A[13] * x1 + A[14] * x2 + A[15] * x3)
 
-    def _residual_step(self, x, A, N, scale: float, dW: List[float]) -> Tuple[float, float, float]:
-        """Accumulate ``-scale sigma e_c / (1 + |sigma|^2)^2`` into dW; returns (u_op, e_c)."""
+    def _residual(self, x, A, N):
+        """(u_op, sigma_c, e_c) at the state x for the drift A x."""
         u = self.policy(x, N)
         f = self._matvec(A, x)
         xd = (f[0], f[1], f[2] + N[0] * u[0] + N[1] * u[1], f[3] + N[2] * u[0] + N[3] * u[1])
         sig = self._basis_derivative(x, xd)
         W = self.W
-        ec = sum(s * w for s, w in zip(sig, W)) + self._cost(x, u)
-        ss = sum(s * s for s in sig)
-        k = -scale * ec / ((1.0 + ss) * (1.0 + ss))
-        for i in range(10):
-            dW[i] += k * sig[i]
-        return u[0], u[1], ec
+        ec = (sig[0] * W[0] + sig[1] * W[1] + sig[2] * W[2] + sig[3] * W[3] + sig[4] * W[4]
+              + sig[5] * W[5] + sig[6] * W[6] + sig[7] * W[7] + sig[8] * W[8] + sig[9] * W[9]
+              + self._cost(x, u))
+        return u, sig, ec
 
     # -- the law -------------------------------------------------------------------------------
     def step(self, x: Sequence[float], A: Sequence[float], N: Sequence[float], dt: float,
@@ -255,9 +296,11 @@ class Critic:
         p = self.params
         if not learn:
             return self.policy(x, N)
-        dW = [0.0] * 10
-        u1, u2, ec = self._residual_step(x, A, N, p.alpha_c, dW)
+        (u1, u2), sig, ec = self._residual(x, A, N)
         self.last_residual = ec
+        ss = sum(v * v for v in sig)
+        k = -p.alpha_c * ec / ((1.0 + ss) * (1.0 + ss))
+        dW = [k * v for v in sig]
         # Stabilising term: active while V_s = |x|^2/2 is not decreasing under u_op.
         f = self._matvec(A, x)
         xd2 = f[2] + N[0] * u1 + N[1] * u2
@@ -273,14 +316,7 @@ class Critic:
             for i in range(10):
                 dW[i] += k * grad[i]
         if p.update_law == "concurrent":
-            m = p.samples_per_step
-            scale = p.alpha_cl / m
-            samples = self._samples
-            j = self._next_sample
-            for _ in range(m):
-                self._residual_step(samples[j], A, N, scale, dW)
-                j = (j + 1) % len(samples)
-            self._next_sample = j
+            self._extrapolate(A, N, dW)
         W = self.W
         for i in range(10):
             W[i] += dt * dW[i]
