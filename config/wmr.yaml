@@ -10,7 +10,7 @@
 plant:
   ros__parameters:
     use_sim_time: false          # the plant owns time in lockstep; it publishes /clock
-    integration_rate_hz: 1000.0  # RK4 rate; torque is held (ZOH) between commands
+    integration_rate_hz: 500.0   # RK4 rate; torque held (ZOH). 100 Hz already agrees to 2e-10 m here
     lockstep: true               # publish state, wait for that step's command, integrate one period
     control_period_s: 0.01       # simulated time per lockstep step (= 1 / controller rate_hz)
     lockstep_timeout_s: 2.0      # longest wall-clock wait for a command before stepping with zero torque

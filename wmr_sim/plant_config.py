@@ -32,7 +32,7 @@ def _prefixed(prefix: str, specs) -> Tuple[ParamSpec, ...]:
 
 
 PLANT_SPECS = _prefixed("robot", ROBOT_SPECS) + (
-    ParamSpec("integration_rate_hz", 1000.0, "RK4 rate of the plant integrator [Hz]", 10.0, 1e5),
+    ParamSpec("integration_rate_hz", 500.0, "RK4 rate of the plant integrator [Hz]", 10.0, 1e5),
     ParamSpec("lockstep", True, "own simulated time: publish state, wait for the command, step"),
     ParamSpec("control_period_s", 0.01, "lockstep: simulated time advanced per command [s]", 1e-4, 1.0),
     ParamSpec("lockstep_timeout_s", 2.0, "lockstep: longest wall-clock wait for a command [s]", 1e-3, 60.0),
