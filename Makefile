@@ -31,7 +31,7 @@ WITH_INSTALL := $(WITH_VENV) && \
 	export AMENT_PREFIX_PATH="$(VENV_ABS)$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}" && \
 	source $(INSTALL_BASE)/setup.bash
 
-.PHONY: venv build test soak demo bench clean distclean
+.PHONY: venv build test soak demo figures bench clean distclean
 
 venv: $(VENV_STAMP)
 
@@ -65,8 +65,14 @@ soak: build
 	export WMR_ADP_CONTROL_REQUIRE_INSTALL=1 && \
 	{ python -m pytest -m soak $(PYTEST_ARGS) || { rc=$$?; if [ $$rc -eq 5 ]; then echo "no soak tests yet"; else exit $$rc; fi; }; }
 
+# The main job. Until the ROS graph's demo lands, the offline closed loop on the default scenario.
 demo: build
-	$(WITH_INSTALL) && $(PKG_LIB)/demo $(DEMO_ARGS)
+	$(WITH_INSTALL) && $(PKG_LIB)/simulate --config config/wmr.yaml --out runs/simulate $(DEMO_ARGS)
+
+# Regenerate the figures and tables the README shows.
+figures: build
+	$(WITH_INSTALL) && python -m wmr_adp_control.tools.learning_curve --duration 60 --out docs/figures && \
+	$(PKG_LIB)/simulate --config config/wmr.yaml --out docs/results/simulate --quiet
 
 bench: build
 	$(WITH_INSTALL) && $(PKG_LIB)/bench $(BENCH_ARGS)
