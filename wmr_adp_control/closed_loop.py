@@ -69,6 +69,7 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
     log = np.empty((steps, len(LOG_FIELDS)))
     weights = np.empty((steps, 10))
     tau = (0.0, 0.0)
+    wants_truth = getattr(ctrl, "oracle", False)
     wall0 = time.perf_counter()
     every = max(1, int(round(1.0 / dt)))
     for k in range(steps):
@@ -76,6 +77,10 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
         ref = reference(t, tp)
         ev = evaluate(t, state, tau, plant)
         meas = measure(t, state, ev)
+        if wants_truth:   # the oracle: d at this state under the torque still applied
+            ctrl.true_disturbance = lumped_disturbance(
+                meas.x, meas.y, meas.psi, ev.chi, ev.eta_dot, ev.omega, ev.chi_dot, ev.eta_ddot,
+                ev.omega_dot, tau, ref, track)
         tau = ctrl.step(t, meas, ref)
         # Evaluation only: the true accelerations under the torque just chosen.
         ev = evaluate(t, state, tau, plant)

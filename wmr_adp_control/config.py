@@ -7,6 +7,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
+from wmr_adp_control.baselines import BaselineGains
 from wmr_adp_control.controllers import METHODS, ControllerParams, ProbingParams
 from wmr_adp_control.critic import CriticParams
 from wmr_adp_control.tracking import TrackingParams
@@ -73,6 +74,17 @@ CONTROLLER_SPECS = _prefixed("nominal", ROBOT_SPECS) + (
               "half-widths of the sampling box [x1 m, x1 m, x2 m/s, x2 m/s]", 1e-9, 1e6, length=4),
     ParamSpec("critic.concurrent.alpha", 5.0, "rate of the value-iteration term [1/s]", 0.0, 1e6),
     ParamSpec("critic.concurrent.seed", 1, "seed of the stored states", 0, 2**31 - 1),
+    ParamSpec("baseline.pid.kp", [60.0, 60.0], "PID: proportional gains [longitudinal, lateral] [N m/m]",
+              0.0, 1e6, length=2),
+    ParamSpec("baseline.pid.ki", [10.0, 10.0], "PID: integral gains [N m/(m s)]", 0.0, 1e6, length=2),
+    ParamSpec("baseline.pid.kd", [20.0, 20.0], "PID: derivative gains [N m s/m]", 0.0, 1e6, length=2),
+    ParamSpec("baseline.backstepping.kx", 2.0, "Kanayama k_x [1/s]", 0.0, 1e3),
+    ParamSpec("baseline.backstepping.ky", 8.0, "Kanayama k_y [1/m^2]", 0.0, 1e3),
+    ParamSpec("baseline.backstepping.ktheta", 4.0, "Kanayama k_theta [1/m]", 0.0, 1e3),
+    ParamSpec("baseline.backstepping.wheel_kp", 3.0, "wheel-speed PI: kp [N m s/rad]", 0.0, 1e4),
+    ParamSpec("baseline.backstepping.wheel_ki", 20.0, "wheel-speed PI: ki [N m/rad]", 0.0, 1e4),
+    ParamSpec("baseline.pd.k1", 6.0, "feedback-linearising PD: k1 [1/s^2]", 0.0, 1e4),
+    ParamSpec("baseline.pd.k2", 5.0, "feedback-linearising PD: k2 [1/s]", 0.0, 1e4),
     ParamSpec("probing.amplitude", 0.0, "probing torque amplitude [N m]", 0.0, 1e3),
     ParamSpec("probing.until_s", 0.0, "probing switched off at [s]", 0.0, 1e9),
     ParamSpec("probing.decay_s", 1.0e9, "exponential decay time of the probing [s]", 1e-3, 1e9),
@@ -169,7 +181,14 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
             observer_gain=v["observer.gain"], critic=critic,
             probing=ProbingParams(amplitude=v["probing.amplitude"], until_s=v["probing.until_s"],
                                   decay_s=v["probing.decay_s"]),
-            learn=v["critic.learn"])
+            learn=v["critic.learn"],
+            baseline=BaselineGains(
+                pid_kp=v["baseline.pid.kp"], pid_ki=v["baseline.pid.ki"], pid_kd=v["baseline.pid.kd"],
+                bs_kx=v["baseline.backstepping.kx"], bs_ky=v["baseline.backstepping.ky"],
+                bs_ktheta=v["baseline.backstepping.ktheta"],
+                wheel_kp=v["baseline.backstepping.wheel_kp"],
+                wheel_ki=v["baseline.backstepping.wheel_ki"],
+                pd_k1=v["baseline.pd.k1"], pd_k2=v["baseline.pd.k2"]))
 
     params = _built("controller", build)
     return ControllerConfig(params, v["state_timeout_s"], v["lockstep"], v["weights_file"],

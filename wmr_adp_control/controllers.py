@@ -89,6 +89,7 @@ class ControllerParams:
     critic: CriticParams = field(default_factory=CriticParams)
     probing: ProbingParams = field(default_factory=ProbingParams)
     learn: bool = True
+    baseline: "BaselineGains" = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -99,6 +100,10 @@ class ControllerParams:
             raise ValueError(f"controller.torque_limit must be > 0, got {self.torque_limit!r}")
         if not self.observer_gain > 0.0:
             raise ValueError("controller.observer.gain must be > 0")
+        if self.baseline is None:
+            from wmr_adp_control.baselines import BaselineGains
+
+            object.__setattr__(self, "baseline", BaselineGains())
 
 
 class ControllerStatus:
@@ -141,8 +146,10 @@ class DobAdpController:
     the known-d oracle (``step`` then needs ``d_true``).
     """
 
-    def __init__(self, params: ControllerParams, use_observer: bool = True) -> None:
+    def __init__(self, params: ControllerParams, use_observer: bool = True, oracle: bool = False) -> None:
         self.params = params
+        self.oracle = oracle
+        self.true_disturbance = (0.0, 0.0)
         self.dt = 1.0 / params.rate_hz
         self.critic = Critic(params.critic)
         self.observer = DisturbanceObserver(params.observer_gain, params.tracking.lam)
@@ -187,6 +194,8 @@ class DobAdpController:
         u1, u2 = self.critic.step(x, A, N, self.dt, learn=p.learn)
         if self.use_observer:
             d1, d2 = self.observer.estimate(x)
+        elif self.oracle:
+            d1, d2 = self.true_disturbance
         else:
             d1 = d2 = 0.0
         pr, pl = probing_torque(t, p.probing)
@@ -219,13 +228,31 @@ class DobAdpController:
         return tau
 
 
-METHODS = ("dob_adp", "adp")
+METHODS = ("dob_adp", "adp", "oracle", "dob_pd", "fl_pd", "pid", "backstepping")
 
 
 def make_controller(params: ControllerParams):
-    """The controller object for ``params.method``."""
-    if params.method == "dob_adp":
+    """The controller object for ``params.method`` (DESIGN 7).
+
+    ``oracle`` is DOB + ADP with the observer replaced by the true lumped
+    disturbance, which the caller supplies in ``controller.true_disturbance``
+    before each step (offline only: a simulator knows it).
+    """
+    from wmr_adp_control import baselines
+
+    m = params.method
+    if m == "dob_adp":
         return DobAdpController(params)
-    if params.method == "adp":
+    if m == "adp":
         return DobAdpController(params, use_observer=False)
-    raise ValueError(f"unknown controller.method {params.method!r}")
+    if m == "oracle":
+        return DobAdpController(params, use_observer=False, oracle=True)
+    if m == "dob_pd":
+        return baselines.FeedbackLinearisingPD(params, use_observer=True)
+    if m == "fl_pd":
+        return baselines.FeedbackLinearisingPD(params)
+    if m == "pid":
+        return baselines.PidController(params)
+    if m == "backstepping":
+        return baselines.BacksteppingController(params)
+    raise ValueError(f"unknown controller.method {m!r}")

@@ -1,0 +1,185 @@
+"""Baseline tracking controllers for comparison (DESIGN 7).
+
+All share the interface of :class:`wmr_adp_control.controllers.DobAdpController`:
+``step(t, meas, ref) -> (tau_R, tau_L)`` with saturation and the non-finite guard,
+and a ``status`` updated in place.
+
+- ``pid``: PID on the control-point error, longitudinal error -> common torque,
+  lateral error -> differential torque.
+- ``backstepping``: Kanayama et al. (1990) kinematic tracking law for M, with a
+  PI loop on the wheel speeds.
+- ``fl_pd``: feedback-linearising PD on the x1/x2 model of DESIGN 3 (no learning, no DOB).
+- ``dob_pd``: the same PD with the DOB compensation ``-N^-1 d_hat`` (ablation).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Tuple
+
+from wmr_adp_control.observer import DisturbanceObserver
+from wmr_adp_control.tracking import model_terms, tracking_state
+from wmr_adp_control.trajectories import Reference
+
+__all__ = ["BaselineGains", "PidController", "BacksteppingController", "FeedbackLinearisingPD"]
+
+
+@dataclass(frozen=True)
+class BaselineGains:
+    """Gains of the baselines (SI units).
+
+    pid_kp, pid_ki, pid_kd : (longitudinal, lateral) gains from control-point error [m] to torque [N m].
+    bs_kx, bs_ky, bs_ktheta : Kanayama gains [1/s, 1/m^2, 1/m].
+    wheel_kp, wheel_ki : PI wheel-speed loop [N m s/rad, N m/rad].
+    pd_k1, pd_k2 : x2_dot = -k1 x1 - k2 x2 after linearisation [1/s^2, 1/s].
+    """
+
+    pid_kp: Tuple[float, float] = (60.0, 60.0)
+    pid_ki: Tuple[float, float] = (10.0, 10.0)
+    pid_kd: Tuple[float, float] = (20.0, 20.0)
+    bs_kx: float = 2.0
+    bs_ky: float = 8.0
+    bs_ktheta: float = 4.0
+    wheel_kp: float = 3.0
+    wheel_ki: float = 20.0
+    pd_k1: float = 6.0
+    pd_k2: float = 5.0
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class _Base:
+    """Guard, saturation and status shared by the baselines."""
+
+    def __init__(self, params) -> None:
+        from wmr_adp_control.controllers import ControllerStatus
+
+        self.params = params
+        self.gains: BaselineGains = params.baseline
+        self.dt = 1.0 / params.rate_hz
+        self.status = ControllerStatus()
+
+    def reset(self) -> None:
+        """Forget integrators and estimates (after a data gap)."""
+
+    def set_params(self, params) -> None:
+        if params.method != self.params.method:
+            raise ValueError("controller.method cannot change at run time")
+        self.params = params
+        self.gains = params.baseline
+        self.dt = 1.0 / params.rate_hz
+
+    def step(self, t: float, meas, ref: Reference) -> Tuple[float, float]:
+        st = self.status
+        st.steps += 1
+        if not all(math.isfinite(v) for v in (t, *meas, *ref)):
+            st.rejected += 1
+            self.reset()
+            st.tau = (0.0, 0.0)
+            return st.tau
+        tp = self.params.tracking
+        ts = tracking_state(meas.x, meas.y, meas.psi, meas.chi, meas.eta_dot, meas.omega, ref, tp)
+        tr, tl = self._law(t, meas, ref, ts)
+        if not (math.isfinite(tr) and math.isfinite(tl)):
+            st.nonfinite += 1
+            self.reset()
+            st.tau = (0.0, 0.0)
+            return st.tau
+        lim = self.params.torque_limit
+        sat = abs(tr) > lim or abs(tl) > lim
+        tau = (max(-lim, min(lim, tr)), max(-lim, min(lim, tl)))
+        self._after(ts, meas, tau)
+        st.x, st.tau, st.saturated = ts.x, tau, sat
+        st.e1, st.e2 = ts.e1, ts.e2
+        st.heading_error = _wrap(ref.theta - meas.psi)
+        return tau
+
+    def _after(self, ts, meas, tau) -> None:
+        pass
+
+
+class PidController(_Base):
+    """PID on the control-point error x1 (body frame)."""
+
+    def __init__(self, params) -> None:
+        super().__init__(params)
+        self._integral = [0.0, 0.0]
+
+    def reset(self) -> None:
+        self._integral[:] = [0.0, 0.0]
+
+    def _law(self, t, meas, ref, ts):
+        g = self.gains
+        x1a, x1b, x2a, x2b = ts.x
+        lam = self.params.tracking.lam
+        d1, d2 = x2a - lam * x1a, x2b - lam * x1b            # x1_dot
+        self._integral[0] += self.dt * x1a
+        self._integral[1] += self.dt * x1b
+        common = g.pid_kp[0] * x1a + g.pid_ki[0] * self._integral[0] + g.pid_kd[0] * d1
+        diff = g.pid_kp[1] * x1b + g.pid_ki[1] * self._integral[1] + g.pid_kd[1] * d2
+        return common + diff, common - diff
+
+
+class BacksteppingController(_Base):
+    """Kanayama kinematic law for M, tracked by PI wheel-speed loops."""
+
+    def __init__(self, params) -> None:
+        super().__init__(params)
+        self._integral = [0.0, 0.0]
+
+    def reset(self) -> None:
+        self._integral[:] = [0.0, 0.0]
+
+    def _law(self, t, meas, ref, ts):
+        g = self.gains
+        n = self.params.tracking.nominal
+        c, s = math.cos(meas.psi), math.sin(meas.psi)
+        dx, dy = ref.x - meas.x, ref.y - meas.y
+        ex, ey = c * dx + s * dy, -s * dx + c * dy
+        eth = _wrap(ref.theta - meas.psi)
+        vr = math.hypot(ref.vx, ref.vy)
+        v = vr * math.cos(eth) + g.bs_kx * ex
+        w = ref.omega + vr * (g.bs_ky * ey + g.bs_ktheta * math.sin(eth))
+        wr_c, wl_c = (v + n.b * w) / n.r, (v - n.b * w) / n.r
+        er, el = wr_c - meas.w_R, wl_c - meas.w_L
+        self._integral[0] += self.dt * er
+        self._integral[1] += self.dt * el
+        return (g.wheel_kp * er + g.wheel_ki * self._integral[0],
+                g.wheel_kp * el + g.wheel_ki * self._integral[1])
+
+
+class FeedbackLinearisingPD(_Base):
+    """N tau = -K (x2 - lambda x1) - k1 x1 - k2 x2 (- d_hat with the DOB)."""
+
+    def __init__(self, params, use_observer: bool = False) -> None:
+        super().__init__(params)
+        self.use_observer = use_observer
+        self.observer = DisturbanceObserver(params.observer_gain, params.tracking.lam)
+        self._mt = None
+
+    def reset(self) -> None:
+        self.observer.reset()
+
+    def _law(self, t, meas, ref, ts):
+        g = self.gains
+        tp = self.params.tracking
+        mt = model_terms(ts.e1, ts.e2, meas.omega, tp)
+        self._mt = mt
+        x1a, x1b, x2a, x2b = ts.x
+        ya, yb = x2a - tp.lam * x1a, x2b - tp.lam * x1b
+        K, Ni = mt.K, mt.N_inv
+        va = -(K[0] * ya + K[1] * yb) - g.pd_k1 * x1a - g.pd_k2 * x2a
+        vb = -(K[2] * ya + K[3] * yb) - g.pd_k1 * x1b - g.pd_k2 * x2b
+        if self.use_observer:
+            d1, d2 = self.observer.estimate(ts.x)
+            va -= d1
+            vb -= d2
+            self.status.d_hat = (d1, d2)
+        self.status.e1_clamped = mt.clamped
+        return Ni[0] * va + Ni[1] * vb, Ni[2] * va + Ni[3] * vb
+
+    def _after(self, ts, meas, tau) -> None:
+        if self.use_observer and self._mt is not None:
+            self.observer.propagate(ts.x, self._mt.K, self._mt.N, tau, self.dt)
