@@ -1,0 +1,27 @@
+# Scenario 'torque_disturbance' on the figure-eight: external wheel torques: step + sinusoid + seeded noise.
+# Keys not given take the parameter defaults (the same for the nodes and simulate).
+plant:
+  ros__parameters:
+    use_sim_time: false
+    initial_pose: [0.0, -0.1, 0.6435]
+    disturbance:
+      step: {time_s: 20.0, value: [1.5, -0.5]}
+      sinusoid: {amplitude: [1.0, -1.0], frequency_hz: 0.2, phase: [0.0, 0.5]}
+      noise: {rms: 0.3, bandwidth_hz: 2.0, components: 16, seed: 7}
+
+trajectory:
+  ros__parameters:
+    use_sim_time: true
+    type: figure_eight
+    speed: 0.5
+    figure_eight: {center: [0.0, 0.0], half_length: 2.0, half_width: 1.5}
+
+controller:
+  ros__parameters:
+    use_sim_time: true
+    method: dob_adp
+
+simulation:
+  ros__parameters:
+    duration_s: 120.0
+    eval_window_s: [60.0, 120.0]
