@@ -107,7 +107,7 @@ controller:
         samples: 32
         samples_per_step: 2
         sample_scale: [0.1, 0.1, 0.1, 0.1]
-        alpha: 5.0
+        alpha: 4.0                # per-state step alpha*samples/(samples_per_step*rate_hz) = 0.64 (< 0.8)
         seed: 1
     probing:
       amplitude: 0.0

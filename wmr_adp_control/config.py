@@ -23,6 +23,10 @@ __all__ = ["TRAJECTORY_SPECS", "CONTROLLER_SPECS", "SIMULATION_SPECS", "Trajecto
 
 SECTIONS = ("plant", "trajectory", "controller", "simulation")
 
+# Largest per-state Euler step of the concurrent law's value iteration. Measured on the default
+# scenario: 0.8 converges, 0.96 diverges.
+MAX_VALUE_ITERATION_STEP = 0.8
+
 TRAJECTORY_SPECS = (
     ParamSpec("type", "circle", "reference path", choices=("circle", "figure_eight", "line_turn")),
     ParamSpec("speed", 0.5, "path speed after the ramp [m/s] (figure_eight: at the crossing)", 1e-3, 10.0),
@@ -72,7 +76,7 @@ CONTROLLER_SPECS = _prefixed("nominal", ROBOT_SPECS) + (
     ParamSpec("critic.concurrent.samples_per_step", 2, "stored states visited per step", 1, 1000),
     ParamSpec("critic.concurrent.sample_scale", [0.1, 0.1, 0.1, 0.1],
               "half-widths of the sampling box [x1 m, x1 m, x2 m/s, x2 m/s]", 1e-9, 1e6, length=4),
-    ParamSpec("critic.concurrent.alpha", 5.0, "rate of the value-iteration term [1/s]", 0.0, 1e6),
+    ParamSpec("critic.concurrent.alpha", 4.0, "rate of the value-iteration term [1/s]", 0.0, 1e6),
     ParamSpec("critic.concurrent.seed", 1, "seed of the stored states", 0, 2**31 - 1),
     ParamSpec("baseline.pid.kp", [60.0, 60.0], "PID: proportional gains [longitudinal, lateral] [N m/m]",
               0.0, 1e6, length=2),
@@ -163,6 +167,13 @@ def trajectory_config(values: Mapping[str, Any]) -> TrajectoryConfig:
 def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
     """Validate the ``controller`` section (consistency included: SPD Q and R, e1_min <= L)."""
     v = validate(values, CONTROLLER_SPECS, "controller")
+    vi_step = (v["critic.concurrent.alpha"] * v["critic.concurrent.samples"]
+               / (v["critic.concurrent.samples_per_step"] * v["rate_hz"]))
+    if v["critic.update_law"] == "concurrent" and vi_step > MAX_VALUE_ITERATION_STEP:
+        raise ConfigError(
+            f"controller.critic.concurrent.alpha: the value-iteration step alpha*samples/"
+            f"(samples_per_step*rate_hz) = {vi_step:.3g} exceeds {MAX_VALUE_ITERATION_STEP} "
+            "(the Euler step of the Riccati flow diverges); lower alpha or raise samples_per_step")
     if v["e1_min"] > v["lookahead"]:
         raise ConfigError(f"controller.e1_min: {v['e1_min']} must not exceed lookahead {v['lookahead']}")
 

@@ -78,7 +78,7 @@ class CriticParams:
     samples: int = 32
     samples_per_step: int = 2
     sample_scale: Tuple[float, float, float, float] = (0.1, 0.1, 0.1, 0.1)
-    alpha_cl: float = 5.0
+    alpha_cl: float = 4.0
     seed: int = 1
 
     def __post_init__(self) -> None:
@@ -163,7 +163,9 @@ class Critic:
         sc = params.sample_scale
         self._samples = [tuple(rng.uniform(-s, s) for s in sc) for _ in range(params.samples)]
         self._next_sample = 0
-        self._gamma = self._least_squares_gain(self._samples) if params.update_law == "concurrent" else ()
+        # Gamma Phi(x_j) per stored state: the step then costs 10 multiply-adds per state.
+        self._gamma_phi = (self._least_squares_directions(self._samples)
+                           if params.update_law == "concurrent" else ())
         self.last_residual = 0.0
         self.updates = 0
 
@@ -175,8 +177,8 @@ class Critic:
         self.W[:] = [float(w) for w in src]
 
     @staticmethod
-    def _least_squares_gain(samples) -> Tuple[Tuple[float, ...], ...]:
-        """Gamma = (sum_j Phi_j Phi_j^T)^-1 of the stored states (computed once)."""
+    def _least_squares_directions(samples) -> Tuple[Tuple[float, ...], ...]:
+        """``Gamma Phi(x_j)`` for each stored state, ``Gamma = (sum_j Phi_j Phi_j^T)^-1`` (once)."""
         import numpy as np
 
         phi = np.array([[x[i] * x[j] for i, j in PAIRS] for x in samples])
@@ -184,7 +186,8 @@ class Critic:
         if np.linalg.matrix_rank(gram) < len(PAIRS):
             raise ValueError("controller.critic.concurrent.samples: the stored states do not span the "
                              "quadratic basis; use at least 10 samples")
-        return tuple(tuple(float(v) for v in row) for row in np.linalg.inv(gram))
+        directions = phi @ np.linalg.inv(gram)      # row j = (Gamma Phi_j)^T, Gamma symmetric
+        return tuple(tuple(float(v) for v in row) for row in directions)
 
     def _extrapolate(self, A, N, dW: List[float]) -> None:
         """Value-iteration term from the HJB residual at stored states.
@@ -198,20 +201,17 @@ class Critic:
         p = self.params
         m = p.samples_per_step
         samples = self._samples
+        directions = self._gamma_phi
+        n = len(samples)
+        k = p.alpha_cl * n / m
         j = self._next_sample
-        acc = [0.0] * 10
         for _ in range(m):
-            x = samples[j]
-            e = self._residual(x, A, N)[2]
-            x0, x1, x2, x3 = x
-            for k, phi in enumerate((x0 * x0, x0 * x1, x0 * x2, x0 * x3, x1 * x1, x1 * x2, x1 * x3,
-                                     x2 * x2, x2 * x3, x3 * x3)):
-                acc[k] += phi * e
-            j = (j + 1) % len(samples)
+            ke = k * self._residual(samples[j], A, N)[2]
+            g = directions[j]
+            for i in range(10):
+                dW[i] += ke * g[i]
+            j = (j + 1) % n
         self._next_sample = j
-        k = p.alpha_cl * len(samples) / m
-        for i, row in enumerate(self._gamma):
-            dW[i] += k * sum(g * a for g, a in zip(row, acc))
 
     # -- closed-form pieces ------------------------------------------------------------------
     def grad_value(self, x: Sequence[float]) -> Tuple[float, float, float, float]:
