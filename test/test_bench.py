@@ -1,0 +1,149 @@
+"""Benchmarks: the numpy reference as an oracle of the DOB + ADP step, and smoke runs of `bench`.
+
+No test asserts on wall-clock time (DESIGN 11: benchmarks print numbers, they are not timed tests).
+"""
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from wmr_adp_control.controllers import Measurement, make_controller
+from wmr_adp_control.reference_numpy import NumpyDobAdp, basis, basis_jacobian
+from wmr_adp_control.tools import bench
+
+SCENARIO = os.path.join(os.path.dirname(__file__), '..', 'config', 'scenarios', 'circle_combined.yaml')
+
+# The gradient law from zero weights barely moves in a few hundred steps; start it near W* so
+# that u_op, the regressor and the stabilising term are all exercised.
+GRADIENT_START = 'controller.critic.initial_weights=[8, 0, 6, 0, 9, 0, 12, 5, 0, 27]'
+
+
+def _close(a, b, tol=1e-12):
+    """|a - b| <= tol * max(1, |b|) elementwise."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.max(np.abs(a - b) / np.maximum(1.0, np.abs(b))))
+
+
+@pytest.fixture(scope='module', params=['concurrent', 'gradient'])
+def replay(request):
+    law = request.param
+    overrides = [f'controller.critic.update_law={law}']
+    if law == 'gradient':
+        overrides.append(GRADIENT_START)
+    rep = bench.record_replay(SCENARIO, 4.0, overrides)
+    return law, rep
+
+
+def test_basis_jacobian_is_the_derivative_of_the_basis():
+    rng = np.random.default_rng(3)
+    x, v = rng.normal(size=4), rng.normal(size=4)
+    eps = 1e-6
+    fd = (basis(x + eps * v) - basis(x - eps * v)) / (2 * eps)
+    np.testing.assert_allclose(basis_jacobian(x) @ v, fd, rtol=1e-8, atol=1e-10)
+
+
+def test_numpy_reference_matches_the_controller(replay):
+    law, rep = replay
+    cp = rep['scenario'].controller.params
+    assert cp.critic.update_law == law
+    fast, ref = make_controller(cp), NumpyDobAdp(cp)
+    rows = rep['rows']
+    assert len(rows) >= 300
+    worst = {'tau': 0.0, 'W': 0.0, 'd_hat': 0.0}
+    moved = 0.0
+    W0 = np.array(cp.critic.initial_weights)
+    for t, meas, r, _ in rows:
+        ta = fast.step(t, meas, r)
+        tb = ref.step(t, meas, r)
+        worst['tau'] = max(worst['tau'], _close(ta, tb))
+        worst['W'] = max(worst['W'], _close(fast.critic.W, ref.W))
+        worst['d_hat'] = max(worst['d_hat'], _close(fast.status.d_hat, ref.d_hat))
+        moved = max(moved, float(np.max(np.abs(ref.W - W0))))
+    assert all(v <= 1e-12 for v in worst.values()), worst
+    # The comparison means something: the weights learned and the observer saw a disturbance.
+    assert moved > 0.01
+    assert np.max(np.abs(ref.d_hat)) > 1e-3
+    # And the oracle can fail: a perturbed reference (different gain) disagrees.
+    other = NumpyDobAdp(cp)
+    other.ld = cp.observer_gain * 1.01
+    diffs = [abs(other.step(t, m, r)[0] - fast_t[0]) for (t, m, r, fast_t) in rows[:100]]
+    assert max(diffs) > 1e-6
+
+
+def test_numpy_reference_guards_like_the_controller(replay):
+    """A non-finite measurement mid-run: both give zero torque, reset the observer, agree after."""
+    _, rep = replay
+    cp = rep['scenario'].controller.params
+    fast, ref = make_controller(cp), NumpyDobAdp(cp)
+    rows = rep['rows'][:200]
+    for k, (t, meas, r, _) in enumerate(rows):
+        if k == 100:
+            meas = meas._replace(chi=math.nan)
+        ta, tb = fast.step(t, meas, r), ref.step(t, meas, r)
+        if k == 100:
+            assert ta == (0.0, 0.0) and tb == (0.0, 0.0)
+        assert _close(ta, tb) <= 1e-12
+    assert fast.status.rejected == ref.rejected == 1
+
+
+def test_accuracy_smoke(tmp_path):
+    out = tmp_path / 'bench'
+    rc = bench.main(['--out', str(out), 'accuracy', '--scenarios', 'circle_nominal',
+                     '--methods', 'dob_adp', 'pid', '--duration', '3', '--jobs', '2'])
+    assert rc == 0
+    data = json.loads((out / 'accuracy.json').read_text())
+    assert data['scenarios'] == ['circle_nominal']
+    assert {(r['scenario'], r['method']) for r in data['runs']} == {
+        ('circle_nominal', 'dob_adp'), ('circle_nominal', 'pid')}
+    for r in data['runs']:
+        assert r['completed']
+        assert r['eval_window_s'] == [1.5, 3.0]
+        for key in ('rms_control_point_error_m', 'max_control_point_error_m', 'rms_position_error_m',
+                    'max_position_error_m', 'rms_heading_error_rad', 'mean_abs_torque_Nm'):
+            assert math.isfinite(r[key]) and r[key] >= 0.0, key
+    assert data['ratios_rms_control_point']['circle_nominal']['pid'] > 0.0
+    md = (out / 'accuracy.md').read_text()
+    assert '| scenario | dob_adp | pid |' in md
+    assert '| circle_nominal |' in md
+
+
+def test_accuracy_rejects_an_unknown_scenario(tmp_path):
+    with pytest.raises(SystemExit):
+        bench.main(['--out', str(tmp_path), 'accuracy', '--scenarios', 'no_such_scenario'])
+
+
+def test_compute_smoke(tmp_path):
+    rc = bench.main(['--out', str(tmp_path), 'compute', '--steps', '200', '--replay', '2',
+                     '--warmup', '20', '--rounds', '2'])
+    assert rc == 0
+    data = json.loads((tmp_path / 'compute.json').read_text())
+    res = data['results_us']
+    for key in ('dob_adp', 'pid', 'backstepping', 'oracle', 'numpy_reference'):
+        assert res[key]['steps'] == 200
+        for q in ('p50', 'p99', 'mean'):
+            assert res[key][q] > 0.0
+        assert res[key]['p50'] <= res[key]['p99']
+    assert all(v > 0.0 for v in data['ratio_numpy_over_scalar_p50'].values())
+    assert 'p50 [us]' in (tmp_path / 'compute.md').read_text()
+
+
+def test_sim_smoke(tmp_path):
+    rc = bench.main(['--out', str(tmp_path), 'sim', '--duration', '1', '--rates', '100', '--repeat', '1'])
+    assert rc == 0
+    data = json.loads((tmp_path / 'sim.json').read_text())
+    assert data['runs'][0]['real_time_factor'] > 0.0
+    assert data['components_us_per_call']['derivative'] > 0.0
+
+
+def test_percentiles():
+    p = bench.percentiles(list(range(1, 101)))
+    assert (p['p50'], p['p90'], p['p99'], p['max']) == (50, 90, 99, 100)
+
+
+def test_ros_without_nodes_is_a_clean_skip(tmp_path, monkeypatch):
+    monkeypatch.setattr(bench, 'nodes_available', lambda: (False, 'test'))
+    assert bench.main(['--out', str(tmp_path), 'ros']) == 0
+    data = json.loads((tmp_path / 'ros.json').read_text())
+    assert data['skipped'] == 'nodes not available'
