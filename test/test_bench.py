@@ -144,6 +144,29 @@ def test_percentiles():
 
 def test_ros_without_nodes_is_a_clean_skip(tmp_path, monkeypatch):
     monkeypatch.setattr(bench, 'nodes_available', lambda: (False, 'test'))
-    assert bench.main(['--out', str(tmp_path), 'ros']) == 0
+    monkeypatch.setattr(bench, 'ping_pong', lambda n, env, timeout_s=30.0: {
+        'round_trips': n, 'rtt_us': {'p50': 1.0, 'p99': 2.0}, 'round_trips_per_s': 1.0})
+    assert bench.main(['--out', str(tmp_path), 'ros', '--pings', '10']) == 0
     data = json.loads((tmp_path / 'ros.json').read_text())
     assert data['skipped'] == 'nodes not available'
+
+
+def test_loop_statistics_pairs_states_with_the_next_command():
+    ms = 1_000_000
+    odom = [(0 * ms, 0.00), (10 * ms, 0.01), (20 * ms, 0.02), (30 * ms, 0.03)]
+    cmds = [2 * ms, 12 * ms + 500_000, 35 * ms]       # state 2 (t = 20 ms) gets none
+    clock = [(0, 0.0), (30 * ms, 0.03)]
+    s = bench.loop_statistics(odom, cmds, clock, 0.01)
+    assert s['states_without_command'] == 1
+    assert s['round_trip_us']['p50'] == pytest.approx(2500.0)
+    assert s['round_trip_us']['max'] == pytest.approx(5000.0)
+    assert s['real_time_factor'] == pytest.approx(1.0)
+    assert s['state_rate_hz'] == pytest.approx(100.0)
+
+
+@pytest.mark.integration
+def test_ping_pong_between_two_processes():
+    pytest.importorskip('rclpy')
+    res = bench.ping_pong(50, bench.ros_environment(), timeout_s=30.0)
+    assert res['round_trips'] == 50
+    assert res['rtt_us']['p50'] > 0.0

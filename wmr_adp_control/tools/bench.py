@@ -832,25 +832,208 @@ def ping_pong(count: int, env: Dict[str, str], timeout_s: float = 30.0) -> Dict[
     return json.loads(lines[-1]) if lines else {}
 
 
+def _executables() -> Tuple[Optional[Dict[str, str]], str]:
+    """Installed plant, trajectory and controller executables (ament index), or why not."""
+    try:
+        from ament_index_python.packages import get_package_prefix
+
+        prefix = get_package_prefix("wmr_adp_control")
+    except Exception as exc:  # noqa: BLE001 - not installed / no ament index
+        return None, f"wmr_adp_control is not in the ament index ({exc}); run `make build`"
+    exes = {n: os.path.join(prefix, "lib", "wmr_adp_control", n) for n in ("plant", "trajectory", "controller")}
+    missing = [p for p in exes.values() if not os.access(p, os.X_OK)]
+    if missing:
+        return None, "not installed: " + ", ".join(missing)
+    return exes, ""
+
+
+def _probe_main(duration: float, wall_limit: float) -> int:
+    """Observer of the graph: wall receive times of odom, commands and /clock; prints one JSON line.
+
+    Stops when /clock (lockstep) or the wall clock (real time) has advanced ``duration`` s since
+    the first command, or after ``wall_limit`` s.
+    """
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock as ClockMsg
+    from std_msgs.msg import Float64MultiArray
+
+    rclpy.init()
+    node = rclpy.create_node("bench_probe")
+    pc = time.perf_counter_ns
+    odom: List[Tuple[int, float]] = []
+    cmds: List[int] = []
+    clock: List[Tuple[int, float]] = []
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)   # matches reliable and best effort
+    node.create_subscription(Odometry, "odom", lambda m: odom.append(
+        (pc(), m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)), qos)
+    node.create_subscription(Float64MultiArray, "wheel_effort_controller/commands",
+                             lambda m: cmds.append(pc()), qos)
+    node.create_subscription(ClockMsg, "/clock", lambda m: clock.append(
+        (pc(), m.clock.sec + 1e-9 * m.clock.nanosec)), qos)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    t_end = time.monotonic() + wall_limit
+    first_cmd_wall = None
+    try:
+        while time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.1)
+            if cmds and first_cmd_wall is None:
+                first_cmd_wall = time.monotonic()
+            if first_cmd_wall is not None:
+                if clock and clock[-1][1] - clock[0][1] >= duration:
+                    break
+                if not clock and time.monotonic() - first_cmd_wall >= duration:
+                    break
+    except KeyboardInterrupt:
+        pass
+    finally:
+        print(json.dumps({"odom": odom, "commands": cmds, "clock": clock}), flush=True)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def loop_statistics(odom: Sequence[Tuple[int, float]], cmds: Sequence[int], clock: Sequence[Tuple[int, float]],
+                    period_s: float) -> Dict[str, Any]:
+    """Round trips (state received -> the next command received), rates and deadline misses.
+
+    Parameters are the probe's records: ``odom`` (wall ns, stamp s), ``cmds`` (wall ns), ``clock``
+    (wall ns, sim s). A state without a command before the next state is a missed step.
+    """
+    import bisect
+
+    res: Dict[str, Any] = {"states": len(odom), "commands": len(cmds)}
+    rtts, missed = [], 0
+    cmds = sorted(cmds)
+    for i, (t_s, _) in enumerate(odom):
+        nxt = odom[i + 1][0] if i + 1 < len(odom) else None
+        j = bisect.bisect_left(cmds, t_s)
+        if j < len(cmds) and (nxt is None or cmds[j] < nxt):
+            rtts.append((cmds[j] - t_s) / 1000.0)
+        elif nxt is not None:
+            missed += 1
+    res["round_trip_us"] = percentiles(rtts) if rtts else None
+    res["states_without_command"] = missed
+    res["commands_later_than_period"] = sum(1 for r in rtts if r > period_s * 1e6)
+    if len(odom) > 1:
+        gaps = [(b[0] - a[0]) / 1e6 for a, b in zip(odom, odom[1:])]
+        res["state_interval_ms"] = percentiles(gaps)
+        res["state_intervals_over_1.5_periods"] = sum(1 for g in gaps if g > 1.5 * period_s * 1e3)
+        res["state_rate_hz"] = (len(odom) - 1) / ((odom[-1][0] - odom[0][0]) / 1e9)
+    if len(clock) > 1:
+        sim = clock[-1][1] - clock[0][1]
+        wall = (clock[-1][0] - clock[0][0]) / 1e9
+        res["simulated_s"], res["wall_s"] = sim, wall
+        res["real_time_factor"] = sim / wall if wall > 0 else None
+    return res
+
+
 def ros(args, argv=None) -> Dict[str, Any]:
     info = machine_info()
     env = ros_environment()
     cmd = _command(argv)
-    ok, why = nodes_available()
     data: Dict[str, Any] = {"command": cmd, "machine": info,
                             "ROS_DOMAIN_ID": env["ROS_DOMAIN_ID"],
                             "ROS_AUTOMATIC_DISCOVERY_RANGE": env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}
+    ok, why = nodes_available()
+    exes = None
+    if ok:
+        exes, why = _executables()
+        ok = exes is not None
     if not ok:
         print(f"skipped: nodes not available ({why})")
         data.update(skipped="nodes not available", reason=why)
-        md = _header("ROS graph", cmd, info) + f"\nskipped: nodes not available ({why})\n"
-        write_outputs(args.out, "ros", md, data)
+        md = [_header("ROS graph", cmd, info), f"\nskipped: nodes not available ({why})\n"]
+        try:
+            import rclpy  # noqa: F401
+        except ImportError:
+            pp = None
+        else:   # the middleware baseline is still worth having
+            print(f"bench ros: bare rclpy ping-pong ({args.pings} round trips) ...", file=sys.stderr, flush=True)
+            pp = ping_pong(args.pings, env)
+            data["ping_pong"] = pp
+            r = pp.get("rtt_us") or {}
+            line = (f"bare rclpy ping-pong between two processes: {pp.get('round_trips', 0)} round trips, "
+                    f"p50 {_fmt(r.get('p50'))} us, p99 {_fmt(r.get('p99'))} us, "
+                    f"{pp.get('round_trips_per_s') or 0:.0f} round trips/s")
+            print(line)
+            md.append(f"Measured anyway: {line}.\n")
+        write_outputs(args.out, "ros", "\n".join(md), data)
         return data
-    return _ros_graph(args, env, data, info, cmd)
+    return _ros_graph(args, env, exes, data, info, cmd)
 
 
-def _ros_graph(args, env, data, info, cmd) -> Dict[str, Any]:  # pragma: no cover - needs the nodes
-    raise SystemExit("bench ros: the graph benchmark needs the nodes")
+def _run_graph(exes: Dict[str, str], config: str, env: Dict[str, str], extra: Sequence[str],
+               duration: float, wall_limit: float, log_dir: str, tag: str) -> Dict[str, Any]:
+    """Start the probe, then plant, trajectory and controller; return the probe's records."""
+    import subprocess
+
+    me = [sys.executable, "-m", "wmr_adp_control.tools.bench"]
+    with _Procs() as procs:
+        probe = procs.start(me + ["_probe", "--duration", str(duration), "--wall-limit", str(wall_limit)],
+                            env, stdout=subprocess.PIPE, text=True)
+        time.sleep(1.0)    # the probe subscribes before the plant publishes step 0
+        for name in ("trajectory", "controller", "plant"):
+            log = open(os.path.join(log_dir, f"{tag}_{name}.log"), "w", encoding="utf-8")
+            procs.start([exes[name], "--ros-args", "--params-file", config, *extra], env,
+                        stdout=log, stderr=subprocess.STDOUT)
+            log.close()
+        out, _ = probe.communicate(timeout=wall_limit + 60.0)
+    lines = [ln for ln in out.splitlines() if ln.startswith("{")]
+    return json.loads(lines[-1]) if lines else {"odom": [], "commands": [], "clock": []}
+
+
+def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
+    config = args.config or default_config()
+    log_dir = os.path.join(args.out, "ros_logs")
+    os.makedirs(log_dir, exist_ok=True)
+    period = 0.01
+    print(f"bench ros: ping-pong ({args.pings} round trips) ...", file=sys.stderr, flush=True)
+    pp = ping_pong(args.pings, env)
+    print(f"bench ros: lockstep graph, {args.duration:g} simulated s ...", file=sys.stderr, flush=True)
+    rec = _run_graph(exes, config, env, [], args.duration, args.duration * 20 + 60, log_dir, "lockstep")
+    lock = loop_statistics(rec["odom"], rec["commands"], rec["clock"], period)
+    print(f"bench ros: real-time graph at 100 Hz, {args.realtime_duration:g} s ...", file=sys.stderr, flush=True)
+    rt_extra = ["-p", "lockstep:=false", "-p", "use_sim_time:=false"]
+    rec = _run_graph(exes, config, env, rt_extra, args.realtime_duration, args.realtime_duration + 60,
+                     log_dir, "realtime")
+    rt = loop_statistics(rec["odom"], rec["commands"], [], period)
+    data.update(config=config, ping_pong=pp, lockstep=lock, realtime=rt)
+
+    def p(d, k):
+        return _fmt(d[k]) if d and d.get(k) is not None else "–"
+
+    header = ["measurement", "p50 [us]", "p99 [us]", "other"]
+    ppr, lr, rr = pp.get("rtt_us") or {}, lock.get("round_trip_us") or {}, rt.get("round_trip_us") or {}
+    rows = [
+        ["bare rclpy ping-pong (2 processes)", p(ppr, "p50"), p(ppr, "p99"),
+         f"{pp.get('round_trips_per_s') or 0:.0f} round trips/s"],
+        ["lockstep loop: state -> command", p(lr, "p50"), p(lr, "p99"),
+         f"real-time factor {lock.get('real_time_factor') or 0:.1f}x over {lock.get('simulated_s') or 0:.1f} s"],
+        ["real time 100 Hz: state -> command", p(rr, "p50"), p(rr, "p99"),
+         f"{rt.get('commands_later_than_period', '–')} commands > 10 ms, "
+         f"{rt.get('states_without_command', '–')} states without command, "
+         f"{rt.get('state_intervals_over_1.5_periods', '–')} state gaps > 15 ms of {rt.get('states', 0)}"],
+    ]
+    ratio = (lr.get("p50") / ppr["p50"]) if lr.get("p50") and ppr.get("p50") else None
+    verdict = [f"lockstep real-time factor {lock.get('real_time_factor') or 0:.1f}x",
+               f"lockstep round trip p50 / ping-pong p50 = {ratio:.1f}" if ratio else "no round trips measured"]
+    md = "\n".join([_header("ROS graph", cmd, info),
+                    f"\nInstalled plant, trajectory and controller executables with `{os.path.basename(config)}`, "
+                    f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, ROS_AUTOMATIC_DISCOVERY_RANGE="
+                    f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE']}. A probe process records wall receive times of "
+                    "`odom`, the command and `/clock`; round trip = state received -> next command received.\n",
+                    md_table(header, rows, "lrrl"), "", *(f"- {v}" for v in verdict)])
+    data["verdict"] = verdict
+    md_path, json_path = write_outputs(args.out, "ros", md, data)
+    print(text_table(header, rows))
+    print("\n".join(verdict))
+    print(f"wrote {md_path}, {json_path}")
+    return data
 
 
 # -- command line -----------------------------------------------------------------------------
@@ -895,6 +1078,9 @@ def _parser() -> argparse.ArgumentParser:
     pi.add_argument("--count", type=int, default=4000)
     pi.add_argument("--warmup", type=int, default=200)
     pi.add_argument("--timeout", type=float, default=30.0)
+    pr = sub.add_parser("_probe", help=argparse.SUPPRESS)
+    pr.add_argument("--duration", type=float, default=30.0)
+    pr.add_argument("--wall-limit", type=float, default=600.0)
     return ap
 
 
@@ -906,6 +1092,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         return _pong_main()
     if command == "_ping":
         return _ping_main(args.count, args.warmup, args.timeout)
+    if command == "_probe":
+        return _probe_main(args.duration, args.wall_limit)
     try:
         if command == "all":
             for name in ("compute", "sim", "accuracy", "ros"):
