@@ -31,6 +31,7 @@ __all__ = ["main", "scenario_dir", "record_replay", "machine_info", "percentiles
            "accuracy", "compute", "sim", "ros"]
 
 COMBINED = ("circle_combined", "eight_combined")
+FLOOR_M = 1e-6   # both errors below 1 um: the ratio compares round-off, not tracking
 
 # -- shared helpers ---------------------------------------------------------------------------
 
@@ -339,9 +340,11 @@ def accuracy(args, argv=None) -> Dict[str, Any]:
             ref = by[(s, "dob_adp")]["rms_control_point_error_m"]
             entry = {o: _ratio(ref, by[(s, o)]["rms_control_point_error_m"])
                      for o in ("pid", "backstepping", "oracle") if o in methods}
+            floor = {o: max(ref, by[(s, o)]["rms_control_point_error_m"]) < FLOOR_M for o in entry}
             ratios[s] = entry
             ratio_rows.append([s + (" *" if s in COMBINED else "")]
-                              + [_fmt(entry.get(o), 3) for o in ("pid", "backstepping", "oracle")])
+                              + [_fmt(entry.get(o), 3) + (" †" if floor.get(o) else "")
+                                 for o in ("pid", "backstepping", "oracle")])
     verdict = []
     for s in COMBINED:
         e = ratios.get(s)
@@ -367,7 +370,8 @@ def accuracy(args, argv=None) -> Dict[str, Any]:
                   "Target for the combined scenarios (*): <= 0.1 against pid and backstepping; the ratio "
                   "to the oracle (true d instead of d_hat) is the gap observer lag leaves.\n\n"
                   + md_table(["scenario", "dob_adp / pid", "dob_adp / backstepping", "dob_adp / oracle"],
-                             ratio_rows) + "\n\n" + "\n".join(f"- {v}" for v in verdict) + "\n")
+                             ratio_rows) + "\n\n† both errors below 1 um (converged to round-off): the ratio "
+                  "is not meaningful.\n\n" + "\n".join(f"- {v}" for v in verdict) + "\n")
     md.extend(t + "\n" for t in tables_md)
     if incomplete:
         md.append("Runs stopped early (plant state went non-finite): " + ", ".join(incomplete) + "\n")
@@ -378,7 +382,7 @@ def accuracy(args, argv=None) -> Dict[str, Any]:
     md_path, json_path = write_outputs(args.out, "accuracy", "\n".join(md), data)
     print("\n\n".join(tables_txt[:1] + tables_txt[2:3] + tables_txt[4:5]))
     if ratio_rows:
-        print("\nRatio of dob_adp's RMS control-point error (* = combined)\n"
+        print("\nRatio of dob_adp's RMS control-point error (* = combined; † = both below 1 um)\n"
               + text_table(["scenario", "/pid", "/backstepping", "/oracle"], ratio_rows))
         print("\n".join(verdict))
     if incomplete:
@@ -1006,8 +1010,10 @@ def _run_graph(exes: Dict[str, str], config: str, env: Dict[str, str], extra: Se
 
 def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
     config = args.config or default_config()
-    log_dir = os.path.join(args.out, "ros_logs")
-    os.makedirs(log_dir, exist_ok=True)
+    import tempfile
+
+    log_dir = tempfile.mkdtemp(prefix="bench_ros_")
+    print(f"bench ros: node logs in {log_dir}", file=sys.stderr, flush=True)
     period = 0.01
     print(f"bench ros: ping-pong ({args.pings} round trips) ...", file=sys.stderr, flush=True)
     pp = ping_pong(args.pings, env)
