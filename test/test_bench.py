@@ -151,17 +151,32 @@ def test_ros_without_nodes_is_a_clean_skip(tmp_path, monkeypatch):
     assert data['skipped'] == 'nodes not available'
 
 
-def test_loop_statistics_pairs_states_with_the_next_command():
+def test_lockstep_statistics_pairs_states_with_the_next_command():
     ms = 1_000_000
-    odom = [(0 * ms, 0.00), (10 * ms, 0.01), (20 * ms, 0.02), (30 * ms, 0.03)]
-    cmds = [2 * ms, 12 * ms + 500_000, 35 * ms]       # state 2 (t = 20 ms) gets none
-    clock = [(0, 0.0), (30 * ms, 0.03)]
-    s = bench.loop_statistics(odom, cmds, clock, 0.01)
-    assert s['states_without_command'] == 1
-    assert s['round_trip_us']['p50'] == pytest.approx(2500.0)
-    assert s['round_trip_us']['max'] == pytest.approx(5000.0)
+    # (source, received, stamp): states every 10 ms of wall time, 10 ms of sim time
+    odom = [(k * 10 * ms, k * 10 * ms + 100_000, 0.01 * k) for k in range(4)]
+    cmds = [(2 * ms, 2 * ms + 300_000), (12 * ms, 12 * ms + 500_000), (35 * ms, 35 * ms + 100_000)]
+    clock = [(0, 0, 0.0), (30 * ms, 30 * ms, 0.03)]
+    s = bench.lockstep_statistics(odom, cmds, clock, 0.01)
+    assert s['states_without_command'] == 1          # the state at 20 ms
+    assert s['round_trip_us']['p50'] == pytest.approx(2500.0)   # of 2300, 2500, 5100
+    assert s['round_trip_us']['max'] == pytest.approx(5100.0)
+    assert s['controller_turnaround_us']['min'] == pytest.approx(2000.0)
     assert s['real_time_factor'] == pytest.approx(1.0)
-    assert s['state_rate_hz'] == pytest.approx(100.0)
+    assert s['step_wall_us']['p50'] == pytest.approx(10000.0)
+
+
+def test_realtime_statistics_latency_and_deadline_misses():
+    ms = 1_000_000
+    states = [0, 10, 20, 40, 50]                  # one late state (20 -> 40 ms)
+    odom = [(t * ms, t * ms, 0.0) for t in states]
+    cmds = [((t + 3) * ms, (t + 4) * ms) for t in (0, 10, 20, 30, 40, 50)]
+    s = bench.realtime_statistics(odom, cmds, 0.01)
+    assert s['state_deadline_misses'] == 1
+    assert s['command_deadline_misses'] == 0
+    # the command at 33 ms answers the state of 20 ms: 14 ms old when it lands
+    assert s['command_latency_us']['max'] == pytest.approx(14000.0)
+    assert s['command_latency_us']['p50'] == pytest.approx(4000.0)
 
 
 @pytest.mark.integration

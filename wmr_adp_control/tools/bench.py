@@ -869,10 +869,13 @@ def _executables() -> Tuple[Optional[Dict[str, str]], str]:
 
 
 def _probe_main(duration: float, wall_limit: float) -> int:
-    """Observer of the graph: wall receive times of odom, commands and /clock; prints one JSON line.
+    """Observer of the graph; prints one JSON line of what it saw.
 
-    Stops when /clock (lockstep) or the wall clock (real time) has advanced ``duration`` s since
-    the first command, or after ``wall_limit`` s.
+    Records, from the middleware's message info (system clock, ns, the same on one host), the
+    source (publish) and reception timestamps of ``odom`` and of the command, and the sim time
+    of ``/clock``, so the figures do not depend on how quickly this process ran its callbacks.
+    Stops when ``/clock`` (lockstep) or the wall clock (real time, no ``/clock``) has advanced
+    ``duration`` s since the first command, or after ``wall_limit`` s.
     """
     import rclpy
     from nav_msgs.msg import Odometry
@@ -883,17 +886,24 @@ def _probe_main(duration: float, wall_limit: float) -> int:
 
     rclpy.init()
     node = rclpy.create_node("bench_probe")
-    pc = time.perf_counter_ns
-    odom: List[Tuple[int, float]] = []
-    cmds: List[int] = []
-    clock: List[Tuple[int, float]] = []
-    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)   # matches reliable and best effort
-    node.create_subscription(Odometry, "odom", lambda m: odom.append(
-        (pc(), m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)), qos)
-    node.create_subscription(Float64MultiArray, "wheel_effort_controller/commands",
-                             lambda m: cmds.append(pc()), qos)
-    node.create_subscription(ClockMsg, "/clock", lambda m: clock.append(
-        (pc(), m.clock.sec + 1e-9 * m.clock.nanosec)), qos)
+    odom: List[Tuple[int, int, float]] = []
+    cmds: List[Tuple[int, int]] = []
+    clock: List[Tuple[int, int, float]] = []
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)  # matches either publisher
+
+    def on_odom(m, info):
+        odom.append((info["source_timestamp"], info["received_timestamp"],
+                     m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec))
+
+    def on_cmd(m, info):
+        cmds.append((info["source_timestamp"], info["received_timestamp"]))
+
+    def on_clock(m, info):
+        clock.append((info["source_timestamp"], info["received_timestamp"], m.clock.sec + 1e-9 * m.clock.nanosec))
+
+    node.create_subscription(Odometry, "odom", on_odom, qos)
+    node.create_subscription(Float64MultiArray, "wheel_effort_controller/commands", on_cmd, qos)
+    node.create_subscription(ClockMsg, "/clock", on_clock, qos)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     t_end = time.monotonic() + wall_limit
@@ -904,7 +914,7 @@ def _probe_main(duration: float, wall_limit: float) -> int:
             if cmds and first_cmd_wall is None:
                 first_cmd_wall = time.monotonic()
             if first_cmd_wall is not None:
-                if clock and clock[-1][1] - clock[0][1] >= duration:
+                if clock and clock[-1][2] - clock[0][2] >= duration:
                     break
                 if not clock and time.monotonic() - first_cmd_wall >= duration:
                     break
@@ -918,38 +928,73 @@ def _probe_main(duration: float, wall_limit: float) -> int:
     return 0
 
 
-def loop_statistics(odom: Sequence[Tuple[int, float]], cmds: Sequence[int], clock: Sequence[Tuple[int, float]],
-                    period_s: float) -> Dict[str, Any]:
-    """Round trips (state received -> the next command received), rates and deadline misses.
+def lockstep_statistics(odom: Sequence[Sequence[float]], cmds: Sequence[Sequence[int]],
+                        clock: Sequence[Sequence[float]], period_s: float) -> Dict[str, Any]:
+    """Lockstep loop figures from the probe's records.
 
-    Parameters are the probe's records: ``odom`` (wall ns, stamp s), ``cmds`` (wall ns), ``clock``
-    (wall ns, sim s). A state without a command before the next state is a missed step.
+    ``odom``: (source ns, received ns, stamp s); ``cmds``: (source ns, received ns); ``clock``:
+    (source ns, received ns, sim s). Each state is paired with the first command published after
+    it and before the next state. Round trip = state published -> command received (at the probe,
+    a subscriber on the same host like the plant); controller turnaround = state published ->
+    command published. A state without a command before the next one is a step the controller missed.
     """
     import bisect
 
     res: Dict[str, Any] = {"states": len(odom), "commands": len(cmds)}
-    rtts, missed = [], 0
+    odom = sorted(odom)
     cmds = sorted(cmds)
-    for i, (t_s, _) in enumerate(odom):
+    src = [c[0] for c in cmds]
+    rtts, turn, missed = [], [], 0
+    for i, o in enumerate(odom):
         nxt = odom[i + 1][0] if i + 1 < len(odom) else None
-        j = bisect.bisect_left(cmds, t_s)
-        if j < len(cmds) and (nxt is None or cmds[j] < nxt):
-            rtts.append((cmds[j] - t_s) / 1000.0)
+        j = bisect.bisect_left(src, o[0])
+        if j < len(cmds) and (nxt is None or cmds[j][0] < nxt):
+            rtts.append((cmds[j][1] - o[0]) / 1000.0)
+            turn.append((cmds[j][0] - o[0]) / 1000.0)
         elif nxt is not None:
             missed += 1
     res["round_trip_us"] = percentiles(rtts) if rtts else None
+    res["controller_turnaround_us"] = percentiles(turn) if turn else None
     res["states_without_command"] = missed
-    res["commands_later_than_period"] = sum(1 for r in rtts if r > period_s * 1e6)
     if len(odom) > 1:
-        gaps = [(b[0] - a[0]) / 1e6 for a, b in zip(odom, odom[1:])]
-        res["state_interval_ms"] = percentiles(gaps)
-        res["state_intervals_over_1.5_periods"] = sum(1 for g in gaps if g > 1.5 * period_s * 1e3)
-        res["state_rate_hz"] = (len(odom) - 1) / ((odom[-1][0] - odom[0][0]) / 1e9)
+        res["step_wall_us"] = percentiles([(b[0] - a[0]) / 1000.0 for a, b in zip(odom, odom[1:])])
     if len(clock) > 1:
-        sim = clock[-1][1] - clock[0][1]
+        clock = sorted(clock)
+        sim = clock[-1][2] - clock[0][2]
         wall = (clock[-1][0] - clock[0][0]) / 1e9
         res["simulated_s"], res["wall_s"] = sim, wall
         res["real_time_factor"] = sim / wall if wall > 0 else None
+    return res
+
+
+def realtime_statistics(odom: Sequence[Sequence[float]], cmds: Sequence[Sequence[int]],
+                        period_s: float) -> Dict[str, Any]:
+    """Real-time loop figures: free-running plant and controller timers at ``1/period_s``.
+
+    Command latency = command received - publication of the newest state before the command
+    (the age of the freshest state when the command lands). A deadline miss is an interval
+    between successive publications longer than 1.5 periods (states: plant; commands: controller).
+    """
+    import bisect
+
+    odom = sorted(odom)
+    cmds = sorted(cmds)
+    res: Dict[str, Any] = {"states": len(odom), "commands": len(cmds), "period_s": period_s}
+    o_src = [o[0] for o in odom]
+    lat = []
+    for c_src, c_recv in cmds:
+        j = bisect.bisect_right(o_src, c_src) - 1
+        if j >= 0:
+            lat.append((c_recv - o_src[j]) / 1000.0)
+    res["command_latency_us"] = percentiles(lat) if lat else None
+    for name, series in (("state", o_src), ("command", [c[0] for c in cmds])):
+        if len(series) > 1:
+            gaps = [(b - a) / 1e6 for a, b in zip(series, series[1:])]
+            res[f"{name}_interval_ms"] = percentiles(gaps)
+            res[f"{name}_deadline_misses"] = sum(1 for g in gaps if g > 1.5 * period_s * 1e3)
+            res[f"{name}_rate_hz"] = (len(series) - 1) / ((series[-1] - series[0]) / 1e9)
+        else:
+            res[f"{name}_deadline_misses"] = None
     return res
 
 
@@ -1014,42 +1059,57 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
 
     log_dir = tempfile.mkdtemp(prefix="bench_ros_")
     print(f"bench ros: node logs in {log_dir}", file=sys.stderr, flush=True)
-    period = 0.01
+    from wmr_adp_control.config import load_scenario
+
+    period = 1.0 / load_scenario(config).controller.params.rate_hz
     print(f"bench ros: ping-pong ({args.pings} round trips) ...", file=sys.stderr, flush=True)
     pp = ping_pong(args.pings, env)
     print(f"bench ros: lockstep graph, {args.duration:g} simulated s ...", file=sys.stderr, flush=True)
     rec = _run_graph(exes, config, env, [], args.duration, args.duration * 20 + 60, log_dir, "lockstep")
-    lock = loop_statistics(rec["odom"], rec["commands"], rec["clock"], period)
+    lock = lockstep_statistics(rec["odom"], rec["commands"], rec["clock"], period)
     print(f"bench ros: real-time graph at 100 Hz, {args.realtime_duration:g} s ...", file=sys.stderr, flush=True)
     rt_extra = ["-p", "lockstep:=false", "-p", "use_sim_time:=false"]
     rec = _run_graph(exes, config, env, rt_extra, args.realtime_duration, args.realtime_duration + 60,
                      log_dir, "realtime")
-    rt = loop_statistics(rec["odom"], rec["commands"], [], period)
+    rt = realtime_statistics(rec["odom"], rec["commands"], period)
     data.update(config=config, ping_pong=pp, lockstep=lock, realtime=rt)
 
     def p(d, k):
         return _fmt(d[k]) if d and d.get(k) is not None else "–"
 
     header = ["measurement", "p50 [us]", "p99 [us]", "other"]
-    ppr, lr, rr = pp.get("rtt_us") or {}, lock.get("round_trip_us") or {}, rt.get("round_trip_us") or {}
+    ppr = pp.get("rtt_us") or {}
+    lr, lt, ls = (lock.get(k) or {} for k in ("round_trip_us", "controller_turnaround_us", "step_wall_us"))
+    rr = rt.get("command_latency_us") or {}
     rows = [
-        ["bare rclpy ping-pong (2 processes)", p(ppr, "p50"), p(ppr, "p99"),
-         f"{pp.get('round_trips_per_s') or 0:.0f} round trips/s"],
-        ["lockstep loop: state -> command", p(lr, "p50"), p(lr, "p99"),
-         f"real-time factor {lock.get('real_time_factor') or 0:.1f}x over {lock.get('simulated_s') or 0:.1f} s"],
-        ["real time 100 Hz: state -> command", p(rr, "p50"), p(rr, "p99"),
-         f"{rt.get('commands_later_than_period', '–')} commands > 10 ms, "
-         f"{rt.get('states_without_command', '–')} states without command, "
-         f"{rt.get('state_intervals_over_1.5_periods', '–')} state gaps > 15 ms of {rt.get('states', 0)}"],
+        ["bare rclpy ping-pong (2 processes): publish -> echo received", p(ppr, "p50"), p(ppr, "p99"),
+         f"{pp.get('round_trips_per_s') or 0:.0f} round trips/s, {pp.get('round_trips', 0)} round trips"],
+        ["lockstep: state published -> command received", p(lr, "p50"), p(lr, "p99"),
+         f"{lock.get('states', 0)} steps, {lock.get('states_without_command', '–')} without command"],
+        ["lockstep: state published -> command published", p(lt, "p50"), p(lt, "p99"),
+         "trajectory hop + controller step + publishes"],
+        ["lockstep: one step (state to next state)", p(ls, "p50"), p(ls, "p99"),
+         f"real-time factor {lock.get('real_time_factor') or 0:.2f}x over {lock.get('simulated_s') or 0:.1f} "
+         "simulated s"],
+        [f"real time {1 / period:g} Hz: command latency (state published -> command received)",
+         p(rr, "p50"), p(rr, "p99"),
+         f"deadline misses (interval > 1.5 periods): {rt.get('state_deadline_misses', '–')} of "
+         f"{rt.get('states', 0)} states, {rt.get('command_deadline_misses', '–')} of {rt.get('commands', 0)} "
+         f"commands over {args.realtime_duration:g} s"],
     ]
     ratio = (lr.get("p50") / ppr["p50"]) if lr.get("p50") and ppr.get("p50") else None
-    verdict = [f"lockstep real-time factor {lock.get('real_time_factor') or 0:.1f}x",
-               f"lockstep round trip p50 / ping-pong p50 = {ratio:.1f}" if ratio else "no round trips measured"]
+    verdict = [f"lockstep real-time factor {lock.get('real_time_factor') or 0:.2f}x",
+               f"lockstep round trip p50 / ping-pong p50 = {ratio:.1f}" if ratio else "no round trips measured",
+               f"real time: {rt.get('state_deadline_misses', '–')} plant and {rt.get('command_deadline_misses', '–')} "
+               f"controller deadline misses; command latency p50 {p(rr, 'p50')} us, p99 {p(rr, 'p99')} us"]
     md = "\n".join([_header("ROS graph", cmd, info),
                     f"\nInstalled plant, trajectory and controller executables with `{os.path.basename(config)}`, "
                     f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, ROS_AUTOMATIC_DISCOVERY_RANGE="
-                    f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE']}. A probe process records wall receive times of "
-                    "`odom`, the command and `/clock`; round trip = state received -> next command received.\n",
+                    f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE']}. A probe process subscribes `odom`, the command and "
+                    "`/clock` and keeps the middleware's source (publish) and reception timestamps, so its own "
+                    "callback delays do not enter the figures. Lockstep run: "
+                    f"{args.duration:g} simulated s; real-time run: plant and controller timers at "
+                    f"{1 / period:g} Hz (`lockstep:=false`, `use_sim_time:=false`).\n",
                     md_table(header, rows, "lrrl"), "", *(f"- {v}" for v in verdict)])
     data["verdict"] = verdict
     md_path, json_path = write_outputs(args.out, "ros", md, data)
