@@ -968,17 +968,22 @@ def lockstep_statistics(odom: Sequence[Sequence[float]], cmds: Sequence[Sequence
 
 
 def realtime_statistics(odom: Sequence[Sequence[float]], cmds: Sequence[Sequence[int]],
-                        period_s: float) -> Dict[str, Any]:
+                        period_s: float, skip_s: float = 0.0) -> Dict[str, Any]:
     """Real-time loop figures: free-running plant and controller timers at ``1/period_s``.
 
     Command latency = command received - publication of the newest state before the command
     (the age of the freshest state when the command lands). A deadline miss is an interval
     between successive publications longer than 1.5 periods (states: plant; commands: controller).
+    The first ``skip_s`` seconds after the first state (start-up) are left out.
     """
     import bisect
 
     odom = sorted(odom)
     cmds = sorted(cmds)
+    if odom and skip_s > 0.0:
+        t0 = odom[0][0] + int(skip_s * 1e9)
+        odom = [o for o in odom if o[0] >= t0]
+        cmds = [c for c in cmds if c[0] >= t0]
     res: Dict[str, Any] = {"states": len(odom), "commands": len(cmds), "period_s": period_s}
     o_src = [o[0] for o in odom]
     lat = []
@@ -1069,9 +1074,9 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
     lock = lockstep_statistics(rec["odom"], rec["commands"], rec["clock"], period)
     print(f"bench ros: real-time graph at 100 Hz, {args.realtime_duration:g} s ...", file=sys.stderr, flush=True)
     rt_extra = ["-p", "lockstep:=false", "-p", "use_sim_time:=false"]
-    rec = _run_graph(exes, config, env, rt_extra, args.realtime_duration, args.realtime_duration + 60,
+    rec = _run_graph(exes, config, env, rt_extra, args.realtime_duration + 1.0, args.realtime_duration + 60,
                      log_dir, "realtime")
-    rt = realtime_statistics(rec["odom"], rec["commands"], period)
+    rt = realtime_statistics(rec["odom"], rec["commands"], period, skip_s=1.0)
     data.update(config=config, ping_pong=pp, lockstep=lock, realtime=rt)
 
     def p(d, k):
@@ -1109,7 +1114,8 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
                     "`/clock` and keeps the middleware's source (publish) and reception timestamps, so its own "
                     "callback delays do not enter the figures. Lockstep run: "
                     f"{args.duration:g} simulated s; real-time run: plant and controller timers at "
-                    f"{1 / period:g} Hz (`lockstep:=false`, `use_sim_time:=false`).\n",
+                    f"{1 / period:g} Hz (`lockstep:=false`, `use_sim_time:=false`), the first second after the first "
+                    "state left out.\n",
                     md_table(header, rows, "lrrl"), "", *(f"- {v}" for v in verdict)])
     data["verdict"] = verdict
     md_path, json_path = write_outputs(args.out, "ros", md, data)
