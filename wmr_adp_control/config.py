@@ -7,6 +7,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
+from yaml import YAMLError
+
 from wmr_adp_control.baselines import BaselineGains
 from wmr_adp_control.controllers import METHODS, ControllerParams, ProbingParams
 from wmr_adp_control.critic import CriticParams
@@ -226,7 +228,7 @@ def apply_overrides(sections: Dict[str, Dict[str, Any]], overrides: Sequence[str
             raise ConfigError(f"--set {item!r}: unknown section {section!r} (one of {', '.join(SECTIONS)})")
         try:
             value = parse_yaml_value(text)
-        except yaml.YAMLError as exc:
+        except YAMLError as exc:
             raise ConfigError(f"--set {item!r}: malformed value: {exc}") from exc
         sections.setdefault(section, {})[name] = value
 

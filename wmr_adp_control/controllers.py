@@ -165,15 +165,13 @@ class DobAdpController:
         if params.method != self.params.method:
             raise ValueError("controller.method cannot change at run time")
         weights = list(self.critic.W)
-        sigma = list(self.observer.sigma)
-        initialised = self.observer.initialised
         self.params = params
         self.dt = 1.0 / params.rate_hz
         self.critic = Critic(params.critic)
         self.critic.reset(weights)
-        self.observer = DisturbanceObserver(params.observer_gain, params.tracking.lam)
-        self.observer.sigma[:] = sigma
-        self.observer.initialised = initialised
+        # The estimate and the step under way carry over; only the gains change.
+        self.observer.gain = params.observer_gain
+        self.observer.lam = params.tracking.lam
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:
         """Torques ``(tau_R, tau_L)`` [N m] for the measurement and reference at ``t`` [s]."""

@@ -1,13 +1,26 @@
 """Nonlinear disturbance observer of DESIGN 4 (W.-H. Chen 2004; paper eq. 26-31).
 
-With ``zeta(x) = l_d x2``::
+Continuous form, with ``zeta(x) = l_d x2``::
 
     d_hat     = sigma + l_d x2
     sigma_dot = -l_d (sigma + l_d x2) - l_d (K x2 - lambda K x1 + N tau)
 
-so ``(d - d_hat)_dot = -l_d (d - d_hat) + d_dot``. sigma is propagated exactly
-for inputs held over the control period (zero-order hold), so any ``l_d dt`` is
-stable; accuracy still wants ``l_d dt`` well below 1.
+Substituting ``x2_dot = K (x2 - lambda x1) + N tau + d`` gives
+``d_hat_dot = l_d (d - d_hat)``: the estimate is d passed through a first-order lag.
+
+Discretisation. Holding x over the control period in the sigma equation (while
+``zeta = l_d x2`` takes the new sample) biases ``d_hat`` by
+``(l_d dt / (1 - exp(-l_d dt)) - 1) x2_dot`` whenever x moves, 27 % of x2_dot at
+``l_d dt = 0.5``. So the lag is discretised in the ``d_hat`` form instead, exact
+for d constant over the period::
+
+    d_bar_k   = (x2_k+1 - x2_k) / dt - K (y_k + y_k+1) / 2 - N tau_k,   y = x2 - lambda x1
+    d_hat_k+1 = exp(-l_d dt) d_hat_k + (1 - exp(-l_d dt)) d_bar_k
+
+(the trapezoid on K y is the only approximation; ``sigma = d_hat - l_d x2`` is the
+same observer's internal state, kept for inspection). ``(d - d_hat)_dot = -l_d (d -
+d_hat) + d_dot`` then holds whatever the control does, so a constant d is
+estimated with time constant 1/l_d and ``|d - d_hat| <= sup|d_dot| / l_d``.
 """
 from __future__ import annotations
 
@@ -22,6 +35,9 @@ __all__ = ["DisturbanceObserver"]
 class DisturbanceObserver:
     """Estimator of the matched lumped disturbance d in the x2 equation.
 
+    Call :meth:`estimate` with each new state, then :meth:`propagate` with the
+    model and the torque applied until the next state.
+
     Parameters
     ----------
     gain : float
@@ -35,29 +51,43 @@ class DisturbanceObserver:
             raise ValueError(f"controller.observer.gain must be > 0, got {gain!r}")
         self.gain = float(gain)
         self.lam = float(lam)
+        self.d_hat = [0.0, 0.0]
         self.sigma = [0.0, 0.0]
         self.initialised = False
+        # What propagate() saw: x2, y = x2 - lambda x1, K, N tau, dt of the step under way.
+        self._pending = None
 
     def reset(self) -> None:
         """Forget the estimate; the next call starts from ``d_hat = 0``."""
         self.initialised = False
+        self._pending = None
 
     def estimate(self, x: Sequence[float]) -> Tuple[float, float]:
-        """``d_hat`` for the state ``x = [x1; x2]``; starts at zero on first use."""
-        ld = self.gain
+        """``d_hat`` for the new state ``x = [x1; x2]``; zero on first use."""
+        d = self.d_hat
         if not self.initialised:
-            self.sigma[0] = -ld * x[2]
-            self.sigma[1] = -ld * x[3]
+            d[0] = d[1] = 0.0
             self.initialised = True
-        return self.sigma[0] + ld * x[2], self.sigma[1] + ld * x[3]
+        elif self._pending is not None:
+            x2a_0, x2b_0, ya_0, yb_0, K, nta, ntb, dt = self._pending
+            x1a, x1b, x2a, x2b = x
+            ya, yb = x2a - self.lam * x1a, x2b - self.lam * x1b
+            sa, sb = 0.5 * (ya_0 + ya), 0.5 * (yb_0 + yb)
+            dbar_a = (x2a - x2a_0) / dt - (K[0] * sa + K[1] * sb) - nta
+            dbar_b = (x2b - x2b_0) / dt - (K[2] * sa + K[3] * sb) - ntb
+            decay = math.exp(-self.gain * dt)
+            d[0] = decay * d[0] + (1.0 - decay) * dbar_a
+            d[1] = decay * d[1] + (1.0 - decay) * dbar_b
+        self._pending = None
+        self.sigma[0] = d[0] - self.gain * x[2]
+        self.sigma[1] = d[1] - self.gain * x[3]
+        return d[0], d[1]
 
     def propagate(self, x: Sequence[float], K: Mat2, N: Mat2, tau: Sequence[float], dt: float) -> None:
-        """Advance sigma over ``dt`` [s] with ``x``, K, N and the applied ``tau`` held."""
-        ld, lam = self.gain, self.lam
+        """Record ``x``, K, N and the applied ``tau`` held over the next ``dt`` [s]."""
+        if not dt > 0.0:
+            raise ValueError("observer step dt must be > 0")
         x1a, x1b, x2a, x2b = x
-        ya, yb = x2a - lam * x1a, x2b - lam * x1b          # x2 - lambda x1
-        qa = ld * x2a + K[0] * ya + K[1] * yb + N[0] * tau[0] + N[1] * tau[1]
-        qb = ld * x2b + K[2] * ya + K[3] * yb + N[2] * tau[0] + N[3] * tau[1]
-        decay = math.exp(-ld * dt)
-        self.sigma[0] = decay * self.sigma[0] - (1.0 - decay) * qa
-        self.sigma[1] = decay * self.sigma[1] - (1.0 - decay) * qb
+        lam = self.lam
+        self._pending = (x2a, x2b, x2a - lam * x1a, x2b - lam * x1b, tuple(K),
+                         N[0] * tau[0] + N[1] * tau[1], N[2] * tau[0] + N[3] * tau[1], dt)
