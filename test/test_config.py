@@ -1,0 +1,187 @@
+"""Oracles for the scenario configuration (DESIGN 8: one ROS-style YAML per scenario).
+
+config/wmr.yaml loads into the documented defaults; every invalid configuration raises
+ConfigError whose message names the offending parameter; `--set section.key=value`
+overrides (config.apply_overrides / load_scenario(overrides=...)) take effect.
+"""
+
+import math
+import textwrap
+
+import pytest
+import yaml
+
+from wmr_adp_control.config import SECTIONS, apply_overrides, load_scenario
+from wmr_sim.paramspec import ConfigError, load_ros_yaml
+
+
+@pytest.fixture(scope='module')
+def default_yaml(source_root):
+    return str(source_root / 'config' / 'wmr.yaml')
+
+
+def test_default_scenario_loads(default_yaml):
+    sc = load_scenario(default_yaml)
+    rb = sc.plant.params.robot
+    assert (rb.m_G, rb.m_W, rb.I_G, rb.I_W, rb.I_D, rb.a, rb.b, rb.r) == (10.0, 2.0, 4.0, 0.1, 0.05, 0.2, 0.3, 0.15)
+    assert sc.plant.integration_rate_hz == 1000.0 and sc.plant.initial_pose == (0.0, -2.1, 0.0)
+    assert sc.plant.initial_state() == (0.0, -2.1, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert sc.plant.substeps(0.01) == 10
+    slip = sc.plant.params.slip
+    assert slip.patch_enabled and slip.patch_x == (1.0, 3.0) and slip.patch_y == (-1.0, 1.0)
+    assert (slip.patch_ratio, slip.patch_lateral_gain) == (0.3, 0.2)
+    assert slip.patch_active_from_s == -1.0e9 and isinstance(slip.patch_active_until_s, float)
+    dist = sc.plant.params.disturbance
+    assert dist.sine_amplitude == (1.0, -1.0) and dist.sine_frequency_hz == 0.2
+    tr = sc.trajectory.params
+    assert (tr.kind, tr.speed, tr.circle.radius) == ('circle', 0.5, 2.0)
+    assert tr.circle.start_angle == pytest.approx(-math.pi / 2)
+    cp = sc.controller.params
+    assert (cp.method, cp.rate_hz, cp.torque_limit, cp.observer_gain) == ('dob_adp', 100.0, 20.0, 50.0)
+    assert (cp.tracking.lookahead, cp.tracking.lam, cp.tracking.e1_min) == (0.2, 1.0, 0.05)
+    assert cp.tracking.nominal == rb
+    assert cp.critic.Q == (40.0, 0, 0, 0, 0, 40.0, 0, 0, 0, 0, 4.0, 0, 0, 0, 0, 4.0)
+    assert cp.critic.R == (1.0, 0.0, 0.0, 1.0) and cp.critic.update_law == 'concurrent'
+    assert cp.learn is True and cp.probing.amplitude == 0.0
+    assert (sc.simulation.duration_s, sc.simulation.eval_window_s) == (120.0, (60.0, 120.0))
+    assert set(sc.sections) == set(SECTIONS)
+
+
+def test_no_file_gives_the_defaults():
+    sc = load_scenario(None)
+    assert sc.controller.params.method == 'dob_adp' and sc.trajectory.params.kind == 'circle'
+    assert sc.plant.params.slip.patch_enabled is False
+
+
+@pytest.mark.parametrize('override, match', [
+    # unknown keys
+    ('controller.lookahed=0.3', r'controller\.lookahed: unknown parameter'),
+    ('plant.robot.mass=3.0', r'plant\.robot\.mass: unknown parameter'),
+    ('trajectory.circle.diameter=4.0', r'trajectory\.circle\.diameter'),
+    # wrong types
+    ('controller.lookahead=abc', r'controller\.lookahead: expected a number'),
+    ('controller.lookahead=true', r'controller\.lookahead: expected a number'),
+    ('plant.slip.patch.enabled=1', r'plant\.slip\.patch\.enabled: expected true or false'),
+    ('plant.disturbance.noise.components=2.5', r'plant\.disturbance\.noise\.components: expected an integer'),
+    ('controller.critic.Q=[1, 2, 3]', r'controller\.critic\.Q: expected 16 numbers'),
+    ('controller.critic.R=[1, 0, x, 1]', r'controller\.critic\.R: expected a list of numbers'),
+    ('controller.method=3', r'controller\.method: expected a string'),
+    ('controller.method=pid', r'controller\.method: must be one of'),
+    ('trajectory.type=spiral', r'trajectory\.type'),
+    # out of range / non-finite
+    ('controller.lookahead=-0.1', r'controller\.lookahead: .* out of range'),
+    ('plant.robot.m_G=0', r'plant\.robot\.m_G: .* out of range'),
+    ('controller.observer.gain=0', r'controller\.observer\.gain'),
+    ('controller.torque_limit=0', r'controller\.torque_limit'),
+    ('plant.slip.ratio=[0.5, 1.5]', r'plant\.slip\.ratio'),
+    ('controller.lambda=.nan', r'controller\.lambda: must be finite'),
+    ('plant.integration_rate_hz=.inf', r'plant\.integration_rate_hz: must be finite'),
+    # consistency
+    ('controller.e1_min=0.3', r'controller\.e1_min'),
+    ('controller.critic.Q=[40,0,0,0, 0,-40,0,0, 0,0,4,0, 0,0,0,4]', r'controller\.critic\.Q'),
+    ('controller.critic.Q=[40,1,0,0, 0,40,0,0, 0,0,4,0, 0,0,0,4]', r'controller\.critic\.Q'),
+    ('controller.critic.R=[1, 2, 2, 1]', r'controller\.critic\.R'),
+    ('plant.slip.ratio=[0.8, 0.8]', r'plant\.slip'),        # + patch ratio 0.3 > 1: beyond full slip
+    ('simulation.eval_window_s=[100.0, 50.0]', r'simulation\.eval_window_s'),
+    ('plant.wheel_joints=left_only', r'plant\.wheel_joints'),
+])
+def test_invalid_configuration_names_the_key(default_yaml, override, match):
+    with pytest.raises(ConfigError, match=match):
+        load_scenario(default_yaml, [override])
+
+
+def test_e1_min_may_equal_the_lookahead(default_yaml):
+    sc = load_scenario(default_yaml, ['controller.e1_min=0.2'])
+    assert sc.controller.params.tracking.e1_min == 0.2
+
+
+def write(tmp_path, text, name='scenario.yaml'):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return str(path)
+
+
+@pytest.mark.parametrize('text, match', [
+    ('controller:\n  ros__parameters:\n    lookahead: [0.2\n', 'malformed YAML'),
+    ('controller:\n  ros__parameters:\n\tlookahead: 0.2\n', 'malformed YAML'),
+    ('- just\n- a list\n', "expected sections"),
+    ('controller:\n  lookahead: 0.2\n', "section 'controller' must contain 'ros__parameters:'"),
+    ('controller:\n  ros__parameters: {lookahead: 0.2}\n  extra: 1\n', 'besides ros__parameters'),
+    ('planner:\n  ros__parameters: {a: 1}\n', 'unknown section'),
+    ('plant:\n  ros__parameters:\n    robot: {m_G: 10.0, mass: 3.0}\n', r'plant\.robot\.mass: unknown parameter'),
+    ('controller:\n  ros__parameters:\n    critic:\n      R: [1.0, 0.0, 0.0, -1.0]\n', r'controller\.critic\.R'),
+])
+def test_invalid_files(tmp_path, text, match):
+    with pytest.raises(ConfigError, match=match):
+        load_scenario(write(tmp_path, text))
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match='cannot read'):
+        load_scenario(str(tmp_path / 'nope.yaml'))
+
+
+def test_ros_builtin_keys_and_partial_files(tmp_path):
+    path = write(tmp_path, """
+        controller:
+          ros__parameters:
+            use_sim_time: true
+            lookahead: 0.3
+            critic:
+              R: [2.0, 0.0, 0.0, 2.0]
+        """)
+    sc = load_scenario(path)
+    assert sc.controller.params.tracking.lookahead == 0.3
+    assert sc.controller.params.critic.R == (2.0, 0.0, 0.0, 2.0)
+    assert load_ros_yaml(path) == {'controller': {'use_sim_time': True, 'lookahead': 0.3,
+                                                  'critic.R': [2.0, 0.0, 0.0, 2.0]}}
+
+
+def test_overrides_take_effect(default_yaml):
+    sc = load_scenario(default_yaml, [
+        'controller.method=adp', 'plant.robot.m_G=12', 'controller.critic.R=[2.0, 0.0, 0.0, 2.0]',
+        'plant.slip.patch.enabled=false', 'simulation.duration_s=5', 'trajectory.type=figure_eight',
+        'plant.slip.patch.active_until_s=1e9', 'controller.lambda=2.5'])
+    assert sc.controller.params.method == 'adp'
+    assert sc.plant.params.robot.m_G == 12.0 and isinstance(sc.plant.params.robot.m_G, float)
+    assert sc.controller.params.tracking.nominal.m_G == 10.0      # plant and model are separate
+    assert sc.controller.params.critic.R == (2.0, 0.0, 0.0, 2.0)
+    assert sc.plant.params.slip.patch_enabled is False
+    assert sc.simulation.duration_s == 5.0 and sc.trajectory.params.kind == 'figure_eight'
+    assert sc.plant.params.slip.patch_active_until_s == 1e9
+    assert sc.controller.params.tracking.lam == 2.5
+    assert sc.sections['controller']['method'] == 'adp'            # kept for reproduction
+
+
+def test_later_override_wins_and_apply_overrides_in_place():
+    sections = {'controller': {'lookahead': 0.2}}
+    apply_overrides(sections, ['controller.lookahead=0.3', 'controller.lookahead=0.4',
+                               'plant.payload.mass=2.0'])
+    assert sections == {'controller': {'lookahead': 0.4}, 'plant': {'payload.mass': 2.0}}
+
+
+@pytest.mark.parametrize('item, match', [
+    ('controller.lookahead', 'expected section.key=value'),
+    ('lookahead=0.2', 'expected section.key=value'),
+    ('controller.=0.2', 'expected section.key=value'),
+    ('planner.x=1', "unknown section 'planner'"),
+])
+def test_malformed_override(item, match):
+    with pytest.raises(ConfigError, match=match):
+        apply_overrides({}, [item])
+
+
+@pytest.mark.xfail(strict=True, raises=NameError,
+                   reason="config.apply_overrides catches yaml.YAMLError but config.py never imports "
+                          "yaml: a malformed --set value raises NameError instead of ConfigError")
+@pytest.mark.parametrize('item', ['controller.critic.Q=[1, 2', 'controller.method={a: [}'])
+def test_malformed_override_value_is_a_config_error(item):
+    with pytest.raises(ConfigError, match=r'--set .*malformed value'):
+        apply_overrides({}, [item])
+
+
+def test_malformed_override_value_is_refused_by_the_yaml_parser():
+    """The precondition of the test above: these values really are YAML errors."""
+    for text in ('[1, 2', '{a: [}'):
+        with pytest.raises(yaml.YAMLError):
+            yaml.safe_load(text)
