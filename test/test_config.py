@@ -24,9 +24,9 @@ def test_default_scenario_loads(default_yaml):
     sc = load_scenario(default_yaml)
     rb = sc.plant.params.robot
     assert (rb.m_G, rb.m_W, rb.I_G, rb.I_W, rb.I_D, rb.a, rb.b, rb.r) == (10.0, 2.0, 4.0, 0.1, 0.05, 0.2, 0.3, 0.15)
-    assert sc.plant.integration_rate_hz == 1000.0 and sc.plant.initial_pose == (0.0, -2.1, 0.0)
+    assert sc.plant.integration_rate_hz == 500.0 and sc.plant.initial_pose == (0.0, -2.1, 0.0)
     assert sc.plant.initial_state() == (0.0, -2.1, 0.0, 0.0, 0.0, 0.0, 0.0)
-    assert sc.plant.substeps(0.01) == 10
+    assert sc.plant.substeps(0.01) == 5
     slip = sc.plant.params.slip
     assert slip.patch_enabled and slip.patch_x == (1.0, 3.0) and slip.patch_y == (-1.0, 1.0)
     assert (slip.patch_ratio, slip.patch_lateral_gain) == (0.3, 0.2)
@@ -66,7 +66,7 @@ def test_no_file_gives_the_defaults():
     ('controller.critic.Q=[1, 2, 3]', r'controller\.critic\.Q: expected 16 numbers'),
     ('controller.critic.R=[1, 0, x, 1]', r'controller\.critic\.R: expected a list of numbers'),
     ('controller.method=3', r'controller\.method: expected a string'),
-    ('controller.method=pid', r'controller\.method: must be one of'),
+    ('controller.method=mpc', r'controller\.method: must be one of'),
     ('trajectory.type=spiral', r'trajectory\.type'),
     # out of range / non-finite
     ('controller.lookahead=-0.1', r'controller\.lookahead: .* out of range'),
@@ -171,9 +171,6 @@ def test_malformed_override(item, match):
         apply_overrides({}, [item])
 
 
-@pytest.mark.xfail(strict=True, raises=NameError,
-                   reason="config.apply_overrides catches yaml.YAMLError but config.py never imports "
-                          "yaml: a malformed --set value raises NameError instead of ConfigError")
 @pytest.mark.parametrize('item', ['controller.critic.Q=[1, 2', 'controller.method={a: [}'])
 def test_malformed_override_value_is_a_config_error(item):
     with pytest.raises(ConfigError, match=r'--set .*malformed value'):

@@ -144,24 +144,17 @@ def test_ramp_disturbance_steady_lag(ld):
     assert np.abs(errs[-50:] - lag).max() <= np.abs(RAMP).max() * DT
 
 
-_X_MOVES = ('The sigma update assumes x held over the period while zeta = l_d x2 uses the new '
-            'sample: d_hat is biased by (l_d dt / (1 - exp(-l_d dt)) - 1) x2_dot (0.27 x2_dot at '
-            'the default l_d dt = 0.5), so with the torque held the estimate of a constant d '
-            'settles 25-28 % high and the ramp lag is not c / l_d (DESIGN 4 error dynamics fail)')
-
-
-@pytest.mark.parametrize('ld', [5.0, pytest.param(50.0, marks=pytest.mark.xfail(strict=True, reason=_X_MOVES))])
+@pytest.mark.parametrize('ld', [5.0, 50.0])
 def test_constant_disturbance_is_estimated_whatever_the_torque(ld):
     """Torque held at zero, so x2 accelerates under d. DESIGN 4: (d - d_hat)' = -l_d (d - d_hat)
     for a constant d regardless of the control. Bound 5 % of |d| after 3 s: measured 2.4-2.6 %
-    at l_d = 5, 25-28 % at the default l_d = 50; a discretisation consistent for moving x
-    (d_hat_k+1 = e^-l dt d_hat_k + (1 - e^-l dt) (dx2/dt - K y_k - N tau_k)) gives < 0.01 %."""
+    at l_d = 5 and 25-28 % at l_d = 50 with the earlier held-x sigma step; the d_hat-form
+    discretisation of observer.py gives < 0.01 %."""
     ts, errs = run(ld, 0.25, 'zero', T=3.0)
     assert np.all(np.abs(errs[-1]) <= 0.05 * np.abs(D0))
 
 
-@pytest.mark.parametrize('ld', [pytest.param(5.0, marks=pytest.mark.xfail(strict=True, reason=_X_MOVES)),
-                                pytest.param(50.0, marks=pytest.mark.xfail(strict=True, reason=_X_MOVES))])
+@pytest.mark.parametrize('ld', [5.0, 50.0])
 def test_ramp_lag_does_not_depend_on_the_torque(ld):
     """Torque held at zero: the lag of a ramp must still be c / l_d (within c dt)."""
     ts, errs = run(ld, 0.25, 'zero', ramp=RAMP, T=3.0)
