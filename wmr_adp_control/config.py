@@ -74,6 +74,8 @@ CONTROLLER_SPECS = _prefixed("nominal", ROBOT_SPECS) + (
               -1e6, 1e6, length=10),
     ParamSpec("critic.weight_bound", 1.0e4, "projection radius of ||W||", 1e-6, 1e9),
     ParamSpec("critic.learn", True, "adapt the critic weights"),
+    ParamSpec("critic.safety_check_period_s", 0.1,
+              "period of the Lyapunov check that restores the last safe weights (0 = off) [s]", 0.0, 1e3),
     ParamSpec("critic.concurrent.samples", 32, "stored extrapolation states", 1, 100000),
     ParamSpec("critic.concurrent.samples_per_step", 2, "stored states visited per step", 1, 1000),
     ParamSpec("critic.concurrent.sample_scale", [0.1, 0.1, 0.1, 0.1],
@@ -194,7 +196,7 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
             observer_gain=v["observer.gain"], critic=critic,
             probing=ProbingParams(amplitude=v["probing.amplitude"], until_s=v["probing.until_s"],
                                   decay_s=v["probing.decay_s"]),
-            learn=v["critic.learn"],
+            learn=v["critic.learn"], safety_check_period_s=v["critic.safety_check_period_s"],
             baseline=BaselineGains(
                 pid_kp=v["baseline.pid.kp"], pid_ki=v["baseline.pid.ki"], pid_kd=v["baseline.pid.kd"],
                 bs_kx=v["baseline.backstepping.kx"], bs_ky=v["baseline.backstepping.ky"],

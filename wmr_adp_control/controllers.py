@@ -79,6 +79,8 @@ class ControllerParams:
     probing : ProbingParams
     learn : bool
         Whether the critic weights adapt.
+    safety_check_period_s : float
+        Period of the critic's Lyapunov check (0 disables it).
     """
 
     method: str = "dob_adp"
@@ -90,6 +92,7 @@ class ControllerParams:
     probing: ProbingParams = field(default_factory=ProbingParams)
     learn: bool = True
     baseline: "BaselineGains" = None  # type: ignore[assignment]
+    safety_check_period_s: float = 0.1
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -110,7 +113,8 @@ class ControllerStatus:
     """What the last step saw and did (for diagnostics and logs); updated in place."""
 
     __slots__ = ("x", "d_hat", "u_op", "tau", "saturated", "e1_clamped", "rejected",
-                 "nonfinite", "steps", "e1", "e2", "heading_error")
+                 "nonfinite", "steps", "e1", "e2", "heading_error", "unsafe_events",
+                 "closed_loop_margin")
 
     def __init__(self) -> None:
         self.x = (0.0, 0.0, 0.0, 0.0)
@@ -125,6 +129,8 @@ class ControllerStatus:
         self.e1 = 0.0
         self.e2 = 0.0
         self.heading_error = 0.0
+        self.unsafe_events = 0       # Lyapunov-check failures of the critic (weights restored)
+        self.closed_loop_margin = 0.0
 
 
 def _finite(values: Sequence[float]) -> bool:
@@ -155,10 +161,41 @@ class DobAdpController:
         self.observer = DisturbanceObserver(params.observer_gain, params.tracking.lam)
         self.use_observer = use_observer
         self.status = ControllerStatus()
+        self._check_every = (max(1, int(round(params.safety_check_period_s * params.rate_hz)))
+                             if params.safety_check_period_s > 0.0 else 0)
+        self._safe_weights = list(self.critic.W)
 
     def reset(self) -> None:
         """Restart the observer (e.g. after a data gap); the critic keeps its weights."""
         self.observer.reset()
+
+    # Growth rate [1/s] beyond the open loop's that marks a diverged critic. The stochastic
+    # value iteration passes through mildly unstable weights in its first steps from zero
+    # (measured: +0.07 /s at 0.1 s); a diverged one gives +50 /s and more.
+    UNSAFE_MARGIN = 0.5
+
+    def _supervise(self, A, N) -> None:
+        """Lyapunov check (DESIGN 5) of the critic.
+
+        Unsafe: the greedy policy destabilises the nominal model at the current operating
+        point (more than no control would), or the weights sit on the projection bound. Then the last safe weights are
+        restored and the learning rates halved (an event counted in
+        ``status.unsafe_events``). Safe: stable with margin and P > 0, so that
+        ``V = x^T P x`` is a Lyapunov function of the policy; such weights become the new
+        fallback. The transient from zero weights (marginal) is neither.
+        """
+        st = self.status
+        critic = self.critic
+        margin, open_loop, p_min = critic.closed_loop_margin(A, N)
+        st.closed_loop_margin = margin
+        norm = math.sqrt(sum(w * w for w in critic.W))
+        if (margin > max(open_loop, 0.0) + self.UNSAFE_MARGIN
+                or norm >= 0.999 * critic.params.weight_bound):
+            st.unsafe_events += 1
+            critic.reset(self._safe_weights)
+            critic.rate_scale *= 0.5
+        elif margin < -self.UNSAFE_MARGIN and p_min > 0.0:
+            self._safe_weights[:] = critic.W
 
     def set_params(self, params: ControllerParams) -> None:
         """Apply new gains at run time, keeping the learned weights and the observer state."""
@@ -189,6 +226,8 @@ class DobAdpController:
         x = ts.x
         N, Ni = mt.N, mt.N_inv
         A = tracking_drift(mt.K, tp.lam)
+        if self._check_every and st.steps % self._check_every == 0:
+            self._supervise(A, N)
         u1, u2 = self.critic.step(x, A, N, self.dt, learn=p.learn)
         if self.use_observer:
             d1, d2 = self.observer.estimate(x)

@@ -168,6 +168,8 @@ class Critic:
                            if params.update_law == "concurrent" else ())
         self.last_residual = 0.0
         self.updates = 0
+        # Multiplies every learning rate; the safety supervisor halves it after an unsafe event.
+        self.rate_scale = 1.0
 
     def reset(self, weights: Sequence[float] | None = None) -> None:
         """Set the weights (default: the initial weights)."""
@@ -212,6 +214,27 @@ class Critic:
                 dW[i] += ke * g[i]
             j = (j + 1) % n
         self._next_sample = j
+
+    def closed_loop_margin(self, A: Sequence[float], N: Sequence[float]) -> Tuple[float, float, float]:
+        """Lyapunov check of the current weights at the current operating point.
+
+        Returns ``(max Re eig(A - B R^-1 B^T P), max Re eig(A), min eig(P))`` with
+        B = [0; N]: the greedy policy must not destabilise the nominal tracking model beyond
+        what no control does, and ``V = x^T P x`` is a Lyapunov function of it only if
+        P > 0. Uses numpy: call it every so often, not every step.
+        """
+        import numpy as np
+
+        open_loop = float(np.max(np.linalg.eigvals(np.asarray(A, float).reshape(4, 4)).real))
+        if not all(math.isfinite(w) for w in self.W):
+            return math.inf, open_loop, -math.inf
+        P = weights_to_matrix(self.W)
+        B = np.zeros((4, 2))
+        B[2:, :] = np.asarray(N, float).reshape(2, 2)
+        Rinv = np.asarray(self._Rinv).reshape(2, 2)
+        Acl = np.asarray(A, float).reshape(4, 4) - B @ Rinv @ B.T @ P
+        return (float(np.max(np.linalg.eigvals(Acl).real)), open_loop,
+                float(np.linalg.eigvalsh(P).min()))
 
     # -- closed-form pieces ------------------------------------------------------------------
     def grad_value(self, x: Sequence[float]) -> Tuple[float, float, float, float]:
@@ -318,8 +341,9 @@ class Critic:
         if p.update_law == "concurrent":
             self._extrapolate(A, N, dW)
         W = self.W
+        h = dt * self.rate_scale
         for i in range(10):
-            W[i] += dt * dW[i]
+            W[i] += h * dW[i]
         norm = math.sqrt(sum(w * w for w in W))
         if norm > p.weight_bound:   # projection onto the ball ||W|| <= bound
             k = p.weight_bound / norm
