@@ -202,10 +202,14 @@ class DobAdpController:
         if params.method != self.params.method:
             raise ValueError("controller.method cannot change at run time")
         weights = list(self.critic.W)
+        rate_scale = self.critic.rate_scale
         self.params = params
         self.dt = 1.0 / params.rate_hz
         self.critic = Critic(params.critic)
         self.critic.reset(weights)
+        self.critic.rate_scale = rate_scale
+        self._check_every = (max(1, int(round(params.safety_check_period_s * params.rate_hz)))
+                             if params.safety_check_period_s > 0.0 else 0)
         # The estimate and the step under way carry over; only the gains change.
         self.observer.gain = params.observer_gain
         self.observer.lam = params.tracking.lam
