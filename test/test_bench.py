@@ -26,14 +26,19 @@ def _close(a, b, tol=1e-12):
     return float(np.max(np.abs(a - b) / np.maximum(1.0, np.abs(b))))
 
 
-@pytest.fixture(scope='module', params=['concurrent', 'gradient'])
+# (case, overrides): the default concurrent law; the gradient law; and a cost (R = 0.1 I) under
+# which the concurrent law runs unstable at alpha 4, so the safety supervisor restores weights.
+CASES = {
+    'concurrent': ['controller.critic.update_law=concurrent'],
+    'gradient': ['controller.critic.update_law=gradient', GRADIENT_START],
+    'supervised': ['controller.critic.update_law=concurrent', 'controller.critic.R=[0.1, 0, 0, 0.1]'],
+}
+
+
+@pytest.fixture(scope='module', params=sorted(CASES))
 def replay(request):
-    law = request.param
-    overrides = [f'controller.critic.update_law={law}']
-    if law == 'gradient':
-        overrides.append(GRADIENT_START)
-    rep = bench.record_replay(SCENARIO, 4.0, overrides)
-    return law, rep
+    rep = bench.record_replay(SCENARIO, 4.0, CASES[request.param])
+    return request.param, rep
 
 
 def test_basis_jacobian_is_the_derivative_of_the_basis():
@@ -45,9 +50,8 @@ def test_basis_jacobian_is_the_derivative_of_the_basis():
 
 
 def test_numpy_reference_matches_the_controller(replay):
-    law, rep = replay
+    case, rep = replay
     cp = rep['scenario'].controller.params
-    assert cp.critic.update_law == law
     fast, ref = make_controller(cp), NumpyDobAdp(cp)
     rows = rep['rows']
     assert len(rows) >= 300
@@ -62,6 +66,9 @@ def test_numpy_reference_matches_the_controller(replay):
         worst['d_hat'] = max(worst['d_hat'], _close(fast.status.d_hat, ref.d_hat))
         moved = max(moved, float(np.max(np.abs(ref.W - W0))))
     assert all(v <= 1e-12 for v in worst.values()), worst
+    assert fast.status.unsafe_events == ref.unsafe_events
+    if case == 'supervised':
+        assert ref.unsafe_events > 0 and ref.rate_scale < 1.0
     # The comparison means something: the weights learned and the observer saw a disturbance.
     assert moved > 0.01
     assert np.max(np.abs(ref.d_hat)) > 1e-3

@@ -12,7 +12,9 @@ least-squares Gamma of the concurrent law. It is deliberately *not* optimised:
   production modules;
 - it is the baseline of ``bench compute`` (how much the scalar code gains).
 
-No ROS import. Only the ``dob_adp`` method (observer on, no oracle) is modelled.
+No ROS import. Only the ``dob_adp`` method (observer on, no oracle) is modelled, with
+the observer's d_hat-form discretisation and the critic's Lyapunov safety supervisor
+(restore the last safe weights and halve the learning rates) as in the controller.
 """
 from __future__ import annotations
 
@@ -68,8 +70,15 @@ class NumpyDobAdp:
         self.R = np.array(cp.R, dtype=float).reshape(2, 2)
         self.W = np.array(cp.initial_weights, dtype=float)
         self.ld = params.observer_gain
-        self.sigma = np.zeros(2)
+        self.d_hat_state = np.zeros(2)
         self.initialised = False
+        self.pending = None            # (x2, y = x2 - lambda x1, K, N tau, dt) of the step under way
+        self.rate_scale = 1.0
+        self.safe_W = self.W.copy()
+        self.check_every = (max(1, int(round(params.safety_check_period_s * params.rate_hz)))
+                            if params.safety_check_period_s > 0.0 else 0)
+        self.steps = 0
+        self.unsafe_events = 0
         # Stored states of the concurrent law: drawn exactly as the critic draws them.
         rng = random.Random(cp.seed)
         self.samples = [np.array([rng.uniform(-s, s) for s in cp.sample_scale])
@@ -145,7 +154,7 @@ class NumpyDobAdp:
                 _, _, e_cj = self.residual(xj, A, g_u)
                 W_dot = W_dot + cp.alpha_cl * (n / m) * (self.Gamma @ basis(xj)) * e_cj
                 self.next_sample = (self.next_sample + 1) % n
-        W = self.W + self.dt * W_dot
+        W = self.W + self.dt * self.rate_scale * W_dot
         norm = np.linalg.norm(W)
         if norm > cp.weight_bound:
             W = W * (cp.weight_bound / norm)
@@ -162,35 +171,68 @@ class NumpyDobAdp:
         return p.amplitude * math.exp(-t / p.decay_s) * np.array(
             [np.sum(np.sin(ph + k)), np.sum(np.sin(1.3 * ph + 2.0 * k))])
 
+    def supervise(self, A: np.ndarray, g_u: np.ndarray) -> None:
+        """Lyapunov check: greedy closed loop A - g_u R^-1 g_u^T P against the open loop A."""
+        P = np.zeros((4, 4))
+        for w, (i, j) in zip(self.W, PAIRS):
+            P[i, j] += 0.5 * w
+            P[j, i] += 0.5 * w
+        A_cl = A - g_u @ np.linalg.inv(self.R) @ g_u.T @ P
+        margin = np.max(np.linalg.eigvals(A_cl).real)
+        open_loop = np.max(np.linalg.eigvals(A).real)
+        if (margin > max(open_loop, 0.0) + 0.5
+                or np.linalg.norm(self.W) >= 0.999 * self.params.critic.weight_bound):
+            self.unsafe_events += 1
+            self.W = self.safe_W.copy()
+            self.rate_scale *= 0.5
+        elif margin < -0.5 and np.linalg.eigvalsh(P).min() > 0.0:
+            self.safe_W = self.W.copy()
+
+    def observe(self, x: np.ndarray) -> np.ndarray:
+        """d_hat at the new state: d_bar over the last period through the exact first-order lag."""
+        if not self.initialised:
+            self.d_hat_state = np.zeros(2)
+            self.initialised = True
+        elif self.pending is not None:
+            x2_0, y_0, K, Ntau, dt = self.pending
+            x2 = x[2:]
+            y = x2 - self.lam * x[:2]
+            d_bar = (x2 - x2_0) / dt - K @ (y_0 + y) / 2.0 - Ntau
+            decay = math.exp(-self.ld * dt)
+            self.d_hat_state = decay * self.d_hat_state + (1.0 - decay) * d_bar
+        self.pending = None
+        return self.d_hat_state
+
+    def reset_observer(self) -> None:
+        self.initialised = False
+        self.pending = None
+
     def step(self, t: float, meas, ref) -> Tuple[float, float]:
         """Torques (tau_R, tau_L) [N m]; zero torque and an observer reset on non-finite values."""
+        self.steps += 1
         if not (np.all(np.isfinite(meas)) and np.all(np.isfinite(ref)) and math.isfinite(t)):
             self.rejected += 1
-            self.initialised = False
+            self.reset_observer()
             self.tau = np.zeros(2)
             return 0.0, 0.0
-        lam, ld = self.lam, self.ld
+        lam = self.lam
         e, x = self.tracking_state(meas, ref)
         N, N_inv, K = self.model(e, meas.omega)
         I2, Z2 = np.eye(2), np.zeros((2, 2))
         A = np.block([[-lam * I2, I2], [-lam * K, K]])      # f(x) = A x
         g_u = np.vstack([Z2, N])
+        if self.check_every and self.steps % self.check_every == 0:
+            self.supervise(A, g_u)
         u = self.critic_step(x, A, g_u)
-        x1, x2 = x[:2], x[2:]
-        if not self.initialised:                             # d_hat starts at zero
-            self.sigma = -ld * x2
-            self.initialised = True
-        d_hat = self.sigma + ld * x2
+        d_hat = self.observe(x)
         tau = u - N_inv @ d_hat + self.probing(t)
         if not np.all(np.isfinite(tau)):
             self.nonfinite += 1
-            self.initialised = False
+            self.reset_observer()
             self.tau = np.zeros(2)
             return 0.0, 0.0
         lim = self.params.torque_limit
         tau = np.clip(tau, -lim, lim)
-        # sigma_dot = -l_d sigma - l_d (l_d x2 + K (x2 - lam x1) + N tau), exact over dt (ZOH)
-        decay = math.exp(-ld * self.dt)
-        self.sigma = decay * self.sigma - (1.0 - decay) * (ld * x2 + K @ (x2 - lam * x1) + N @ tau)
-        self.x, self.d_hat, self.u_op, self.tau = x, d_hat, u, tau
+        self.pending = (x[2:].copy(), x[2:] - lam * x[:2], K, N @ tau, self.dt)
+        self.x, self.d_hat, self.u_op, self.tau = x, d_hat.copy(), u, tau
         return float(tau[0]), float(tau[1])
