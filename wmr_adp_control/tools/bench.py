@@ -482,10 +482,20 @@ def compute(args, argv=None) -> Dict[str, Any]:
     prog.close()
     overhead_ns = _timer_overhead()
     results = {}
+    split_rows = []
     for key, label, ctrl, _ in entries:
         st = percentiles([v / 1000.0 for v in samples[key]])
         st.update(label=label, steps=len(samples[key]), steps_per_s=1e6 / st["mean"] if st["mean"] else None,
                   cpu_mean=cpu_ns[key] / 1000.0 / len(samples[key]))
+        every = getattr(ctrl, "_check_every", 0) or 0
+        if every:   # the critic's Lyapunov check runs on step numbers divisible by `every`
+            checked = [v / 1000.0 for i, v in enumerate(samples[key]) if (warm + i + 1) % every == 0]
+            other = [v / 1000.0 for i, v in enumerate(samples[key]) if (warm + i + 1) % every != 0]
+            st["safety_check_every"] = every
+            st["with_safety_check"] = percentiles(checked) if checked else None
+            st["without_safety_check"] = percentiles(other) if other else None
+            if key == "dob_adp" and checked and other:
+                split_rows.append((label, every, st["without_safety_check"], st["with_safety_check"]))
         results[key] = st
     law = cp.critic.update_law
     ratio = {law: results["numpy_reference"]["p50"] / results["dob_adp"]["p50"],
@@ -502,6 +512,15 @@ def compute(args, argv=None) -> Dict[str, Any]:
     trows = [[results[k]["label"], f"{results[k]['p50']:.1f}", f"{results[k]['p90']:.1f}",
               f"{results[k]['p99']:.1f}", f"{results[k]['mean']:.1f}", f"{results[k]['max']:.0f}",
               f"{results[k]['cpu_mean']:.1f}", f"{results[k]['steps_per_s']:.0f}"] for k, *_ in entries]
+    for label, every, other, checked in split_rows:
+        trows.append([f"{label}: the {every - 1} of {every} steps without the Lyapunov check",
+                      f"{other['p50']:.1f}", f"{other['p90']:.1f}", f"{other['p99']:.1f}", f"{other['mean']:.1f}",
+                      f"{other['max']:.0f}", "", ""])
+        trows.append([f"{label}: the 1 of {every} steps with the Lyapunov check (numpy eig)",
+                      f"{checked['p50']:.1f}", f"{checked['p90']:.1f}", f"{checked['p99']:.1f}",
+                      f"{checked['mean']:.1f}", f"{checked['max']:.0f}", "", ""])
+        verdict.append(f"DOB+ADP ({law}) without / with the critic's Lyapunov check: p50 {other['p50']:.1f} / "
+                       f"{checked['p50']:.1f} us (the check runs every {every} steps, so it sets the p90 and p99)")
     cmd = _command(argv)
     note = (f"`ctrl.step(t, meas, ref)` timed with `time.perf_counter_ns` in-process, {args.steps} steps per "
             f"controller in {rounds} interleaved rounds after {warm} warm-up steps, along the inputs of a "
