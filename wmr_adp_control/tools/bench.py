@@ -887,7 +887,7 @@ def _executables() -> Tuple[Optional[Dict[str, str]], str]:
     return exes, ""
 
 
-def _probe_main(duration: float, wall_limit: float) -> int:
+def _probe_main(duration: float, wall_limit: float, reliable: bool = False) -> int:
     """Observer of the graph; prints one JSON line of what it saw.
 
     Records, from the middleware's message info (system clock, ns, the same on one host), the
@@ -908,7 +908,10 @@ def _probe_main(duration: float, wall_limit: float) -> int:
     odom: List[Tuple[int, int, float]] = []
     cmds: List[Tuple[int, int]] = []
     clock: List[Tuple[int, int, float]] = []
-    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)  # matches either publisher
+    # Reliable in lockstep (every sample counts; the graph's publishers are reliable there), best
+    # effort in real time (matches either kind of publisher).
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE if reliable
+                     else ReliabilityPolicy.BEST_EFFORT)
 
     def on_odom(m, info):
         odom.append((info["source_timestamp"], info["received_timestamp"],
@@ -1058,14 +1061,14 @@ def ros(args, argv=None) -> Dict[str, Any]:
 
 
 def _run_graph(exes: Dict[str, str], config: str, env: Dict[str, str], extra: Sequence[str],
-               duration: float, wall_limit: float, log_dir: str, tag: str) -> Dict[str, Any]:
+               duration: float, wall_limit: float, log_dir: str, tag: str, reliable: bool) -> Dict[str, Any]:
     """Start the probe, then plant, trajectory and controller; return the probe's records."""
     import subprocess
 
     me = [sys.executable, "-m", "wmr_adp_control.tools.bench"]
     with _Procs() as procs:
-        probe = procs.start(me + ["_probe", "--duration", str(duration), "--wall-limit", str(wall_limit)],
-                            env, stdout=subprocess.PIPE, text=True)
+        probe = procs.start(me + ["_probe", "--duration", str(duration), "--wall-limit", str(wall_limit)]
+                            + (["--reliable"] if reliable else []), env, stdout=subprocess.PIPE, text=True)
         time.sleep(1.0)    # the probe subscribes before the plant publishes step 0
         for name in ("trajectory", "controller", "plant"):
             log = open(os.path.join(log_dir, f"{tag}_{name}.log"), "w", encoding="utf-8")
@@ -1089,12 +1092,18 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
     print(f"bench ros: ping-pong ({args.pings} round trips) ...", file=sys.stderr, flush=True)
     pp = ping_pong(args.pings, env)
     print(f"bench ros: lockstep graph, {args.duration:g} simulated s ...", file=sys.stderr, flush=True)
-    rec = _run_graph(exes, config, env, [], args.duration, args.duration * 20 + 60, log_dir, "lockstep")
+    rec = _run_graph(exes, config, env, [], args.duration, args.duration * 20 + 60, log_dir, "lockstep",
+                     reliable=True)
     lock = lockstep_statistics(rec["odom"], rec["commands"], rec["clock"], period)
+    try:   # the plant logs each step it had to take without a command (throttled: a lower bound)
+        with open(os.path.join(log_dir, "lockstep_plant.log"), encoding="utf-8", errors="replace") as fh:
+            lock["plant_timeout_warnings"] = sum(1 for ln in fh if "no command for t" in ln)
+    except OSError:
+        lock["plant_timeout_warnings"] = None
     print(f"bench ros: real-time graph at 100 Hz, {args.realtime_duration:g} s ...", file=sys.stderr, flush=True)
     rt_extra = ["-p", "lockstep:=false", "-p", "use_sim_time:=false"]
     rec = _run_graph(exes, config, env, rt_extra, args.realtime_duration + 1.0, args.realtime_duration + 60,
-                     log_dir, "realtime")
+                     log_dir, "realtime", reliable=False)
     rt = realtime_statistics(rec["odom"], rec["commands"], period, skip_s=1.0)
     data.update(config=config, ping_pong=pp, lockstep=lock, realtime=rt)
 
@@ -1109,7 +1118,8 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
         ["bare rclpy ping-pong (2 processes): publish -> echo received", p(ppr, "p50"), p(ppr, "p99"),
          f"{pp.get('round_trips_per_s') or 0:.0f} round trips/s, {pp.get('round_trips', 0)} round trips"],
         ["lockstep: state published -> command received", p(lr, "p50"), p(lr, "p99"),
-         f"{lock.get('states', 0)} steps, {lock.get('states_without_command', '–')} without command"],
+         f"{lock.get('states', 0)} states seen; {lock.get('states_without_command', '–')} without a command seen "
+         f"by the probe (plant timeout warnings: {lock.get('plant_timeout_warnings', '–')})"],
         ["lockstep: state published -> command published", p(lt, "p50"), p(lt, "p99"),
          "trajectory hop + controller step + publishes"],
         ["lockstep: one step (state to next state)", p(ls, "p50"), p(ls, "p99"),
@@ -1131,7 +1141,9 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
                     f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, ROS_AUTOMATIC_DISCOVERY_RANGE="
                     f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE']}. A probe process subscribes `odom`, the command and "
                     "`/clock` and keeps the middleware's source (publish) and reception timestamps, so its own "
-                    "callback delays do not enter the figures. Lockstep run: "
+                    "callback delays do not enter the figures (on a busy machine it can still miss samples "
+                    "a reliable writer drops from its history before the probe acknowledges them; pairs it "
+                    "did not see are left out). Lockstep run: "
                     f"{args.duration:g} simulated s; real-time run: plant and controller timers at "
                     f"{1 / period:g} Hz (`lockstep:=false`, `use_sim_time:=false`), the first second after the first "
                     "state left out.\n",
@@ -1189,6 +1201,7 @@ def _parser() -> argparse.ArgumentParser:
     pr = sub.add_parser("_probe", help=argparse.SUPPRESS)
     pr.add_argument("--duration", type=float, default=30.0)
     pr.add_argument("--wall-limit", type=float, default=600.0)
+    pr.add_argument("--reliable", action="store_true")
     return ap
 
 
@@ -1201,7 +1214,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     if command == "_ping":
         return _ping_main(args.count, args.warmup, args.timeout)
     if command == "_probe":
-        return _probe_main(args.duration, args.wall_limit)
+        return _probe_main(args.duration, args.wall_limit, args.reliable)
     try:
         if command == "all":
             for name in ("compute", "sim", "accuracy", "ros"):
