@@ -123,7 +123,9 @@ class ControllerNode(Node):
 
         self._cmd_msg = self._e_msg = self._d_msg = self._w_msg = None   # refilled in place
         quiet = quiet_publisher()
-        self._cmd_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, RELIABLE, **quiet)
+        # Lockstep: a deep history for recorders (as the plant's state topics).
+        self._cmd_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC,
+                                              RECORDED if cfg.lockstep else RELIABLE, **quiet)
         self._w_pub = self.create_publisher(Float64MultiArray, "~/critic_weights", RECORDED,
                                             **quiet)
         self._d_pub = self.create_publisher(Float64MultiArray, "~/disturbance_estimate",

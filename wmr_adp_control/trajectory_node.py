@@ -33,7 +33,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from wmr_adp_control import ros_adapters as ra
 from wmr_adp_control.config import TRAJECTORY_SPECS, trajectory_config
 from wmr_adp_control.trajectories import reference
-from wmr_sim.ros_common import LATCHED, RELIABLE, quiet_publisher, run_node, subscription_events
+from wmr_sim.ros_common import (LATCHED, RECORDED, RELIABLE, quiet_publisher, run_node,
+                                subscription_events)
 from wmr_sim.ros_params import declare_and_build
 
 __all__ = ["TrajectoryNode", "main"]
@@ -55,10 +56,12 @@ class TrajectoryNode(Node):
         self._start_ns: Optional[int] = None
         self.published = 0
         self._msg = None     # refilled in place
-        self._pub = self.create_publisher(MultiDOFJointTrajectory, "reference", RELIABLE,
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        # Following /clock (lockstep): a deep history for recorders, as the plant's topics.
+        self._pub = self.create_publisher(MultiDOFJointTrajectory, "reference",
+                                          RECORDED if self._sim_time else RELIABLE,
                                           **quiet_publisher())
         self._path_pub = self.create_publisher(Path, "reference_path", LATCHED)
-        self._sim_time = bool(self.get_parameter("use_sim_time").value)
         if self._sim_time:
             # Reliable and ordered: in lockstep a lost clock tick would cost the step.
             self._clock_sub = self.create_subscription(ClockMsg, "/clock", self._on_clock,

@@ -73,8 +73,11 @@ class PlantNode(Node):
         self._clock_msg = ClockMsg()
 
         quiet = quiet_publisher()
-        self._odom_pub = self.create_publisher(Odometry, "odom", RELIABLE, **quiet)
-        self._js_pub = self.create_publisher(JointState, "joint_states", RELIABLE, **quiet)
+        # Lockstep: every sample is part of the run; a deep history lets a recorder that
+        # falls behind catch up (the loop itself never has more than one step in flight).
+        state_qos = RECORDED if cfg.lockstep else RELIABLE
+        self._odom_pub = self.create_publisher(Odometry, "odom", state_qos, **quiet)
+        self._js_pub = self.create_publisher(JointState, "joint_states", state_qos, **quiet)
         self._gt_pub = self.create_publisher(Float64MultiArray, "~/ground_truth", RECORDED,
                                              **quiet)
         # A lockstep command must never be lost (commands carry no stamp): reliable.
@@ -86,7 +89,7 @@ class PlantNode(Node):
         if cfg.lockstep:
             self._period = cfg.control_period_s
             self._sub = cfg.substeps(self._period)
-            self._clock_pub = self.create_publisher(ClockMsg, "/clock", RELIABLE, **quiet)
+            self._clock_pub = self.create_publisher(ClockMsg, "/clock", RECORDED, **quiet)
             self._timeout_timer = self.create_timer(
                 cfg.lockstep_timeout_s, self._on_timeout, clock=self._steady, autostart=False)
             self._startup_timer = self.create_timer(
