@@ -123,13 +123,19 @@ class Probe:
         self.executor.add_node(self.node)
 
     def subscribe(self, msg_type, topic: str, convert: Callable = lambda m: m, depth: int = 10000,
-                  reliable: bool = True):
-        """``(list, subscription)``: every message (converted) with its arrival time."""
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+                  reliable: bool = True, transient_local: bool = False):
+        """``(list, subscription)``: every message (converted) with its arrival time.
+
+        ``transient_local``: also the publisher's history from before the match (the
+        evaluation streams keep 1000 samples for late joiners).
+        """
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
         qos = QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.RELIABLE if reliable
-                         else ReliabilityPolicy.BEST_EFFORT)
+                         else ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local
+                         else DurabilityPolicy.VOLATILE)
         got: list = []
         sub = self.node.create_subscription(
             msg_type, topic, lambda m: got.append((time.monotonic(), convert(m))), qos)

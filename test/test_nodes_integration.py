@@ -81,8 +81,11 @@ def test_lockstep_graph_reproduces_offline_run(launcher, probe, config_file, rec
     from wmr_adp_control.config import load_scenario
     from wmr_adp_control.interfaces import GROUND_TRUTH_FIELDS, TRACKING_ERROR_FIELDS
 
-    gt, gt_sub = probe.subscribe(Float64MultiArray, "/plant/ground_truth", _data)
-    te, _ = probe.subscribe(Float64MultiArray, "/controller/tracking_error", _data)
+    # Transient local: the evaluation streams keep their start for a probe that matches late.
+    gt, gt_sub = probe.subscribe(Float64MultiArray, "/plant/ground_truth", _data,
+                                 transient_local=True)
+    te, _ = probe.subscribe(Float64MultiArray, "/controller/tracking_error", _data,
+                            transient_local=True)
     cmds, _ = probe.subscribe(Float64MultiArray, "/wheel_effort_controller/commands", _data)
     plant = launcher.start("plant", *_params(config_file))
     traj = launcher.start("trajectory", *_params(config_file))
@@ -94,8 +97,10 @@ def test_lockstep_graph_reproduces_offline_run(launcher, probe, config_file, rec
     assert probe.spin_until(lambda: bool(gt) and gt[-1][1][0] >= last_t, 120.0), \
         f"lockstep run did not reach t = {DURATION} s:\n{plant.output()[-2000:]}"
     assert probe.spin_until(lambda: bool(te) and te[-1][1][0] >= last_t, 10.0)
-    wall = gt[-1][0] - gt[0][0]
-    sim = gt[-1][1][0] - gt[0][1][0]
+    # Real-time factor over the last 5 s (rows that arrived live, not in the late-join burst).
+    live = [(a, r[0]) for a, r in gt if r[0] >= DURATION - 5.0]
+    wall = live[-1][0] - live[0][0]
+    sim = live[-1][1] - live[0][1]
     rtf = sim / wall
     record_property("lockstep_real_time_factor", rtf)
     print(f"\nlockstep: {sim:.2f} s simulated in {wall:.2f} s wall: {rtf:.1f}x real time")
@@ -120,13 +125,10 @@ def test_lockstep_graph_reproduces_offline_run(launcher, probe, config_file, rec
     e = {name: i for i, name in enumerate(TRACKING_ERROR_FIELDS)}
     te_rows = {round(r[e["t"]], 6): r for _, r in te}
     sel = (offline[:, f["t"]] >= WINDOW[0] - 1e-9) & (offline[:, f["t"]] <= WINDOW[1])
-    # The probe may match the controller's topic a little after the loop started: every
-    # step of the window must be there, except (at worst) a few at its very start.
-    have = np.array([round(t, 6) in te_rows for t in offline[:, f["t"]]])
-    sel &= have
-    assert sel.sum() >= 0.95 * len(np.nonzero((offline[:, f["t"]] >= WINDOW[0] - 1e-9))[0]), \
-        f"tracking_error: {len(te_rows)} samples from t = {min(te_rows, default=None)}"
     ts = offline[sel, f["t"]]
+    lost = [t for t in ts if round(t, 6) not in te_rows]
+    assert not lost, (f"tracking_error missing at {len(lost)} steps of the window, first "
+                      f"{lost[:3]}; {len(te_rows)} samples from t = {min(te_rows, default=None)}")
     cp_graph = np.array([math.hypot(te_rows[round(t, 6)][e["x1_1"]],
                                     te_rows[round(t, 6)][e["x1_2"]]) for t in ts])
     cp_off = np.hypot(offline[sel, f["x1_1"]], offline[sel, f["x1_2"]])
@@ -161,8 +163,10 @@ def test_plant_applies_zero_torque_when_the_controller_stops(launcher, probe, co
     from wmr_adp_control.weights_io import load_weights
 
     weights_file = tmp_path / "weights.json"
-    gt, gt_sub = probe.subscribe(Float64MultiArray, "/plant/ground_truth", _data)
-    w, w_sub = probe.subscribe(Float64MultiArray, "/controller/critic_weights", _data)
+    gt, gt_sub = probe.subscribe(Float64MultiArray, "/plant/ground_truth", _data,
+                                 transient_local=True)
+    w, w_sub = probe.subscribe(Float64MultiArray, "/controller/critic_weights", _data,
+                               transient_local=True)
     plant = launcher.start("plant", *_params(config_file), "-p", "lockstep_timeout_s:=0.2",
                            "-p", "command_timeout_s:=0.05")
     launcher.start("trajectory", *_params(config_file))

@@ -53,8 +53,8 @@ from wmr_adp_control.controllers import make_controller
 from wmr_adp_control.trajectories import Reference
 from wmr_adp_control.weights_io import WeightsFileError, load_weights, save_weights
 from wmr_sim.paramspec import ConfigError
-from wmr_sim.ros_common import (BEST_EFFORT, RECORDED, RELIABLE, quiet_publisher, run_node,
-                                subscription_events)
+from wmr_sim.ros_common import (BEST_EFFORT, EVALUATION, RECORDED, RELIABLE, quiet_publisher,
+                                run_node, subscription_events)
 from wmr_sim.ros_params import declare_and_build, values_with
 
 __all__ = ["ControllerNode", "main", "WHEEL_JOINTS", "FIXED_AT_START"]
@@ -126,11 +126,11 @@ class ControllerNode(Node):
         # Lockstep: a deep history for recorders (as the plant's state topics).
         self._cmd_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC,
                                               RECORDED if cfg.lockstep else RELIABLE, **quiet)
-        self._w_pub = self.create_publisher(Float64MultiArray, "~/critic_weights", RECORDED,
+        self._w_pub = self.create_publisher(Float64MultiArray, "~/critic_weights", EVALUATION,
                                             **quiet)
         self._d_pub = self.create_publisher(Float64MultiArray, "~/disturbance_estimate",
-                                            RECORDED, **quiet)
-        self._e_pub = self.create_publisher(Float64MultiArray, "~/tracking_error", RECORDED,
+                                            EVALUATION, **quiet)
+        self._e_pub = self.create_publisher(Float64MultiArray, "~/tracking_error", EVALUATION,
                                             **quiet)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE, **quiet)
         # Real time: best effort takes reliable and best-effort drivers alike. Lockstep:

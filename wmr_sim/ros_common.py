@@ -15,7 +15,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from wmr_sim import ros_signals
 from wmr_sim.paramspec import ConfigError, load_ros_yaml
 
-__all__ = ["EXIT_CONFIG", "RELIABLE", "BEST_EFFORT", "RECORDED", "LATCHED",
+__all__ = ["EXIT_CONFIG", "RELIABLE", "BEST_EFFORT", "RECORDED", "EVALUATION", "LATCHED",
            "quiet_publisher", "subscription_events", "explain_init_failure", "run_node"]
 
 # Exit code of a node that refused its configuration.
@@ -28,11 +28,18 @@ RELIABLE = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
 # Sensor input: a best-effort subscription takes reliable and best-effort publishers alike.
 BEST_EFFORT = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
-# Evaluation and status streams (ground truth, critic weights, ...): a deep history so that a
-# recorder or test that falls behind for a while still gets every sample (a reliable
-# KEEP_LAST writer drops what a slow reader has not acknowledged beyond the depth).
+# Lockstep loop topics: a deep history so that a recorder that falls behind for a while still
+# gets every sample (a reliable KEEP_LAST writer drops what a slow reader has not
+# acknowledged beyond the depth).
 RECORDED = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
+# Evaluation and status streams (ground truth, critic weights, tracking error, d_hat): deep
+# and transient local, so a recorder that matches late (discovery takes a moment) and asks
+# for transient local still gets the samples since the start, up to the depth. Volatile
+# subscribers are compatible and just get the live stream.
+EVALUATION = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
