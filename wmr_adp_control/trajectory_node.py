@@ -1,0 +1,116 @@
+"""``trajectory``: publishes the desired motion of M (DESIGN 3, 8).
+
+``reference`` (trajectory_msgs/MultiDOFJointTrajectory, one point stamped with
+its time) from ``trajectories.reference(t, params)``, and ``reference_path``
+(nav_msgs/Path, transient local) once at start.
+
+Time: with ``use_sim_time`` the node follows ``/clock`` directly (its own
+reliable subscription, no sim-time timer) and ``t`` is sim time (the plant
+starts at t = 0). The references lie on the ``rate_hz`` grid anchored at the
+first clock instant, each stamped with exactly its instant: on clock instant
+t_k the node publishes the reference of t_k (unless already sent) and, one
+period ahead, that of t_k + 1/rate_hz. In lockstep (plant period = 1/rate_hz)
+this gives exactly one reference per control instant, already waiting at the
+controller when the state of that instant arrives, so the trajectory is off the
+loop's critical path. A re-sent clock instant (the plant's start handshake)
+gets its references re-sent. Without sim time a wall-clock timer at ``rate_hz``
+publishes ``reference(now - start)`` stamped now.
+"""
+from __future__ import annotations
+
+from typing import Optional
+
+from rclpy.node import Node
+from nav_msgs.msg import Path
+from rosgraph_msgs.msg import Clock as ClockMsg
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from wmr_adp_control import ros_adapters as ra
+from wmr_adp_control.config import TRAJECTORY_SPECS, trajectory_config
+from wmr_adp_control.trajectories import reference
+from wmr_sim.ros_common import LATCHED, RELIABLE, quiet_publisher, run_node, subscription_events
+from wmr_sim.ros_params import declare_and_build
+
+__all__ = ["TrajectoryNode", "main"]
+
+
+
+class TrajectoryNode(Node):
+    """Reference publisher; see the module docstring."""
+
+    def __init__(self) -> None:
+        super().__init__("trajectory")
+        self.cfg, _ = declare_and_build(self, TRAJECTORY_SPECS, "trajectory", trajectory_config,
+                                        read_only=lambda s: True)
+        cfg = self.cfg
+        self._params = cfg.params
+        self._period_ns = ra.seconds_to_ns(1.0 / cfg.rate_hz)
+        self._current_ns: Optional[int] = None   # last clock instant served
+        self._ahead_ns: Optional[int] = None     # instant published one period ahead
+        self._start_ns: Optional[int] = None
+        self.published = 0
+        self._msg = None     # refilled in place
+        self._pub = self.create_publisher(MultiDOFJointTrajectory, "reference", RELIABLE,
+                                          **quiet_publisher())
+        self._path_pub = self.create_publisher(Path, "reference_path", LATCHED)
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        if self._sim_time:
+            # Reliable and ordered: in lockstep a lost clock tick would cost the step.
+            self._clock_sub = self.create_subscription(ClockMsg, "/clock", self._on_clock,
+                                                       RELIABLE, **subscription_events(True))
+        else:
+            self._timer = self.create_timer(1.0 / cfg.rate_hz, self._on_timer)
+        self._publish_path()
+        self.get_logger().info(
+            f"{cfg.params.kind} at {cfg.params.speed} m/s, {cfg.rate_hz} Hz, "
+            f"{'following /clock' if self._sim_time else 'wall clock'}")
+
+    def _publish_path(self) -> None:
+        cfg = self.cfg
+        n = cfg.path_samples
+        refs = (reference(i * cfg.path_duration_s / (n - 1), self._params) for i in range(n))
+        self._path_pub.publish(ra.path_msg(self.get_clock().now().to_msg(), cfg.frame_id, refs))
+
+    def _publish(self, t: float, stamp) -> None:
+        self._msg = ra.reference_msg(stamp, reference(t, self._params), self.cfg.frame_id,
+                                     self._msg)
+        self._pub.publish(self._msg)
+        self.published += 1
+
+    def _on_clock(self, msg: ClockMsg) -> None:
+        ns = ra.stamp_to_ns(msg.clock)
+        ahead = self._ahead_ns
+        if ahead is not None and ns < ahead - 2 * self._period_ns:
+            self.get_logger().info(f"/clock went back to {ns * 1e-9:.3f} s: restarting")
+            ahead = None
+        if ahead is None or ns == self._current_ns:
+            # First instant, or the same instant re-sent: (re-)send it and the next one.
+            self._publish_ns(ns)
+            self._current_ns = ns
+            self._ahead_ns = ns + self._period_ns
+            self._publish_ns(self._ahead_ns)
+        elif ns >= ahead - self._period_ns // 100:
+            # The predicted instant (or later, e.g. after a clock with a coarser step).
+            if ns != ahead:
+                self._publish_ns(ns)
+            self._current_ns = ns
+            self._ahead_ns = ns + self._period_ns
+            self._publish_ns(self._ahead_ns)
+        # else: between grid instants: nothing due
+
+    def _publish_ns(self, ns: int) -> None:
+        self._publish(ns * 1e-9, ra.ns_to_stamp(ns))
+
+    def _on_timer(self) -> None:
+        now = self.get_clock().now()
+        if self._start_ns is None:
+            self._start_ns = now.nanoseconds
+        self._publish((now.nanoseconds - self._start_ns) * 1e-9, now.to_msg())
+
+
+def main(args=None) -> int:
+    return run_node(TrajectoryNode, "trajectory", args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
