@@ -1,0 +1,167 @@
+"""Helpers of the node integration tests: installed executables as processes, and a probe node.
+
+Executables are the installed ones (``<prefix>/lib/wmr_adp_control/<exe>``, the prefix found
+through the ament index as ``ros2 run`` does). Every process is ended in teardown (SIGINT,
+then SIGKILL), every wait is bounded.
+"""
+from __future__ import annotations
+
+import os
+import pathlib
+import signal
+import subprocess
+import time
+from typing import Callable, Dict, List, Optional
+
+PACKAGE = "wmr_adp_control"
+
+
+class Proc:
+    """One node process with its output in files."""
+
+    def __init__(self, exe: pathlib.Path, args: List[str], logdir: pathlib.Path, name: str):
+        self.name = name
+        self.out_path = logdir / f"{name}.out"
+        self.err_path = logdir / f"{name}.err"
+        env = dict(os.environ)
+        env.setdefault("PYTHONUNBUFFERED", "1")
+        env["RCUTILS_COLORIZED_OUTPUT"] = "0"
+        env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"
+        with open(self.out_path, "wb") as out, open(self.err_path, "wb") as err:
+            self.popen = subprocess.Popen([str(exe)] + list(args), stdout=out, stderr=err,
+                                          stdin=subprocess.DEVNULL, env=env)
+        self.returncode: Optional[int] = None
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def send(self, sig: int) -> None:
+        if self.alive():
+            self.popen.send_signal(sig)
+
+    def wait(self, timeout: float) -> Optional[int]:
+        """Exit code, or None if still running after ``timeout`` seconds."""
+        try:
+            self.returncode = self.popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None
+        return self.returncode
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> Optional[int]:
+        self.send(sig)
+        rc = self.wait(timeout)
+        if rc is None:
+            self.popen.kill()
+            self.popen.wait(timeout=10.0)
+        return rc
+
+    def stderr(self) -> str:
+        return self.err_path.read_text(errors="replace")
+
+    def output(self) -> str:
+        return self.out_path.read_text(errors="replace") + self.stderr()
+
+
+class Launcher:
+    """Starts installed executables; ``close()`` ends whatever is still running."""
+
+    def __init__(self, prefix: pathlib.Path, logdir: pathlib.Path):
+        self.lib = prefix / "lib" / PACKAGE
+        self.logdir = logdir
+        self.procs: List[Proc] = []
+        self._count: Dict[str, int] = {}
+
+    def start(self, exe: str, *args: str) -> Proc:
+        n = self._count.get(exe, 0)
+        self._count[exe] = n + 1
+        proc = Proc(self.lib / exe, list(args), self.logdir, f"{exe}{n or ''}")
+        self.procs.append(proc)
+        return proc
+
+    def close(self) -> None:
+        for p in self.procs:
+            p.send(signal.SIGINT)
+        deadline = time.monotonic() + 10.0
+        for p in self.procs:
+            if p.wait(max(0.1, deadline - time.monotonic())) is None:
+                p.popen.kill()
+                p.popen.wait(timeout=10.0)
+
+
+class Probe:
+    """A test-side rclpy node with its own context and executor."""
+
+    def __init__(self, name: str = "wmr_test_probe"):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def subscribe(self, msg_type, topic: str, convert: Callable = lambda m: m, depth: int = 10000,
+                  reliable: bool = True):
+        """``(list, subscription)``: every message (converted) with its arrival time."""
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        qos = QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE if reliable
+                         else ReliabilityPolicy.BEST_EFFORT)
+        got: list = []
+        sub = self.node.create_subscription(
+            msg_type, topic, lambda m: got.append((time.monotonic(), convert(m))), qos)
+        return got, sub
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.05)
+        return predicate()
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    def call(self, srv_type, name: str, request, timeout: float = 10.0):
+        """Call a service (bounded); returns the response or raises AssertionError."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            assert self.spin_until(client.service_is_ready, timeout), f"service {name} not ready"
+            future = client.call_async(request)
+            assert self.spin_until(future.done, timeout), f"service {name} did not answer"
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def set_parameters(self, node_name: str, values: dict):
+        """SetParameters on ``node_name``; returns the list of SetParametersResult."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        req = SetParameters.Request()
+        req.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+        return self.call(SetParameters, f"{node_name}/set_parameters", req).results
+
+    def get_parameters(self, node_name: str, names: List[str]) -> list:
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        req = GetParameters.Request()
+        req.names = list(names)
+        res = self.call(GetParameters, f"{node_name}/get_parameters", req)
+        return [parameter_value_to_python(v) for v in res.values]
+
+    def close(self) -> None:
+        try:
+            self.executor.shutdown()
+            self.node.destroy_node()
+        finally:
+            self._rclpy.try_shutdown(context=self.context)

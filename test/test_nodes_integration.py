@@ -1,0 +1,308 @@
+"""The installed plant, trajectory and controller executables as a ROS graph (DESIGN 8, 10).
+
+Each test starts the executables that ``ros2 run wmr_adp_control <exe>`` would start, as
+separate processes talking DDS on localhost in the run's own ROS domain (conftest), and
+ends them in teardown. All waits are bounded.
+"""
+from __future__ import annotations
+
+import json
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from nodes_harness import Launcher, Probe
+
+pytestmark = pytest.mark.integration
+
+DURATION = 15.0          # simulated seconds of the lockstep comparison
+WINDOW = (5.0, DURATION)  # tracking metrics after the transient
+POSE_TOLERANCE = 1e-6    # m: lockstep graph vs offline simulator
+START_TIMEOUT = 30.0     # s: process start + discovery on a loaded 2-core machine
+
+
+@pytest.fixture
+def launcher(install_prefix, tmp_path):
+    launcher = Launcher(install_prefix, tmp_path)
+    yield launcher
+    launcher.close()
+
+
+@pytest.fixture
+def probe(not_available):
+    try:
+        import rclpy  # noqa: F401
+        from std_msgs.msg import Float64MultiArray  # noqa: F401
+    except ImportError as exc:
+        not_available(f"rclpy / messages not importable ({exc})")
+    p = Probe()
+    yield p
+    p.close()
+
+
+@pytest.fixture
+def config_file(install_prefix):
+    path = install_prefix / "share" / "wmr_adp_control" / "config" / "wmr.yaml"
+    assert path.is_file(), path
+    return path
+
+
+def _data(msg):
+    return list(msg.data)
+
+
+def _no_traceback(*procs):
+    for p in procs:
+        err = p.stderr()
+        assert "Traceback" not in err, f"{p.name} stderr:\n{err[-3000:]}"
+
+
+def _params(cfg):
+    return ["--ros-args", "--params-file", str(cfg)]
+
+
+# --- lockstep: the graph is the offline simulator ---------------------------------------------
+
+def test_lockstep_graph_reproduces_offline_run(launcher, probe, config_file, record_property):
+    from std_msgs.msg import Float64MultiArray
+
+    from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
+    from wmr_adp_control.config import load_scenario
+    from wmr_adp_control.interfaces import GROUND_TRUTH_FIELDS, TRACKING_ERROR_FIELDS
+
+    gt, gt_sub = probe.subscribe(Float64MultiArray, "/plant/ground_truth", _data)
+    te, _ = probe.subscribe(Float64MultiArray, "/controller/tracking_error", _data)
+    cmds, _ = probe.subscribe(Float64MultiArray, "/wheel_effort_controller/commands", _data)
+    plant = launcher.start("plant", *_params(config_file))
+    traj = launcher.start("trajectory", *_params(config_file))
+    # The plant waits for the controller before t = 0: be matched first, lose no step.
+    assert probe.spin_until(lambda: gt_sub.get_publisher_count() > 0, START_TIMEOUT), \
+        plant.output()
+    ctrl = launcher.start("controller", *_params(config_file))
+    last_t = DURATION - 0.01 - 1e-9
+    assert probe.spin_until(lambda: bool(gt) and gt[-1][1][0] >= last_t, 120.0), \
+        f"lockstep run did not reach t = {DURATION} s:\n{plant.output()[-2000:]}"
+    wall = gt[-1][0] - gt[0][0]
+    sim = gt[-1][1][0] - gt[0][1][0]
+    rtf = sim / wall
+    record_property("lockstep_real_time_factor", rtf)
+    print(f"\nlockstep: {sim:.2f} s simulated in {wall:.2f} s wall: {rtf:.1f}x real time")
+
+    offline = run_closed_loop(load_scenario(str(config_file)), duration=DURATION)["log"]
+    f = {name: i for i, name in enumerate(LOG_FIELDS)}
+    g = {name: i for i, name in enumerate(GROUND_TRUTH_FIELDS)}
+    rows = {round(r[g["t"]], 6): r for _, r in gt}
+    missing = [t for t in offline[:, f["t"]] if round(t, 6) not in rows]
+    assert not missing, f"{len(missing)} steps without ground truth, first at t = {missing[0]}"
+    graph = np.array([[rows[round(t, 6)][g[k]] for k in ("x", "y", "psi", "tau_R", "tau_L")]
+                      for t in offline[:, f["t"]]])
+    pos_err = np.hypot(graph[:, 0] - offline[:, f["x"]], graph[:, 1] - offline[:, f["y"]])
+    record_property("max_pose_difference_m", float(pos_err.max()))
+    print(f"max |p_graph - p_offline| = {pos_err.max():.3g} m, "
+          f"max |psi diff| = {np.abs(graph[:, 2] - offline[:, f['psi']]).max():.3g} rad")
+    assert pos_err.max() < POSE_TOLERANCE
+    assert np.abs(graph[:, 2] - offline[:, f["psi"]]).max() < POSE_TOLERANCE
+    assert np.abs(graph[:, 3:] - offline[:, [f["tau_R"], f["tau_L"]]]).max() < 1e-6
+
+    # Tracking: control-point error |x1| from the controller's own topic over the window.
+    e = {name: i for i, name in enumerate(TRACKING_ERROR_FIELDS)}
+    te_rows = {round(r[e["t"]], 6): r for _, r in te}
+    sel = (offline[:, f["t"]] >= WINDOW[0] - 1e-9) & (offline[:, f["t"]] <= WINDOW[1])
+    ts = offline[sel, f["t"]]
+    assert all(round(t, 6) in te_rows for t in ts), "tracking_error missing in the window"
+    cp_graph = np.array([math.hypot(te_rows[round(t, 6)][e["x1_1"]],
+                                    te_rows[round(t, 6)][e["x1_2"]]) for t in ts])
+    cp_off = np.hypot(offline[sel, f["x1_1"]], offline[sel, f["x1_2"]])
+    rms_graph = float(np.sqrt(np.mean(cp_graph ** 2)))
+    rms_off = float(np.sqrt(np.mean(cp_off ** 2)))
+    record_property("rms_control_point_error_m", rms_graph)
+    print(f"RMS control-point error over {WINDOW}: graph {rms_graph:.4f} m, "
+          f"offline {rms_off:.4f} m")
+    assert abs(rms_graph - rms_off) <= 0.01 * rms_off
+    assert rms_graph < 0.5   # sanity: the loop tracks (the path is a 2 m circle)
+
+    # Plant gone -> the controller publishes zero torque (lockstep watchdog, wall time).
+    assert plant.stop(signal.SIGTERM) == 0, plant.stderr()
+    n = len(cmds)
+    assert probe.spin_until(lambda: any(c == [0.0, 0.0] for _, c in cmds[n:]), 10.0), \
+        ctrl.stderr()[-2000:]
+    assert traj.stop(signal.SIGINT) == 0, traj.stderr()
+    assert ctrl.stop(signal.SIGINT) == 0, ctrl.stderr()
+    _no_traceback(plant, traj, ctrl)
+
+
+# --- watchdogs ----------------------------------------------------------------------------------
+
+def test_plant_applies_zero_torque_when_the_controller_stops(launcher, probe, config_file,
+                                                              tmp_path):
+    """Lockstep: after the controller is stopped the plant holds the last command for
+    command_timeout_s of sim time (steps bounded by lockstep_timeout_s), then zero torque.
+    Also: the controller checkpoints its weights periodically and on SIGTERM."""
+    from std_msgs.msg import Float64MultiArray
+
+    from wmr_adp_control.weights_io import load_weights
+
+    weights_file = tmp_path / "weights.json"
+    gt, gt_sub = probe.subscribe(Float64MultiArray, "/plant/ground_truth", _data)
+    w, w_sub = probe.subscribe(Float64MultiArray, "/controller/critic_weights", _data)
+    plant = launcher.start("plant", *_params(config_file), "-p", "lockstep_timeout_s:=0.2",
+                           "-p", "command_timeout_s:=0.05")
+    launcher.start("trajectory", *_params(config_file))
+    assert probe.spin_until(lambda: gt_sub.get_publisher_count() > 0, START_TIMEOUT)
+    ctrl = launcher.start("controller", *_params(config_file), "-p",
+                          f"weights_file:={weights_file}", "-p", "weights_save_period_s:=0.2")
+    assert probe.spin_until(lambda: bool(gt) and gt[-1][1][0] >= 3.0, 60.0), plant.output()
+    assert probe.spin_until(weights_file.exists, 5.0), "no periodic weights checkpoint"
+    assert any(abs(r[11]) > 1e-3 or abs(r[12]) > 1e-3 for _, r in gt), "no torque applied"
+    assert ctrl.stop(signal.SIGTERM) == 0, ctrl.stderr()
+    t_stop = gt[-1][1][0]
+    # On shutdown the controller saved its last weights.
+    saved, meta = load_weights(str(weights_file))
+    count = [-1]
+
+    def drained():   # no new weights message for a while: all in-flight ones arrived
+        done = len(w) == count[0]
+        count[0] = len(w)
+        return done
+    while not drained():
+        probe.spin_for(0.5)
+    assert np.allclose(saved, w[-1][1], rtol=0, atol=1e-12)
+    assert meta["controller_steps"] > 0
+    # The plant goes on stepping with timeouts: a few held steps, then exactly zero.
+    assert probe.spin_until(lambda: sum(r[0] > t_stop for _, r in gt) >= 15, 30.0), \
+        plant.output()[-2000:]
+    taus = [(r[11], r[12]) for _, r in gt if r[0] > t_stop - 1.0]
+    first_zero = next(i for i, tau in enumerate(taus) if tau == (0.0, 0.0))
+    assert all(tau == (0.0, 0.0) for tau in taus[first_zero:])
+    # Before it: the last fresh command, then held (identical) while younger than
+    # command_timeout_s = 0.05 s = 5 steps of 0.01 s: 6 identical values (+-1 for the tie).
+    run = 1
+    while run < first_zero and taus[first_zero - run - 1] == taus[first_zero - 1]:
+        run += 1
+    assert 5 <= run <= 7, taus[max(0, first_zero - 10):first_zero + 2]
+    assert "no command for" in plant.stderr()
+    assert plant.stop(signal.SIGINT) == 0
+    _no_traceback(plant, ctrl)
+
+    # A new controller loads the checkpoint at start-up.
+    ctrl2 = launcher.start("controller", *_params(config_file), "-p",
+                           f"weights_file:={weights_file}")
+    deadline = time.monotonic() + START_TIMEOUT
+    while time.monotonic() < deadline and "weights from" not in ctrl2.stderr():
+        time.sleep(0.1)
+    assert "weights from" in ctrl2.stderr(), ctrl2.output()
+    assert ctrl2.stop(signal.SIGINT) == 0
+    _no_traceback(ctrl2)
+
+
+def test_real_time_mode_and_controller_zero_torque_when_the_plant_stops(launcher, probe,
+                                                                        config_file):
+    """Real time (wall clock, no /clock): the graph runs; stopping the plant makes the
+    controller publish zero torque after state_timeout_s."""
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import Float64MultiArray
+
+    wall = ["-p", "use_sim_time:=false"]
+    cmds, cmd_sub = probe.subscribe(Float64MultiArray, "/wheel_effort_controller/commands",
+                                    _data, reliable=False)
+    odom, _ = probe.subscribe(Odometry, "/odom", lambda m: m.pose.pose.position.x,
+                              reliable=False)
+    plant = launcher.start("plant", *_params(config_file), "-p", "lockstep:=false")
+    traj = launcher.start("trajectory", *_params(config_file), *wall)
+    ctrl = launcher.start("controller", *_params(config_file), "-p", "lockstep:=false", *wall)
+    assert probe.spin_until(lambda: sum(c != [0.0, 0.0] for _, c in cmds) >= 50, 60.0), \
+        ctrl.output()[-2000:]
+    assert len(odom) > 10 and len({round(x, 9) for _, x in odom}) > 5, "robot not moving"
+    assert plant.stop(signal.SIGTERM) == 0, plant.stderr()
+    t0 = time.monotonic()
+    assert probe.spin_until(
+        lambda: [c for a, c in cmds if a > t0 + 0.5][-5:] == [[0.0, 0.0]] * 5, 10.0), \
+        ctrl.stderr()[-2000:]
+    assert "zero torque" in ctrl.stderr()
+    assert traj.stop(signal.SIGTERM) == 0
+    assert ctrl.stop(signal.SIGINT) == 0
+    _no_traceback(plant, traj, ctrl)
+
+
+# --- parameters ----------------------------------------------------------------------------
+
+def test_runtime_parameter_changes(launcher, probe, config_file):
+    ctrl = launcher.start("controller", *_params(config_file))
+    ok = probe.set_parameters("/controller", {"observer.gain": 20.0})
+    assert [r.successful for r in ok] == [True], ok
+    assert probe.get_parameters("/controller", ["observer.gain"]) == [20.0]
+    ok = probe.set_parameters("/controller", {"lambda": 2})  # an int for a float: accepted
+    assert ok[0].successful, ok[0].reason
+
+    bad = probe.set_parameters("/controller", {"e1_min": 0.5})   # > lookahead 0.2
+    assert not bad[0].successful
+    assert "controller.e1_min" in bad[0].reason and "lookahead" in bad[0].reason
+    bad = probe.set_parameters("/controller", {"critic.R": [1.0, 0.0, 0.0, -1.0]})
+    assert not bad[0].successful and "critic.R" in bad[0].reason, bad[0].reason
+    bad = probe.set_parameters("/controller", {"lambda": -1.0})
+    assert not bad[0].successful and "lambda" in bad[0].reason, bad[0].reason
+    bad = probe.set_parameters("/controller", {"method": "adp"})
+    assert not bad[0].successful and "controller.method" in bad[0].reason, bad[0].reason
+    assert probe.get_parameters("/controller", ["e1_min", "method", "lambda"]) == \
+        [0.05, "dob_adp", 2]
+    assert ctrl.stop(signal.SIGINT) == 0
+    assert "parameters updated: observer.gain=20.0" in ctrl.stderr()
+    _no_traceback(ctrl)
+
+
+def _edit(src, dst, replace):
+    text = src.read_text()
+    for old, new in replace:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    dst.write_text(text)
+    return dst
+
+
+def test_bad_configuration_stops_the_node_naming_the_parameter(launcher, config_file,
+                                                               tmp_path):
+    bad_weights = tmp_path / "bad_weights.json"
+    bad_weights.write_text(json.dumps({"format": "something else"}))
+    cases = {
+        "out_of_range": ("plant", _edit(config_file, tmp_path / "range.yaml",
+                                       [("m_G: 10.0", "m_G: -1.0")]), [], "plant.robot.m_G"),
+        "unknown_key": ("controller", _edit(config_file, tmp_path / "unknown.yaml",
+                                           [("lambda: 1.0", "lambda: 1.0\n    lamda: 2.0")]),
+                        [], "controller.lamda: unknown parameter"),
+        "malformed_yaml": ("trajectory", _edit(config_file, tmp_path / "malformed.yaml",
+                                              [("speed: 0.5", "speed: [0.5")]), [],
+                           "malformed.yaml"),
+        "inconsistent": ("controller", _edit(config_file, tmp_path / "e1.yaml",
+                                            [("e1_min: 0.05", "e1_min: 0.5")]), [],
+                         "controller.e1_min"),
+        "wrong_type": ("plant", config_file, ["-p", "max_effort:=high"], "plant.max_effort"),
+        "bad_weights": ("controller", config_file, ["-p", f"weights_file:={bad_weights}"],
+                        "controller.weights_file"),
+    }
+    procs = {name: launcher.start(exe, *_params(cfg), *extra)
+             for name, (exe, cfg, extra, _) in cases.items()}
+    for name, proc in procs.items():
+        rc = proc.wait(60.0)
+        text = proc.output()
+        assert rc == 2, f"{name}: exit code {rc}\n{text}"
+        assert cases[name][3] in text, f"{name}:\n{text}"
+        assert "Traceback" not in text, f"{name}:\n{text}"
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signals_end_nodes_cleanly(launcher, config_file, sig):
+    procs = [launcher.start(exe, *_params(config_file))
+             for exe in ("plant", "trajectory", "controller")]
+    deadline = time.monotonic() + START_TIMEOUT
+    while time.monotonic() < deadline and not all(
+            "[INFO]" in p.stderr() for p in procs):  # each logged its start-up line
+        time.sleep(0.1)
+    time.sleep(0.5)
+    for p in procs:
+        p.send(sig)
+    for p in procs:
+        assert p.wait(20.0) == 0, p.output()
+    _no_traceback(*procs)

@@ -1,0 +1,235 @@
+"""Message <-> algorithm conversions and the rules that reject bad input (ros_adapters)."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+msgs = pytest.importorskip("nav_msgs.msg", reason="ROS message packages not importable")
+
+from wmr_adp_control import ros_adapters as ra  # noqa: E402
+from wmr_adp_control.interfaces import (COMMAND_FIELDS, CRITIC_WEIGHT_FIELDS,  # noqa: E402
+                                        DISTURBANCE_FIELDS, GROUND_TRUTH_FIELDS,
+                                        TRACKING_ERROR_FIELDS, fields_from_label)
+from wmr_adp_control.controllers import ControllerStatus, Measurement  # noqa: E402
+from wmr_adp_control.trajectories import Reference, TrajectoryParams, reference  # noqa: E402
+
+JOINTS = ("right_wheel_joint", "left_wheel_joint")
+
+
+def test_stamps_are_exact_nanoseconds():
+    for ns in (0, 1, 999_999_999, 1_000_000_000, 12_340_000_000, 2**40 + 7):
+        assert ra.stamp_to_ns(ra.ns_to_stamp(ns)) == ns
+    assert ra.seconds_to_ns(0.07) == 70_000_000
+    # k * period as the plant computes it: every step has a distinct, exact stamp
+    stamps = [ra.seconds_to_ns(k * 0.01) for k in range(100000)]
+    assert stamps == [k * 10_000_000 for k in range(100000)]
+    assert ra.stamp_to_seconds(ra.ns_to_stamp(1_500_000_000)) == 1.5
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.3, -2.5, math.pi - 1e-9, 7.0, -13.0])
+def test_yaw_quaternion_round_trip(yaw):
+    q = ra.yaw_to_quaternion(yaw)
+    back = ra.quaternion_to_yaw(q)
+    assert math.isclose(math.cos(back), math.cos(yaw), abs_tol=1e-15)
+    assert math.isclose(math.sin(back), math.sin(yaw), abs_tol=1e-15)
+    assert -math.pi <= back <= math.pi
+
+
+def test_quaternion_not_normalised_and_rejections():
+    from geometry_msgs.msg import Quaternion
+
+    q = ra.yaw_to_quaternion(1.0)
+    q2 = Quaternion(x=0.0, y=0.0, z=3.0 * q.z, w=3.0 * q.w)
+    assert math.isclose(ra.quaternion_to_yaw(q2), 1.0, abs_tol=1e-15)
+    with pytest.raises(ra.Rejected, match="zero norm"):
+        ra.quaternion_to_yaw(Quaternion(x=0.0, y=0.0, z=0.0, w=0.0))
+    with pytest.raises(ra.Rejected, match="not finite"):
+        ra.quaternion_to_yaw(Quaternion(x=0.0, y=0.0, z=float("nan"), w=1.0))
+
+
+def test_labelled_arrays_carry_the_interface_fields():
+    for fields in (GROUND_TRUTH_FIELDS, TRACKING_ERROR_FIELDS, DISTURBANCE_FIELDS,
+                   CRITIC_WEIGHT_FIELDS, COMMAND_FIELDS):
+        values = [float(i) for i in range(len(fields))]
+        msg = ra.labelled_array(fields, values)
+        assert ra.array_fields(msg) == fields
+        assert fields_from_label(msg.layout.dim[0].label) == fields
+        assert msg.layout.dim[0].size == len(fields) and msg.layout.dim[0].stride == len(fields)
+        assert ra.array_as_dict(msg) == dict(zip(fields, values))
+        again = ra.labelled_array(fields, [v + 1 for v in values], out=msg)
+        assert again is msg and list(msg.data) == [v + 1 for v in values]
+        assert ra.array_fields(msg) == fields
+    with pytest.raises(ValueError):
+        ra.labelled_array(COMMAND_FIELDS, [1.0])
+
+
+def test_array_as_dict_rejects_unlabelled_or_mismatched():
+    from std_msgs.msg import Float64MultiArray
+
+    with pytest.raises(ra.Rejected, match="no layout label"):
+        ra.array_as_dict(Float64MultiArray(data=[1.0]))
+    msg = ra.labelled_array(COMMAND_FIELDS, [1.0, 2.0])
+    msg.data = [1.0, 2.0, 3.0]
+    with pytest.raises(ra.Rejected, match="2 fields"):
+        ra.array_as_dict(msg)
+
+
+def test_command_round_trip_and_clamp():
+    from std_msgs.msg import Float64MultiArray
+
+    tau, clamped = ra.command_from_msg(ra.command_msg((1.5, -2.25)), max_effort=40.0)
+    assert tau == (1.5, -2.25) and not clamped
+    tau, clamped = ra.command_from_msg(Float64MultiArray(data=[55.0, -41.0]), max_effort=40.0)
+    assert tau == (40.0, -40.0) and clamped
+    # bare data (no layout), as ros2_control commanders send it
+    assert ra.command_from_msg(Float64MultiArray(data=[0.0, 0.0]))[0] == (0.0, 0.0)
+
+
+@pytest.mark.parametrize("data, reason", [
+    ([], "expected 2 efforts"), ([1.0], "expected 2 efforts"), ([1.0, 2.0, 3.0], "got 3"),
+    ([float("nan"), 0.0], "non-finite"), ([0.0, float("inf")], "non-finite"),
+])
+def test_command_rejections(data, reason):
+    from std_msgs.msg import Float64MultiArray
+
+    with pytest.raises(ra.Rejected, match=reason):
+        ra.command_from_msg(Float64MultiArray(data=data), max_effort=40.0)
+
+
+def test_odometry_round_trip_and_frames():
+    stamp = ra.ns_to_stamp(1_230_000_000)
+    msg = ra.odometry_msg(stamp, 1.25, -2.5, 7.0, 0.4, -0.03, 0.25, "odom", "base_link")
+    assert msg.header.frame_id == "odom" and msg.child_frame_id == "base_link"
+    assert ra.stamp_to_ns(msg.header.stamp) == 1_230_000_000
+    x, y, psi, chi, eta, om = ra.pose_twist_from_odometry(msg)
+    assert (x, y, chi, eta, om) == (1.25, -2.5, 0.4, -0.03, 0.25)
+    assert math.isclose(math.cos(psi), math.cos(7.0), abs_tol=1e-15)
+    assert msg.twist.twist.linear.x == 0.4 and msg.twist.twist.linear.y == -0.03
+    again = ra.odometry_msg(ra.ns_to_stamp(5), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, out=msg)
+    assert again is msg and msg.header.frame_id == "odom" and msg.pose.pose.orientation.w == 1.0
+
+
+def test_odometry_rejections():
+    msg = ra.odometry_msg(ra.ns_to_stamp(0), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    msg.twist.twist.angular.z = float("nan")
+    with pytest.raises(ra.Rejected, match="not finite"):
+        ra.pose_twist_from_odometry(msg)
+    msg = ra.odometry_msg(ra.ns_to_stamp(0), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    msg.pose.pose.orientation.w = 0.0
+    with pytest.raises(ra.Rejected, match="quaternion"):
+        ra.pose_twist_from_odometry(msg)
+
+
+def test_joint_states_by_name_in_any_order():
+    stamp = ra.ns_to_stamp(0)
+    msg = ra.joint_state_msg(stamp, JOINTS, (1.0, 2.0), (3.0, 4.0), (5.0, 6.0))
+    assert list(msg.name) == list(JOINTS)
+    assert list(msg.effort) == [5.0, 6.0] and list(msg.position) == [1.0, 2.0]
+    assert ra.wheels_from_joint_state(msg, JOINTS) == (3.0, 4.0)
+    swapped = ra.joint_state_msg(stamp, JOINTS[::-1] + ("caster",), (0, 0, 0), (4.0, 3.0, 9.0),
+                                 (0, 0, 0))
+    assert ra.wheels_from_joint_state(swapped, JOINTS) == (3.0, 4.0)
+    meas = ra.measurement_from((1, 2, 3, 4, 5, 6), (7, 8))
+    assert meas == Measurement(1, 2, 3, 4, 5, 6, 7, 8)
+
+
+@pytest.mark.parametrize("names, vel, reason", [
+    (("right_wheel_joint", "left"), (1.0, 2.0), "'left_wheel_joint' missing"),
+    (("right_wheel_joint", "right_wheel_joint", "left_wheel_joint"), (1.0, 2.0, 3.0),
+     "repeated"),
+    (JOINTS, (1.0,), "2 names but 1 velocities"),
+    (JOINTS, (), "2 names but 0 velocities"),
+    (JOINTS, (float("inf"), 0.0), "not finite"),
+])
+def test_joint_state_rejections(names, vel, reason):
+    from sensor_msgs.msg import JointState
+
+    msg = JointState()
+    msg.name = list(names)
+    msg.velocity = list(vel)
+    with pytest.raises(ra.Rejected, match=reason):
+        ra.wheels_from_joint_state(msg, JOINTS)
+
+
+def test_reference_round_trip():
+    ref = reference(3.7, TrajectoryParams())
+    msg = ra.reference_msg(ra.ns_to_stamp(3_700_000_000), ref, "odom")
+    assert msg.header.frame_id == "odom" and list(msg.joint_names) == ["base_link"]
+    pt = msg.points[0]
+    assert pt.time_from_start.sec == 0 and pt.time_from_start.nanosec == 0
+    assert (pt.transforms[0].translation.x, pt.transforms[0].translation.y) == (ref.x, ref.y)
+    assert (pt.velocities[0].linear.x, pt.velocities[0].linear.y,
+            pt.velocities[0].angular.z) == (ref.vx, ref.vy, ref.omega)
+    assert (pt.accelerations[0].linear.x, pt.accelerations[0].linear.y,
+            pt.accelerations[0].angular.z) == (ref.ax, ref.ay, ref.alpha)
+    back = ra.reference_from_msg(msg)
+    assert back._replace(theta=0.0) == ref._replace(theta=0.0)
+    assert math.isclose(math.cos(back.theta), math.cos(ref.theta), abs_tol=1e-15)
+    assert math.isclose(math.sin(back.theta), math.sin(ref.theta), abs_tol=1e-15)
+    ref2 = reference(9.0, TrajectoryParams())
+    assert ra.reference_msg(ra.ns_to_stamp(9), ref2, out=msg) is msg
+    assert ra.reference_from_msg(msg)._replace(theta=0.0) == ref2._replace(theta=0.0)
+
+
+def test_reference_without_accelerations_defaults_to_zero():
+    msg = ra.reference_msg(ra.ns_to_stamp(0), Reference(1, 2, 0.5, 3, 4, 5, 6, 7, 8))
+    msg.points[0].accelerations = []
+    assert ra.reference_from_msg(msg)[6:] == (0.0, 0.0, 0.0)
+
+
+def _ref_msg():
+    return ra.reference_msg(ra.ns_to_stamp(0), Reference(1, 2, 0.5, 3, 4, 5, 6, 7, 8))
+
+
+@pytest.mark.parametrize("edit, reason", [
+    (lambda m: setattr(m, "joint_names", ["base_footprint"]), "joint_names must be"),
+    (lambda m: setattr(m, "joint_names", []), "joint_names must be"),
+    (lambda m: setattr(m, "points", []), "no point"),
+    (lambda m: setattr(m.points[0], "transforms", []), "no transform"),
+    (lambda m: setattr(m.points[0], "velocities", []), "no velocity"),
+    (lambda m: setattr(m.points[0].velocities[0].linear, "x", float("nan")), "not finite"),
+    (lambda m: setattr(m.points[0].transforms[0].rotation, "w", float("inf")), "not finite"),
+])
+def test_reference_rejections(edit, reason):
+    msg = _ref_msg()
+    edit(msg)
+    with pytest.raises(ra.Rejected, match=reason):
+        ra.reference_from_msg(msg)
+
+
+def test_path_and_status_messages():
+    refs = [reference(t, TrajectoryParams()) for t in (0.0, 1.0, 2.0)]
+    path = ra.path_msg(ra.ns_to_stamp(0), "odom", refs)
+    assert path.header.frame_id == "odom" and len(path.poses) == 3
+    assert path.poses[2].pose.position.x == refs[2].x
+
+    st = ControllerStatus()
+    st.x = (0.1, 0.2, 0.3, 0.4)
+    st.e1, st.e2, st.heading_error = 0.3, 0.2, -0.1
+    st.d_hat = (1.5, -2.5)
+    meas = Measurement(0.0, 0.0, 0.0, 0, 0, 0, 0, 0)
+    ref = Reference(3.0, 4.0, 0, 0, 0, 0, 0, 0, 0)
+    te = ra.array_as_dict(ra.tracking_error_msg(2.5, st, meas, ref))
+    assert te == {"t": 2.5, "x1_1": 0.1, "x1_2": 0.2, "x2_1": 0.3, "x2_2": 0.4, "e1": 0.3,
+                  "e2": 0.2, "position_error": 5.0, "heading_error": -0.1}
+    assert ra.array_as_dict(ra.disturbance_msg(2.5, st)) == {"t": 2.5, "d_hat_1": 1.5,
+                                                             "d_hat_2": -2.5}
+    w = ra.critic_weights_msg(range(10))
+    assert list(w.data) == [float(i) for i in range(10)]
+
+
+def test_ground_truth_from_model_evaluate():
+    from wmr_sim.model import PlantParams, evaluate
+
+    state = (0.5, -1.0, 0.3, 1.0, 2.0, 3.0, 2.5)
+    tau = (1.0, -0.5)
+    ev = evaluate(1.0, state, tau, PlantParams())
+    gt = ra.array_as_dict(ra.ground_truth_msg(1.0, state, ev, tau))
+    assert list(gt) == list(GROUND_TRUTH_FIELDS)
+    assert (gt["x"], gt["y"], gt["psi"], gt["w_R"], gt["w_L"]) == (0.5, -1.0, 0.3, 3.0, 2.5)
+    assert (gt["tau_R"], gt["tau_L"]) == tau
+    assert (gt["chi"], gt["omega"], gt["eta_dot"]) == (ev.chi, ev.omega, ev.eta_dot)
+    assert (gt["chi_dot"], gt["eta_ddot"], gt["omega_dot"]) == (ev.chi_dot, ev.eta_ddot,
+                                                               ev.omega_dot)
+    assert (gt["tau_d_R"], gt["tau_d_L"]) == (ev.tau_d_R, ev.tau_d_L)
