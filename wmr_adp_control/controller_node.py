@@ -135,6 +135,7 @@ class ControllerNode(Node):
         # One wall-clock timer for the lockstep watchdog, diagnostics and checkpoints
         # (few entities keep the executor's per-message cost low).
         now = time.monotonic()
+        self._created = now
         self._next_diag = now + DIAGNOSTICS_PERIOD_S
         self._next_save = now + cfg.weights_save_period_s
         self.create_timer(HOUSEKEEPING_S, self._housekeeping,
@@ -181,6 +182,11 @@ class ControllerNode(Node):
 
     def _housekeeping(self) -> None:
         now = time.monotonic()
+        if (self.steps == 0 and now - self._created > 5.0 and not self.cfg.lockstep
+                and self.get_clock().now().nanoseconds == 0):
+            self.get_logger().warn("use_sim_time is true but no /clock arrives: in real-time "
+                                   "mode run with use_sim_time:=false",
+                                   throttle_duration_sec=10.0)
         if self.cfg.lockstep:
             self._lockstep_watchdog()
         if now >= self._next_diag:

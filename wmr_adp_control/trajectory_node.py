@@ -92,11 +92,19 @@ class TrajectoryNode(Node):
         elif ns >= ahead - self._period_ns // 100:
             # The predicted instant (or later, e.g. after a clock with a coarser step).
             if ns != ahead:
+                self._off_grid(ns)
                 self._publish_ns(ns)
             self._current_ns = ns
             self._ahead_ns = ns + self._period_ns
             self._publish_ns(self._ahead_ns)
-        # else: between grid instants: nothing due
+        else:   # between grid instants: nothing due
+            self._off_grid(ns)
+
+    def _off_grid(self, ns: int) -> None:
+        self.get_logger().warn(
+            f"/clock instant {ns * 1e-9:.6f} s is off the {self.cfg.rate_hz} Hz reference grid "
+            "(in lockstep set rate_hz = 1 / the plant's control_period_s)",
+            throttle_duration_sec=10.0)
 
     def _publish_ns(self, ns: int) -> None:
         self._publish(ns * 1e-9, ra.ns_to_stamp(ns))
