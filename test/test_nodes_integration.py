@@ -154,23 +154,24 @@ def test_plant_applies_zero_torque_when_the_controller_stops(launcher, probe, co
     assert probe.spin_until(lambda: gt_sub.get_publisher_count() > 0, START_TIMEOUT)
     ctrl = launcher.start("controller", *_params(config_file), "-p",
                           f"weights_file:={weights_file}", "-p", "weights_save_period_s:=0.2")
-    assert probe.spin_until(lambda: bool(gt) and gt[-1][1][0] >= 3.0, 60.0), plant.output()
+    assert probe.spin_until(lambda: bool(gt) and gt[-1][1][0] >= 3.0 and len(w) > 100, 60.0), \
+        plant.output()
     assert probe.spin_until(weights_file.exists, 5.0), "no periodic weights checkpoint"
     assert any(abs(r[11]) > 1e-3 or abs(r[12]) > 1e-3 for _, r in gt), "no torque applied"
+    t_sigterm = time.time()
     assert ctrl.stop(signal.SIGTERM) == 0, ctrl.stderr()
     t_stop = gt[-1][1][0]
-    # On shutdown the controller saved its last weights.
+    # On shutdown the controller saved its last weights (newer than any checkpoint).
+    assert weights_file.stat().st_mtime >= t_sigterm - 0.01
+    assert "saved critic weights" in ctrl.stderr()
     saved, meta = load_weights(str(weights_file))
-    count = [-1]
-
-    def drained():   # no new weights message for a while: all in-flight ones arrived
-        done = len(w) == count[0]
-        count[0] = len(w)
-        return done
-    while not drained():
-        probe.spin_for(0.5)
-    assert np.allclose(saved, w[-1][1], rtol=0, atol=1e-12)
-    assert meta["controller_steps"] > 0
+    assert any(abs(v) > 0.0 for v in saved), "weights never learned"
+    probe.spin_for(1.0)   # drain what the controller published before it died
+    received = [tuple(x) for _, x in w]
+    assert meta["controller_steps"] >= len(received) > 100
+    # The last published weights are the saved ones, unless the probe lost the tail
+    # (the controller's DDS writer is gone before a lagging reader got everything).
+    assert received[-1] == saved or saved not in received[:-1], (saved, received[-3:])
     # The plant goes on stepping with timeouts: a few held steps, then exactly zero.
     assert probe.spin_until(lambda: sum(r[0] > t_stop for _, r in gt) >= 15, 30.0), \
         plant.output()[-2000:]

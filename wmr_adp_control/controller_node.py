@@ -207,7 +207,7 @@ class ControllerNode(Node):
 
     def close(self) -> None:
         """Shutdown hook (run_node): final weights checkpoint."""
-        if self.cfg.weights_file and (self.steps > self._steps_at_save or self._loaded_from):
+        if self.cfg.weights_file and (self.steps > 0 or self._loaded_from):
             if self.save_weights():
                 self.get_logger().info(f"saved critic weights to {self.cfg.weights_file}")
 
