@@ -122,7 +122,7 @@ def test_lockstep_graph_reproduces_offline_run(launcher, probe, config_file, rec
     print(f"RMS control-point error over {WINDOW}: graph {rms_graph:.4f} m, "
           f"offline {rms_off:.4f} m")
     assert abs(rms_graph - rms_off) <= 0.01 * rms_off
-    assert rms_graph < 0.5   # sanity: the loop tracks (the path is a 2 m circle)
+    assert rms_graph < 0.05  # sanity bound: offline gives 3.2 mm on config/wmr.yaml (2026-12)
 
     # Plant gone -> the controller publishes zero torque (lockstep watchdog, wall time).
     assert plant.stop(signal.SIGTERM) == 0, plant.stderr()
@@ -282,6 +282,8 @@ def test_bad_configuration_stops_the_node_naming_the_parameter(launcher, config_
         "wrong_type": ("plant", config_file, ["-p", "max_effort:=high"], "plant.max_effort"),
         "bad_weights": ("controller", config_file, ["-p", f"weights_file:={bad_weights}"],
                         "controller.weights_file"),
+        "offline_only_method": ("controller", config_file, ["-p", "method:=oracle"],
+                                "controller.method: 'oracle'"),
     }
     procs = {name: launcher.start(exe, *_params(cfg), *extra)
              for name, (exe, cfg, extra, _) in cases.items()}

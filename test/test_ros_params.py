@@ -116,8 +116,9 @@ def test_values_with_overlays_only_known_parameters(make_node):
     node = make_node("controller")
     _, values = declare_and_build(node, CONTROLLER_SPECS, "controller", controller_config)
     assert values_with(values, [Parameter("use_sim_time", value=True)], CONTROLLER_SPECS) is None
+    default = values["observer.gain"]
     new = values_with(values, [Parameter("observer.gain", value=20)], CONTROLLER_SPECS)
-    assert new["observer.gain"] == 20 and values["observer.gain"] == 10.0
+    assert new["observer.gain"] == 20 and values["observer.gain"] == default != 20
     assert controller_config(new).params.observer_gain == 20.0
 
 

@@ -27,6 +27,11 @@ with ``set_params`` (learned weights kept), or refused with the reason.
 """
 from __future__ import annotations
 
+# Before the slow imports: a SIGINT/SIGTERM during start-up ends the node cleanly.
+from wmr_sim import ros_signals  # noqa: E402
+
+ros_signals.install()
+
 import datetime
 import math
 import os
@@ -59,6 +64,8 @@ COMMAND_TOPIC = "wheel_effort_controller/commands"
 WHEEL_JOINTS = ("right_wheel_joint", "left_wheel_joint")
 # Parameters that cannot change while the node runs.
 FIXED_AT_START = ("method", "rate_hz", "lockstep", "weights_file")
+# Methods that need what only a simulator knows (controllers.make_controller docstring).
+OFFLINE_ONLY = ("oracle",)
 BUFFER = 50                 # lockstep: messages kept per input while waiting for a match
 HOUSEKEEPING_S = 0.05       # wall period of the watchdog / diagnostics / checkpoint timer
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -81,6 +88,9 @@ class ControllerNode(Node):
         self.cfg, self._values = declare_and_build(self, CONTROLLER_SPECS, "controller",
                                                    controller_config)
         cfg = self.cfg
+        if cfg.params.method in OFFLINE_ONLY:
+            raise ConfigError(f"controller.method: '{cfg.params.method}' needs the true "
+                              "disturbance, which only the offline simulator knows (simulate)")
         self.ctrl = make_controller(cfg.params)
         self._loaded_from: Optional[str] = None
         self._load_weights()
@@ -406,6 +416,7 @@ class ControllerNode(Node):
             "rejected_nonfinite_input": st.rejected, "nonfinite_internal": st.nonfinite,
             "saturated_steps": self.saturated, "e1_clamped_steps": self.e1_clamped,
             "stale_events": self.stale_events, "zero_torque_steps": self.stale_steps,
+            "critic_unsafe_events": getattr(st, "unsafe_events", 0),
             "weight_norm": f"{wnorm:.6g}",
             "hjb_residual": f"{critic.last_residual:.6g}" if critic else "n/a",
             "tau": f"{st.tau[0]:.4g}, {st.tau[1]:.4g}",

@@ -18,6 +18,11 @@ publishes ``reference(now - start)`` stamped now.
 """
 from __future__ import annotations
 
+# Before the slow imports: a SIGINT/SIGTERM during start-up ends the node cleanly.
+from wmr_sim import ros_signals  # noqa: E402
+
+ros_signals.install()
+
 from typing import Optional
 
 from rclpy.node import Node

@@ -15,6 +15,11 @@ wall time at ``publish_rate_hz``.
 """
 from __future__ import annotations
 
+# Before the slow imports: a SIGINT/SIGTERM during start-up ends the node cleanly.
+from wmr_sim import ros_signals  # noqa: E402
+
+ros_signals.install()
+
 import math
 import time
 from typing import Optional, Tuple

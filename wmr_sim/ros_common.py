@@ -12,6 +12,7 @@ from typing import Any, Callable, List, Mapping, Optional, Sequence
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from wmr_sim import ros_signals
 from wmr_sim.paramspec import ConfigError, load_ros_yaml
 
 __all__ = ["EXIT_CONFIG", "RELIABLE", "BEST_EFFORT", "LATCHED", "quiet_publisher",
@@ -91,7 +92,10 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+    ros_signals.install()     # normally done already by the node module, before its imports
     argv = list(sys.argv if args is None else args)
+    if ros_signals.SIGNALLED:
+        return 0
     try:
         rclpy.init(args=argv)
     except Exception as exc:  # rclpy raises RCLError (not exported) on a bad params file
@@ -101,8 +105,11 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
     node = None
     rc = 0
     try:
-        node = make_node()
+        # From here on rclpy's handlers see any signal; one that came before is recorded.
+        if ros_signals.SIGNALLED:
+            return 0
         executor = SingleThreadedExecutor()
+        node = make_node()
         executor.add_node(node)
         executor.spin()
     except ConfigError as exc:
@@ -111,9 +118,9 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
     except (KeyboardInterrupt, ExternalShutdownException):
         rc = 0
     except Exception:
-        if rclpy.ok():
+        if rclpy.ok() and not ros_signals.SIGNALLED:
             raise
-        # A callback was interrupted by the shutdown (e.g. a publish on a dead context).
+        # Interrupted by the shutdown (e.g. a publish on a dead context).
         rc = 0
     finally:
         if node is not None:
