@@ -194,8 +194,9 @@ class ControllerNode(Node):
         now = time.monotonic()
         if (self.steps == 0 and now - self._created > 5.0 and not self.cfg.lockstep
                 and self.get_clock().now().nanoseconds == 0):
-            self.get_logger().warn("use_sim_time is true but no /clock arrives: in real-time "
-                                   "mode run with use_sim_time:=false",
+            self.get_logger().warn("real-time mode, but the node clock stands at 0 (sim time "
+                                   "without a running /clock): run with use_sim_time:=false, or "
+                                   "with lockstep:=true next to a lockstep plant",
                                    throttle_duration_sec=10.0)
         if self.cfg.lockstep:
             self._lockstep_watchdog()
