@@ -217,6 +217,16 @@ def test_real_time_mode_and_controller_zero_torque_when_the_plant_stops(launcher
     assert probe.spin_until(lambda: sum(c != [0.0, 0.0] for _, c in cmds) >= 50, 60.0), \
         ctrl.output()[-2000:]
     assert len(odom) > 10 and len({round(x, 9) for _, x in odom}) > 5, "robot not moving"
+    # Malformed commands are rejected by the plant (counted, throttled warning).
+    bad_pub = probe.node.create_publisher(Float64MultiArray, "/wheel_effort_controller/commands",
+                                          10)
+    assert probe.spin_until(lambda: bad_pub.get_subscription_count() > 0, START_TIMEOUT)
+    for data in ([1.0, 2.0, 3.0], [float("nan"), 0.0]):
+        bad_pub.publish(Float64MultiArray(data=data))
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and "rejected command" not in plant.stderr():
+        probe.spin_for(0.1)
+    assert "rejected command" in plant.stderr() and "expected 2 efforts" in plant.stderr()
     assert plant.stop(signal.SIGTERM) == 0, plant.stderr()
     t0 = time.monotonic()
     assert probe.spin_until(
@@ -230,7 +240,15 @@ def test_real_time_mode_and_controller_zero_torque_when_the_plant_stops(launcher
 
 # --- parameters ----------------------------------------------------------------------------
 
-def test_runtime_parameter_changes(launcher, probe, config_file):
+def test_runtime_parameter_changes_and_diagnostics(launcher, probe, config_file):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from wmr_adp_control import ros_adapters as ra
+    from wmr_adp_control.trajectories import Reference
+
+    diags, _ = probe.subscribe(DiagnosticArray, "/diagnostics",
+                               lambda m: {kv.key: kv.value for kv in m.status[0].values})
     ctrl = launcher.start("controller", *_params(config_file))
     ok = probe.set_parameters("/controller", {"observer.gain": 20.0})
     assert [r.successful for r in ok] == [True], ok
@@ -249,6 +267,17 @@ def test_runtime_parameter_changes(launcher, probe, config_file):
     assert not bad[0].successful and "controller.method" in bad[0].reason, bad[0].reason
     assert probe.get_parameters("/controller", ["e1_min", "method", "lambda"]) == \
         [0.05, "dob_adp", 2]
+    # A reference for the wrong joint is rejected and counted in /diagnostics (~1 Hz).
+    ref_pub = probe.node.create_publisher(MultiDOFJointTrajectory, "/reference", 10)
+    assert probe.spin_until(lambda: ref_pub.get_subscription_count() > 0, START_TIMEOUT)
+    bad_ref = ra.reference_msg(ra.ns_to_stamp(0), Reference(0, 0, 0, 0, 0, 0, 0, 0, 0))
+    bad_ref.joint_names = ["base_footprint"]
+    ref_pub.publish(bad_ref)
+    assert probe.spin_until(lambda: bool(diags) and diags[-1][1]["rejected_reference"] == "1",
+                            10.0), diags[-1:]
+    assert {"saturated_steps", "e1_clamped_steps", "stale_events", "weight_norm",
+            "hjb_residual", "rejected_odom", "rejected_joint_states"} <= set(diags[-1][1])
+    assert "joint_names must be" in ctrl.stderr()
     assert ctrl.stop(signal.SIGINT) == 0
     assert "parameters updated: observer.gain=20.0" in ctrl.stderr()
     _no_traceback(ctrl)
