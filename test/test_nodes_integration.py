@@ -216,7 +216,8 @@ def test_real_time_mode_and_controller_zero_torque_when_the_plant_stops(launcher
     ctrl = launcher.start("controller", *_params(config_file), "-p", "lockstep:=false", *wall)
     assert probe.spin_until(lambda: sum(c != [0.0, 0.0] for _, c in cmds) >= 50, 60.0), \
         ctrl.output()[-2000:]
-    assert len(odom) > 10 and len({round(x, 9) for _, x in odom}) > 5, "robot not moving"
+    assert probe.spin_until(lambda: len({round(x, 9) for _, x in odom}) > 5, 30.0), \
+        "robot not moving"
     # Malformed commands are rejected by the plant (counted, throttled warning).
     bad_pub = probe.node.create_publisher(Float64MultiArray, "/wheel_effort_controller/commands",
                                           10)

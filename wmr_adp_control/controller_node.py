@@ -53,7 +53,7 @@ from wmr_adp_control.controllers import make_controller
 from wmr_adp_control.trajectories import Reference
 from wmr_adp_control.weights_io import WeightsFileError, load_weights, save_weights
 from wmr_sim.paramspec import ConfigError
-from wmr_sim.ros_common import (BEST_EFFORT, RELIABLE, quiet_publisher, run_node,
+from wmr_sim.ros_common import (BEST_EFFORT, RECORDED, RELIABLE, quiet_publisher, run_node,
                                 subscription_events)
 from wmr_sim.ros_params import declare_and_build, values_with
 
@@ -124,11 +124,11 @@ class ControllerNode(Node):
         self._cmd_msg = self._e_msg = self._d_msg = self._w_msg = None   # refilled in place
         quiet = quiet_publisher()
         self._cmd_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, RELIABLE, **quiet)
-        self._w_pub = self.create_publisher(Float64MultiArray, "~/critic_weights", RELIABLE,
+        self._w_pub = self.create_publisher(Float64MultiArray, "~/critic_weights", RECORDED,
                                             **quiet)
         self._d_pub = self.create_publisher(Float64MultiArray, "~/disturbance_estimate",
-                                            RELIABLE, **quiet)
-        self._e_pub = self.create_publisher(Float64MultiArray, "~/tracking_error", RELIABLE,
+                                            RECORDED, **quiet)
+        self._e_pub = self.create_publisher(Float64MultiArray, "~/tracking_error", RECORDED,
                                             **quiet)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE, **quiet)
         # Real time: best effort takes reliable and best-effort drivers alike. Lockstep:

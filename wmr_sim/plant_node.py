@@ -35,7 +35,7 @@ from wmr_adp_control import ros_adapters as ra
 from wmr_sim.integrator import rk4_step
 from wmr_sim.model import evaluate
 from wmr_sim.plant_config import PLANT_SPECS, plant_config
-from wmr_sim.ros_common import (BEST_EFFORT, RELIABLE, quiet_publisher, run_node,
+from wmr_sim.ros_common import (BEST_EFFORT, RECORDED, RELIABLE, quiet_publisher, run_node,
                                 subscription_events)
 from wmr_sim.ros_params import declare_and_build
 
@@ -75,7 +75,7 @@ class PlantNode(Node):
         quiet = quiet_publisher()
         self._odom_pub = self.create_publisher(Odometry, "odom", RELIABLE, **quiet)
         self._js_pub = self.create_publisher(JointState, "joint_states", RELIABLE, **quiet)
-        self._gt_pub = self.create_publisher(Float64MultiArray, "~/ground_truth", RELIABLE,
+        self._gt_pub = self.create_publisher(Float64MultiArray, "~/ground_truth", RECORDED,
                                              **quiet)
         # A lockstep command must never be lost (commands carry no stamp): reliable.
         # Real time: best effort accepts reliable and best-effort commanders alike.

@@ -15,8 +15,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from wmr_sim import ros_signals
 from wmr_sim.paramspec import ConfigError, load_ros_yaml
 
-__all__ = ["EXIT_CONFIG", "RELIABLE", "BEST_EFFORT", "LATCHED", "quiet_publisher",
-           "subscription_events", "explain_init_failure", "run_node"]
+__all__ = ["EXIT_CONFIG", "RELIABLE", "BEST_EFFORT", "RECORDED", "LATCHED",
+           "quiet_publisher", "subscription_events", "explain_init_failure", "run_node"]
 
 # Exit code of a node that refused its configuration.
 EXIT_CONFIG = 2
@@ -26,6 +26,11 @@ RELIABLE = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
 # Sensor input: a best-effort subscription takes reliable and best-effort publishers alike.
 BEST_EFFORT = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
+# Evaluation and status streams (ground truth, critic weights, ...): a deep history so that a
+# recorder or test that falls behind for a while still gets every sample (a reliable
+# KEEP_LAST writer drops what a slow reader has not acknowledged beyond the depth).
+RECORDED = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
