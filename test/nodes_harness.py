@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import random
 import signal
 import subprocess
 import time
@@ -15,15 +16,29 @@ from typing import Callable, Dict, List, Optional
 
 PACKAGE = "wmr_adp_control"
 
+# Other test runs on the machine take ROS domains 1..100 (conftest, Makefile: from a PID).
+# Each graph test takes its own domain from the rest of Fast DDS's valid range, so a
+# concurrent run elsewhere cannot cross-talk with it (a second /clock breaks lockstep).
+PRIVATE_DOMAINS = (101, 232)
+
+
+def private_domain() -> int:
+    """A ROS domain id for one test graph, unlikely to be used by anything else."""
+    rng = random.Random(os.getpid() * 1_000_003 + time.monotonic_ns())
+    return rng.randint(*PRIVATE_DOMAINS)
+
 
 class Proc:
     """One node process with its output in files."""
 
-    def __init__(self, exe: pathlib.Path, args: List[str], logdir: pathlib.Path, name: str):
+    def __init__(self, exe: pathlib.Path, args: List[str], logdir: pathlib.Path, name: str,
+                 domain: Optional[int] = None):
         self.name = name
         self.out_path = logdir / f"{name}.out"
         self.err_path = logdir / f"{name}.err"
         env = dict(os.environ)
+        if domain is not None:
+            env["ROS_DOMAIN_ID"] = str(domain)
         env.setdefault("PYTHONUNBUFFERED", "1")
         env["RCUTILS_COLORIZED_OUTPUT"] = "0"
         env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"
@@ -69,16 +84,17 @@ class Proc:
 class Launcher:
     """Starts installed executables; ``close()`` ends whatever is still running."""
 
-    def __init__(self, prefix: pathlib.Path, logdir: pathlib.Path):
+    def __init__(self, prefix: pathlib.Path, logdir: pathlib.Path, domain: Optional[int] = None):
         self.lib = prefix / "lib" / PACKAGE
         self.logdir = logdir
+        self.domain = domain
         self.procs: List[Proc] = []
         self._count: Dict[str, int] = {}
 
     def start(self, exe: str, *args: str) -> Proc:
         n = self._count.get(exe, 0)
         self._count[exe] = n + 1
-        proc = Proc(self.lib / exe, list(args), self.logdir, f"{exe}{n or ''}")
+        proc = Proc(self.lib / exe, list(args), self.logdir, f"{exe}{n or ''}", self.domain)
         self.procs.append(proc)
         return proc
 
@@ -95,13 +111,13 @@ class Launcher:
 class Probe:
     """A test-side rclpy node with its own context and executor."""
 
-    def __init__(self, name: str = "wmr_test_probe"):
+    def __init__(self, name: str = "wmr_test_probe", domain: Optional[int] = None):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
         self._rclpy = rclpy
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)

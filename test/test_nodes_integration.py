@@ -1,8 +1,10 @@
 """The installed plant, trajectory and controller executables as a ROS graph (DESIGN 8, 10).
 
 Each test starts the executables that ``ros2 run wmr_adp_control <exe>`` would start, as
-separate processes talking DDS on localhost in the run's own ROS domain (conftest), and
-ends them in teardown. All waits are bounded.
+separate processes talking DDS on localhost, and ends them in teardown. Each test runs its
+graph in a ROS domain of its own outside the 1..100 that conftest/Makefile hand out per run
+(a second plant on the same domain, e.g. another run's, would break lockstep).
+All waits are bounded.
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ import time
 import numpy as np
 import pytest
 
-from nodes_harness import Launcher, Probe
+from nodes_harness import Launcher, Probe, private_domain
 
 pytestmark = pytest.mark.integration
 
@@ -25,20 +27,26 @@ START_TIMEOUT = 30.0     # s: process start + discovery on a loaded 2-core machi
 
 
 @pytest.fixture
-def launcher(install_prefix, tmp_path):
-    launcher = Launcher(install_prefix, tmp_path)
+def domain():
+    """This test's own ROS domain (nodes_harness.private_domain)."""
+    return private_domain()
+
+
+@pytest.fixture
+def launcher(install_prefix, tmp_path, domain):
+    launcher = Launcher(install_prefix, tmp_path, domain)
     yield launcher
     launcher.close()
 
 
 @pytest.fixture
-def probe(not_available):
+def probe(not_available, domain):
     try:
         import rclpy  # noqa: F401
         from std_msgs.msg import Float64MultiArray  # noqa: F401
     except ImportError as exc:
         not_available(f"rclpy / messages not importable ({exc})")
-    p = Probe()
+    p = Probe(domain=domain)
     yield p
     p.close()
 
