@@ -64,43 +64,34 @@ def quat(yaw: float):
     return 0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--config", default="config/wmr.yaml")
-    ap.add_argument("--duration", type=float, default=5.0)
-    ap.add_argument("--rate", type=float, default=0.0, help="steps per wall second (0: max)")
-    ap.add_argument("--namespace", default="")
-    ap.add_argument("--log", default="")
-    ap.add_argument("--wait-subscribers", type=float, default=10.0,
-                    help="wait this long for a subscriber on every topic before starting")
-    ap.add_argument("--no-ground-truth", action="store_true")
-    a = ap.parse_args()
+# Publisher key -> (topic name relative to the namespace, message class).
+TOPICS = {
+    "clock": ("/clock", Clock),
+    "odom": ("odom", Odometry),
+    "joint_states": ("joint_states", JointState),
+    "reference": ("reference", MultiDOFJointTrajectory),
+    "reference_path": ("reference_path", Path),
+    "commands": ("wheel_effort_controller/commands", Float64MultiArray),
+    "weights": ("controller/critic_weights", Float64MultiArray),
+    "dhat": ("controller/disturbance_estimate", Float64MultiArray),
+    "err": ("controller/tracking_error", Float64MultiArray),
+    "diag": ("/diagnostics", DiagnosticArray),
+    "gt": ("plant/ground_truth", Float64MultiArray),
+}
 
-    sc = load_scenario(a.config)
-    rclpy.init()
-    node = rclpy.create_node("fake_graph", namespace=a.namespace or None)
-    q = 100
-    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    pub = {
-        "clock": node.create_publisher(Clock, "/clock", q),
-        "odom": node.create_publisher(Odometry, "odom", q),
-        "joint_states": node.create_publisher(JointState, "joint_states", q),
-        "reference": node.create_publisher(MultiDOFJointTrajectory, "reference", q),
-        "reference_path": node.create_publisher(Path, "reference_path", latched),
-        "commands": node.create_publisher(Float64MultiArray, "wheel_effort_controller/commands", q),
-        "weights": node.create_publisher(Float64MultiArray, "controller/critic_weights", q),
-        "dhat": node.create_publisher(Float64MultiArray, "controller/disturbance_estimate", q),
-        "err": node.create_publisher(Float64MultiArray, "controller/tracking_error", q),
-        "diag": node.create_publisher(DiagnosticArray, "/diagnostics", q),
-    }
-    if not a.no_ground_truth:
-        pub["gt"] = node.create_publisher(Float64MultiArray, "plant/ground_truth", q)
 
+def build_frames(sc, duration: float, ground_truth: bool = True):
+    """Run the closed loop; return ``(path, frames, log)``.
+
+    ``path`` is the reference_path message; ``frames[k]`` the ``[(key, message), ...]`` of
+    control step k (keys of TOPICS); ``log`` the closed-loop series (numpy arrays) with 't',
+    'cpe', 'pe', 'he', 'tau_R', 'tau_L', 'd1', 'd2' (true d), 'dh1', 'dh2' and 'W'.
+    """
     cp = sc.controller.params
     ctrl = make_controller(cp)
     plant = sc.plant.params
     dt = 1.0 / cp.rate_hz
-    steps = int(round(a.duration / dt))
+    steps = int(round(duration / dt))
     sub = sc.plant.substeps(dt)
     h = dt / sub
     state = sc.plant.initial_state()
@@ -118,7 +109,6 @@ def main() -> int:
         (ps.pose.orientation.x, ps.pose.orientation.y, ps.pose.orientation.z,
          ps.pose.orientation.w) = quat(r.theta)
         path.poses.append(ps)
-    pub["reference_path"].publish(path)
 
     frames = []  # per step: [(publisher key, message), ...], published after the computation
     log = {k: np.empty(steps) for k in ("t", "cpe", "pe", "he", "tau_R", "tau_L", "d1", "d2",
@@ -174,7 +164,7 @@ def main() -> int:
         out.append(("dhat", labelled(itf.DISTURBANCE_FIELDS, (t, s.d_hat[0], s.d_hat[1]))))
         out.append(("err", labelled(itf.TRACKING_ERROR_FIELDS,
                                     (t, x[0], x[1], x[2], x[3], s.e1, s.e2, pe, he))))
-        if "gt" in pub:
+        if ground_truth:
             out.append(("gt", labelled(itf.GROUND_TRUTH_FIELDS, (
                 t, state[0], state[1], state[2], state[5], state[6], ev.delta_dot_R,
                 ev.delta_dot_L, ev.eta_dot, ev.tau_d_R, ev.tau_d_L, tau[0], tau[1], ev.chi,
@@ -195,6 +185,30 @@ def main() -> int:
         for i in range(sub):
             state = rk4_step(t + i * h, state, tau, h, plant)
 
+    log["W"] = W
+    return path, frames, log
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--config", default="config/wmr.yaml")
+    ap.add_argument("--duration", type=float, default=5.0)
+    ap.add_argument("--rate", type=float, default=0.0, help="steps per wall second (0: max)")
+    ap.add_argument("--namespace", default="")
+    ap.add_argument("--log", default="")
+    ap.add_argument("--wait-subscribers", type=float, default=10.0,
+                    help="wait this long for a subscriber on every topic before starting")
+    ap.add_argument("--no-ground-truth", action="store_true")
+    a = ap.parse_args()
+
+    sc = load_scenario(a.config)
+    path, frames, log = build_frames(sc, a.duration, not a.no_ground_truth)
+    rclpy.init()
+    node = rclpy.create_node("fake_graph", namespace=a.namespace or None)
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    pub = {key: node.create_publisher(cls, name, latched if key == "reference_path" else 100)
+           for key, (name, cls) in TOPICS.items() if key != "gt" or not a.no_ground_truth}
+    pub["reference_path"].publish(path)
     deadline = time.monotonic() + a.wait_subscribers
     while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pub.values()):
         time.sleep(0.05)
@@ -209,8 +223,8 @@ def main() -> int:
                 time.sleep(ahead)
     wall = time.perf_counter() - wall0
     if a.log:
-        np.savez(a.log, W=W, **log)
-    print(f"DONE {steps} {wall:.3f}", flush=True)
+        np.savez(a.log, **log)
+    print(f"DONE {len(frames)} {wall:.3f}", flush=True)
     time.sleep(0.5)  # let reliable delivery finish before the publishers go away
     node.destroy_node()
     rclpy.try_shutdown()

@@ -308,6 +308,8 @@ class Recorder(Node):
 
     def _flush(self) -> None:
         self.writer.flush()
+        # Debug level: tests read it to know what a SIGKILL cannot lose.
+        self.get_logger().debug(f"flushed: {self.writer.message_count} messages on disk")
 
     @property
     def gaps(self) -> int:
@@ -340,7 +342,6 @@ def _request_stop(signum, _frame) -> None:
 
 def main(args: Optional[List[str]] = None) -> int:
     """Entry point of ``recorder``: spin until SIGINT/SIGTERM, drain, close the bag."""
-    global _stop_requests
     # Own signal handling: the context must stay valid after the signal so that the messages
     # still queued can be taken and the bag closed.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

@@ -264,6 +264,7 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
         cpe = np.hypot(cols["x1_1"], cols["x1_2"])
         pe = cols["position_error"]
         he = _wrap(cols["heading_error"])
+        e12 = (cols["e1"], cols["e2"]) if "e1" in cols and "e2" in cols else None
         keep = np.ones(len(t), bool)
     else:
         # No controller output recorded: errors from odometry and the reference.
@@ -274,7 +275,7 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
             raise ValueError("the bag has neither controller/tracking_error nor odom")
         t = np.unique([_stamp_s(m.header.stamp) for _ts, m in bag.messages[topic]])
         dt = float(np.median(np.diff(t))) if len(t) > 1 else (dt_cfg or 0.01)
-        cpe = pe = he = None
+        cpe = pe = he = e12 = None
         keep = np.ones(len(t), bool)
     if until is not None:
         keep &= t < until - 1e-9
@@ -308,6 +309,8 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
         he = _wrap(ref[:, 2] - pose[:, 2])
     else:
         cpe, pe, he = cpe[keep], pe[keep], he[keep]
+        if e12 is not None:
+            e12 = (e12[0][keep], e12[1][keep])
 
     run = RunData(t=t, control_point_error=cpe, position_error=pe, heading_error=he, tau=tau,
                   weights=W, dt=dt, notes=notes, ref=ref, pose=pose, twist=twist,
@@ -336,7 +339,7 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
         slip = sc.plant.params.slip
         if slip.patch_enabled:
             run.patch = (tuple(slip.patch_x), tuple(slip.patch_y))
-        run.w_star, run.w_star_note = _w_star(sc, ref, t)
+        run.w_star, run.w_star_note = _w_star(sc, run, e12)
     else:
         notes.append("no config: slippery patch, torque limit, W* and the controller's tracking "
                      "parameters unknown (pass --config)")
@@ -391,34 +394,32 @@ def _true_disturbance(bag, t, tol, ref, sc, notes) -> Optional[np.ndarray]:
     return out
 
 
-def _w_star(sc, ref, t) -> Tuple[Optional[np.ndarray], str]:
-    """Local Riccati weights W* (DESIGN 5) at steady tracking with the reference's yaw rate."""
+def _w_star(sc, run: "RunData", e12) -> Tuple[Optional[np.ndarray], str]:
+    """Local Riccati weights W* (DESIGN 5), frozen at the mean e1, e2 and yaw rate of the
+    evaluation window (the definition ``simulate`` uses for ``critic_local_wstar``)."""
     from wmr_adp_control.critic import local_riccati_weights
     from wmr_adp_control.tracking import model_terms
 
     cp = sc.controller.params
-    if cp.method not in ("dob_adp", "adp"):
+    if cp.method not in ("dob_adp", "adp", "oracle"):
         return None, f"W* not shown: method {cp.method} has no critic"
-    if ref is None or len(t) == 0:
-        return None, "W* not shown: no reference"
+    if e12 is None or run.twist is None:
+        return None, "W* not shown: needs e1, e2 (controller/tracking_error) and odom"
     lo, hi = sc.simulation.eval_window_s
-    sel = (t >= lo) & (t <= hi) & ~np.isnan(ref[:, 5])
+    t = run.t
+    sel = (t >= lo - 1e-9) & (t <= hi + 1e-9) & ~np.isnan(run.twist[:, 2])
     if not sel.any():
-        sel = ~np.isnan(ref[:, 5])
-    om = ref[sel, 5]
-    if len(om) == 0:
-        return None, "W* not shown: no reference yaw rate"
-    if np.ptp(om) > 0.05:
-        return None, ("W* not shown: the reference yaw rate varies "
-                      f"({om.min():.2f} to {om.max():.2f} rad/s), no single steady state")
-    omega = float(np.median(om))
+        return None, "W* not shown: no samples in the evaluation window"
+    e1, e2 = float(np.mean(e12[0][sel])), float(np.mean(e12[1][sel]))
+    omega = float(np.mean(run.twist[sel, 2]))
     tp = cp.tracking
     try:
-        mt = model_terms(tp.lookahead, 0.0, omega, tp)
+        mt = model_terms(e1, e2, omega, tp)
         W = np.asarray(local_riccati_weights(mt.N, mt.K, tp.lam, cp.critic.Q, cp.critic.R))
     except Exception as exc:  # noqa: BLE001 - no stabilising solution: just leave it out
         return None, f"W* not shown: Riccati equation not solvable ({exc})"
-    return W, f"W* = local Riccati solution at steady tracking, omega = {omega:.3f} rad/s"
+    return W, (f"W* = local Riccati solution frozen at the evaluation-window means "
+               f"e1 = {e1:.3f} m, e2 = {e2:.3f} m, omega = {omega:.3f} rad/s")
 
 
 # -- metrics -----------------------------------------------------------------------------------
@@ -706,7 +707,20 @@ def write_report(bag_path, out, config: Optional[str] = None,
                          f"(recorded {run.t[0]:.2f} ... {run.t[-1]:.2f} s); pass --eval-window")
     tol = sc.simulation.convergence_tolerance if sc is not None else 0.05
     metrics = run_metrics(run, (lo, hi), tol)
+    sel = (run.t >= lo - 1e-9) & (run.t <= hi + 1e-9)
+    if run.w_star is not None and len(run.weights):
+        err = np.linalg.norm(run.weights - run.w_star, axis=1) / np.linalg.norm(run.w_star)
+        metrics["critic_local_wstar"] = [float(w) for w in run.w_star]
+        metrics["critic_wstar_relative_error_final"] = float(err[-1])
+    if run.d_hat is not None and run.d_true is not None:
+        diff = (run.d_hat - run.d_true)[sel]
+        diff = diff[~np.isnan(diff).any(axis=1)]
+        metrics["rms_d_hat_error"] = (float(np.sqrt(np.mean(np.sum(diff ** 2, axis=1))))
+                                      if len(diff) else None)
+    if sc is not None:
+        metrics["method"] = sc.controller.params.method
     metrics["source"] = "bag"
+    metrics["bag"] = str(bag_dir)
     figures = make_figures(run, out, (lo, hi))
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     write_summary(out, metrics, run, figures, str(bag_dir), config)
