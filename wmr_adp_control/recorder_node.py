@@ -118,7 +118,7 @@ class Recorder(Node):
         self.create_timer(p["discovery_period_s"], self._discover, clock=steady)
         self.create_timer(p["flush_period_s"], self._flush, clock=steady)
         self.get_logger().info(
-            f"recording {len(self.topics)} topics to {self.output} ({self.storage_id}), "
+            f"recording {sum(t.record for t in self.topics.values())} topics to {self.output} ({self.storage_id}), "
             f"flush every {p['flush_period_s']} s")
 
     # -- parameters ------------------------------------------------------------------------
@@ -324,7 +324,7 @@ class Recorder(Node):
             return
         self.writer.close()
         counts = self.writer.counts
-        missing = sorted(t for t, s in self.topics.items() if s.sub is None)
+        missing = sorted(t for t, s in self.topics.items() if s.sub is None and s.record)
         self.get_logger().info(
             f"closed {self.output}: {self.writer.message_count} messages "
             f"({', '.join(f'{k} {v}' for k, v in counts.items()) or 'none'}); "

@@ -1,0 +1,198 @@
+"""The installed `recorder` executable against a publisher process (test/fake_graph.py).
+
+Every message published is in the bag and deserialises; SIGINT and SIGTERM close a complete
+bag; after SIGKILL, bag_io recovers it up to the last flush.
+"""
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from wmr_adp_control import bag_io
+
+pytestmark = pytest.mark.integration
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+STEP_TOPICS = ("/wheel_effort_controller/commands", "/odom", "/joint_states",
+               "/plant/ground_truth", "/reference", "/controller/critic_weights",
+               "/controller/disturbance_estimate", "/controller/tracking_error", "/clock")
+
+
+class Proc:
+    """A child process whose output lines are collected by a thread."""
+
+    def __init__(self, cmd, cwd=None):
+        self.p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True, bufsize=1)
+        self.lines = []
+        self._t = threading.Thread(target=self._read, daemon=True)
+        self._t.start()
+
+    def _read(self):
+        for line in self.p.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def wait_for(self, pattern, timeout):
+        rx = re.compile(pattern)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if any(rx.search(x) for x in self.lines):
+                return True
+            if self.p.poll() is not None:
+                time.sleep(0.2)  # let the reader thread catch up
+                return any(rx.search(x) for x in self.lines)
+            time.sleep(0.05)
+        return False
+
+    def stop(self, sig=signal.SIGINT, timeout=20):
+        if self.p.poll() is None:
+            self.p.send_signal(sig)
+        try:
+            return self.p.wait(timeout=timeout)
+        finally:
+            self._t.join(timeout=5)
+
+    def wait(self, timeout=60):
+        rc = self.p.wait(timeout=timeout)
+        self._t.join(timeout=5)
+        return rc
+
+    def kill(self):
+        if self.p.poll() is None:
+            self.p.kill()
+        self.p.wait(timeout=20)
+        self._t.join(timeout=5)
+
+    @property
+    def text(self):
+        return "\n".join(self.lines)
+
+
+@pytest.fixture
+def recorder_exe(install_prefix):
+    exe = install_prefix / "lib" / "wmr_adp_control" / "recorder"
+    if not exe.is_file():
+        pytest.fail(f"{exe} not installed")
+    return str(exe)
+
+
+def start_recorder(exe, out, *params, debug=False):
+    cmd = [exe, "--ros-args", "-p", f"output:={out}", "-p", "use_sim_time:=true"]
+    for p in params:
+        cmd += ["-p", p]
+    if debug:
+        cmd += ["--log-level", "recorder:=debug"]
+    rec = Proc(cmd)
+    assert rec.wait_for(r"recording \d+ topics", 30), rec.text
+    return rec
+
+
+def fake_graph(source_root, *args):
+    return Proc([sys.executable, os.path.join(HERE, "fake_graph.py"), "--config",
+                 str(source_root / "config" / "wmr.yaml"), *args], cwd=str(source_root))
+
+
+def check_complete_bag(path, steps):
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9
+    ts = bag_io.jazzy_typestore()
+    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    for name, t in topics.items():
+        meta = t["topic_metadata"]
+        assert meta["type_description_hash"] == ts.hash_rihs01(meta["type"]), name
+        assert meta["offered_qos_profiles"], name
+    path_qos = topics["/reference_path"]["topic_metadata"]["offered_qos_profiles"]
+    assert [q["durability"] for q in path_qos] == ["transient_local"]
+
+    bag = bag_io.read_bag(path)           # deserialises every message
+    assert not bag.recovered
+    for topic in STEP_TOPICS:
+        assert bag.counts[topic] == steps, (topic, bag.counts)
+    assert bag.counts["/reference_path"] == 1
+    assert bag.counts["/diagnostics"] == steps // 100
+    # Receive times are simulated time: each message of step k carries t_k.
+    for t_ns, msg in bag.messages["/controller/tracking_error"]:
+        assert abs(t_ns - round(msg.data[0] * 1e9)) < 1000
+    for t_ns, msg in bag.messages["/odom"]:
+        assert t_ns == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+    return bag
+
+
+@pytest.mark.parametrize("storage,sig", [("sqlite3", signal.SIGINT), ("sqlite3", signal.SIGTERM),
+                                         ("mcap", signal.SIGINT), ("mcap", signal.SIGTERM)])
+def test_signal_closes_a_complete_bag_with_every_message(tmp_path, source_root, recorder_exe,
+                                                         storage, sig):
+    out = tmp_path / "bag"
+    rec = start_recorder(recorder_exe, out, f"storage:={storage}")
+    try:
+        # 10x real time: 100 steps per simulated second at 1000 steps per wall second.
+        g = fake_graph(source_root, "--duration", "4", "--rate", "1000")
+        assert g.wait_for(r"^DONE", 120), g.text
+        assert g.wait() == 0, g.text
+        assert rec.stop(sig) == 0, rec.text
+    finally:
+        rec.kill()
+    assert "dropped by the middleware: 0 (sequence gaps), 0 (lost events)" in rec.text, rec.text
+    check_complete_bag(out, 400)
+
+
+@pytest.mark.parametrize("storage", bag_io.STORAGES)
+def test_sigkill_leaves_a_bag_recoverable_up_to_the_last_flush(tmp_path, source_root,
+                                                               recorder_exe, storage):
+    out = tmp_path / "bag"
+    rec = start_recorder(recorder_exe, out, f"storage:={storage}", "flush_period_s:=0.2",
+                         debug=True)
+    g = fake_graph(source_root, "--duration", "20", "--rate", "100")   # real time
+    try:
+        assert g.wait_for(r"^STARTED", 120), g.text
+        time.sleep(2.5)
+        assert rec.wait_for(r"flushed: [1-9]\d* messages", 10), rec.text
+        rec.p.send_signal(signal.SIGKILL)
+        rec.kill()
+    finally:
+        g.kill()
+        rec.kill()
+    flushed = [int(m.group(1)) for m in
+               (re.search(r"flushed: (\d+) messages on disk", x) for x in rec.lines) if m]
+    assert flushed and flushed[-1] > 0
+    assert not bag_io.bag_is_complete(out)
+    bag = bag_io.read_bag(out)
+    assert bag.recovered
+    total = sum(bag.counts.values())
+    # Everything up to the last flush that was logged survives (a later flush may have
+    # committed more before the kill); nothing is invented.
+    assert total >= flushed[-1], (total, flushed[-1])
+    assert total <= flushed[-1] + 0.6 * 100 * 10, (total, flushed[-1])
+    ticks = np.array([m.data[0] for _t, m in bag.messages["/controller/tracking_error"]])
+    assert len(ticks) > 100
+    np.testing.assert_allclose(ticks, 0.01 * np.arange(len(ticks)), atol=1e-9)  # no gap
+    assert bag_io.bag_is_complete(out)
+
+
+def test_invalid_parameter_stops_the_recorder_naming_it(tmp_path, recorder_exe):
+    r = subprocess.run([recorder_exe, "--ros-args", "-p", f"output:={tmp_path / 'b'}",
+                        "-p", "storage:=tape"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert "storage" in r.stderr and "tape" in r.stderr
+    (tmp_path / "exists").mkdir()
+    r = subprocess.run([recorder_exe, "--ros-args", "-p", f"output:={tmp_path / 'exists'}"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "output" in r.stderr
+
+
+def test_stopped_before_any_topic_appeared_leaves_an_empty_complete_bag(tmp_path, recorder_exe):
+    out = tmp_path / "bag"
+    rec = start_recorder(recorder_exe, out, "topics:=['/never_published']")
+    time.sleep(0.5)
+    assert rec.stop(signal.SIGINT) == 0, rec.text
+    assert "never published: /never_published" in rec.text
+    bag = bag_io.read_bag(out)
+    assert not bag.recovered and bag.counts == {}
