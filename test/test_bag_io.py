@@ -160,13 +160,14 @@ def test_sigkill_leaves_a_bag_recovered_up_to_the_last_flush(tmp_path, storage, 
 
 
 def test_recover_mcap_cut_mid_chunk(tmp_path):
-    """A chunk torn by the kill (partial write) is dropped, the complete ones kept."""
+    """A chunk torn by the kill (partial write) is dropped, the complete ones kept, and the
+    messages come back in time order even if they were written out of order."""
     ts = bag_io.jazzy_typestore()
     path = tmp_path / "bag"
     w = bag_io.BagWriter(path, "mcap")
     w.add_topic("/a", F64, [RELIABLE])
     for i in range(100):
-        w.write("/a", i, _f64(ts, [i, i]))
+        w.write("/a", 49 - i if i < 50 else i, _f64(ts, [49 - i if i < 50 else i, i]))
     w.flush()
     f = path / "bag.mcap"
     first = f.stat().st_size
@@ -179,3 +180,9 @@ def test_recover_mcap_cut_mid_chunk(tmp_path):
     bag = bag_io.read_bag(path)
     assert bag.recovered
     assert [m.data[0] for _t, m in bag.messages["/a"]] == list(range(100))
+    assert [t for t, _m in bag.messages["/a"]] == list(range(100))
+    assert sorted(p.name for p in path.iterdir()) == ["bag.mcap", "metadata.yaml"]
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["message_count"] == 100
+    assert info["topics_with_message_count"][0]["topic_metadata"]["offered_qos_profiles"][0][
+        "reliability"] == "reliable"

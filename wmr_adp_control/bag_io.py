@@ -28,7 +28,7 @@ import os
 import sqlite3
 import struct
 from dataclasses import dataclass, field
-from io import BytesIO, StringIO
+from io import StringIO
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
@@ -317,8 +317,8 @@ def _recover_sqlite(db: Path) -> None:
         conn.close()
 
 
-def _read_record(data: bytes, pos: int) -> Optional[Tuple[int, int, int]]:
-    """(opcode, body_start, end) of the record at ``pos``, or None if incomplete."""
+def _read_record(data, pos: int) -> Optional[Tuple[int, int, int]]:
+    """(opcode, body_start, end) of the MCAP record at ``pos``, or None if incomplete."""
     if pos + 9 > len(data):
         return None
     op = data[pos]
@@ -329,54 +329,133 @@ def _read_record(data: bytes, pos: int) -> Optional[Tuple[int, int, int]]:
     return op, pos + 9, end
 
 
-def _chunk_ok(data: bytes, body: int, end: int) -> bool:
+def _mcap_str(data, pos: int) -> Tuple[str, int]:
+    (n,) = struct.unpack_from("<I", data, pos)
+    return bytes(data[pos + 4:pos + 4 + n]).decode(), pos + 4 + n
+
+
+def _chunk_records(data, body: int, end: int) -> Optional[bytes]:
+    """The decompressed records of a chunk, or None if the chunk is damaged."""
     from rosbags.rosbag2.storage_mcap import decompress
 
     try:
         _start, _stop, usize, crc = struct.unpack_from("<QQQI", data, body)
-        (clen,) = struct.unpack_from("<I", data, body + 28)
-        comp = data[body + 32:body + 32 + clen].decode()
-        (csize,) = struct.unpack_from("<Q", data, body + 32 + clen)
-        start = body + 40 + clen
-        if start + csize != end:
-            return False
-        decompress(data[start:end], comp, usize, crc)
-        return True
+        comp, pos = _mcap_str(data, body + 28)
+        (csize,) = struct.unpack_from("<Q", data, pos)
+        if pos + 8 + csize != end:
+            return None
+        return decompress(bytes(data[pos + 8:end]), comp, usize, crc)
     except Exception:  # noqa: BLE001 - any decoding error: the chunk is damaged
-        return False
+        return None
 
 
-def _recover_mcap(fpath: Path) -> None:
+def _salvage_mcap(data):
+    """Schemas, channels and messages of every complete record of an MCAP file (any writer)."""
+    schemas: Dict[int, Tuple[str, str, str]] = {}
+    channels: Dict[int, Tuple[str, int, str, bytes]] = {}
+    messages: List[Tuple[int, int, bytes]] = []
+
+    def scan(buf, pos: int, top: bool) -> None:
+        while True:
+            rec = _read_record(buf, pos)
+            if rec is None:
+                return
+            op, body, end = rec
+            if op == 0x03:                                   # Schema
+                (sid,) = struct.unpack_from("<H", buf, body)
+                name, q = _mcap_str(buf, body + 2)
+                enc, q = _mcap_str(buf, q)
+                (n,) = struct.unpack_from("<I", buf, q)
+                schemas[sid] = (name, enc, bytes(buf[q + 4:q + 4 + n]).decode())
+            elif op == 0x04:                                 # Channel
+                cid, sid = struct.unpack_from("<HH", buf, body)
+                topic, q = _mcap_str(buf, body + 4)
+                enc, q = _mcap_str(buf, q)
+                (n,) = struct.unpack_from("<I", buf, q)
+                channels[cid] = (topic, sid, enc, bytes(buf[q + 4:q + 4 + n]))
+            elif op == 0x05:                                 # Message
+                cid, _seq, log_time, _pub = struct.unpack_from("<HIQQ", buf, body)
+                messages.append((log_time, cid, bytes(buf[body + 22:end])))
+            elif op == 0x06 and top:                         # Chunk
+                inner = _chunk_records(buf, body, end)
+                if inner is None:
+                    return                                   # torn by the kill: stop here
+                scan(inner, 0, False)
+            elif op in (0x0F, 0x02) and top:                 # DataEnd / Footer
+                return
+            pos = end
+
+    if not bytes(data[:8]) == _MCAP_MAGIC:
+        raise RuntimeError("not an MCAP file")
+    scan(data, 8, True)
+    return schemas, channels, messages
+
+
+def _type_hash(msgtype: str, encoding: str, msgdef: str) -> str:
+    """RIHS01 hash of a message definition as stored in a bag ('' if it cannot be parsed)."""
+    from rosbags.typesys import get_types_from_idl
+
+    try:
+        store = get_typestore(Stores.EMPTY)
+        if encoding == "ros2msg":
+            store.register(get_types_from_msg(msgdef, msgtype))
+        else:
+            sep = "=" * 80 + "\n"
+            for part in (msgdef.split(sep)[1:] if msgdef.startswith(sep) else [msgdef]):
+                store.register(get_types_from_idl(part.split("\n", 1)[1]
+                                                  if part.startswith("IDL: ") else part))
+        return store.hash_rihs01(msgtype)
+    except Exception:  # noqa: BLE001 - fall back to the Jazzy definition
+        try:
+            return jazzy_typestore().hash_rihs01(msgtype)
+        except Exception:  # noqa: BLE001
+            return ""
+
+
+def _recover_mcap(path: Path, fpath: Path) -> bool:
+    """Rewrite a killed writer's MCAP as a complete bag (messages in time order, indexed,
+    metadata.yaml). Returns False when the file already has its footer (nothing to do)."""
+    from rosbags.rosbag2.storage_mcap import get_qos
+
     data = fpath.read_bytes()
     if len(data) >= 8 + 37 and data.endswith(_MCAP_MAGIC) and data[-37] == 0x02:
-        return  # complete file (has its footer)
-    if not data.startswith(_MCAP_MAGIC):
-        raise RuntimeError(f"{fpath}: not an MCAP file")
-    pos = len(_MCAP_MAGIC)
-    good = None
-    while True:
-        rec = _read_record(data, pos)
-        if rec is None:
-            break
-        op, body, end = rec
-        if op == 0x06 and not _chunk_ok(data, body, end):
-            break
-        if op in (0x0F, 0x02):  # data end / footer: stop before the (damaged) summary
-            break
-        pos = end
-        good = pos
-    if good is None:
-        raise RuntimeError(f"{fpath}: no complete MCAP header record")
-    tail = BytesIO()
-    tail.write(struct.pack("<BQI", 0x0F, 4, 0))                 # DataEnd, no CRC
-    tail.write(struct.pack("<BQQQI", 0x02, 20, 0, 0, 0))        # Footer without summary
-    tail.write(_MCAP_MAGIC)
-    with open(fpath, "r+b") as f:
-        f.truncate(good)
-        f.seek(good)
-        f.write(tail.getvalue())
-        f.flush()
-        os.fsync(f.fileno())
+        return False
+    schemas, channels, messages = _salvage_mcap(memoryview(data))
+    del data
+    tmp_root = path / ".recovering"
+    if tmp_root.exists():
+        import shutil
+
+        shutil.rmtree(tmp_root)
+    tmp_root.mkdir()
+    target = tmp_root / path.name
+    w = Writer(target, version=METADATA_VERSION, storage_plugin=StoragePlugin.MCAP)
+    w.open()
+    conns = {}
+    for cid, (topic, sid, enc, meta) in sorted(channels.items()):
+        if sid not in schemas:
+            continue
+        name, senc, msgdef = schemas[sid]
+        digest = _type_hash(name, senc, msgdef)
+        if not digest:
+            continue
+        conns[cid] = w.add_connection(topic, name, msgdef=msgdef, rihs01=digest,
+                                      serialization_format=enc,
+                                      offered_qos_profiles=get_qos(meta))
+    messages.sort(key=lambda m: m[0])
+    for log_time, cid, payload in messages:
+        if cid in conns:
+            w.write(conns[cid], log_time, payload)
+    w.set_custom_data("recovered_by", "wmr_adp_control.bag_io.recover_bag")
+    w.close()
+    new_file = target / f"{path.name}.mcap"
+    new_file.replace(path / new_file.name)
+    if fpath.name != new_file.name:
+        fpath.unlink()
+    (target / "metadata.yaml").replace(path / "metadata.yaml")
+    target.rmdir()
+    tmp_root.rmdir()
+    return True
 
 
 def _digest(typestore, conn) -> str:
@@ -405,7 +484,8 @@ def recover_bag(path: PathLike) -> Dict[str, Any]:
         _recover_sqlite(fpath)
         reader = Sqlite3Reader(fpath)
     else:
-        _recover_mcap(fpath)
+        if not bag_is_complete(path) and _recover_mcap(path, fpath):
+            sid, fpath = storage_file(path)
         reader = McapReader(fpath)
     reader.open()
     try:

@@ -31,7 +31,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from wmr_adp_control.bag_io import STORAGES, BagWriter, qos_from_fields
-from wmr_adp_control.interfaces import DEFAULT_RECORD_TOPICS
+from wmr_adp_control.interfaces import DEFAULT_RECORD_TOPICS, TOPICS
 
 __all__ = ["Recorder", "main", "subscription_qos"]
 
@@ -70,11 +70,13 @@ def _offered(info):
 
 
 class _TopicState:
-    __slots__ = ("name", "sub", "publishers", "last_seq", "gaps", "record")
+    __slots__ = ("name", "sub", "publishers", "last_seq", "gaps", "record", "msgtype", "qos")
 
-    def __init__(self, name: str, record: bool = True) -> None:
+    def __init__(self, name: str, record: bool = True, msgtype: Optional[str] = None) -> None:
         self.name = name
         self.record = record
+        self.msgtype = msgtype
+        self.qos: Optional[QoSProfile] = None
         self.sub = None
         self.publishers = 0
         self.last_seq = 0
@@ -98,7 +100,7 @@ class Recorder(Node):
         self.topics: Dict[str, _TopicState] = {}
         for t in p["topics"]:
             name = self.resolve_topic_name(t)
-            self.topics.setdefault(name, _TopicState(name))
+            self.topics.setdefault(name, _TopicState(name, msgtype=self._known_type(name)))
         self.lost = 0
         self.messages_received = 0
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -111,7 +113,8 @@ class Recorder(Node):
         # /clock is subscribed for the time stamps in simulated time even when not recorded.
         self._clock_ts = self.topics.get(self._clock_topic)
         if self._sim_time and self._clock_ts is None:
-            self.topics[self._clock_topic] = _TopicState(self._clock_topic, record=False)
+            self.topics[self._clock_topic] = _TopicState(self._clock_topic, record=False,
+                                                         msgtype="rosgraph_msgs/msg/Clock")
         self._last_activity = time.monotonic()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discover()
@@ -160,38 +163,95 @@ class Recorder(Node):
         return values
 
     # -- discovery and subscriptions ---------------------------------------------------------
+    #
+    # A topic is subscribed as soon as its type is known: from interfaces.TOPICS for this
+    # package's topics (at start-up, so that nothing published after the recorder started is
+    # missed) or from the graph (any endpoint). The first QoS is reliable and volatile
+    # (transient local for reference_path); once publishers are seen it is adapted to what all
+    # of them offer, and re-created if it has to change (its queue is drained first).
+
+    def _known_type(self, name: str) -> Optional[str]:
+        rel = name.strip("/")
+        for topic, msgtype in TOPICS.items():
+            if rel == topic or rel.endswith("/" + topic):
+                return msgtype
+        return None
 
     def _discover(self) -> None:
-        waiting = [t for t in self.topics.values() if t.sub is None]
-        if not waiting:
-            return
-        graph = dict(self.get_topic_names_and_types())
-        for ts in waiting:
-            types = graph.get(ts.name)
-            if not types:
-                continue
-            infos = self.get_publishers_info_by_topic(ts.name)
-            if not infos:
-                continue  # only subscribers so far: the offered QoS is not known yet
-            msgtype = types[0]
-            if len(types) > 1:
-                self.get_logger().warn(f"{ts.name} has several types {types}; recording {msgtype}")
-            infos = [i for i in infos if i.topic_type == msgtype] or infos
-            try:
-                cls = _message_class(msgtype)
-                if not ts.record:
-                    ts.publishers = len(infos)
-                    ts.sub = self._subscribe_clock_only(cls, subscription_qos(infos, self.depth))
+        graph = None
+        for ts in list(self.topics.values()):
+            if ts.msgtype is None:
+                graph = dict(self.get_topic_names_and_types()) if graph is None else graph
+                types = graph.get(ts.name)
+                if not types:
                     continue
-                self.writer.add_topic(ts.name, msgtype, [_offered(i) for i in infos],
-                                      rihs01=str(infos[0].topic_type_hash))
-            except Exception as exc:  # noqa: BLE001 - a topic we cannot record is skipped
-                self.get_logger().error(f"not recording {ts.name} ({msgtype}): {exc}")
-                del self.topics[ts.name]
-                continue
+                if len(types) > 1:
+                    self.get_logger().warn(f"{ts.name} has several types {types}; "
+                                           f"recording {types[0]}")
+                ts.msgtype = types[0]
+            infos = [i for i in self.get_publishers_info_by_topic(ts.name)
+                     if i.topic_type == ts.msgtype]
             ts.publishers = len(infos)
-            ts.sub = self._subscribe(ts, cls, subscription_qos(infos, self.depth))
-            self.get_logger().info(f"recording {ts.name} [{msgtype}]")
+            if infos and ts.record and not self.writer.has_topic(ts.name):
+                if not self._add_connection(ts, infos):
+                    continue
+            if infos:
+                qos = subscription_qos(infos, self.depth)
+            elif ts.sub is None:
+                qos = QoSProfile(depth=self.depth, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL
+                                 if ts.name.endswith("reference_path")
+                                 else DurabilityPolicy.VOLATILE)
+            else:
+                continue
+            if ts.sub is not None and (ts.qos.reliability, ts.qos.durability) == (
+                    qos.reliability, qos.durability):
+                continue
+            self._resubscribe(ts, qos)
+
+    def _add_connection(self, ts: _TopicState, infos=None) -> bool:
+        """Register the topic in the bag with the publishers' offered QoS (first message)."""
+        if infos is None:
+            infos = [i for i in self.get_publishers_info_by_topic(ts.name)
+                     if i.topic_type == ts.msgtype]
+        try:
+            self.writer.add_topic(ts.name, ts.msgtype, [_offered(i) for i in infos],
+                                  rihs01=str(infos[0].topic_type_hash) if infos else None)
+        except Exception as exc:  # noqa: BLE001 - a topic we cannot record is skipped
+            self.get_logger().error(f"not recording {ts.name} ({ts.msgtype}): {exc}")
+            if ts.sub is not None:
+                self.destroy_subscription(ts.sub)
+            del self.topics[ts.name]
+            return False
+        self.get_logger().info(f"recording {ts.name} [{ts.msgtype}]")
+        return True
+
+    def _resubscribe(self, ts: _TopicState, qos: QoSProfile) -> None:
+        try:
+            cls = _message_class(ts.msgtype)
+        except Exception as exc:  # noqa: BLE001 - message package not installed
+            self.get_logger().error(f"not recording {ts.name} ({ts.msgtype}): {exc}")
+            del self.topics[ts.name]
+            return
+        old = ts.sub
+        if old is not None:
+            self._drain(ts)
+        if ts.record:
+            ts.sub = self._subscribe(ts, cls, qos)
+        else:
+            ts.sub = self._subscribe_clock_only(cls, qos)
+        ts.qos = qos
+        if old is not None:
+            self.destroy_subscription(old)
+            self.get_logger().info(
+                f"{ts.name}: subscription adapted to the publishers' QoS "
+                f"({qos.reliability.name.lower()}, {qos.durability.name.lower()})")
+
+    def _drain(self, ts: _TopicState) -> None:
+        if ts.name == self._clock_topic:
+            self._pump_clock()
+        elif ts.sub is not None:
+            ts.sub.callback(None, None)
 
     def _subscribe(self, ts: _TopicState, cls, qos: QoSProfile):
         writer, stamp = self.writer, self._stamp
@@ -200,9 +260,13 @@ class Recorder(Node):
         holder: List = []
 
         def on_message(data, info) -> None:
-            writer.write(name, stamp(data, info, is_clock), data)
-            n = 1
-            self._sequence(ts, info)
+            if not writer.has_topic(name) and not self._add_connection(ts):
+                return
+            n = 0
+            if data is not None:
+                writer.write(name, stamp(data, info, is_clock), data)
+                n = 1
+                self._sequence(ts, info)
             # Drain the backlog in one go: cheaper than one executor round per message.
             sub = holder[0]
             with sub.handle:
@@ -284,7 +348,10 @@ class Recorder(Node):
                 if got is None:
                     break
                 data, info = got
-                if self._clock_ts is not None:
+                if self._clock_ts is not None and (
+                        self.writer.has_topic(self._clock_topic)
+                        or (self._clock_topic in self.topics
+                            and self._add_connection(self._clock_ts))):
                     self.writer.write(self._clock_topic, self._stamp(data, info, True), data)
                     self._sequence(self._clock_ts, info)
                 else:
