@@ -199,6 +199,10 @@ def main() -> int:
     ap.add_argument("--wait-subscribers", type=float, default=10.0,
                     help="wait this long for a subscriber on every topic before starting")
     ap.add_argument("--no-ground-truth", action="store_true")
+    ap.add_argument("--go-file", default="",
+                    help="wait for this file to exist before publishing (the test creates it "
+                    "when the recorder has matched every publisher: a reader ignores a writer "
+                    "it has not matched yet)")
     a = ap.parse_args()
 
     sc = load_scenario(a.config)
@@ -212,6 +216,9 @@ def main() -> int:
     deadline = time.monotonic() + a.wait_subscribers
     while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pub.values()):
         time.sleep(0.05)
+    print("READY", flush=True)
+    while a.go_file and not os.path.exists(a.go_file):
+        time.sleep(0.02)
     print("STARTED", flush=True)
     wall0 = time.perf_counter()
     for k, out in enumerate(frames):

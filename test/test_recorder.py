@@ -100,6 +100,20 @@ def fake_graph(source_root, *args):
                  str(source_root / "config" / "wmr.yaml"), *args], cwd=str(source_root))
 
 
+ALL_TOPICS = STEP_TOPICS + ("/reference_path", "/diagnostics")
+
+
+def run_graph(source_root, rec, tmp_path, *args):
+    """Start the fake graph; let it publish once the recorder matched all its publishers."""
+    go = tmp_path / "go"
+    g = fake_graph(source_root, "--go-file", str(go), *args)
+    assert g.wait_for(r"^READY", 120), g.text
+    for topic in ALL_TOPICS:
+        assert rec.wait_for(f"matched a publisher on {topic}$", 30), rec.text
+    go.touch()
+    return g
+
+
 def check_complete_bag(path, steps):
     info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["version"] == 9
@@ -132,15 +146,18 @@ def test_signal_closes_a_complete_bag_with_every_message(tmp_path, source_root, 
                                                          storage, sig):
     out = tmp_path / "bag"
     rec = start_recorder(recorder_exe, out, f"storage:={storage}")
+    g = None
     try:
         # 10x real time: 100 steps per simulated second at 1000 steps per wall second.
-        g = fake_graph(source_root, "--duration", "4", "--rate", "1000")
+        g = run_graph(source_root, rec, tmp_path, "--duration", "4", "--rate", "1000")
         assert g.wait_for(r"^DONE", 120), g.text
         assert g.wait() == 0, g.text
         assert rec.stop(sig) == 0, rec.text
     finally:
+        if g is not None:
+            g.kill()
         rec.kill()
-    assert "dropped by the middleware: 0 (sequence gaps), 0 (lost events)" in rec.text, rec.text
+    assert "dropped by the middleware: 0 (publisher sequence gaps)" in rec.text, rec.text
     check_complete_bag(out, 400)
 
 
@@ -150,15 +167,17 @@ def test_sigkill_leaves_a_bag_recoverable_up_to_the_last_flush(tmp_path, source_
     out = tmp_path / "bag"
     rec = start_recorder(recorder_exe, out, f"storage:={storage}", "flush_period_s:=0.2",
                          debug=True)
-    g = fake_graph(source_root, "--duration", "20", "--rate", "100")   # real time
+    g = None
     try:
+        g = run_graph(source_root, rec, tmp_path, "--duration", "20", "--rate", "100")  # 1x
         assert g.wait_for(r"^STARTED", 120), g.text
         time.sleep(2.5)
         assert rec.wait_for(r"flushed: [1-9]\d* messages", 10), rec.text
         rec.p.send_signal(signal.SIGKILL)
         rec.kill()
     finally:
-        g.kill()
+        if g is not None:
+            g.kill()
         rec.kill()
     flushed = [int(m.group(1)) for m in
                (re.search(r"flushed: (\d+) messages on disk", x) for x in rec.lines) if m]

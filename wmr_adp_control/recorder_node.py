@@ -1,14 +1,29 @@
 """``recorder``: a rosbag2 writer node (sqlite3 or mcap, metadata version 9) in pure Python.
 
-It stands in for ``ros2 bag record`` on installs without rosbag2 (the PyPI route). Each topic of
-``topics`` is subscribed as soon as a publisher of it shows up in the graph (polled), with a QoS
-that every publisher's offer satisfies (reliable only if all publishers are reliable, transient
-local only if all are, so ``reference_path`` is recorded from its latched history), in raw mode:
-the serialized CDR bytes are written unchanged, stamped with the receive time of the node clock
-(``use_sim_time:=true`` gives simulated time in lockstep runs). The bag is flushed every
-``flush_period_s`` of wall time; SIGINT or SIGTERM drain what has been received and close it
-(metadata.yaml written). After SIGKILL, the messages up to the last flush are in the storage
-file and :func:`wmr_adp_control.bag_io.recover_bag` rebuilds the bag.
+It stands in for ``ros2 bag record`` on installs without rosbag2 (the PyPI route).
+
+Subscriptions. Each topic of ``topics`` is subscribed in raw mode (the serialized CDR bytes are
+written unchanged) as soon as its type is known: at start-up for this package's topics (types
+from :data:`wmr_adp_control.interfaces.TOPICS`), otherwise once the graph shows the topic. The
+first QoS is reliable and volatile (transient local for ``reference_path``); once publishers are
+seen it becomes what all of them offer (reliable only if all are, transient local only if all
+are, so a latched topic is recorded from its history) and the subscription is re-created if that
+changes. The offered QoS profiles go into the bag as rosbag2 writes them.
+
+Receive time. Messages are stamped with the middleware's reception time (system clock), not the
+time the recorder gets round to them; with ``use_sim_time:=true`` that instant is mapped onto
+``/clock`` (the simulated time current when the message arrived), so lockstep bags are in
+simulated time.
+
+Speed. The recorder does not use an rclpy executor: one wait set over the subscriptions and a
+drain of every ready queue per wake-up keep it at a few tens of microseconds per message, so it
+keeps up with the lockstep graph and with 10 topics at 100 Hz x 10 real time (measured, no drops:
+see the tests). Parameter services are not offered (the parameters are read-only).
+
+Stopping. SIGINT or SIGTERM: the queues are drained until the topics are quiet (0.3 s, at most
+5 s) and the bag is closed (metadata.yaml written). The bag is flushed every ``flush_period_s`` of
+wall time; after SIGKILL the messages up to the last flush are on disk and
+:func:`wmr_adp_control.bag_io.recover_bag` (called by ``report``) rebuilds the bag.
 """
 from __future__ import annotations
 
@@ -19,13 +34,12 @@ import signal
 import struct
 import sys
 import time
-from typing import Dict, List, Optional
+from typing import Callable, Dict, List, Optional
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -34,6 +48,8 @@ from wmr_adp_control.bag_io import STORAGES, BagWriter, qos_from_fields
 from wmr_adp_control.interfaces import DEFAULT_RECORD_TOPICS, TOPICS
 
 __all__ = ["Recorder", "main", "subscription_qos"]
+
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 
 
 class ParameterError(ValueError):
@@ -69,60 +85,69 @@ def _offered(info):
                            q.avoid_ros_namespace_conventions)
 
 
-class _TopicState:
-    __slots__ = ("name", "sub", "publishers", "last_seq", "gaps", "record", "msgtype", "qos")
+class _Topic:
+    """One topic: subscription, registration in the bag, drop accounting."""
 
-    def __init__(self, name: str, record: bool = True, msgtype: Optional[str] = None) -> None:
+    __slots__ = ("name", "msgtype", "record", "sub", "qos", "publishers", "matched", "last_seq",
+                 "gaps", "is_clock")
+
+    def __init__(self, name: str, msgtype: Optional[str], record: bool, is_clock: bool) -> None:
         self.name = name
-        self.record = record
         self.msgtype = msgtype
-        self.qos: Optional[QoSProfile] = None
+        self.record = record
+        self.is_clock = is_clock
         self.sub = None
+        self.qos: Optional[QoSProfile] = None
         self.publishers = 0
+        self.matched = False
         self.last_seq = 0
         self.gaps = 0
 
 
 class Recorder(Node):
-    """The recorder node; :meth:`close` finishes the bag."""
+    """The recorder node: :meth:`spin_once` records, :meth:`close` finishes the bag."""
 
     def __init__(self, **kwargs) -> None:
-        super().__init__("recorder", **kwargs)
+        super().__init__("recorder", start_parameter_services=False, **kwargs)
         p = self._declare_parameters()
         self.storage_id: str = p["storage"]
         self.output: str = p["output"] or datetime.datetime.now().strftime(
             "rosbag2_%Y_%m_%d-%H_%M_%S")
         self.depth: int = p["queue_depth"]
+        self.flush_period = p["flush_period_s"]
+        self.discovery_period = p["discovery_period_s"]
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._clock_topic = self.resolve_topic_name("/clock")
         try:
             self.writer = BagWriter(self.output, self.storage_id)
         except Exception as exc:  # noqa: BLE001 - report any failure to open as a parameter error
             raise ParameterError(f"output: cannot create bag {self.output!r}: {exc}") from exc
-        self.topics: Dict[str, _TopicState] = {}
+        self.topics: Dict[str, _Topic] = {}
         for t in p["topics"]:
             name = self.resolve_topic_name(t)
-            self.topics.setdefault(name, _TopicState(name, msgtype=self._known_type(name)))
-        self.lost = 0
-        self.messages_received = 0
-        self._sim_time = bool(self.get_parameter("use_sim_time").value)
-        self._clock_topic = self.resolve_topic_name("/clock")
-        self._clock_sub = None
-        self._clock_recv: List[int] = []
-        self._clock_sim: List[int] = []
+            if name not in self.topics:
+                self.topics[name] = _Topic(name, self._known_type(name), True,
+                                           name == self._clock_topic)
+        if self._sim_time and self._clock_topic not in self.topics:
+            # Not recorded, but needed for the stamps in simulated time.
+            self.topics[self._clock_topic] = _Topic(self._clock_topic, CLOCK_TYPE, False, True)
+        self._clock: Optional[_Topic] = self.topics.get(self._clock_topic)
+        self._clock_recv: List[int] = []   # reception stamps of /clock messages (system ns)
+        self._clock_sim: List[int] = []    # their simulated times (ns)
         self._latest_sim = 0
         self._pumped_at = 0
-        # /clock is subscribed for the time stamps in simulated time even when not recorded.
-        self._clock_ts = self.topics.get(self._clock_topic)
-        if self._sim_time and self._clock_ts is None:
-            self.topics[self._clock_topic] = _TopicState(self._clock_topic, record=False,
-                                                         msgtype="rosgraph_msgs/msg/Clock")
+        self.messages = 0
         self._last_activity = time.monotonic()
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._wait_set = None
+        self._wait_subs: List[_Topic] = []
+        now = time.monotonic()
+        self._next_flush = now + self.flush_period
+        self._next_discovery = now
         self._discover()
-        self.create_timer(p["discovery_period_s"], self._discover, clock=steady)
-        self.create_timer(p["flush_period_s"], self._flush, clock=steady)
         self.get_logger().info(
-            f"recording {sum(t.record for t in self.topics.values())} topics to {self.output} ({self.storage_id}), "
-            f"flush every {p['flush_period_s']} s")
+            f"recording {sum(t.record for t in self.topics.values())} topics to {self.output} "
+            f"({self.storage_id}), flush every {self.flush_period} s"
+            + (", stamps in simulated time (/clock)" if self._sim_time else ""))
 
     # -- parameters ------------------------------------------------------------------------
 
@@ -141,7 +166,7 @@ class Recorder(Node):
                 "wall-clock period of the flush to disk [s]: what a SIGKILL can lose",
                 floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)])),
             ("discovery_period_s", 0.2, desc(
-                "wall-clock period of the graph poll for late topics [s]",
+                "wall-clock period of the graph poll for late topics and publishers [s]",
                 floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)])),
             ("queue_depth", 2000, desc(
                 "subscription history depth per topic (messages buffered while the writer is busy)",
@@ -163,14 +188,9 @@ class Recorder(Node):
         return values
 
     # -- discovery and subscriptions ---------------------------------------------------------
-    #
-    # A topic is subscribed as soon as its type is known: from interfaces.TOPICS for this
-    # package's topics (at start-up, so that nothing published after the recorder started is
-    # missed) or from the graph (any endpoint). The first QoS is reliable and volatile
-    # (transient local for reference_path); once publishers are seen it is adapted to what all
-    # of them offer, and re-created if it has to change (its queue is drained first).
 
-    def _known_type(self, name: str) -> Optional[str]:
+    @staticmethod
+    def _known_type(name: str) -> Optional[str]:
         rel = name.strip("/")
         for topic, msgtype in TOPICS.items():
             if rel == topic or rel.endswith("/" + topic):
@@ -178,8 +198,14 @@ class Recorder(Node):
         return None
 
     def _discover(self) -> None:
+        """Subscribe to topics whose type became known; adapt the QoS to the publishers."""
         graph = None
         for ts in list(self.topics.values()):
+            if ts.sub is not None and not ts.matched and ts.sub.get_publisher_count() > 0:
+                # Logged once per topic: the demo starts the last node once the others' topics
+                # are all matched, so that nothing they publish is missed.
+                ts.matched = True
+                self.get_logger().info(f"matched a publisher on {ts.name}")
             if ts.msgtype is None:
                 graph = dict(self.get_topic_names_and_types()) if graph is None else graph
                 types = graph.get(ts.name)
@@ -193,7 +219,7 @@ class Recorder(Node):
                      if i.topic_type == ts.msgtype]
             ts.publishers = len(infos)
             if infos and ts.record and not self.writer.has_topic(ts.name):
-                if not self._add_connection(ts, infos):
+                if not self._register(ts, infos):
                     continue
             if infos:
                 qos = subscription_qos(infos, self.depth)
@@ -204,13 +230,22 @@ class Recorder(Node):
                                  else DurabilityPolicy.VOLATILE)
             else:
                 continue
-            if ts.sub is not None and (ts.qos.reliability, ts.qos.durability) == (
+            if ts.sub is None or (ts.qos.reliability, ts.qos.durability) != (
                     qos.reliability, qos.durability):
-                continue
-            self._resubscribe(ts, qos)
+                self._subscribe(ts, qos)
 
-    def _add_connection(self, ts: _TopicState, infos=None) -> bool:
-        """Register the topic in the bag with the publishers' offered QoS (first message)."""
+    def _drop(self, ts: _Topic, why: str) -> None:
+        self.get_logger().error(f"not recording {ts.name} ({ts.msgtype}): {why}")
+        if ts.sub is not None:
+            self.destroy_subscription(ts.sub)
+        del self.topics[ts.name]
+        if ts is self._clock:
+            self._clock = None
+        self._wait_set = None
+
+    def _register(self, ts: _Topic, infos=None) -> bool:
+        """Add the topic to the bag with the publishers' offered QoS (at the latest on its first
+        message)."""
         if infos is None:
             infos = [i for i in self.get_publishers_info_by_topic(ts.name)
                      if i.topic_type == ts.msgtype]
@@ -218,152 +253,138 @@ class Recorder(Node):
             self.writer.add_topic(ts.name, ts.msgtype, [_offered(i) for i in infos],
                                   rihs01=str(infos[0].topic_type_hash) if infos else None)
         except Exception as exc:  # noqa: BLE001 - a topic we cannot record is skipped
-            self.get_logger().error(f"not recording {ts.name} ({ts.msgtype}): {exc}")
-            if ts.sub is not None:
-                self.destroy_subscription(ts.sub)
-            del self.topics[ts.name]
+            self._drop(ts, str(exc))
             return False
         self.get_logger().info(f"recording {ts.name} [{ts.msgtype}]")
         return True
 
-    def _resubscribe(self, ts: _TopicState, qos: QoSProfile) -> None:
+    def _subscribe(self, ts: _Topic, qos: QoSProfile) -> None:
         try:
             cls = _message_class(ts.msgtype)
         except Exception as exc:  # noqa: BLE001 - message package not installed
-            self.get_logger().error(f"not recording {ts.name} ({ts.msgtype}): {exc}")
-            del self.topics[ts.name]
+            self._drop(ts, f"cannot import the message type ({exc})")
             return
         old = ts.sub
         if old is not None:
-            self._drain(ts)
-        if ts.record:
-            ts.sub = self._subscribe(ts, cls, qos)
-        else:
-            ts.sub = self._subscribe_clock_only(cls, qos)
+            self._take_all(ts)                 # nothing queued in the old one is lost
+        # The callback is never called: the wait loop takes the messages itself.
+        ts.sub = self.create_subscription(cls, ts.name, _no_callback, qos, raw=True)
         ts.qos = qos
+        self._wait_set = None
         if old is not None:
             self.destroy_subscription(old)
             self.get_logger().info(
                 f"{ts.name}: subscription adapted to the publishers' QoS "
                 f"({qos.reliability.name.lower()}, {qos.durability.name.lower()})")
 
-    def _drain(self, ts: _TopicState) -> None:
-        if ts.name == self._clock_topic:
-            self._pump_clock()
-        elif ts.sub is not None:
-            ts.sub.callback(None, None)
+    # -- the wait loop -----------------------------------------------------------------------
 
-    def _subscribe(self, ts: _TopicState, cls, qos: QoSProfile):
-        writer, stamp = self.writer, self._stamp
-        name = ts.name
-        is_clock = name == self._clock_topic
-        holder: List = []
-
-        def on_message(data, info) -> None:
-            if not writer.has_topic(name) and not self._add_connection(ts):
-                return
-            n = 0
-            if data is not None:
-                writer.write(name, stamp(data, info, is_clock), data)
-                n = 1
-                self._sequence(ts, info)
-            # Drain the backlog in one go: cheaper than one executor round per message.
-            sub = holder[0]
-            with sub.handle:
-                while True:
-                    got = sub.handle.take_message(sub.msg_type, True)
-                    if got is None:
-                        break
-                    writer.write(name, stamp(got[0], got[1], is_clock), got[0])
-                    self._sequence(ts, got[1])
-                    n += 1
-            self.messages_received += n
+    def spin_once(self, timeout_s: float = 0.1) -> int:
+        """Wait up to ``timeout_s`` for messages, record all that are queued, run the flush and
+        discovery timers. Returns the number of messages recorded."""
+        now = time.monotonic()
+        timeout = max(0.0, min(timeout_s, self._next_flush - now, self._next_discovery - now))
+        if self._wait_set is None:
+            self._wait_subs = [t for t in self.topics.values() if t.sub is not None]
+            self._wait_set = _rclpy.WaitSet(len(self._wait_subs), 0, 0, 0, 0, 0,
+                                            self.context.handle)
+        ws = self._wait_set
+        ws.clear_entities()
+        for ts in self._wait_subs:
+            ws.add_subscription(ts.sub.handle)
+        ws.wait(int(timeout * 1e9))
+        ready = ws.get_ready_entities("subscription")
+        n = 0
+        if ready:
+            n += self._pump_clock()            # /clock first: the stamps of the others need it
+            for ts in self._wait_subs:
+                if not ts.is_clock and ts.sub is not None and ts.sub.handle.pointer in ready:
+                    n += self._take_all(ts)
+        if n:
+            self.messages += n
             self._last_activity = time.monotonic()
+        now = time.monotonic()
+        if now >= self._next_flush:
+            self._next_flush = now + self.flush_period
+            self.writer.flush()
+            # Debug level: tests read it to know what a SIGKILL cannot lose.
+            self.get_logger().debug(f"flushed: {self.writer.message_count} messages on disk")
+        if now >= self._next_discovery:
+            self._next_discovery = now + self.discovery_period
+            self._discover()
+        return n
 
-        def on_lost(event) -> None:
-            self.lost += event.total_count_change
-            self.get_logger().warn(f"{name}: {event.total_count_change} message(s) lost "
-                                   f"(total {self.lost})")
+    def _take_all(self, ts: _Topic) -> int:
+        if ts.is_clock:
+            return self._pump_clock()
+        sub = ts.sub
+        n = 0
+        with sub.handle:
+            take, mt = sub.handle.take_message, sub.msg_type
+            got = take(mt, True)
+            if got is None:
+                return 0
+            if not self.writer.has_topic(ts.name) and not self._register(ts):
+                return 0
+            write, stamp, name = self.writer.write, self._stamp, ts.name
+            while got is not None:
+                data, info = got
+                write(name, stamp(info), data)
+                self._sequence(ts, info)
+                n += 1
+                got = take(mt, True)
+        return n
 
-        def on_incompatible(event) -> None:
-            self.get_logger().warn(f"{name}: a publisher offers an incompatible QoS "
-                                   f"(policy {event.last_policy_kind}); its messages are missed")
+    # The stamp of a message is its reception time by the middleware (system clock); with
+    # use_sim_time it is the /clock value current at that instant: /clock messages are kept
+    # with their reception stamps and taken before any message received after them.
 
-        sub = self.create_subscription(
-            cls, name, on_message, qos, raw=True,
-            event_callbacks=SubscriptionEventCallbacks(message_lost=on_lost,
-                                                       incompatible_qos=on_incompatible))
-        holder.append(sub)
-        if is_clock:
-            self._clock_sub = sub
-        return sub
-
-    def _subscribe_clock_only(self, cls, qos: QoSProfile):
-        # /clock not recorded, but needed for the stamps in simulated time.
-        def on_clock(data, info) -> None:
-            self._stamp(data, info, True)
-            self._pump_clock()
-
-        sub = self.create_subscription(cls, self._clock_topic, on_clock, qos, raw=True)
-        self._clock_sub = sub
-        return sub
-
-    # -- receive time ------------------------------------------------------------------------
-    #
-    # The receive time is the middleware's reception stamp of the message (system time), not
-    # the time the executor gets round to it, so a backlog does not smear the stamps. With
-    # use_sim_time the node clock is simulated time: a message is stamped with the /clock value
-    # that was current when it was received (the /clock messages are kept with their own
-    # reception stamps and taken before any other message, so none is missed).
-
-    def _stamp(self, data: bytes, info, is_clock: bool) -> int:
-        recv = info.get("received_timestamp", 0) if isinstance(info, dict) else 0
+    def _stamp(self, info) -> int:
+        recv = info.get("received_timestamp", 0)
         if not self._sim_time:
             return recv or self.get_clock().now().nanoseconds
-        if is_clock:
-            sim = _clock_ns(data)
-            if recv and (not self._clock_recv or recv >= self._clock_recv[-1]):
-                self._clock_recv.append(recv)
-                self._clock_sim.append(sim)
-                if len(self._clock_recv) > 200000:
-                    del self._clock_recv[:100000], self._clock_sim[:100000]
-            self._latest_sim = sim
-            return sim
         if recv >= self._pumped_at:
-            self._pump_clock()  # /clock messages received since the last pump come first
+            self._pump_clock()
         if recv and self._clock_recv:
             i = bisect.bisect_right(self._clock_recv, recv) - 1
             return self._clock_sim[i] if i >= 0 else 0
         return self._latest_sim
 
-    def _pump_clock(self) -> None:
-        sub = self._clock_sub
-        if sub is None:
-            return
-        self._pumped_at = time.time_ns()  # the clock of the middleware's reception stamps
+    def _pump_clock(self) -> int:
+        ts = self._clock
+        if ts is None or ts.sub is None:
+            return 0
+        self._pumped_at = time.time_ns()   # the clock of the reception stamps
+        sub = ts.sub
         n = 0
         with sub.handle:
-            while True:
-                got = sub.handle.take_message(sub.msg_type, True)
-                if got is None:
-                    break
+            take, mt = sub.handle.take_message, sub.msg_type
+            got = take(mt, True)
+            while got is not None:
                 data, info = got
-                if self._clock_ts is not None and (
-                        self.writer.has_topic(self._clock_topic)
-                        or (self._clock_topic in self.topics
-                            and self._add_connection(self._clock_ts))):
-                    self.writer.write(self._clock_topic, self._stamp(data, info, True), data)
-                    self._sequence(self._clock_ts, info)
-                else:
-                    self._stamp(data, info, True)
-                n += 1
-        self.messages_received += n
+                sim = _clock_ns(data)
+                recv = info.get("received_timestamp", 0)
+                if recv and (not self._clock_recv or recv >= self._clock_recv[-1]):
+                    self._clock_recv.append(recv)
+                    self._clock_sim.append(sim)
+                    if len(self._clock_recv) > 200000:
+                        del self._clock_recv[:100000], self._clock_sim[:100000]
+                self._latest_sim = sim
+                if ts.record and (self.writer.has_topic(ts.name) or self._register(ts)):
+                    self.writer.write(ts.name, sim if self._sim_time else
+                                      (recv or self.get_clock().now().nanoseconds), data)
+                    self._sequence(ts, info)
+                    n += 1
+                if self._clock is None:     # dropped by _register
+                    break
+                got = take(mt, True)
+        return n
 
     @staticmethod
-    def _sequence(ts: _TopicState, info) -> None:
+    def _sequence(ts: _Topic, info) -> None:
         # Gaps in the publisher's sequence numbers are messages the middleware dropped
         # (only meaningful with a single publisher on the topic).
-        if ts.publishers != 1 or not isinstance(info, dict):
+        if ts.publishers != 1:
             return
         seq = info.get("publication_sequence_number", 0)
         if seq and ts.last_seq and seq > ts.last_seq + 1:
@@ -371,19 +392,20 @@ class Recorder(Node):
         if seq:
             ts.last_seq = seq
 
-    # -- storage ---------------------------------------------------------------------------
+    # -- shutdown --------------------------------------------------------------------------
 
-    def _flush(self) -> None:
-        self.writer.flush()
-        # Debug level: tests read it to know what a SIGKILL cannot lose.
-        self.get_logger().debug(f"flushed: {self.writer.message_count} messages on disk")
+    def drain(self, quiet_s: float = 0.3, limit_s: float = 5.0,
+              hurry: Callable[[], bool] = lambda: False) -> None:
+        """Record what is still queued or in flight until nothing came for ``quiet_s``."""
+        end = time.monotonic() + limit_s
+        self._last_activity = time.monotonic()
+        while (time.monotonic() < end and not hurry()
+               and time.monotonic() - self._last_activity < quiet_s):
+            self.spin_once(0.05)
 
     @property
     def gaps(self) -> int:
         return sum(t.gaps for t in self.topics.values())
-
-    def idle_for(self) -> float:
-        return time.monotonic() - self._last_activity
 
     def close(self) -> None:
         """Close the bag (metadata.yaml written) and log what it holds."""
@@ -391,12 +413,17 @@ class Recorder(Node):
             return
         self.writer.close()
         counts = self.writer.counts
-        missing = sorted(t for t, s in self.topics.items() if s.sub is None and s.record)
+        missing = sorted(t for t, s in self.topics.items()
+                         if s.record and not self.writer.has_topic(t))
         self.get_logger().info(
             f"closed {self.output}: {self.writer.message_count} messages "
             f"({', '.join(f'{k} {v}' for k, v in counts.items()) or 'none'}); "
-            f"dropped by the middleware: {self.gaps} (sequence gaps), {self.lost} (lost events)"
+            f"dropped by the middleware: {self.gaps} (publisher sequence gaps)"
             + (f"; never published: {', '.join(missing)}" if missing else ""))
+
+
+def _no_callback(_msg) -> None:  # pragma: no cover - never called
+    pass
 
 
 _stop_requests = 0
@@ -408,7 +435,7 @@ def _request_stop(signum, _frame) -> None:
 
 
 def main(args: Optional[List[str]] = None) -> int:
-    """Entry point of ``recorder``: spin until SIGINT/SIGTERM, drain, close the bag."""
+    """Entry point of ``recorder``: record until SIGINT/SIGTERM, drain, close the bag."""
     # Own signal handling: the context must stay valid after the signal so that the messages
     # still queued can be taken and the bag closed.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -422,18 +449,10 @@ def main(args: Optional[List[str]] = None) -> int:
         except ParameterError as exc:
             print(f"recorder: invalid parameter {exc}", file=sys.stderr)
             return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
         while not _stop_requests:
-            executor.spin_once(timeout_sec=0.1)
-        # Drain: take what is still queued or in flight until the topics are quiet for 0.3 s
-        # (bounded: 5 s, or a second signal).
+            node.spin_once(0.1)
         first = _stop_requests
-        deadline = time.monotonic() + 5.0
-        node._last_activity = time.monotonic()
-        while (_stop_requests == first and time.monotonic() < deadline
-               and node.idle_for() < 0.3):
-            executor.spin_once(timeout_sec=0.05)
+        node.drain(hurry=lambda: _stop_requests != first)   # a second signal: close at once
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # noqa: BLE001 - the bag must still be closed
