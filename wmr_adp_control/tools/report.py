@@ -120,8 +120,13 @@ def _lookup(src_t: np.ndarray, t: np.ndarray, tol: float) -> np.ndarray:
 
 
 def _hold(src_t: np.ndarray, t: np.ndarray, eps: float) -> np.ndarray:
-    """Index of the latest sample at or before each ``t`` (sample and hold; first if none)."""
-    return np.clip(np.searchsorted(src_t, t + eps, side="right") - 1, 0, max(0, len(src_t) - 1))
+    """Index of the sample received last at or before each ``t`` (sample and hold; the first
+    sample if none). Of several samples with that same stamp the first is taken: in a lockstep
+    bag a step's command is received before any late extra (e.g. a watchdog's zero command)."""
+    if len(src_t) == 0:
+        return np.zeros(len(t), dtype=int)
+    last = np.clip(np.searchsorted(src_t, t + eps, side="right") - 1, 0, len(src_t) - 1)
+    return np.searchsorted(src_t, src_t[last], side="left")
 
 
 @dataclass
@@ -279,6 +284,12 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
         keep = np.ones(len(t), bool)
     if until is not None:
         keep &= t < until - 1e-9
+    # A stamp answered twice (not by this package's controller, which never does): first wins.
+    first = np.zeros(len(t), bool)
+    first[np.unique(np.round(t * 1e6).astype(np.int64), return_index=True)[1]] = True
+    if not first.all():
+        notes.append(f"{int((~first).sum())} repeated control instants ignored")
+    keep &= first
     tol = 0.25 * dt
 
     # Per-step topics without stamps are paired before cropping (their counts match the
