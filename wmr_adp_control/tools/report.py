@@ -463,6 +463,18 @@ def _shade_window(ax, window):
                    label="evaluation window")
 
 
+def _legend(fig, axes, ncol=None) -> None:
+    """One legend for the figure, below the axes (never over the curves)."""
+    seen: Dict[str, Any] = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab and not lab.startswith("_") and lab not in seen:
+                seen[lab] = h
+    if seen:
+        fig.legend(list(seen.values()), list(seen.keys()), loc="outside lower center",
+                   ncol=ncol or min(len(seen), 4), frameon=False)
+
+
 def _save(fig, out: Path, name: str, written: List[str]) -> None:
     fig.savefig(out / name)
     written.append(name)
@@ -492,10 +504,12 @@ def make_figures(run: RunData, out: Path, window=None, title: str = "") -> List[
         if run.path_ref is not None and len(run.path_ref):
             ax.plot(run.path_ref[:, 0], run.path_ref[:, 1], color="0.6", lw=0.8, ls=":",
                     label="reference_path (published)")
-        if run.ref is not None:
-            ax.plot(run.ref[:, 0], run.ref[:, 1], "k--", lw=1.2, label="reference $p_d$")
         if run.pose is not None:
-            ax.plot(run.pose[:, 0], run.pose[:, 1], color="tab:red", label="actual M")
+            ax.plot(run.pose[:, 0], run.pose[:, 1], color="tab:red", lw=1.8, alpha=0.8,
+                    label="actual M", zorder=2)
+        if run.ref is not None:   # on top, dashed: visible where the robot tracks it closely
+            ax.plot(run.ref[:, 0], run.ref[:, 1], "k--", lw=0.9, label="reference $p_d$",
+                    zorder=3)
             ok = ~np.isnan(run.pose[:, 0])
             if ok.any():
                 i0 = int(np.argmax(ok))
@@ -520,7 +534,7 @@ def make_figures(run: RunData, out: Path, window=None, title: str = "") -> List[
             ax.set_xlabel("time [s]")
             ax.set_ylabel(f"{label} [m]")
             ax.set_title(f"Tracking error in {axis}" + suffix)
-            ax.legend(loc="best")
+            _legend(fig, [ax])
             _save(fig, out, name, written)
     else:
         run.notes.append("x/y error figures need odom and the reference")
@@ -531,7 +545,7 @@ def make_figures(run: RunData, out: Path, window=None, title: str = "") -> List[
     ax.set_xlabel("time [s]")
     ax.set_ylabel("heading error [rad]")
     ax.set_title("Heading tracking error" + suffix)
-    ax.legend(loc="best")
+    _legend(fig, [ax])
     _save(fig, out, "fig6_error_heading.png", written)
 
     # Fig. 7: velocity errors
@@ -542,30 +556,41 @@ def make_figures(run: RunData, out: Path, window=None, title: str = "") -> List[
         _shade_window(a2, window)
         a1.plot(t, v_ref - run.twist[:, 0], color="tab:blue", label=r"$v_d - \chi$")
         a1.set_ylabel("linear [m/s]")
-        a1.legend(loc="best")
         a2.plot(t, run.ref[:, 5] - run.twist[:, 2], color="tab:orange",
                 label=r"$\omega_d - \omega$")
         a2.set_ylabel("angular [rad/s]")
         a2.set_xlabel("time [s]")
-        a2.legend(loc="best")
         for a in (a1, a2):
             a.axhline(0.0, color="k", lw=0.6)
         a1.set_title("Velocity errors (reference minus odometry)" + suffix)
+        _legend(fig, [a1, a2])
         _save(fig, out, "fig7_velocity_errors.png", written)
     else:
         run.notes.append("velocity error figure needs odom and the reference")
 
-    # Fig. 8: critic weights
+    # Fig. 8: critic weights (and their distance to W* when it is known)
     if len(run.weights):
-        fig, ax = plt.subplots(figsize=(6.4, 4.0))
         colors = plt.get_cmap("tab10").colors
+        if run.w_star is not None:
+            fig, (ax, ax2) = plt.subplots(2, 1, figsize=(6.4, 5.0), sharex=True,
+                                          gridspec_kw={"height_ratios": (3, 1.2)})
+        else:
+            fig, ax = plt.subplots(figsize=(6.4, 4.0))
+            ax2 = None
         for i, name in enumerate(itf.CRITIC_WEIGHT_FIELDS):
             ax.plot(t, run.weights[:, i], color=colors[i], label=name)
             if run.w_star is not None:
                 ax.axhline(run.w_star[i], color=colors[i], ls="--", lw=0.8)
         if run.w_star is not None:
             ax.plot([], [], "k--", lw=0.8, label="$W^*$ (dashed)")
-        ax.set_xlabel("time [s]")
+            rel = (np.linalg.norm(run.weights - run.w_star, axis=1)
+                   / np.linalg.norm(run.w_star))
+            _shade_window(ax2, window)
+            ax2.semilogy(t, np.maximum(rel, 1e-6), color="k", lw=1.0)
+            ax2.set_ylabel(r"$\|W - W^*\| / \|W^*\|$")
+            ax2.set_xlabel("time [s]")
+        else:
+            ax.set_xlabel("time [s]")
         ax.set_ylabel("critic weight $W_i$")
         ax.set_title("Convergence of the critic weights" + suffix)
         ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), title="basis $X_iX_j$")
@@ -577,13 +602,14 @@ def make_figures(run: RunData, out: Path, window=None, title: str = "") -> List[
         for k, a in enumerate(axs):
             _shade_window(a, window)
             if run.d_true is not None:
-                a.plot(t, run.d_true[:, k], color="k", lw=1.4, label=f"true $d_{k + 1}$")
+                a.plot(t, run.d_true[:, k], color="k", lw=1.4,
+                       label="true $d_i$ (from ground truth)")
             if run.d_hat is not None:
                 a.plot(t, run.d_hat[:, k], color="tab:red", lw=0.9, ls="--",
-                       label=rf"estimate $\hat d_{k + 1}$")
+                       label=r"observer estimate $\hat d_i$")
             a.set_ylabel(f"$d_{k + 1}$ [m/s$^2$]")
-            a.legend(loc="best")
         axs[1].set_xlabel("time [s]")
+        _legend(fig, axs, ncol=3)
         axs[0].set_title("Lumped disturbance: observer estimate and truth" + suffix)
         _save(fig, out, "fig9_disturbance.png", written)
 
@@ -612,7 +638,7 @@ def make_figures(run: RunData, out: Path, window=None, title: str = "") -> List[
         ax.set_xlabel("time [s]")
         ax.set_ylabel("wheel torque [N m]")
         ax.set_title("Wheel torque commands" + suffix)
-        ax.legend(loc="best", ncol=2)
+        _legend(fig, [ax], ncol=2)
         _save(fig, out, "fig10_torques.png", written)
 
     # Fig. 11: control-point and position error
@@ -624,7 +650,7 @@ def make_figures(run: RunData, out: Path, window=None, title: str = "") -> List[
     ax.set_ylabel("error [m]")
     ax.set_ylim(bottom=0.0)
     ax.set_title("Control-point and position error" + suffix)
-    ax.legend(loc="best")
+    _legend(fig, [ax])
     _save(fig, out, "fig11_control_point_error.png", written)
     return written
 
