@@ -143,18 +143,25 @@ def test_namespaced_bag_without_ground_truth(tmp_path, source_root):
     assert (out / "fig9_disturbance.png").is_file()   # the estimate alone
 
 
-def test_commands_missing_some_steps_are_matched_by_time(tmp_path, source_root):
+@pytest.mark.parametrize("ground_truth", [True, False])
+def test_commands_missing_some_steps(tmp_path, source_root, ground_truth):
+    """Commands not one per control step: the plant's ground truth gives the applied torque
+    exactly; without it the command received last before each instant is held."""
     cfg = _config(tmp_path, source_root)
     sc = load_scenario(str(cfg))
-    log = write_bag(tmp_path / "bag", sc, drop_commands={100, 101, 500})
-    bag = bag_io.read_bag(tmp_path / "bag")
-    run = report.extract(bag, sc)
-    assert any("matched by receive time" in n for n in run.notes)
+    log = write_bag(tmp_path / "bag", sc, ground_truth=ground_truth,
+                    drop_commands={100, 101, 500})
+    run = report.extract(bag_io.read_bag(tmp_path / "bag"), sc)
     tau = np.column_stack([log["tau_R"], log["tau_L"]])
-    ok = np.ones(len(tau), bool)
-    ok[[100, 101, 500]] = False
-    np.testing.assert_array_equal(run.tau[ok], tau[ok])
-    np.testing.assert_array_equal(run.tau[100], tau[99])   # held from the step before
+    if ground_truth:
+        assert any("taken from plant/ground_truth" in n for n in run.notes)
+        np.testing.assert_array_equal(run.tau, tau)
+    else:
+        assert any("matched by receive time" in n for n in run.notes)
+        ok = np.ones(len(tau), bool)
+        ok[[100, 101, 500]] = False
+        np.testing.assert_array_equal(run.tau[ok], tau[ok])
+        np.testing.assert_array_equal(run.tau[100], tau[99])   # held from the step before
 
 
 def test_report_cli_exit_codes(tmp_path, source_root, scenario_and_bag):

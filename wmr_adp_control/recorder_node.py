@@ -12,7 +12,8 @@ changes. The offered QoS profiles go into the bag as rosbag2 writes them.
 
 Receive time. Messages are stamped with the middleware's reception time (system clock), not the
 time the recorder gets round to them; with ``use_sim_time:=true`` that instant is mapped onto
-``/clock`` (the simulated time current when the message arrived), so lockstep bags are in
+``/clock`` (the simulated time current when the message arrived; messages are held 50 ms before
+they are stamped so that no /clock received before them is missed), so lockstep bags are in
 simulated time.
 
 Speed. The recorder does not use an rclpy executor: one wait set over the subscriptions and a
@@ -135,7 +136,7 @@ class Recorder(Node):
         self._clock_recv: List[int] = []   # reception stamps of /clock messages (system ns)
         self._clock_sim: List[int] = []    # their simulated times (ns)
         self._latest_sim = 0
-        self._pumped_at = 0
+        self._pending: List = []           # sim time: (topic, data, info) not yet stamped
         self.messages = 0
         self._last_activity = time.monotonic()
         self._wait_set = None
@@ -283,7 +284,8 @@ class Recorder(Node):
         """Wait up to ``timeout_s`` for messages, record all that are queued, run the flush and
         discovery timers. Returns the number of messages recorded."""
         now = time.monotonic()
-        timeout = max(0.0, min(timeout_s, self._next_flush - now, self._next_discovery - now))
+        timeout = max(0.0, min(timeout_s, self._next_flush - now, self._next_discovery - now,
+                               0.02 if self._pending else timeout_s))
         if self._wait_set is None:
             self._wait_subs = [t for t in self.topics.values() if t.sub is not None]
             self._wait_set = _rclpy.WaitSet(len(self._wait_subs), 0, 0, 0, 0, 0,
@@ -303,6 +305,7 @@ class Recorder(Node):
         if n:
             self.messages += n
             self._last_activity = time.monotonic()
+        self._write_pending()
         now = time.monotonic()
         if now >= self._next_flush:
             self._next_flush = now + self.flush_period
@@ -326,35 +329,64 @@ class Recorder(Node):
                 return 0
             if not self.writer.has_topic(ts.name) and not self._register(ts):
                 return 0
-            write, stamp, name = self.writer.write, self._stamp, ts.name
-            while got is not None:
-                data, info = got
-                write(name, stamp(info), data)
-                self._sequence(ts, info)
-                n += 1
-                got = take(mt, True)
+            if self._sim_time:
+                pending = self._pending
+                while got is not None:
+                    pending.append((ts, got[0], got[1]))
+                    n += 1
+                    got = take(mt, True)
+            else:
+                write, name, now = self.writer.write, ts.name, self.get_clock().now
+                while got is not None:
+                    data, info = got
+                    write(name, info.get("received_timestamp", 0) or now().nanoseconds, data)
+                    self._sequence(ts, info)
+                    n += 1
+                    got = take(mt, True)
         return n
 
-    # The stamp of a message is its reception time by the middleware (system clock); with
-    # use_sim_time it is the /clock value current at that instant: /clock messages are kept
-    # with their reception stamps and taken before any message received after them.
+    # With use_sim_time the stamp of a message is the /clock value current when the middleware
+    # received it: the /clock messages are kept with their reception stamps, and a message is
+    # stamped only once it is PENDING_NS old, so that every /clock received before it has been
+    # taken (the middleware stamps a message a little before it queues it; under CPU load the
+    # gap between the two can be milliseconds). Without sim time the stamp is the reception time.
 
-    def _stamp(self, info) -> int:
-        recv = info.get("received_timestamp", 0)
-        if not self._sim_time:
-            return recv or self.get_clock().now().nanoseconds
-        if recv >= self._pumped_at:
-            self._pump_clock()
-        if recv and self._clock_recv:
-            i = bisect.bisect_right(self._clock_recv, recv) - 1
-            return self._clock_sim[i] if i >= 0 else 0
-        return self._latest_sim
+    PENDING_NS = 50_000_000
+
+    def _write_pending(self, everything: bool = False) -> None:
+        pending = self._pending
+        if not pending:
+            return
+        self._pump_clock()
+        if everything:
+            cut = len(pending)
+        else:
+            limit = time.time_ns() - self.PENDING_NS
+            cut = 0
+            for _ts, _data, info in pending:
+                if info.get("received_timestamp", 0) > limit:
+                    break
+                cut += 1
+        if not cut:
+            return
+        recv, sim = self._clock_recv, self._clock_sim
+        write = self.writer.write
+        for ts, data, info in pending[:cut]:
+            r = info.get("received_timestamp", 0)
+            if r and recv:
+                i = bisect.bisect_right(recv, r) - 1
+                stamp = sim[i] if i >= 0 else 0
+            else:
+                stamp = self._latest_sim
+            if ts.name in self.topics:
+                write(ts.name, stamp, data)
+                self._sequence(ts, info)
+        del pending[:cut]
 
     def _pump_clock(self) -> int:
         ts = self._clock
         if ts is None or ts.sub is None:
             return 0
-        self._pumped_at = time.time_ns()   # the clock of the reception stamps
         sub = ts.sub
         n = 0
         with sub.handle:
@@ -402,6 +434,7 @@ class Recorder(Node):
         while (time.monotonic() < end and not hurry()
                and time.monotonic() - self._last_activity < quiet_s):
             self.spin_once(0.05)
+        self._write_pending(everything=True)
 
     @property
     def gaps(self) -> int:
@@ -411,6 +444,7 @@ class Recorder(Node):
         """Close the bag (metadata.yaml written) and log what it holds."""
         if self.writer.closed:
             return
+        self._write_pending(everything=True)
         self.writer.close()
         counts = self.writer.counts
         missing = sorted(t for t, s in self.topics.items()

@@ -294,8 +294,19 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
 
     # Per-step topics without stamps are paired before cropping (their counts match the
     # control steps of the whole recording).
-    tau = _per_step("commands", _table(bag, SUFFIX["commands"], itf.COMMAND_FIELDS), t, dt,
-                    notes, 2)
+    cmd = _table(bag, SUFFIX["commands"], itf.COMMAND_FIELDS)
+    gt_tau = (_ground_truth_tau(bag, t, tol, keep)
+              if cmd is None or len(cmd[2]) != len(t) else None)
+    if gt_tau is not None:
+        # The commands carry no stamp and do not pair one to one with the control steps (e.g.
+        # watchdog commands while the plant was not stepping): the torque the plant applied
+        # from each control instant on, from its ground truth, is exact.
+        tau = gt_tau
+        notes.append(f"commands: {0 if cmd is None else len(cmd[2])} messages for {len(t)} "
+                     "control steps; torques taken from plant/ground_truth (tau applied from "
+                     "each control instant)")
+    else:
+        tau = _per_step("commands", cmd, t, dt, notes, 2)
     W = _per_step("critic_weights", _table(bag, SUFFIX["weights"], itf.CRITIC_WEIGHT_FIELDS), t,
                   dt, notes, 10)
     t = t[keep]
@@ -355,6 +366,24 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
         notes.append("no config: slippery patch, torque limit, W* and the controller's tracking "
                      "parameters unknown (pass --config)")
     return run
+
+
+def _ground_truth_tau(bag, t: np.ndarray, tol: float, need: np.ndarray) -> Optional[np.ndarray]:
+    """[tau_R, tau_L] the plant applied from each control instant on (None unless every
+    control instant in ``need`` has its ground-truth row)."""
+    gt = _table(bag, SUFFIX["gt"], itf.GROUND_TRUTH_FIELDS)
+    if gt is None or not {"t", "tau_R", "tau_L"} <= set(gt[1]):
+        return None
+    cols = gt[1]
+    order = np.argsort(cols["t"], kind="stable")
+    idx = _lookup(cols["t"][order], t, tol)
+    if (idx[need] < 0).any():
+        return None
+    out = np.full((len(t), 2), np.nan)
+    ok = idx >= 0   # the last instant of a stopped run may have no truth yet (cropped anyway)
+    out[ok, 0] = cols["tau_R"][order][idx[ok]]
+    out[ok, 1] = cols["tau_L"][order][idx[ok]]
+    return out
 
 
 def _ref_tuple(r):
