@@ -11,8 +11,10 @@ the same function ``simulate`` uses) are comparable with the offline run of the 
 - control-point error ``hypot(x1_1, x1_2)``, position error ``|p_d - M|`` and the wrapped
   heading error from ``controller/tracking_error``;
 - torques ``[tau_R, tau_L]`` from the command topic and critic weights from
-  ``controller/critic_weights``, one per control step (paired in order when their counts match
-  the control steps, otherwise by receive time);
+  ``controller/critic_weights``, one per control step: paired in order when their counts match
+  the control steps; otherwise the torques come from ``plant/ground_truth`` (the torque applied
+  from each control instant, stamped) when it covers every instant, and anything else is held
+  from the last message received at or before the instant;
 - the true lumped disturbance from ``plant/ground_truth`` (true accelerations), the reference and
   the controller's tracking parameters of the config (:func:`wmr_adp_control.tracking.lumped_disturbance`).
 
