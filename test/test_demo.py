@@ -22,6 +22,18 @@ KEYS = ("rms_control_point_error_m", "rms_position_error_m", "max_position_error
         "duration_s")
 
 
+@pytest.fixture(autouse=True)
+def own_domain(monkeypatch):
+    """A ROS domain of its own for each test's processes (1..100 like conftest's, where Fast
+    DDS ports stay below the ephemeral range; not the run's): left-overs of other tests or
+    other graphs on this host are far less likely to cross-talk."""
+    import random
+
+    run = os.environ.get("ROS_DOMAIN_ID", "")
+    choices = [d for d in range(1, 101) if str(d) != run]
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(random.SystemRandom().choice(choices)))
+
+
 @pytest.fixture
 def demo_exe(install_prefix):
     exe = install_prefix / "lib" / "wmr_adp_control" / "demo"
