@@ -96,8 +96,9 @@ def recorder_exe(install_prefix):
     return str(exe)
 
 
-def start_recorder(exe, out, *params, debug=False):
-    cmd = [exe, "--ros-args", "-p", f"output:={out}", "-p", "use_sim_time:=true"]
+def start_recorder(exe, out, *params, debug=False, sim_time=True):
+    cmd = [exe, "--ros-args", "-p", f"output:={out}",
+           "-p", f"use_sim_time:={'true' if sim_time else 'false'}"]
     for p in params:
         cmd += ["-p", p]
     if debug:
@@ -206,6 +207,30 @@ def test_sigkill_leaves_a_bag_recoverable_up_to_the_last_flush(tmp_path, source_
     assert len(ticks) > 100
     np.testing.assert_allclose(ticks, 0.01 * np.arange(len(ticks)), atol=1e-9)  # no gap
     assert bag_io.bag_is_complete(out)
+
+
+def test_without_sim_time_messages_carry_their_wall_clock_reception_time(
+        tmp_path, source_root, recorder_exe):
+    out = tmp_path / "bag"
+    rec = start_recorder(recorder_exe, out, sim_time=False)
+    g = None
+    try:
+        g = run_graph(source_root, rec, tmp_path, "--duration", "2", "--rate", "200")
+        t0 = time.time_ns()
+        assert g.wait_for(r"^DONE", 120), g.text
+        t1 = time.time_ns()
+        assert g.wait() == 0, g.text
+        assert rec.stop(signal.SIGINT) == 0, rec.text
+    finally:
+        if g is not None:
+            g.kill()
+        rec.kill()
+    bag = bag_io.read_bag(out)
+    for topic in STEP_TOPICS:
+        assert bag.counts[topic] == 200, (topic, bag.counts)
+    stamps = np.array([t for t, _m in bag.messages["/odom"]])
+    assert t0 - 2e9 <= stamps[0] and stamps[-1] <= t1 + 1e9
+    assert np.all(np.diff(stamps) > 0)
 
 
 def test_invalid_parameter_stops_the_recorder_naming_it(tmp_path, recorder_exe):

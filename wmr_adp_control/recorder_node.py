@@ -132,7 +132,7 @@ class Recorder(Node):
         if self._sim_time and self._clock_topic not in self.topics:
             # Not recorded, but needed for the stamps in simulated time.
             self.topics[self._clock_topic] = _Topic(self._clock_topic, CLOCK_TYPE, False, True)
-        self._clock: Optional[_Topic] = self.topics.get(self._clock_topic)
+        self._clock_ts: Optional[_Topic] = self.topics.get(self._clock_topic)
         self._clock_recv: List[int] = []   # reception stamps of /clock messages (system ns)
         self._clock_sim: List[int] = []    # their simulated times (ns)
         self._latest_sim = 0
@@ -240,8 +240,8 @@ class Recorder(Node):
         if ts.sub is not None:
             self.destroy_subscription(ts.sub)
         del self.topics[ts.name]
-        if ts is self._clock:
-            self._clock = None
+        if ts is self._clock_ts:
+            self._clock_ts = None
         self._wait_set = None
 
     def _register(self, ts: _Topic, infos=None) -> bool:
@@ -384,7 +384,7 @@ class Recorder(Node):
         del pending[:cut]
 
     def _pump_clock(self) -> int:
-        ts = self._clock
+        ts = self._clock_ts
         if ts is None or ts.sub is None:
             return 0
         sub = ts.sub
@@ -407,7 +407,7 @@ class Recorder(Node):
                                       (recv or self.get_clock().now().nanoseconds), data)
                     self._sequence(ts, info)
                     n += 1
-                if self._clock is None:     # dropped by _register
+                if self._clock_ts is None:     # dropped by _register
                     break
                 got = take(mt, True)
         return n

@@ -179,7 +179,8 @@ class Monitor:
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("demo_monitor")
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.t: Optional[float] = None
+        self.t: Optional[float] = None      # seconds of the run (see _on_error)
+        self.t0: Optional[float] = None
         self.cpe = math.nan
         self.W: Optional[List[float]] = None
         self.history = collections.deque(maxlen=400)
@@ -197,7 +198,11 @@ class Monitor:
         f = fields_from_label(label) or ("t", "x1_1", "x1_2")
         d = dict(zip(f, msg.data))
         if "t" in d:
-            self.t = float(d["t"])
+            if self.t0 is None:
+                # Lockstep: simulated time from 0. Real time: ROS time (epoch); count from the
+                # first control step.
+                self.t0 = float(d["t"]) if float(d["t"]) > 1e6 else 0.0
+            self.t = float(d["t"]) - self.t0
             self.cpe = math.hypot(d.get("x1_1", math.nan), d.get("x1_2", math.nan))
             if self.W is not None:
                 self.history.append((self.t, list(self.W)))
@@ -476,7 +481,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     if error and not interrupted:
         print(f"demo: {error}", file=sys.stderr)
     if sim_t is not None:
-        print(f"demo: {sim_t + dt:.2f} s simulated in {run_wall:.1f} s wall "
+        print(f"demo: {sim_t + dt:.2f} s {'simulated' if lockstep else 'run'} in "
+              f"{run_wall:.1f} s wall "
               f"({(sim_t + dt) / run_wall if run_wall > 0 else math.nan:.1f}x real time)")
     if a.no_report or not bag.exists():
         return 130 if interrupted else (1 if error else 0)

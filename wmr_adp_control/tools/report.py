@@ -190,7 +190,7 @@ def _reference_series(bag, t: np.ndarray, tol: float, sc, notes: List[str]) -> O
                 return out
             notes.append(f"reference: {int((~ok).sum())} control instants without a reference "
                          "message of the same stamp")
-    if sc is not None:
+    if sc is not None and (len(t) == 0 or t[0] < 1e6):   # not for ROS (epoch) time stamps
         from wmr_adp_control.trajectories import reference
 
         missing = np.isnan(out[:, 0])
@@ -336,7 +336,15 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
         if e12 is not None:
             e12 = (e12[0][keep], e12[1][keep])
 
-    run = RunData(t=t, control_point_error=cpe, position_error=pe, heading_error=he, tau=tau,
+    t_off = 0.0
+    if len(t) and t[0] > 1e6:
+        # A real-time run: stamps are ROS (epoch) time. Times count from the first control
+        # step, so that windows and plots read as seconds of the run.
+        t_off = float(t[0])
+        notes.append(f"real-time run: times are seconds since the first control step "
+                     f"(ROS time {t_off:.3f})")
+    run = RunData(t=t - t_off, control_point_error=cpe, position_error=pe, heading_error=he,
+                  tau=tau,
                   weights=W, dt=dt, notes=notes, ref=ref, pose=pose, twist=twist,
                   counts=dict(bag.counts), recovered=bag.recovered)
 
