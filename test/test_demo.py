@@ -146,3 +146,21 @@ def test_ctrl_c_stops_the_graph_and_finalises_the_bag(demo_exe, install_prefix, 
     ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
     assert str(runs / "cc") not in ps
     assert (runs / "cc" / "report" / "metrics.json").is_file(), out
+
+
+def test_realtime_demo_records_and_reports(demo_exe, install_prefix, tmp_path):
+    _nodes_installed(install_prefix)
+    runs = tmp_path / "runs"
+    r = subprocess.run([demo_exe, "--runs", str(runs), "--name", "rt", "--duration", "4",
+                        "--realtime", "--set", "trajectory.speed=1", "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    run = runs / "rt"
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    assert cfg["plant"]["ros__parameters"]["lockstep"] is False
+    assert cfg["controller"]["ros__parameters"]["use_sim_time"] is False
+    assert cfg["trajectory"]["ros__parameters"]["speed"] == 1.0      # typed as the double
+    b = bag_io.read_bag(run / "bag")
+    assert b.counts["/odom"] > 200 and "/clock" not in b.counts     # no /clock in real time
+    got = json.loads((run / "report" / "metrics.json").read_text())
+    assert got["samples_in_window"] > 50 and got["duration_s"] > 3.0
