@@ -1,0 +1,506 @@
+"""``recorder``: a rosbag2 writer node (sqlite3 or mcap, metadata version 9) in pure Python.
+
+It stands in for ``ros2 bag record`` on installs without rosbag2 (the PyPI route).
+
+Subscriptions. Each topic of ``topics`` is subscribed in raw mode (the serialized CDR bytes are
+written unchanged) as soon as its type is known: at start-up for this package's topics (types
+from :data:`wmr_adp_control.interfaces.TOPICS`), otherwise once the graph shows the topic. The
+first QoS is reliable and volatile (transient local for ``reference_path``); once publishers are
+seen it becomes what all of them offer (reliable only if all are, transient local only if all
+are, so a latched topic is recorded from its history) and the subscription is re-created if that
+changes. The offered QoS profiles go into the bag as rosbag2 writes them.
+
+Receive time. Messages are stamped with the middleware's reception time (system clock), not the
+time the recorder gets round to them; with ``use_sim_time:=true`` that instant is mapped onto
+``/clock`` (the simulated time current when the message arrived; messages are held 50 ms before
+they are stamped so that no /clock received before them is missed), so lockstep bags are in
+simulated time.
+
+Speed. The recorder does not use an rclpy executor: one wait set over the subscriptions and a
+drain of every ready queue per wake-up keep it at a few tens of microseconds per message, so it
+keeps up with the lockstep graph and with 10 topics at 100 Hz x 10 real time (measured, no drops:
+see the tests). Parameter services are not offered (the parameters are read-only).
+
+Stopping. SIGINT or SIGTERM: the queues are drained until the topics are quiet (0.3 s, at most
+5 s) and the bag is closed (metadata.yaml written). The bag is flushed every ``flush_period_s`` of
+wall time; after SIGKILL the messages up to the last flush are on disk and
+:func:`wmr_adp_control.bag_io.recover_bag` (called by ``report``) rebuilds the bag.
+"""
+from __future__ import annotations
+
+import bisect
+import datetime
+import importlib
+import signal
+import struct
+import sys
+import time
+from typing import Callable, Dict, List, Optional
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from wmr_adp_control.bag_io import STORAGES, BagWriter, qos_from_fields
+from wmr_adp_control.interfaces import DEFAULT_RECORD_TOPICS, TOPICS
+
+__all__ = ["Recorder", "main", "subscription_qos"]
+
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+
+
+class ParameterError(ValueError):
+    """An invalid recorder parameter (the message names it)."""
+
+
+def _clock_ns(data: bytes) -> int:
+    """Time of a serialized rosgraph_msgs/Clock (CDR: 4-byte encapsulation, int32, uint32)."""
+    sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def _message_class(msgtype: str):
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def subscription_qos(infos, depth: int) -> QoSProfile:
+    """A QoS that every offered QoS in ``infos`` (TopicEndpointInfo) is compatible with."""
+    reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+    latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def _offered(info):
+    q = info.qos_profile
+    return qos_from_fields(int(q.history), int(q.depth), int(q.reliability), int(q.durability),
+                           q.deadline.nanoseconds, q.lifespan.nanoseconds, int(q.liveliness),
+                           q.liveliness_lease_duration.nanoseconds,
+                           q.avoid_ros_namespace_conventions)
+
+
+class _Topic:
+    """One topic: subscription, registration in the bag, drop accounting."""
+
+    __slots__ = ("name", "msgtype", "record", "sub", "qos", "publishers", "matched", "last_seq",
+                 "gaps", "is_clock")
+
+    def __init__(self, name: str, msgtype: Optional[str], record: bool, is_clock: bool) -> None:
+        self.name = name
+        self.msgtype = msgtype
+        self.record = record
+        self.is_clock = is_clock
+        self.sub = None
+        self.qos: Optional[QoSProfile] = None
+        self.publishers = 0
+        self.matched = False
+        self.last_seq = 0
+        self.gaps = 0
+
+
+class Recorder(Node):
+    """The recorder node: :meth:`spin_once` records, :meth:`close` finishes the bag."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("recorder", start_parameter_services=False, **kwargs)
+        p = self._declare_parameters()
+        self.storage_id: str = p["storage"]
+        self.output: str = p["output"] or datetime.datetime.now().strftime(
+            "rosbag2_%Y_%m_%d-%H_%M_%S")
+        self.depth: int = p["queue_depth"]
+        self.flush_period = p["flush_period_s"]
+        self.discovery_period = p["discovery_period_s"]
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._clock_topic = self.resolve_topic_name("/clock")
+        try:
+            self.writer = BagWriter(self.output, self.storage_id)
+        except Exception as exc:  # noqa: BLE001 - report any failure to open as a parameter error
+            raise ParameterError(f"output: cannot create bag {self.output!r}: {exc}") from exc
+        self.topics: Dict[str, _Topic] = {}
+        for t in p["topics"]:
+            name = self.resolve_topic_name(t)
+            if name not in self.topics:
+                self.topics[name] = _Topic(name, self._known_type(name), True,
+                                           name == self._clock_topic)
+        if self._sim_time and self._clock_topic not in self.topics:
+            # Not recorded, but needed for the stamps in simulated time.
+            self.topics[self._clock_topic] = _Topic(self._clock_topic, CLOCK_TYPE, False, True)
+        self._clock_ts: Optional[_Topic] = self.topics.get(self._clock_topic)
+        self._clock_recv: List[int] = []   # reception stamps of /clock messages (system ns)
+        self._clock_sim: List[int] = []    # their simulated times (ns)
+        self._latest_sim = 0
+        self._pending: List = []           # sim time: (topic, data, info) not yet stamped
+        self.messages = 0
+        self._last_activity = time.monotonic()
+        self._wait_set = None
+        self._wait_subs: List[_Topic] = []
+        now = time.monotonic()
+        self._next_flush = now + self.flush_period
+        self._next_discovery = now
+        self._discover()
+        self.get_logger().info(
+            f"recording {sum(t.record for t in self.topics.values())} topics to {self.output} "
+            f"({self.storage_id}), flush every {self.flush_period} s"
+            + (", stamps in simulated time (/clock)" if self._sim_time else ""))
+
+    # -- parameters ------------------------------------------------------------------------
+
+    def _declare_parameters(self) -> dict:
+        def desc(text, **kw):
+            return ParameterDescriptor(description=text, read_only=True, **kw)
+
+        specs = [
+            ("topics", list(DEFAULT_RECORD_TOPICS),
+             desc("topics to record (relative names resolve in the recorder's namespace)")),
+            ("output", "", desc("bag directory to create (must not exist); '' = "
+                                "rosbag2_<date>-<time> in the working directory")),
+            ("storage", "sqlite3", desc("storage plugin: " + " or ".join(STORAGES),
+                                        additional_constraints="one of " + ", ".join(STORAGES))),
+            ("flush_period_s", 1.0, desc(
+                "wall-clock period of the flush to disk [s]: what a SIGKILL can lose",
+                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)])),
+            ("discovery_period_s", 0.2, desc(
+                "wall-clock period of the graph poll for late topics and publishers [s]",
+                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)])),
+            ("queue_depth", 2000, desc(
+                "subscription history depth per topic (messages buffered while the writer is busy)",
+                integer_range=[IntegerRange(from_value=1, to_value=1000000, step=1)])),
+        ]
+        values = {}
+        for name, default, d in specs:
+            try:
+                values[name] = self.declare_parameter(name, default, d).value
+            except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds
+                raise ParameterError(f"{name}: {exc}") from exc
+        if values["storage"] not in STORAGES:
+            raise ParameterError(f"storage: must be one of {', '.join(STORAGES)}, "
+                                 f"got {values['storage']!r}")
+        if not isinstance(values["topics"], (list, tuple)) or not values["topics"] or not all(
+                isinstance(t, str) and t for t in values["topics"]):
+            raise ParameterError(f"topics: expected a non-empty list of topic names, "
+                                 f"got {values['topics']!r}")
+        return values
+
+    # -- discovery and subscriptions ---------------------------------------------------------
+
+    @staticmethod
+    def _known_type(name: str) -> Optional[str]:
+        rel = name.strip("/")
+        for topic, msgtype in TOPICS.items():
+            if rel == topic or rel.endswith("/" + topic):
+                return msgtype
+        return None
+
+    def _discover(self) -> None:
+        """Subscribe to topics whose type became known; adapt the QoS to the publishers."""
+        graph = None
+        for ts in list(self.topics.values()):
+            if ts.sub is not None and not ts.matched and ts.sub.get_publisher_count() > 0:
+                # Logged once per topic: the demo starts the last node once the others' topics
+                # are all matched, so that nothing they publish is missed.
+                ts.matched = True
+                self.get_logger().info(f"matched a publisher on {ts.name}")
+            if ts.msgtype is None:
+                graph = dict(self.get_topic_names_and_types()) if graph is None else graph
+                types = graph.get(ts.name)
+                if not types:
+                    continue
+                if len(types) > 1:
+                    self.get_logger().warn(f"{ts.name} has several types {types}; "
+                                           f"recording {types[0]}")
+                ts.msgtype = types[0]
+            infos = [i for i in self.get_publishers_info_by_topic(ts.name)
+                     if i.topic_type == ts.msgtype]
+            ts.publishers = len(infos)
+            if infos and ts.record and not self.writer.has_topic(ts.name):
+                if not self._register(ts, infos):
+                    continue
+            if infos:
+                qos = subscription_qos(infos, self.depth)
+            elif ts.sub is None:
+                qos = QoSProfile(depth=self.depth, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL
+                                 if ts.name.endswith("reference_path")
+                                 else DurabilityPolicy.VOLATILE)
+            else:
+                continue
+            if ts.sub is None or (ts.qos.reliability, ts.qos.durability) != (
+                    qos.reliability, qos.durability):
+                self._subscribe(ts, qos)
+
+    def _drop(self, ts: _Topic, why: str) -> None:
+        self.get_logger().error(f"not recording {ts.name} ({ts.msgtype}): {why}")
+        if ts.sub is not None:
+            self.destroy_subscription(ts.sub)
+        del self.topics[ts.name]
+        if ts is self._clock_ts:
+            self._clock_ts = None
+        self._wait_set = None
+
+    def _register(self, ts: _Topic, infos=None) -> bool:
+        """Add the topic to the bag with the publishers' offered QoS (at the latest on its first
+        message)."""
+        if infos is None:
+            infos = [i for i in self.get_publishers_info_by_topic(ts.name)
+                     if i.topic_type == ts.msgtype]
+        try:
+            self.writer.add_topic(ts.name, ts.msgtype, [_offered(i) for i in infos],
+                                  rihs01=str(infos[0].topic_type_hash) if infos else None)
+        except Exception as exc:  # noqa: BLE001 - a topic we cannot record is skipped
+            self._drop(ts, str(exc))
+            return False
+        self.get_logger().info(f"recording {ts.name} [{ts.msgtype}]")
+        return True
+
+    def _subscribe(self, ts: _Topic, qos: QoSProfile) -> None:
+        try:
+            cls = _message_class(ts.msgtype)
+        except Exception as exc:  # noqa: BLE001 - message package not installed
+            self._drop(ts, f"cannot import the message type ({exc})")
+            return
+        old = ts.sub
+        if old is not None:
+            self._take_all(ts)                 # nothing queued in the old one is lost
+        # The callback is never called: the wait loop takes the messages itself.
+        ts.sub = self.create_subscription(cls, ts.name, _no_callback, qos, raw=True)
+        ts.qos = qos
+        self._wait_set = None
+        if old is not None:
+            self.destroy_subscription(old)
+            self.get_logger().info(
+                f"{ts.name}: subscription adapted to the publishers' QoS "
+                f"({qos.reliability.name.lower()}, {qos.durability.name.lower()})")
+
+    # -- the wait loop -----------------------------------------------------------------------
+
+    def spin_once(self, timeout_s: float = 0.1) -> int:
+        """Wait up to ``timeout_s`` for messages, record all that are queued, run the flush and
+        discovery timers. Returns the number of messages recorded."""
+        now = time.monotonic()
+        timeout = max(0.0, min(timeout_s, self._next_flush - now, self._next_discovery - now,
+                               0.02 if self._pending else timeout_s))
+        if self._wait_set is None:
+            self._wait_subs = [t for t in self.topics.values() if t.sub is not None]
+            self._wait_set = _rclpy.WaitSet(len(self._wait_subs), 0, 0, 0, 0, 0,
+                                            self.context.handle)
+        ws = self._wait_set
+        ws.clear_entities()
+        for ts in self._wait_subs:
+            ws.add_subscription(ts.sub.handle)
+        ws.wait(int(timeout * 1e9))
+        ready = ws.get_ready_entities("subscription")
+        n = 0
+        if ready:
+            n += self._pump_clock()            # /clock first: the stamps of the others need it
+            for ts in self._wait_subs:
+                if not ts.is_clock and ts.sub is not None and ts.sub.handle.pointer in ready:
+                    n += self._take_all(ts)
+        if n:
+            self.messages += n
+            self._last_activity = time.monotonic()
+        self._write_pending()
+        now = time.monotonic()
+        if now >= self._next_flush:
+            self._next_flush = now + self.flush_period
+            self.writer.flush()
+            # Debug level: tests read it to know what a SIGKILL cannot lose.
+            self.get_logger().debug(f"flushed: {self.writer.message_count} messages on disk")
+        if now >= self._next_discovery:
+            self._next_discovery = now + self.discovery_period
+            self._discover()
+        return n
+
+    def _take_all(self, ts: _Topic) -> int:
+        if ts.is_clock:
+            return self._pump_clock()
+        sub = ts.sub
+        n = 0
+        with sub.handle:
+            take, mt = sub.handle.take_message, sub.msg_type
+            got = take(mt, True)
+            if got is None:
+                return 0
+            if not self.writer.has_topic(ts.name) and not self._register(ts):
+                return 0
+            if self._sim_time:
+                pending = self._pending
+                while got is not None:
+                    pending.append((ts, got[0], got[1]))
+                    n += 1
+                    got = take(mt, True)
+            else:
+                write, name, now = self.writer.write, ts.name, self.get_clock().now
+                while got is not None:
+                    data, info = got
+                    write(name, info.get("received_timestamp", 0) or now().nanoseconds, data)
+                    self._sequence(ts, info)
+                    n += 1
+                    got = take(mt, True)
+        return n
+
+    # With use_sim_time the stamp of a message is the /clock value current when the middleware
+    # received it: the /clock messages are kept with their reception stamps, and a message is
+    # stamped only once it is PENDING_NS old, so that every /clock received before it has been
+    # taken (the middleware stamps a message a little before it queues it; under CPU load the
+    # gap between the two can be milliseconds). Without sim time the stamp is the reception time.
+
+    PENDING_NS = 50_000_000
+
+    def _write_pending(self, everything: bool = False) -> None:
+        pending = self._pending
+        if not pending:
+            return
+        self._pump_clock()
+        if everything:
+            cut = len(pending)
+        else:
+            limit = time.time_ns() - self.PENDING_NS
+            cut = 0
+            for _ts, _data, info in pending:
+                if info.get("received_timestamp", 0) > limit:
+                    break
+                cut += 1
+        if not cut:
+            return
+        recv, sim = self._clock_recv, self._clock_sim
+        write = self.writer.write
+        for ts, data, info in pending[:cut]:
+            r = info.get("received_timestamp", 0)
+            if r and recv:
+                i = bisect.bisect_right(recv, r) - 1
+                stamp = sim[i] if i >= 0 else 0
+            else:
+                stamp = self._latest_sim
+            if ts.name in self.topics:
+                write(ts.name, stamp, data)
+                self._sequence(ts, info)
+        del pending[:cut]
+
+    def _pump_clock(self) -> int:
+        ts = self._clock_ts
+        if ts is None or ts.sub is None:
+            return 0
+        sub = ts.sub
+        n = 0
+        with sub.handle:
+            take, mt = sub.handle.take_message, sub.msg_type
+            got = take(mt, True)
+            while got is not None:
+                data, info = got
+                sim = _clock_ns(data)
+                recv = info.get("received_timestamp", 0)
+                if recv and (not self._clock_recv or recv >= self._clock_recv[-1]):
+                    self._clock_recv.append(recv)
+                    self._clock_sim.append(sim)
+                    if len(self._clock_recv) > 200000:
+                        del self._clock_recv[:100000], self._clock_sim[:100000]
+                self._latest_sim = sim
+                if ts.record and (self.writer.has_topic(ts.name) or self._register(ts)):
+                    self.writer.write(ts.name, sim if self._sim_time else
+                                      (recv or self.get_clock().now().nanoseconds), data)
+                    self._sequence(ts, info)
+                    n += 1
+                if self._clock_ts is None:     # dropped by _register
+                    break
+                got = take(mt, True)
+        return n
+
+    @staticmethod
+    def _sequence(ts: _Topic, info) -> None:
+        # Gaps in the publisher's sequence numbers are messages the middleware dropped
+        # (only meaningful with a single publisher on the topic).
+        if ts.publishers != 1:
+            return
+        seq = info.get("publication_sequence_number", 0)
+        if seq and ts.last_seq and seq > ts.last_seq + 1:
+            ts.gaps += seq - ts.last_seq - 1
+        if seq:
+            ts.last_seq = seq
+
+    # -- shutdown --------------------------------------------------------------------------
+
+    def drain(self, quiet_s: float = 0.3, limit_s: float = 5.0,
+              hurry: Callable[[], bool] = lambda: False) -> None:
+        """Record what is still queued or in flight until nothing came for ``quiet_s``."""
+        end = time.monotonic() + limit_s
+        self._last_activity = time.monotonic()
+        while (time.monotonic() < end and not hurry()
+               and time.monotonic() - self._last_activity < quiet_s):
+            self.spin_once(0.05)
+        self._write_pending(everything=True)
+
+    @property
+    def gaps(self) -> int:
+        return sum(t.gaps for t in self.topics.values())
+
+    def close(self) -> None:
+        """Close the bag (metadata.yaml written) and log what it holds."""
+        if self.writer.closed:
+            return
+        self._write_pending(everything=True)
+        self.writer.close()
+        counts = self.writer.counts
+        missing = sorted(t for t, s in self.topics.items()
+                         if s.record and not self.writer.has_topic(t))
+        self.get_logger().info(
+            f"closed {self.output}: {self.writer.message_count} messages "
+            f"({', '.join(f'{k} {v}' for k, v in counts.items()) or 'none'}); "
+            f"dropped by the middleware: {self.gaps} (publisher sequence gaps)"
+            + (f"; never published: {', '.join(missing)}" if missing else ""))
+
+
+def _no_callback(_msg) -> None:  # pragma: no cover - never called
+    pass
+
+
+_stop_requests = 0
+
+
+def _request_stop(signum, _frame) -> None:
+    global _stop_requests
+    _stop_requests += 1
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Entry point of ``recorder``: record until SIGINT/SIGTERM, drain, close the bag."""
+    # Own signal handling: the context must stay valid after the signal so that the messages
+    # still queued can be taken and the bag closed.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _request_stop)
+    signal.signal(signal.SIGTERM, _request_stop)
+    node: Optional[Recorder] = None
+    rc = 0
+    try:
+        try:
+            node = Recorder()
+        except ParameterError as exc:
+            print(f"recorder: invalid parameter {exc}", file=sys.stderr)
+            return 2
+        while not _stop_requests:
+            node.spin_once(0.1)
+        first = _stop_requests
+        node.drain(hurry=lambda: _stop_requests != first)   # a second signal: close at once
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception as exc:  # noqa: BLE001 - the bag must still be closed
+        print(f"recorder: {type(exc).__name__}: {exc}", file=sys.stderr)
+        rc = 1
+    finally:
+        if node is not None:
+            try:
+                node.close()
+            finally:
+                node.destroy_node()
+        rclpy.try_shutdown()
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())
