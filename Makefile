@@ -65,9 +65,9 @@ soak: build
 	export WMR_ADP_CONTROL_REQUIRE_INSTALL=1 && \
 	{ python -m pytest -m soak $(PYTEST_ARGS) || { rc=$$?; if [ $$rc -eq 5 ]; then echo "no soak tests yet"; else exit $$rc; fi; }; }
 
-# The main job. Until the ROS graph's demo lands, the offline closed loop on the default scenario.
+# The main job: the ROS graph in lockstep on the default scenario, recorded and reported.
 demo: build
-	$(WITH_INSTALL) && $(PKG_LIB)/simulate --config config/wmr.yaml --out runs/simulate $(DEMO_ARGS)
+	$(WITH_INSTALL) && $(PKG_LIB)/demo $(DEMO_ARGS)
 
 # Regenerate the figures and tables the README shows.
 figures: build
