@@ -69,10 +69,15 @@ soak: build
 demo: build
 	$(WITH_INSTALL) && $(PKG_LIB)/demo $(DEMO_ARGS)
 
-# Regenerate the figures and tables the README shows.
+# Regenerate the figures and numbers the README shows (the graph demo, the offline run, the
+# learning curves). The benchmark tables come from `make bench`.
 figures: build
 	$(WITH_INSTALL) && python -m wmr_adp_control.tools.learning_curve --duration 60 --out docs/figures && \
-	$(PKG_LIB)/simulate --config config/wmr.yaml --out docs/results/simulate --quiet
+	$(PKG_LIB)/simulate --config config/wmr.yaml --out docs/results/simulate --quiet && \
+	rm -rf runs/readme && $(PKG_LIB)/demo --name readme && \
+	mkdir -p docs/figures/demo docs/results/demo && \
+	cp runs/readme/report/*.png docs/figures/demo/ && \
+	cp runs/readme/report/metrics.json docs/results/demo/metrics.json
 
 bench: build
 	$(WITH_INSTALL) && $(PKG_LIB)/bench $(BENCH_ARGS)
