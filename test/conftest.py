@@ -62,3 +62,17 @@ def install_prefix():
         _not_available(
             f'{PACKAGE_NAME} is not in the ament index (AMENT_PREFIX_PATH='
             f'{os.environ.get("AMENT_PREFIX_PATH", "")!r}: {exc}); {hint}')
+
+
+@pytest.fixture
+def private_ros_domain(monkeypatch):
+    """A ROS domain of its own for one test's processes (1..100, where Fast DDS ports stay
+    below the ephemeral range; not the run's): left-overs of other tests or other graphs on
+    this host are far less likely to cross-talk."""
+    import random
+
+    run = os.environ.get("ROS_DOMAIN_ID", "")
+    choices = [d for d in range(1, 101) if str(d) != run]
+    domain = str(random.SystemRandom().choice(choices))
+    monkeypatch.setenv("ROS_DOMAIN_ID", domain)
+    return domain

@@ -23,15 +23,8 @@ KEYS = ("rms_control_point_error_m", "rms_position_error_m", "max_position_error
 
 
 @pytest.fixture(autouse=True)
-def own_domain(monkeypatch):
-    """A ROS domain of its own for each test's processes (1..100 like conftest's, where Fast
-    DDS ports stay below the ephemeral range; not the run's): left-overs of other tests or
-    other graphs on this host are far less likely to cross-talk."""
-    import random
-
-    run = os.environ.get("ROS_DOMAIN_ID", "")
-    choices = [d for d in range(1, 101) if str(d) != run]
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(random.SystemRandom().choice(choices)))
+def own_domain(private_ros_domain):
+    """Every test here starts processes: each in a ROS domain of its own."""
 
 
 @pytest.fixture

@@ -60,9 +60,11 @@ class _Base:
         self.gains: BaselineGains = params.baseline
         self.dt = 1.0 / params.rate_hz
         self.status = ControllerStatus()
+        self._integral = [0.0, 0.0]    # the integrators of the PI(D) baselines
 
     def reset(self) -> None:
         """Forget integrators and estimates (after a data gap)."""
+        self._integral[:] = [0.0, 0.0]
 
     def set_params(self, params) -> None:
         if params.method != self.params.method:
@@ -103,13 +105,6 @@ class _Base:
 class PidController(_Base):
     """PID on the control-point error x1 (body frame)."""
 
-    def __init__(self, params) -> None:
-        super().__init__(params)
-        self._integral = [0.0, 0.0]
-
-    def reset(self) -> None:
-        self._integral[:] = [0.0, 0.0]
-
     def _law(self, t, meas, ref, ts):
         g = self.gains
         x1a, x1b, x2a, x2b = ts.x
@@ -124,13 +119,6 @@ class PidController(_Base):
 
 class BacksteppingController(_Base):
     """Kanayama kinematic law for M, tracked by PI wheel-speed loops."""
-
-    def __init__(self, params) -> None:
-        super().__init__(params)
-        self._integral = [0.0, 0.0]
-
-    def reset(self) -> None:
-        self._integral[:] = [0.0, 0.0]
 
     def _law(self, t, meas, ref, ts):
         g = self.gains
@@ -160,6 +148,7 @@ class FeedbackLinearisingPD(_Base):
         self._mt = None
 
     def reset(self) -> None:
+        super().reset()
         self.observer.reset()
 
     def _law(self, t, meas, ref, ts):
