@@ -82,8 +82,11 @@ class _Base:
             st.tau = (0.0, 0.0)
             return st.tau
         tp = self.params.tracking
-        ts = tracking_state(meas.x, meas.y, meas.psi, meas.chi, meas.eta_dot, meas.omega, ref, tp)
-        tr, tl = self._law(t, meas, ref, ts)
+        try:
+            ts = tracking_state(meas.x, meas.y, meas.psi, meas.chi, meas.eta_dot, meas.omega, ref, tp)
+            tr, tl = self._law(t, meas, ref, ts)
+        except (ArithmeticError, ValueError):    # finite but absurd input overflowed
+            tr = tl = math.nan
         if not (math.isfinite(tr) and math.isfinite(tl)):
             st.nonfinite += 1
             self.reset()

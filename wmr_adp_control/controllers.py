@@ -223,6 +223,18 @@ class DobAdpController:
             self.observer.reset()
             st.tau = (0.0, 0.0)
             return st.tau
+        try:
+            return self._step(t, meas, ref)
+        except (ArithmeticError, ValueError):
+            # Finite but absurd inputs can still overflow or divide by zero (a singular N
+            # from cancellation): refuse the step like a non-finite one.
+            st.nonfinite += 1
+            self.observer.reset()
+            st.tau = (0.0, 0.0)
+            return st.tau
+
+    def _step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:
+        st = self.status
         p = self.params
         tp = p.tracking
         ts = tracking_state(meas.x, meas.y, meas.psi, meas.chi, meas.eta_dot, meas.omega, ref, tp)

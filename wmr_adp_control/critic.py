@@ -168,6 +168,7 @@ class Critic:
                            if params.update_law == "concurrent" else ())
         self.last_residual = 0.0
         self.updates = 0
+        self.rejected_updates = 0
         # Multiplies every learning rate; the safety supervisor halves it after an unsafe event.
         self.rate_scale = 1.0
 
@@ -340,14 +341,16 @@ class Critic:
                 dW[i] += k * grad[i]
         if p.update_law == "concurrent":
             self._extrapolate(A, N, dW)
-        W = self.W
         h = dt * self.rate_scale
-        for i in range(10):
-            W[i] += h * dW[i]
-        norm = math.sqrt(sum(w * w for w in W))
+        new = [w + h * d for w, d in zip(self.W, dW)]
+        norm = math.sqrt(sum(w * w for w in new))
+        if not math.isfinite(norm):
+            # An absurd (finite) state overflowed the update: keep the weights, count it.
+            self.rejected_updates += 1
+            return u1, u2
         if norm > p.weight_bound:   # projection onto the ball ||W|| <= bound
             k = p.weight_bound / norm
-            for i in range(10):
-                W[i] *= k
+            new = [w * k for w in new]
+        self.W[:] = new
         self.updates += 1
         return u1, u2

@@ -85,8 +85,13 @@ def quaternion_to_yaw(q) -> float:
     x, y, z, w = q.x, q.y, q.z, q.w
     if not all(math.isfinite(v) for v in (x, y, z, w)):
         raise Rejected("orientation quaternion is not finite")
+    # Scale by the largest component first: squares of huge components overflow to inf.
+    m = max(abs(x), abs(y), abs(z), abs(w))
+    if m == 0.0:
+        raise Rejected("orientation quaternion has zero norm")
+    x, y, z, w = x / m, y / m, z / m, w / m
     n2 = x * x + y * y + z * z + w * w
-    if n2 < 1e-12:
+    if m * m * n2 < 1e-12:
         raise Rejected("orientation quaternion has zero norm")
     return math.atan2(2.0 * (w * z + x * y), n2 - 2.0 * (y * y + z * z))
 
