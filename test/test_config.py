@@ -47,6 +47,19 @@ def test_default_scenario_loads(default_yaml):
     assert set(sc.sections) == set(SECTIONS)
 
 
+def test_dataclass_defaults_are_the_parameter_table_defaults():
+    """The algorithm dataclasses and the YAML parameter tables must not drift apart."""
+    from wmr_adp_control.config import controller_config, trajectory_config
+    from wmr_adp_control.controllers import ControllerParams
+    from wmr_adp_control.trajectories import TrajectoryParams
+    from wmr_sim.plant_config import plant_config
+    from wmr_sim.robot import RobotParams
+
+    assert controller_config({}).params == ControllerParams()
+    assert trajectory_config({}).params == TrajectoryParams()
+    assert plant_config({}).params.robot == RobotParams()
+
+
 def test_no_file_gives_the_defaults():
     sc = load_scenario(None)
     assert sc.controller.params.method == 'dob_adp' and sc.trajectory.params.kind == 'circle'

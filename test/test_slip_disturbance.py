@@ -283,6 +283,22 @@ def test_exogenous_profiles_closed_form():
         assert eta == pytest.approx(0.02 * math.sin(2 * math.pi * 0.4 * t + 0.2), abs=1e-15)
 
 
+@pytest.mark.parametrize('amp', [(0.03, 0.0), (0.0, -0.02)])
+def test_exogenous_slip_at_zero_frequency_is_a_constant_offset(amp):
+    """f = 0: delta_dot_i = A_i sin(phase_i), constant, so its derivative b_i is zero."""
+    p = SlipParams(exo_delta_amplitude=amp, exo_delta_frequency_hz=0.0, exo_delta_phase=(0.5, -1.2))
+    for t in (0.0, 3.0):
+        out = slip_at(t, 0.0, 0.0, 0.0, 2.0, 2.0, p)
+        assert out[:2] == pytest.approx((-0.0 + amp[0] * math.sin(0.5), amp[1] * math.sin(-1.2)), abs=1e-15)
+        assert out[5:7] == (0.0, 0.0)
+
+
+def test_default_patch_is_the_square_around_the_origin():
+    p = SlipParams(patch_enabled=True, patch_ratio=0.3)
+    assert (p.patch_x, p.patch_y) == ((-1.0, 1.0), (-1.0, 1.0))
+    assert slip_at(0.0, 0.0, 0.0, 0.0, 2.0, 2.0, p)[0] == pytest.approx(-0.3 * R * 2.0, rel=1e-6)
+
+
 SLIPS = {
     'ratio': SlipParams(ratio_R=0.25, ratio_L=0.4),
     'patch-edges': SlipParams(ratio_R=0.05, patch_enabled=True, patch_x=(-0.3, 0.4),
