@@ -238,11 +238,12 @@ def test_set_params_keeps_weights_and_observer():
         ref = reference(2.0 + 0.01 * k, TRAJ)
         ctrl.step(2.0 + 0.01 * k, random_measurement(rng, ref), ref)
     W, sigma = list(ctrl.critic.W), list(ctrl.observer.sigma)
-    new = ControllerParams(method='dob_adp', torque_limit=7.0, tracking=TRACK, observer_gain=10.0,
-                           critic=cp.critic)
+    new = ControllerParams(method='dob_adp', rate_hz=50.0, torque_limit=7.0, tracking=TRACK,
+                           observer_gain=10.0, critic=cp.critic)
     ctrl.set_params(new)
     assert ctrl.critic.W == W and ctrl.observer.sigma == sigma and ctrl.observer.initialised
     assert ctrl.params.torque_limit == 7.0 and ctrl.observer.gain == 10.0
+    assert ctrl.dt == pytest.approx(1.0 / 50.0, rel=1e-15)
     with pytest.raises(ValueError, match='method'):
         ctrl.set_params(ControllerParams(method='adp', tracking=TRACK, critic=cp.critic))
 

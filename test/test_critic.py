@@ -71,6 +71,21 @@ def lti(omega, tp=TP):
     return mt, A, B
 
 
+def system(name):
+    """(N as a 4-tuple, A, B): the frozen tracking model, or a generic system (every entry of A
+    and N non-zero, so that no term of the critic's algebra multiplies a structural zero)."""
+    if name == 'random':
+        rng = np.random.default_rng(42)
+        A = rng.normal(size=(4, 4))
+        N = rng.normal(size=(2, 2))
+        return tuple(N.ravel()), A, np.vstack([np.zeros((2, 2)), N])
+    mt, A, B = lti(float(name.split('=')[1]))
+    return mt.N, A, B
+
+
+SYSTEMS = ['omega=0', 'omega=0.25', 'random']
+
+
 def w_star(omega, Q=Q_DESIGN, R=R_DESIGN):
     _, A, B = lti(omega)
     return weights_of(solve_continuous_are(A, B, Q, R))
@@ -141,10 +156,10 @@ def test_weight_matrix_maps():
 # Closed-form pieces
 # --------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize('omega', [0.0, 0.25])
-def test_gradient_policy_and_hjb_residual(omega):
+@pytest.mark.parametrize('name', SYSTEMS)
+def test_gradient_policy_and_hjb_residual(name):
     rng = np.random.default_rng(3)
-    mt, A, B = lti(omega)
+    N, A, B = system(name)
     for _ in range(10):
         Q, R = random_spd(rng, 4), random_spd(rng, 2)
         W = rng.normal(size=10) * 5
@@ -155,8 +170,8 @@ def test_gradient_policy_and_hjb_residual(omega):
         assert np.array(cr.grad_value(x)) == pytest.approx(2 * P @ x, rel=1e-12, abs=1e-14)
         assert np.array(cr.grad_value(x)) == pytest.approx(basis_jacobian(x).T @ W, rel=1e-10, abs=1e-12)
         u = -0.5 * np.linalg.solve(R, B.T @ (2 * P @ x))
-        assert np.array(cr.policy(x, mt.N)) == pytest.approx(u, rel=1e-10, abs=1e-13)
-        u_step = cr.step(tuple(x), tuple(A.ravel()), mt.N, 0.01)
+        assert np.array(cr.policy(x, N)) == pytest.approx(u, rel=1e-10, abs=1e-13)
+        u_step = cr.step(tuple(x), tuple(A.ravel()), N, 0.01)
         assert np.array(u_step) == pytest.approx(u, rel=1e-10, abs=1e-13)
         assert cr.W == pytest.approx(list(W), abs=0.0)          # alpha_c = alpha_s = 0: no change
         assert cr.last_residual == pytest.approx(x @ ricc(P, A, B, Q, R) @ x, rel=1e-9, abs=1e-12)
@@ -186,19 +201,21 @@ def _eq25_rate(W, x, A, B, Q, R, alpha_c, alpha_s):
     return rate, pi
 
 
-def test_one_step_of_the_gradient_law():
+@pytest.mark.parametrize('name', SYSTEMS)
+def test_one_step_of_the_gradient_law(name):
     rng = np.random.default_rng(5)
-    mt, A, B = lti(0.25)
+    N, A, B = system(name)
     Q, R = random_spd(rng, 4), random_spd(rng, 2)
+    W_opt = weights_of(solve_continuous_are(A, B, Q, R))
     seen = set()
     dt = 0.01
     for k in range(40):
         # near the optimum (V decreasing: Pi = 0) and random weights (often Pi = 1)
-        W = w_star(0.25, Q, R) + rng.normal(size=10) * 3 if k % 2 else rng.normal(size=10) * 3
+        W = W_opt + rng.normal(size=10) * 3 if k % 2 else rng.normal(size=10) * 3
         x = rng.normal(size=4) * 0.5
         cr = Critic(params(Q=tuple(Q.ravel()), R=tuple(R.ravel()), update_law='gradient',
                            alpha_c=7.0, alpha_s=3.0, initial_weights=tuple(W)))
-        cr.step(tuple(x), tuple(A.ravel()), mt.N, dt)
+        cr.step(tuple(x), tuple(A.ravel()), N, dt)
         rate, pi = _eq25_rate(W, x, A, B, Q, R, 7.0, 3.0)
         seen.add(pi)
         assert np.array(cr.W) == pytest.approx(W + dt * rate, rel=1e-10, abs=1e-12)
@@ -206,17 +223,17 @@ def test_one_step_of_the_gradient_law():
     assert seen == {0.0, 1.0}          # both branches of Pi exercised
 
 
-@pytest.mark.parametrize('omega', [0.0, 0.25])
-def test_concurrent_term_with_every_sample_is_the_riccati_flow(omega):
+@pytest.mark.parametrize('name', SYSTEMS)
+def test_concurrent_term_with_every_sample_is_the_riccati_flow(name):
     """Visiting all stored states, the least-squares fit of Phi^T W_dot = e_c gives exactly
     P_dot = alpha_cl (A^T P + P A + Q - P B R^-1 B^T P)."""
     rng = np.random.default_rng(6)
-    mt, A, B = lti(omega)
+    N, A, B = system(name)
     for _ in range(5):
         W = rng.normal(size=10) * 5
         cr = Critic(params(update_law='concurrent', alpha_c=0.0, alpha_s=0.0, samples=32,
                            samples_per_step=32, alpha_cl=3.0, initial_weights=tuple(W), seed=7))
-        cr.step(tuple(rng.normal(size=4)), tuple(A.ravel()), mt.N, 0.01)
+        cr.step(tuple(rng.normal(size=4)), tuple(A.ravel()), N, 0.01)
         expected = W + 0.01 * 3.0 * weights_of(ricc(sym_of(W), A, B, Q_DESIGN, R_DESIGN))
         assert np.array(cr.W) == pytest.approx(expected, rel=1e-8, abs=1e-9)
 

@@ -19,6 +19,10 @@ CONFIGS = {
                                       circle=CircleParams(center=(1.0, -2.0), radius=1.3,
                                                           start_angle=0.4)),
     'figure_eight': TrajectoryParams(kind='figure_eight', speed=0.6, ramp_time_s=2.0),
+    'figure_eight-offset': TrajectoryParams(kind='figure_eight', speed=0.4, ramp_time_s=1.0,
+                                            figure_eight=FigureEightParams(center=(1.5, -0.7),
+                                                                           half_length=2.5,
+                                                                           half_width=1.1)),
     'line_turn-left': TrajectoryParams(kind='line_turn', speed=0.5, ramp_time_s=2.0),
     'line_turn-right': TrajectoryParams(kind='line_turn', speed=0.7, ramp_time_s=1.5,
                                         line_turn=LineTurnParams(start=(1.0, 2.0), heading=0.6,
@@ -128,8 +132,9 @@ def test_circle_radius_speed_and_direction(name):
                                         c.center[1] + c.radius * math.sin(angle)), abs=1e-12)
 
 
-def test_figure_eight_shape_and_crossing_speed():
-    p = CONFIGS['figure_eight']
+@pytest.mark.parametrize('name', ['figure_eight', 'figure_eight-offset'])
+def test_figure_eight_shape_and_crossing_speed(name):
+    p = CONFIGS[name]
     f = p.figure_eight
     A, Bw = f.half_length, f.half_width
     for t in np.linspace(0.0, 60.0, 97):
