@@ -213,10 +213,11 @@ def test_one_step_of_the_gradient_law(name):
         # near the optimum (V decreasing: Pi = 0) and random weights (often Pi = 1)
         W = W_opt + rng.normal(size=10) * 3 if k % 2 else rng.normal(size=10) * 3
         x = rng.normal(size=4) * 0.5
+        alpha_s = (0.5, 3.0)[(k // 2) % 2]
         cr = Critic(params(Q=tuple(Q.ravel()), R=tuple(R.ravel()), update_law='gradient',
-                           alpha_c=7.0, alpha_s=3.0, initial_weights=tuple(W)))
+                           alpha_c=7.0, alpha_s=alpha_s, initial_weights=tuple(W)))
         cr.step(tuple(x), tuple(A.ravel()), N, dt)
-        rate, pi = _eq25_rate(W, x, A, B, Q, R, 7.0, 3.0)
+        rate, pi = _eq25_rate(W, x, A, B, Q, R, 7.0, alpha_s)
         seen.add(pi)
         assert np.array(cr.W) == pytest.approx(W + dt * rate, rel=1e-10, abs=1e-12)
         assert cr.updates == 1
@@ -365,6 +366,14 @@ def _sym_bad():
 def test_invalid_critic_parameters(kw, match):
     with pytest.raises(ValueError, match=match):
         CriticParams(**kw)
+
+
+@pytest.mark.parametrize('kw', [dict(alpha_c=0.0, alpha_s=0.0, alpha_cl=0.0), dict(alpha_cl=0.5),
+                                dict(weight_bound=0.5), dict(samples=10, samples_per_step=1),
+                                dict(samples=12, samples_per_step=12)])
+def test_boundary_parameters_are_accepted(kw):
+    cr = Critic(CriticParams(**kw))
+    assert cr.last_residual == 0.0 and cr.updates == 0
 
 
 def test_too_few_samples_to_span_the_basis():

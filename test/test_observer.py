@@ -96,6 +96,11 @@ def test_gain_must_be_positive(gain):
         DisturbanceObserver(gain, 1.0)
 
 
+@pytest.mark.parametrize('gain', [1e-3, 0.5])
+def test_any_positive_gain_is_accepted(gain):
+    assert DisturbanceObserver(gain, 1.0).gain == gain
+
+
 @pytest.mark.parametrize('ld, dt', [(50.0, 0.01), (5.0, 0.01), (300.0, 0.01), (20.0, 0.002)])
 def test_one_step_is_the_exact_solution_of_the_design_law_for_held_x(ld, dt):
     """With x (so x2) held over the step, d_hat = sigma + l_d x2 obeys

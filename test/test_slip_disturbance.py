@@ -293,6 +293,16 @@ def test_exogenous_slip_at_zero_frequency_is_a_constant_offset(amp):
         assert out[5:7] == (0.0, 0.0)
 
 
+@pytest.mark.parametrize('p', [SlipParams(), SlipParams(patch_enabled=True)], ids=['default', 'inert-patch'])
+def test_default_floor_does_not_slip(p):
+    """Defaults: no slip ratio, no skid, no exogenous slip; a patch without a ratio is inert."""
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        t, x, y, psi = rng.uniform(-5, 5), rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-3, 3)
+        out = slip_at(t, x, y, psi, rng.uniform(-5, 5), rng.uniform(-5, 5), p)
+        assert out == pytest.approx((0.0,) * 10, abs=0.0)
+
+
 def test_default_patch_is_the_square_around_the_origin():
     p = SlipParams(patch_enabled=True, patch_ratio=0.3)
     assert (p.patch_x, p.patch_y) == ((-1.0, 1.0), (-1.0, 1.0))
@@ -346,8 +356,10 @@ def test_affine_slip_derivatives_match_finite_differences(name):
 @pytest.mark.parametrize('kw, match', [
     (dict(ratio_R=1.2), 'ratio_R'),
     (dict(ratio_L=-0.1), 'ratio_L'),
-    (dict(patch_enabled=True, ratio_R=0.8, patch_ratio=0.3), 'patch.ratio'),
-    (dict(patch_enabled=True, patch_ratio=1.5), 'patch.ratio'),
+    (dict(patch_enabled=True, ratio_R=0.8, patch_ratio=0.3), r'slip\.ratio \+ slip\.patch\.ratio'),
+    (dict(patch_enabled=True, ratio_L=0.8, patch_ratio=0.3), r'slip\.ratio \+ slip\.patch\.ratio'),
+    (dict(patch_enabled=True, patch_ratio=1.1), r'slip\.patch\.ratio must lie in \[0, 1\]'),
+    (dict(patch_enabled=True, patch_ratio=-0.1), r'slip\.patch\.ratio must lie in \[0, 1\]'),
     (dict(patch_enabled=True, patch_edge_width=0.0), 'edge_width'),
     (dict(patch_enabled=True, patch_time_ramp_s=0.0), 'time_ramp_s'),
     (dict(patch_enabled=True, patch_x=(2.0, 1.0)), 'patch.x'),
