@@ -12,9 +12,10 @@ Over the evaluation window [60, 120] s of the 120 s run:
   feed-forward), so theory says it must be;
 * two runs of the same seeded scenario give bit-identical logs.
 
-Measured (this code, 2 cores): dob_adp control-point RMS 1.50 mm (max 2.26 mm), position RMS
-3.9 mm (max 11.6 mm), ||W - W*|| / ||W*|| = 0.56 %, DOB error RMS 2.5e-3 m/s^2 against
-|d| RMS 0.10 m/s^2; adp control-point RMS 41 m (the robot is lost). ~7 s per 120 s run.
+Measured (main at d6f2126 + these tests, 500 Hz plant, 2 cores): dob_adp control-point RMS
+1.76 mm (max 2.53 mm), position RMS 4.0 mm (max 11.9 mm), ||W - W*|| / ||W*|| = 0.57 %, DOB
+error RMS 3.0e-3 m/s^2 against |d| RMS 0.10 m/s^2; adp control-point RMS 109 m (the robot is
+lost). ~3.3 s per 120 s run. (Before the DOB fix: 1.50 mm, 3.9 mm, 0.56 %, 2.5e-3.)
 """
 
 import math
@@ -119,7 +120,7 @@ def test_critic_converges_to_the_local_riccati_weights(default_run):
 
 
 def test_observer_follows_the_true_lumped_disturbance(default_run):
-    """Measured: RMS(d_hat - d) = 2.5e-3 against RMS(d) = 0.10 m/s^2 (2.4 %); bound 10 %."""
+    """Measured: RMS(d_hat - d) = 3.0e-3 against RMS(d) = 0.10 m/s^2 (2.9 %); bound 10 %."""
     sc, out = default_run
     log = out['log']
     sel = window(sc, out)

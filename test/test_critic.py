@@ -282,9 +282,9 @@ def simulate(omega, cp, T, probe=None, dt=0.01, x0=X0):
 
 @pytest.mark.parametrize('omega', [0.0, 0.25])
 def test_concurrent_law_converges_to_riccati_from_zero_without_probing(omega):
-    """Default concurrent critic (alpha_cl = 5, 2 of 32 stored states per step, alpha_c = 20,
-    alpha_s = 0.5), W(0) = 0, no probing. Measured: below 1 % after 3 s (omega = 0) / 2 s
-    (omega = 0.25), 1e-13 after 30 s. Asserted: 1 % by 5 s and 1e-6 by 30 s."""
+    """Default concurrent critic (alpha_cl = 4, 2 of 32 stored states per step, alpha_c = 20,
+    alpha_s = 0.5), W(0) = 0, no probing. Measured: below 1 % after 2 s for both omega,
+    7e-9 at 5 s, 1e-15 after 30 s. Asserted: 1 % by 5 s and 1e-6 by 30 s."""
     err, x = simulate(omega, params(), 30.0)
     assert err[0] == pytest.approx(1.0)
     assert err[5] < 0.01

@@ -131,8 +131,9 @@ def test_one_step_is_the_exact_solution_of_the_design_law_for_held_x(ld, dt):
 @pytest.mark.parametrize('omega', [0.0, 0.25])
 @pytest.mark.parametrize('ld', [5.0, 20.0, 50.0])
 def test_constant_disturbance_time_constant(ld, omega):
-    """e^-1 time = 1/l_d within one control period; measured 195/95/45/14 ms for l_d = 5/10/20/50
-    (1/l_d = 200/100/50/20 ms). Residual after 2 s: measured < 0.1 % of |d|; bound 1 %."""
+    """e^-1 time = 1/l_d within one control period (DESIGN 4 / the issue); measured 1/l_d to
+    within 1e-7 s for l_d = 5, 20, 50 with the d_hat-form discretisation (195/45/14 ms with
+    the earlier held-x sigma step). Residual after 2 s: measured < 5e-5 of |d|; bound 1 %."""
     ts, errs = run(ld, omega, 'composite')
     assert abs(efold_time(ts, errs) - 1.0 / ld) <= DT
     assert np.linalg.norm(errs[-1]) < 0.01 * np.linalg.norm(D0)
@@ -140,8 +141,8 @@ def test_constant_disturbance_time_constant(ld, omega):
 
 @pytest.mark.parametrize('ld', [5.0, 20.0, 50.0])
 def test_ramp_disturbance_steady_lag(ld):
-    """d = d0 + c t: steady lag c / l_d (within c dt). Measured lag / (c / l_d) between 0.77 and
-    1.03 at l_d = 50 and within 3 % at l_d = 5."""
+    """d = d0 + c t: steady lag c / l_d (within c dt). Measured lag / (c / l_d) = 1.0002, 1.0033,
+    1.021 for l_d = 5, 20, 50 (the excess is the half-period delay of sampling, c dt / 2 at most)."""
     ts, errs = run(ld, 0.25, 'composite', ramp=RAMP, T=3.0)
     lag = errs[-1]
     assert np.all(np.abs(lag - RAMP / ld) <= np.abs(RAMP) * DT)
