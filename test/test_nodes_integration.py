@@ -84,15 +84,19 @@ def test_lockstep_graph_reproduces_offline_run(launcher, probe, config_file, rec
     # Transient local: the evaluation streams keep their start for a probe that matches late.
     gt, gt_sub = probe.subscribe(Float64MultiArray, "/plant/ground_truth", _data,
                                  transient_local=True)
-    te, _ = probe.subscribe(Float64MultiArray, "/controller/tracking_error", _data,
-                            transient_local=True)
+    te, te_sub = probe.subscribe(Float64MultiArray, "/controller/tracking_error", _data,
+                                 transient_local=True)
     cmds, _ = probe.subscribe(Float64MultiArray, "/wheel_effort_controller/commands", _data)
+    # Start order: Fast DDS does not always deliver transient-local history to a reader that
+    # matched late (eProsima/Fast-DDS#3822; seen here: tracking_error from t = 7.63 s only).
+    # The loop cannot close before the trajectory's first reference, so the plant and the
+    # controller start first, the probe is matched to both, and the trajectory starts last.
     plant = launcher.start("plant", *_params(config_file))
-    traj = launcher.start("trajectory", *_params(config_file))
-    # The plant waits for the controller before t = 0: be matched first, lose no step.
-    assert probe.spin_until(lambda: gt_sub.get_publisher_count() > 0, START_TIMEOUT), \
-        plant.output()
     ctrl = launcher.start("controller", *_params(config_file))
+    assert probe.spin_until(lambda: gt_sub.get_publisher_count() > 0
+                            and te_sub.get_publisher_count() > 0, START_TIMEOUT), \
+        plant.output() + ctrl.output()
+    traj = launcher.start("trajectory", *_params(config_file))
     last_t = DURATION - 0.01 - 1e-9
     assert probe.spin_until(lambda: bool(gt) and gt[-1][1][0] >= last_t, 120.0), \
         f"lockstep run did not reach t = {DURATION} s:\n{plant.output()[-2000:]}"
@@ -125,14 +129,10 @@ def test_lockstep_graph_reproduces_offline_run(launcher, probe, config_file, rec
     e = {name: i for i, name in enumerate(TRACKING_ERROR_FIELDS)}
     te_rows = {round(r[e["t"]], 6): r for _, r in te}
     sel = (offline[:, f["t"]] >= WINDOW[0] - 1e-9) & (offline[:, f["t"]] <= WINDOW[1])
-    # The probe may join the controller's status topic late on a loaded machine (seen: first
-    # sample at 5.64 s); the pose above is checked at every step, x1 at the steps received.
     got = np.array([round(t, 6) in te_rows for t in offline[:, f["t"]]])
     lost = int((sel & ~got).sum())
-    assert lost <= 0.2 * sel.sum(), (f"tracking_error missing at {lost} of {int(sel.sum())} steps "
-                                     f"of the window; {len(te_rows)} samples from t = "
-                                     f"{min(te_rows, default=None)}")
-    sel = sel & got
+    assert lost == 0, (f"tracking_error missing at {lost} of {int(sel.sum())} steps of the "
+                       f"window; {len(te_rows)} samples from t = {min(te_rows, default=None)}")
     ts = offline[sel, f["t"]]
     cp_graph = np.array([math.hypot(te_rows[round(t, 6)][e["x1_1"]],
                                     te_rows[round(t, 6)][e["x1_2"]]) for t in ts])
