@@ -165,3 +165,70 @@ def test_ramp_lag_does_not_depend_on_the_torque(ld):
     """Torque held at zero: the lag of a ramp must still be c / l_d (within c dt)."""
     ts, errs = run(ld, 0.25, 'zero', ramp=RAMP, T=3.0)
     assert np.all(np.abs(errs[-1] - RAMP / ld) <= np.abs(RAMP) * DT)
+
+
+def run_lossy(ld, control, lost, ramp=np.zeros(2), T=3.0, use_times=True):
+    """As ``run``, but the states of the ticks in ``lost`` never reach the observer: the
+    controller holds its last torque over them (controller_node in real time) and the
+    next state arrives after two or more periods. ``use_times`` False differences over the
+    nominal period anyway (what the observer did before it took the states' times)."""
+    mt, A, Bm, N = frozen_model(0.25)
+    F = Bm.T @ solve_continuous_are(A, Bm, np.eye(4), np.eye(2))
+    M = np.zeros((10, 10))
+    M[:4, :4] = A
+    M[2:4, 4:6] = np.eye(2)
+    M[4:6, 6:8] = np.eye(2)
+    M[:4, 8:10] = Bm
+    Phi = expm(M * DT)
+    obs = DisturbanceObserver(ld, TP.lam)
+    z = np.concatenate([np.zeros(4), D0, ramp, np.zeros(2)])
+    tau = np.zeros(2)
+    ts, errs = [], []
+    for k in range(int(round(T / DT))):
+        if k not in lost:
+            t, x = k * DT, z[:4]
+            d_hat = np.array(obs.estimate(tuple(x), t if use_times else None))
+            ts.append(t)
+            errs.append(z[4:6] - d_hat)
+            tau = -F @ x - np.linalg.solve(N, d_hat) if control == 'composite' else np.zeros(2)
+            obs.propagate(tuple(x), mt.K, mt.N, tuple(tau), DT, t if use_times else None)
+        z[8:10] = tau
+        z = Phi @ z
+    return np.array(ts), np.array(errs)
+
+
+LOST = frozenset(k for k in range(1, 300) if np.random.default_rng(7).random(300)[k] < 0.2)
+
+
+@pytest.mark.parametrize('control', ['composite', 'zero'])
+@pytest.mark.parametrize('ld', [5.0, 50.0])
+def test_lost_states_leave_the_estimate_unbiased(ld, control):
+    """20 % of the states lost (seeded): the differences span the real interval, so the d_hat
+    form stays exact for a constant d (e^-1 time 1/l_d, measured to 1e-7 s; only the
+    e^-l_d t transient remains), and a ramp's lag is still c / l_d (within 2 c dt: a lost sample can straddle the
+    end). With the torque held at zero (x accelerating), differencing over the nominal period
+    instead misses d by far: measured 34 % (l_d = 5) and 141 % (l_d = 50) of |d|."""
+    assert 0.15 < len(LOST) / 300 < 0.25
+    ts, errs = run_lossy(ld, control, LOST)
+    if control == 'composite':
+        assert abs(efold_time(ts, errs) - 1.0 / ld) <= DT
+    assert np.all(np.abs(errs[-30:]) <= 1e-4 * np.abs(D0))    # e^-l_d t decay: 3e-6 at l_d = 5
+    ts, errs = run_lossy(ld, control, LOST, ramp=RAMP)
+    assert np.all(np.abs(errs[-1] - RAMP / ld) <= np.abs(RAMP) * 2 * DT)
+    if control == 'zero':
+        _, nominal = run_lossy(ld, control, LOST, use_times=False)
+        assert np.abs(nominal[-30:]).max() > 0.2 * np.abs(D0).min()   # the test can tell
+
+
+def test_the_same_state_again_changes_nothing_and_time_going_back_restarts():
+    mt, *_ = frozen_model(0.0)
+    obs = DisturbanceObserver(20.0, TP.lam)
+    x0, x1 = (0.1, -0.2, 0.3, 0.4), (0.1, -0.19, 0.31, 0.38)
+    obs.estimate(x0, 1.0)
+    obs.propagate(x0, mt.K, mt.N, (0.5, -0.5), DT, 1.0)
+    d = obs.estimate(x1, 1.01)
+    assert d != (0.0, 0.0)
+    obs.propagate(x1, mt.K, mt.N, (0.5, -0.5), DT, 1.01)
+    assert obs.estimate(x1, 1.01) == d              # no new state: no new information
+    obs.propagate(x1, mt.K, mt.N, (0.4, -0.4), DT, 1.01)
+    assert obs.estimate((0.0, 0.0, 0.0, 0.0), 0.5) == (0.0, 0.0)    # time went back

@@ -149,6 +149,7 @@ class FeedbackLinearisingPD(_Base):
         self.use_observer = use_observer
         self.observer = DisturbanceObserver(params.observer_gain, params.tracking.lam)
         self._mt = None
+        self._t = 0.0
 
     def reset(self) -> None:
         super().reset()
@@ -164,8 +165,9 @@ class FeedbackLinearisingPD(_Base):
         K, Ni = mt.K, mt.N_inv
         va = -(K[0] * ya + K[1] * yb) - g.pd_k1 * x1a - g.pd_k2 * x2a
         vb = -(K[2] * ya + K[3] * yb) - g.pd_k1 * x1b - g.pd_k2 * x2b
+        self._t = t
         if self.use_observer:
-            d1, d2 = self.observer.estimate(ts.x)
+            d1, d2 = self.observer.estimate(ts.x, t)
             va -= d1
             vb -= d2
             self.status.d_hat = (d1, d2)
@@ -174,4 +176,4 @@ class FeedbackLinearisingPD(_Base):
 
     def _after(self, ts, meas, tau) -> None:
         if self.use_observer and self._mt is not None:
-            self.observer.propagate(ts.x, self._mt.K, self._mt.N, tau, self.dt)
+            self.observer.propagate(ts.x, self._mt.K, self._mt.N, tau, self.dt, self._t)

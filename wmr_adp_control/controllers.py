@@ -215,7 +215,11 @@ class DobAdpController:
         self.observer.lam = params.tracking.lam
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:
-        """Torques ``(tau_R, tau_L)`` [N m] for the measurement and reference at ``t`` [s]."""
+        """Torques ``(tau_R, tau_L)`` [N m] for the measurement and reference at ``t`` [s].
+
+        ``t`` is the time of the measurement: the observer differences states over the real
+        interval between them (late or lost states), not over the nominal period.
+        """
         st = self.status
         st.steps += 1
         if not (_finite(meas) and _finite(ref) and math.isfinite(t)):
@@ -246,7 +250,7 @@ class DobAdpController:
             self._supervise(A, N)
         u1, u2 = self.critic.step(x, A, N, self.dt, learn=p.learn)
         if self.use_observer:
-            d1, d2 = self.observer.estimate(x)
+            d1, d2 = self.observer.estimate(x, t)
         elif self.oracle:
             d1, d2 = self.true_disturbance
         else:
@@ -269,7 +273,7 @@ class DobAdpController:
             sat = True
         tau = (tr, tl)
         if self.use_observer:
-            self.observer.propagate(x, mt.K, N, tau, self.dt)
+            self.observer.propagate(x, mt.K, N, tau, self.dt, t)
         st.x = x
         st.d_hat = (d1, d2)
         st.u_op = (u1, u2)

@@ -25,7 +25,7 @@ estimated with time constant 1/l_d and ``|d - d_hat| <= sup|d_dot| / l_d``.
 from __future__ import annotations
 
 import math
-from typing import Sequence, Tuple
+from typing import Optional, Sequence, Tuple
 
 from wmr_adp_control.tracking import Mat2
 
@@ -36,7 +36,10 @@ class DisturbanceObserver:
     """Estimator of the matched lumped disturbance d in the x2 equation.
 
     Call :meth:`estimate` with each new state, then :meth:`propagate` with the
-    model and the torque applied until the next state.
+    model and the torque applied until the next state. Given the states' times ``t``,
+    the finite difference spans the real interval between them (a late or lost state
+    makes it longer than the nominal ``dt``); a state no newer than the last leaves
+    the estimate as it is, one from the past restarts it.
 
     Parameters
     ----------
@@ -54,7 +57,7 @@ class DisturbanceObserver:
         self.d_hat = [0.0, 0.0]
         self.sigma = [0.0, 0.0]
         self.initialised = False
-        # What propagate() saw: x2, y = x2 - lambda x1, K, N tau, dt of the step under way.
+        # What propagate() saw: x2, y = x2 - lambda x1, K, N tau, nominal dt, time of x.
         self._pending = None
 
     def reset(self) -> None:
@@ -62,14 +65,23 @@ class DisturbanceObserver:
         self.initialised = False
         self._pending = None
 
-    def estimate(self, x: Sequence[float]) -> Tuple[float, float]:
-        """``d_hat`` for the new state ``x = [x1; x2]``; zero on first use."""
+    def estimate(self, x: Sequence[float], t: Optional[float] = None) -> Tuple[float, float]:
+        """``d_hat`` for the new state ``x = [x1; x2]`` measured at ``t`` [s]; zero on first
+        use. Without ``t`` (or without a time given to :meth:`propagate`) the interval is
+        the ``dt`` given to :meth:`propagate`."""
         d = self.d_hat
         if not self.initialised:
             d[0] = d[1] = 0.0
             self.initialised = True
         elif self._pending is not None:
-            x2a_0, x2b_0, ya_0, yb_0, K, nta, ntb, dt = self._pending
+            x2a_0, x2b_0, ya_0, yb_0, K, nta, ntb, dt, t0 = self._pending
+            if t is not None and t0 is not None:
+                if t == t0:       # the same state again: nothing new to difference
+                    return d[0], d[1]
+                if t < t0:        # time went back: the difference means nothing
+                    self.reset()
+                    return self.estimate(x)
+                dt = t - t0
             x1a, x1b, x2a, x2b = x
             ya, yb = x2a - self.lam * x1a, x2b - self.lam * x1b
             sa, sb = 0.5 * (ya_0 + ya), 0.5 * (yb_0 + yb)
@@ -83,11 +95,13 @@ class DisturbanceObserver:
         self.sigma[1] = d[1] - self.gain * x[3]
         return d[0], d[1]
 
-    def propagate(self, x: Sequence[float], K: Mat2, N: Mat2, tau: Sequence[float], dt: float) -> None:
-        """Record ``x``, K, N and the applied ``tau`` held over the next ``dt`` [s]."""
+    def propagate(self, x: Sequence[float], K: Mat2, N: Mat2, tau: Sequence[float], dt: float,
+                  t: Optional[float] = None) -> None:
+        """Record ``x`` (measured at ``t`` [s], if known), K, N and the applied ``tau`` held
+        until the next state, nominally ``dt`` [s] later."""
         if not dt > 0.0:
             raise ValueError("observer step dt must be > 0")
         x1a, x1b, x2a, x2b = x
         lam = self.lam
         self._pending = (x2a, x2b, x2a - lam * x1a, x2b - lam * x1b, tuple(K),
-                         N[0] * tau[0] + N[1] * tau[1], N[2] * tau[0] + N[3] * tau[1], dt)
+                         N[0] * tau[0] + N[1] * tau[1], N[2] * tau[0] + N[3] * tau[1], dt, t)
