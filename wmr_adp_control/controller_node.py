@@ -15,9 +15,12 @@ disappears (no odom publisher) for ``state_timeout_s`` of wall time, zero torque
 is published.
 
 Real time (``lockstep: false``): a timer at ``rate_hz`` on the node clock steps
-with the latest data; state or reference older than ``state_timeout_s`` (or
-missing) gives zero torque and a throttled warning; when data returns the
-observer restarts (``controller.reset()``).
+once per new odom stamp with the latest joint_states and reference, the step's
+time being that stamp (so the observer differences over the real interval); a
+tick without a new state re-publishes the last command (zero-order hold). A
+tick at which state or reference is older than ``state_timeout_s`` (or missing)
+gives zero torque and a throttled warning; when data returns the observer
+restarts (``controller.reset()``).
 
 Critic weights persist to ``weights_file`` (weights_io: atomic JSON) every
 ``weights_save_period_s`` of wall time and on shutdown; they are loaded at
@@ -119,7 +122,8 @@ class ControllerNode(Node):
         # real-time latest values: (stamp ns, value)
         self._latest: Dict[str, Optional[Tuple[int, object]]] = {
             "odom": None, "joint_states": None, "reference": None}
-        self._start_ns: Optional[int] = None
+        self._start_ns: Optional[int] = None     # real time: stamp of the first state stepped
+        self._held_ticks = 0                      # real time: ticks since the last step
 
         self._cmd_msg = self._e_msg = self._d_msg = self._w_msg = None   # refilled in place
         quiet = quiet_publisher()
@@ -356,14 +360,26 @@ class ControllerNode(Node):
                    if v is None or now - v[0] > self._timeout_ns]
         if missing:
             self._zero(f"{' and '.join(missing)} missing or older than "
-                       f"{self.cfg.state_timeout_s} s")
+                       f"{self.cfg.state_timeout_s} s"
+                       + (f" ({self._held_ticks} ticks held the last command)"
+                          if not self._stale else ""))
             return
         o_ns, pt = self._latest["odom"]
+        if o_ns == self._last_step_ns and not self._stale:
+            # No new state since the last step (lost or late): hold that step's command
+            # (zero-order hold, as the plant would); the next state steps with the real
+            # interval. A step per state keeps the observer's differences and the critic's
+            # samples true.
+            self._held_ticks += 1
+            self._cmd_pub.publish(self._cmd_msg)
+            return
         _, w = self._latest["joint_states"]
         _, ref = self._latest["reference"]
         if self._start_ns is None:
-            self._start_ns = now
-        self._step(o_ns, ra.measurement_from(pt, w), ref, (now - self._start_ns) * 1e-9)
+            self._start_ns = o_ns
+        self._held_ticks = 0
+        self._last_step_ns = o_ns
+        self._step(o_ns, ra.measurement_from(pt, w), ref, (o_ns - self._start_ns) * 1e-9)
 
     # -- output ---------------------------------------------------------------------------------
     def _zero(self, reason: str) -> None:
