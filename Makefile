@@ -57,13 +57,14 @@ test: build
 	echo "ROS_DOMAIN_ID=$$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$$ROS_AUTOMATIC_DISCOVERY_RANGE" && \
 	python -m pytest $(PYTEST_ARGS)
 
-# Long-running tests (deselected by default in pytest.ini). Placeholder until soak tests exist:
-# pytest's exit code 5 (no test collected) is not an error here.
+# The soak (test/test_soak.py; deselected from `make test` by pytest.ini): 30 minutes of
+# simulated time in lockstep on the combined scenario, about 10-15 min wall. Fails if the soak
+# fails. -s shows its progress lines; WMR_SOAK_DURATION_S=120 make soak tries it short.
 soak: build
 	$(WITH_INSTALL) && \
 	if [ -z "$${ROS_DOMAIN_ID:-}" ]; then export ROS_DOMAIN_ID=$$(( $$$$ % 100 + 1 )); fi && \
 	export WMR_ADP_CONTROL_REQUIRE_INSTALL=1 && \
-	{ python -m pytest -m soak $(PYTEST_ARGS) || { rc=$$?; if [ $$rc -eq 5 ]; then echo "no soak tests yet"; else exit $$rc; fi; }; }
+	python -m pytest -m soak -s -v $(PYTEST_ARGS)
 
 # The main job: the ROS graph in lockstep on the default scenario, recorded and reported.
 demo: build

@@ -29,6 +29,18 @@ def pytest_configure(config):
         'markers', 'soak: long-running test, deselected by default; run with `make soak`')
 
 
+def pytest_collection_modifyitems(config, items):
+    """A soak runs only when asked for by name (`-m soak`, as `make soak` does): pytest.ini's
+    `-m "not soak"` is replaced by any later `-m`, and `-m integration` would otherwise start
+    a 15-minute soak."""
+    if 'soak' in (config.getoption('markexpr', '') or ''):
+        return
+    skip = pytest.mark.skip(reason='soak test: run with `make soak` (pytest -m soak)')
+    for item in items:
+        if item.get_closest_marker('soak') is not None:
+            item.add_marker(skip)
+
+
 def _not_available(reason):
     if os.environ.get(REQUIRE_INSTALL_ENV):
         pytest.fail(f'{reason} ({REQUIRE_INSTALL_ENV} is set)', pytrace=False)
