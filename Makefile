@@ -13,6 +13,7 @@ INSTALL_BASE ?= install
 DEMO_ARGS  ?=
 BENCH_ARGS ?=
 PYTEST_ARGS ?=
+SOAK_OUT   ?= runs/soak
 
 VENV_ABS  := $(abspath $(VENV))
 VENV_STAMP := $(VENV)/.requirements-installed
@@ -60,10 +61,11 @@ test: build
 # The soak (test/test_soak.py; deselected from `make test` by pytest.ini): 30 minutes of
 # simulated time in lockstep on the combined scenario, about 10-15 min wall. Fails if the soak
 # fails. -s shows its progress lines; WMR_SOAK_DURATION_S=120 make soak tries it short.
+# Samples, figures and node logs land in $(SOAK_OUT).
 soak: build
 	$(WITH_INSTALL) && \
 	if [ -z "$${ROS_DOMAIN_ID:-}" ]; then export ROS_DOMAIN_ID=$$(( $$$$ % 100 + 1 )); fi && \
-	export WMR_ADP_CONTROL_REQUIRE_INSTALL=1 && \
+	export WMR_ADP_CONTROL_REQUIRE_INSTALL=1 WMR_SOAK_OUT="$(abspath $(SOAK_OUT))" && \
 	python -m pytest -m soak -s -v $(PYTEST_ARGS)
 
 # The main job: the ROS graph in lockstep on the default scenario, recorded and reported.

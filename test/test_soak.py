@@ -25,7 +25,7 @@ Oracles (each can fail; the figures are printed and recorded with ``record_prope
 - loop time: the median wall time per control step over the sample intervals of the last 10 %
   of the run is at most ``LOOP_TIME_RATIO_BOUND`` times the median over the first 10 % after
   warm-up (a ratio within one run: no absolute wall time is asserted); the same for the CPU time
-  the three nodes spend per step, which machine load from other jobs disturbs much less.
+  each node spends per step, which machine load from other jobs disturbs much less.
 - completion: the simulated time reaches the duration, the nodes stay alive and exit 0 on
   SIGINT without a traceback, the plant reports at most ``MAX_LOCKSTEP_TIMEOUTS`` lockstep
   timeouts, the controller no zero-torque, non-finite or rejected steps.
@@ -34,13 +34,17 @@ Oracles (each can fail; the figures are printed and recorded with ``record_prope
   ``OFFLINE_RTOL``, and the last block is at most ``TRACKING_BLOCK_RATIO_BOUND`` times the first.
 
 Run with ``make soak`` (about 10-15 min wall on 2 cores); ``WMR_SOAK_DURATION_S=120 make soak``
-tries it short (the windows then scale down with the duration).
+tries it short (the windows then scale down with the duration). The samples (CSV), the figures
+(JSON) and the node logs go to ``$WMR_SOAK_OUT`` (``make soak``: ``runs/soak``), else to the
+test's tmp_path.
 """
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
+import pathlib
 import re
 import signal
 import statistics
@@ -64,7 +68,9 @@ DURATION_S = float(os.environ.get("WMR_SOAK_DURATION_S", "1800"))
 SCENARIO = "circle_combined.yaml"
 NODES = ("plant", "controller", "trajectory")
 
-SAMPLE_PERIOD_S = 1.0      # wall seconds between samples (RSS, CPU, simulated time)
+# Wall seconds between samples (RSS, CPU, simulated time): 0.25 s gives >= 3 intervals in the
+# 10 % loop-time windows of a 120 s trial at 8x real time; reading /proc costs ~0.1 ms.
+SAMPLE_PERIOD_S = 0.25
 PROGRESS_PERIOD_S = 10.0   # wall seconds between progress lines on stderr
 START_TIMEOUT_S = 30.0     # process start + discovery on a loaded 2-core machine
 LOOP_START_TIMEOUT_S = 60.0
@@ -384,8 +390,8 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
 
     iv = intervals(samples, rate)
     span = LOOP_WINDOW_FRACTION * DURATION_S
-    first_iv = [i for i in iv if i.t0 >= WARMUP_S and i.t1 <= WARMUP_S + span + 1e-9]
-    last_iv = [i for i in iv if i.t0 >= DURATION_S - span - 1e-9]
+    first_iv = [i for i in iv if WARMUP_S <= 0.5 * (i.t0 + i.t1) <= WARMUP_S + span]
+    last_iv = [i for i in iv if 0.5 * (i.t0 + i.t1) >= DURATION_S - span]
     assert len(first_iv) >= MIN_WINDOW_SAMPLES and len(last_iv) >= MIN_WINDOW_SAMPLES, \
         (len(first_iv), len(last_iv))
     loop_first = statistics.median(i.wall_per_step for i in first_iv)
@@ -399,18 +405,21 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
                 "cpu_time_ratio": cpu_last / cpu_first,
                 "rtf_first": statistics.median(i.rtf for i in first_iv),
                 "rtf_last": statistics.median(i.rtf for i in last_iv)})
-    for n in NODES:
-        a = statistics.median(i.cpu_per_step[n] for i in first_iv)
-        b = statistics.median(i.cpu_per_step[n] for i in last_iv)
-        fig.update({f"cpu_{n}_ms_per_step_first": a * 1e3, f"cpu_{n}_ms_per_step_last": b * 1e3})
     if loop_last > LOOP_TIME_RATIO_BOUND * loop_first:
         failures.append(f"loop time grew: median {loop_first * 1e3:.3f} -> {loop_last * 1e3:.3f} "
                         f"ms per step (bound x{LOOP_TIME_RATIO_BOUND}; CPU per step "
                         f"{cpu_first * 1e3:.3f} -> {cpu_last * 1e3:.3f} ms, load average "
                         f"{os.getloadavg()})")
-    if cpu_last > LOOP_TIME_RATIO_BOUND * cpu_first:
-        failures.append(f"CPU time per step grew: {cpu_first * 1e3:.3f} -> "
-                        f"{cpu_last * 1e3:.3f} ms (bound x{LOOP_TIME_RATIO_BOUND})")
+    # Per node: a cost growing in one node is diluted in the sum (measured with a mutant
+    # controller: its CPU per step x1.68, the sum x1.41).
+    for n in NODES:
+        a = statistics.median(i.cpu_per_step[n] for i in first_iv)
+        b = statistics.median(i.cpu_per_step[n] for i in last_iv)
+        fig.update({f"cpu_{n}_ms_per_step_first": a * 1e3, f"cpu_{n}_ms_per_step_last": b * 1e3,
+                    f"cpu_{n}_ratio": b / a})
+        if b > LOOP_TIME_RATIO_BOUND * a:
+            failures.append(f"{n}: CPU time per step grew {a * 1e3:.3f} -> {b * 1e3:.3f} ms "
+                            f"(bound x{LOOP_TIME_RATIO_BOUND})")
 
     # Tracking against the offline simulator on the steps the probe received (computed after
     # the graph has stopped, so it does not load the machine during the loop-time windows).
@@ -449,15 +458,20 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
             fig[f"diag_{key}"] = float(diag_end[key])
 
     # -- report -----------------------------------------------------------------------------
-    with open(tmp_path / "soak_samples.csv", "w", newline="") as fh:
+    out = pathlib.Path(os.environ.get("WMR_SOAK_OUT") or tmp_path)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "soak_samples.csv", "w", newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(["wall_s", "t_sim_s"] + [f"rss_{n}_B" for n in NODES]
                     + [f"cpu_{n}_s" for n in NODES])
         for s in samples:
             wr.writerow([f"{s.wall - wall0:.3f}", f"{s.t_sim:.2f}"]
                         + [s.rss[n] for n in NODES] + [f"{s.cpu[n]:.2f}" for n in NODES])
-    print(f"\nsoak figures ({DURATION_S:g} s simulated; samples in "
-          f"{tmp_path / 'soak_samples.csv'}):")
+    (out / "soak_figures.json").write_text(json.dumps(fig, indent=1) + "\n")
+    for n, err in errs.items():
+        (out / f"{n}.log").write_text(procs[n].output())
+    print(f"\nsoak figures ({DURATION_S:g} s simulated; samples, figures and node logs in "
+          f"{out}):")
     for k, v in fig.items():
         record_property(k, v)
         print(f"  {k}: {v:.6g}" if isinstance(v, float) else f"  {k}: {v}")
