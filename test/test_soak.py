@@ -85,16 +85,20 @@ BLOCK_S = min(300.0, DURATION_S / 4.0)        # tracking RMS blocks (5 minutes)
 LOOP_WINDOW_FRACTION = 0.1                    # loop time: first / last 10 % of the run
 MIN_WINDOW_SAMPLES = 3
 
-# Memory bounds. Measured on the 30-minute soak (README "Soak"): the RSS of each node after
-# warm-up stays within a few hundred KiB of its post-warm-up median (allocator noise). 4 MiB is
-# exceeded by one leaked 32-byte object per step over the ~160 000 steps between the windows
-# (5 MB); the slope bound, 1 KiB per simulated second (10 B per step, 1.8 MB over 30 minutes),
-# by any per-step leak of a Python object (>= 16 B).
+# Memory bounds. Measured on two 30-minute soaks (README "Soak"): after warm-up each node's RSS
+# (73-79 MiB) grew by 4-92 KiB, in a few steps of 4-56 KiB of malloc heap that stop (the
+# trajectory's last page came at 354 s; over the last 1 000 s, 100 000 steps, at most one jump
+# per node), least-squares slope <= 39 B per simulated second. 4 MiB (45x the largest growth) is exceeded by one leaked
+# 26-byte object per step over the ~160 000 steps between the windows; the slope bound,
+# 1 KiB per simulated second (10 B per step), by any per-step leak of a Python object (a
+# mutant controller keeping 100 bytes per step: 15 KB per simulated second).
 MEM_GROWTH_BOUND_B = 4 * MiB
 MEM_SLOPE_BOUND_B_PER_S = 1024.0
 LOOP_TIME_RATIO_BOUND = 1.5
-# The graph is the offline simulator step by step (test_nodes_integration: 1e-6 m over 15 s);
-# 1 % leaves room for a rare lockstep timeout (a held command), not for a different loop.
+# The graph is the offline simulator step by step: measured |x1| equal to 1.3e-13 m at every one
+# of the 180 000 steps. 1 % (the RMS tolerance of test_nodes_integration) is far above round-off
+# and below what a changed loop gives (a mutant controller adding a growing 3 Hz torque that the
+# DOB mostly rejects: 1.2 % in the last block).
 OFFLINE_RTOL = 0.01
 TRACKING_BLOCK_RATIO_BOUND = 1.25   # offline: 1.864 / 1.911 mm = 0.975 (last / first block)
 MAX_LOCKSTEP_TIMEOUTS = 3
@@ -107,6 +111,7 @@ class Sample:
     wall: float                       # time.monotonic()
     t_sim: float                      # last simulated time answered by the controller
     rss: Dict[str, int]               # bytes per node
+    kinds: Dict[str, Dict[str, int]]  # per node: RssAnon, RssFile, RssShmem [bytes]
     cpu: Dict[str, float]             # user + system CPU seconds per node
 
 
@@ -151,13 +156,22 @@ class TrackingStream:
         self.received += 1
 
 
-def read_rss(pid: int) -> int:
-    """Resident set size of ``pid`` in bytes (VmRSS of /proc/<pid>/status)."""
+RSS_KINDS = ("RssAnon", "RssFile", "RssShmem")
+
+
+def read_memory(pid: int) -> Dict[str, int]:
+    """VmRSS and its parts (anonymous: heap; file: mapped libraries; shmem: e.g. Fast DDS's
+    shared-memory transport segments) of ``pid`` in bytes, from /proc/<pid>/status: the parts
+    tell where a growth is."""
+    out = {}
     with open(f"/proc/{pid}/status", encoding="ascii") as fh:
         for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) * 1024
-    raise RuntimeError(f"no VmRSS for pid {pid}")
+            key = line.split(":", 1)[0]
+            if key == "VmRSS" or key in RSS_KINDS:
+                out[key] = int(line.split()[1]) * 1024
+    if "VmRSS" not in out:
+        raise RuntimeError(f"no VmRSS for pid {pid}")
+    return out
 
 
 _CLK_TCK = os.sysconf("SC_CLK_TCK")
@@ -318,8 +332,9 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
     pids = {n: p.pid for n, p in procs.items()}
 
     def sample() -> Sample:
-        return Sample(time.monotonic(), stream.last_t,
-                      {n: read_rss(pid) for n, pid in pids.items()},
+        mem = {n: read_memory(pid) for n, pid in pids.items()}
+        return Sample(time.monotonic(), stream.last_t, {n: m["VmRSS"] for n, m in mem.items()},
+                      {n: {k: m.get(k, 0) for k in RSS_KINDS} for n, m in mem.items()},
                       {n: read_cpu(pid) for n, pid in pids.items()})
 
     samples: List[Sample] = [sample()]
@@ -347,7 +362,7 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
     sim_run = samples[-1].t_sim - samples[0].t_sim
     probe.spin_for(1.5)   # the last diagnostics (1 Hz) and any tracking samples still queued
     diag_end = dict(diag)
-    rss_probe = read_rss(os.getpid())
+    rss_probe = read_memory(os.getpid())["VmRSS"]
 
     # Stop in order: the plant, then the others (each: SIGINT, exit 0, no traceback).
     rcs = {n: procs[n].stop(signal.SIGINT, 15.0) for n in ("plant", "controller", "trajectory")}
@@ -381,6 +396,9 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
                     f"rss_{n}_last_third_growth_kib": (third - base) / 1024,
                     f"rss_{n}_post_warmup_spread_kib": spread / 1024,
                     f"rss_{n}_slope_b_per_sim_s": slope})
+        for kind in RSS_KINDS:   # where a growth is (reported, not asserted)
+            med = [statistics.median(s.kinds[n][kind] for s in w) for w in (base_w, end_w)]
+            fig[f"rss_{n}_{kind[3:].lower()}_growth_kib"] = (med[1] - med[0]) / 1024
         if max(end, third) - base > MEM_GROWTH_BOUND_B:
             failures.append(f"{n}: RSS grew {(max(end, third) - base) / MiB:.2f} MiB after "
                             f"warm-up (bound {MEM_GROWTH_BOUND_B / MiB:g} MiB)")
@@ -463,10 +481,13 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
     with open(out / "soak_samples.csv", "w", newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(["wall_s", "t_sim_s"] + [f"rss_{n}_B" for n in NODES]
+                    + [f"{k}_{n}_B" for n in NODES for k in RSS_KINDS]
                     + [f"cpu_{n}_s" for n in NODES])
         for s in samples:
             wr.writerow([f"{s.wall - wall0:.3f}", f"{s.t_sim:.2f}"]
-                        + [s.rss[n] for n in NODES] + [f"{s.cpu[n]:.2f}" for n in NODES])
+                        + [s.rss[n] for n in NODES]
+                        + [s.kinds[n][k] for n in NODES for k in RSS_KINDS]
+                        + [f"{s.cpu[n]:.2f}" for n in NODES])
     (out / "soak_figures.json").write_text(json.dumps(fig, indent=1) + "\n")
     for n, err in errs.items():
         (out / f"{n}.log").write_text(procs[n].output())
