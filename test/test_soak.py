@@ -88,10 +88,10 @@ MIN_WINDOW_SAMPLES = 3
 # Memory bounds. Measured on two 30-minute soaks (README "Soak"): after warm-up each node's RSS
 # (73-79 MiB) grew by 4-92 KiB, in a few steps of 4-56 KiB of malloc heap that stop (the
 # trajectory's last page came at 354 s; over the last 1 000 s, 100 000 steps, at most one jump
-# per node), least-squares slope <= 39 B per simulated second. 4 MiB (45x the largest growth) is exceeded by one leaked
-# 26-byte object per step over the ~160 000 steps between the windows; the slope bound,
-# 1 KiB per simulated second (10 B per step), by any per-step leak of a Python object (a
-# mutant controller keeping 100 bytes per step: 15 KB per simulated second).
+# per node), least-squares slope <= 39 B per simulated second. 4 MiB (45x the largest growth)
+# is exceeded by one leaked 26-byte object per step over the ~160 000 steps between the
+# windows; the slope bound, 1 KiB per simulated second (10 B per step), by any per-step leak of
+# a Python object (a mutant controller keeping 100 bytes per step: 15 KB per simulated second).
 MEM_GROWTH_BOUND_B = 4 * MiB
 MEM_SLOPE_BOUND_B_PER_S = 1024.0
 LOOP_TIME_RATIO_BOUND = 1.5
