@@ -33,7 +33,7 @@ Oracles (each can fail; the figures are printed and recorded with ``record_prope
   that of the offline simulator on the same steps (``run_closed_loop``, the reference) within
   ``OFFLINE_RTOL``, and the last block is at most ``TRACKING_BLOCK_RATIO_BOUND`` times the first.
 
-Run with ``make soak`` (about 10-15 min wall on 2 cores); ``WMR_SOAK_DURATION_S=120 make soak``
+Run with ``make soak`` (about 7-9 min wall on 2 cores); ``WMR_SOAK_DURATION_S=120 make soak``
 tries it short (the windows then scale down with the duration). The samples (CSV), the figures
 (JSON) and the node logs go to ``$WMR_SOAK_OUT`` (``make soak``: ``runs/soak``), else to the
 test's tmp_path.
