@@ -13,6 +13,7 @@ INSTALL_BASE ?= install
 DEMO_ARGS  ?=
 BENCH_ARGS ?=
 PYTEST_ARGS ?=
+SOAK_OUT   ?= runs/soak
 
 VENV_ABS  := $(abspath $(VENV))
 VENV_STAMP := $(VENV)/.requirements-installed
@@ -57,13 +58,15 @@ test: build
 	echo "ROS_DOMAIN_ID=$$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$$ROS_AUTOMATIC_DISCOVERY_RANGE" && \
 	python -m pytest $(PYTEST_ARGS)
 
-# Long-running tests (deselected by default in pytest.ini). Placeholder until soak tests exist:
-# pytest's exit code 5 (no test collected) is not an error here.
+# The soak (test/test_soak.py; deselected from `make test` by pytest.ini): 30 minutes of
+# simulated time in lockstep on the combined scenario, about 7-9 min wall. Fails if the soak
+# fails. -s shows its progress lines; WMR_SOAK_DURATION_S=120 make soak tries it short.
+# Samples, figures and node logs land in $(SOAK_OUT).
 soak: build
 	$(WITH_INSTALL) && \
 	if [ -z "$${ROS_DOMAIN_ID:-}" ]; then export ROS_DOMAIN_ID=$$(( $$$$ % 100 + 1 )); fi && \
-	export WMR_ADP_CONTROL_REQUIRE_INSTALL=1 && \
-	{ python -m pytest -m soak $(PYTEST_ARGS) || { rc=$$?; if [ $$rc -eq 5 ]; then echo "no soak tests yet"; else exit $$rc; fi; }; }
+	export WMR_ADP_CONTROL_REQUIRE_INSTALL=1 WMR_SOAK_OUT="$(abspath $(SOAK_OUT))" && \
+	python -m pytest -m soak -s -v $(PYTEST_ARGS)
 
 # The main job: the ROS graph in lockstep on the default scenario, recorded and reported.
 demo: build
