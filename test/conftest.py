@@ -76,3 +76,46 @@ def private_ros_domain(monkeypatch):
     domain = str(random.SystemRandom().choice(choices))
     monkeypatch.setenv("ROS_DOMAIN_ID", domain)
     return domain
+
+
+# --- ROS graph tests (the installed executables as processes; nodes_harness) ---------------------
+
+@pytest.fixture
+def domain():
+    """This test's own ROS domain (nodes_harness.private_domain)."""
+    from nodes_harness import private_domain
+
+    return private_domain()
+
+
+@pytest.fixture
+def launcher(install_prefix, tmp_path, domain):
+    """Starts installed executables in ``domain``; ends what is still running in teardown."""
+    from nodes_harness import Launcher
+
+    launcher = Launcher(install_prefix, tmp_path, domain)
+    yield launcher
+    launcher.close()
+
+
+@pytest.fixture
+def probe(not_available, domain):
+    """A test-side rclpy node in ``domain``."""
+    try:
+        import rclpy  # noqa: F401
+        from std_msgs.msg import Float64MultiArray  # noqa: F401
+    except ImportError as exc:
+        not_available(f"rclpy / messages not importable ({exc})")
+    from nodes_harness import Probe
+
+    p = Probe(domain=domain)
+    yield p
+    p.close()
+
+
+@pytest.fixture
+def config_file(install_prefix):
+    """The installed default scenario (share/wmr_adp_control/config/wmr.yaml)."""
+    path = install_prefix / "share" / "wmr_adp_control" / "config" / "wmr.yaml"
+    assert path.is_file(), path
+    return path

@@ -187,3 +187,22 @@ class Probe:
             self.node.destroy_node()
         finally:
             self._rclpy.try_shutdown(context=self.context)
+
+
+# --- small helpers of the graph tests ------------------------------------------------------------
+
+def params(cfg) -> List[str]:
+    """``--ros-args --params-file cfg``."""
+    return ["--ros-args", "--params-file", str(cfg)]
+
+
+def data(msg) -> list:
+    """The values of a Float64MultiArray."""
+    return list(msg.data)
+
+
+def no_traceback(*procs: Proc) -> None:
+    """Assert that no process printed a Python traceback."""
+    for p in procs:
+        err = p.stderr()
+        assert "Traceback" not in err, f"{p.name} stderr:\n{err[-3000:]}"

@@ -3,8 +3,8 @@
 Each test starts the executables that ``ros2 run wmr_adp_control <exe>`` would start, as
 separate processes talking DDS on localhost, and ends them in teardown. Each test runs its
 graph in a ROS domain of its own outside the 1..100 that conftest/Makefile hand out per run
-(a second plant on the same domain, e.g. another run's, would break lockstep).
-All waits are bounded.
+(a second plant on the same domain, e.g. another run's, would break lockstep); the fixtures
+(domain, launcher, probe, config_file) are in conftest.py. All waits are bounded.
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pytest
 
-from nodes_harness import Launcher, Probe, private_domain
+from nodes_harness import data as _data, no_traceback as _no_traceback, params as _params
 
 pytestmark = pytest.mark.integration
 
@@ -24,52 +24,6 @@ DURATION = 15.0          # simulated seconds of the lockstep comparison
 WINDOW = (5.0, DURATION)  # tracking metrics after the transient
 POSE_TOLERANCE = 1e-6    # m: lockstep graph vs offline simulator
 START_TIMEOUT = 30.0     # s: process start + discovery on a loaded 2-core machine
-
-
-@pytest.fixture
-def domain():
-    """This test's own ROS domain (nodes_harness.private_domain)."""
-    return private_domain()
-
-
-@pytest.fixture
-def launcher(install_prefix, tmp_path, domain):
-    launcher = Launcher(install_prefix, tmp_path, domain)
-    yield launcher
-    launcher.close()
-
-
-@pytest.fixture
-def probe(not_available, domain):
-    try:
-        import rclpy  # noqa: F401
-        from std_msgs.msg import Float64MultiArray  # noqa: F401
-    except ImportError as exc:
-        not_available(f"rclpy / messages not importable ({exc})")
-    p = Probe(domain=domain)
-    yield p
-    p.close()
-
-
-@pytest.fixture
-def config_file(install_prefix):
-    path = install_prefix / "share" / "wmr_adp_control" / "config" / "wmr.yaml"
-    assert path.is_file(), path
-    return path
-
-
-def _data(msg):
-    return list(msg.data)
-
-
-def _no_traceback(*procs):
-    for p in procs:
-        err = p.stderr()
-        assert "Traceback" not in err, f"{p.name} stderr:\n{err[-3000:]}"
-
-
-def _params(cfg):
-    return ["--ros-args", "--params-file", str(cfg)]
 
 
 # --- lockstep: the graph is the offline simulator ---------------------------------------------
