@@ -260,3 +260,62 @@ def test_invalid_controller_params(kw, match):
                                          (-7.0, -7.0 + 2 * math.pi), (math.pi, -math.pi)])
 def test_wrap_angle(a, expected):
     assert wrap_angle(a) == pytest.approx(expected, abs=1e-12)
+
+
+# --------------------------------------------------------------------------------------------
+# restart (a new run: the plant restarted, or weights loaded at start-up)
+# --------------------------------------------------------------------------------------------
+
+def _drive(ctrl, rng, t0, n):
+    out = []
+    for k in range(n):
+        t = t0 + 0.01 * k
+        ref = reference(t, TRAJ)
+        out.append((ctrl.step(t, random_measurement(rng, ref), ref),
+                    tuple(getattr(getattr(ctrl, "critic", None), "W", ()))))
+    return out
+
+
+@pytest.mark.parametrize("method", ["dob_adp", "adp", "dob_pd", "fl_pd", "pid", "backstepping"])
+def test_restart_is_a_fresh_controller_with_the_weights_learned_so_far(method):
+    """After restart() the controller behaves bit for bit as one built with its current
+    weights as initial weights: observer, integrators, the critic's learning state (stored-
+    state cycle, rate scale after unsafe events) and the safety check's phase start afresh."""
+    import dataclasses
+
+    from wmr_adp_control.controllers import make_controller
+
+    cp = controller_params(method=method, weights=w_star() * 3.0)   # unsafe events likely
+    used = make_controller(cp)
+    _drive(used, np.random.default_rng(1), 0.0, 137)     # 137: off the safety check's phase
+    counters = (used.status.steps, used.status.unsafe_events)
+    if hasattr(used, "critic"):
+        W = tuple(used.critic.W)
+        assert W != cp.critic.initial_weights
+        fresh = make_controller(dataclasses.replace(
+            cp, critic=dataclasses.replace(cp.critic, initial_weights=W)))
+    else:
+        fresh = make_controller(cp)
+        with pytest.raises(ValueError, match="no critic"):
+            used.restart([0.0] * 10)
+    used.restart()
+    assert (used.status.steps, used.status.unsafe_events) == counters    # counters carry on
+    a = _drive(used, np.random.default_rng(2), 0.0, 300)
+    b = _drive(fresh, np.random.default_rng(2), 0.0, 300)
+    assert a == b
+    if hasattr(used, "critic"):
+        # reset() (a data gap: the observer only) is not a restart: the run differs.
+        again = make_controller(cp)
+        _drive(again, np.random.default_rng(1), 0.0, 137)
+        again.reset()
+        assert _drive(again, np.random.default_rng(2), 0.0, 300) != b
+
+
+def test_restart_with_weights_sets_them_and_the_fallback():
+    ctrl = DobAdpController(controller_params())
+    W = tuple(w_star() * 1.1)
+    ctrl.restart(W)
+    assert tuple(ctrl.critic.W) == W and tuple(ctrl._safe_weights) == W
+    with pytest.raises(ValueError):
+        ctrl.restart([float("nan")] * 10)
+    assert tuple(ctrl.critic.W) == W      # a refused restart changes nothing

@@ -66,6 +66,13 @@ class _Base:
         """Forget integrators and estimates (after a data gap)."""
         self._integral[:] = [0.0, 0.0]
 
+    def restart(self, weights=None) -> None:
+        """Begin a new run (time restarts): as a freshly built controller. No critic, so
+        ``weights`` must be None."""
+        if weights is not None:
+            raise ValueError(f"controller.method {self.params.method} has no critic weights")
+        self.reset()
+
     def set_params(self, params) -> None:
         if params.method != self.params.method:
             raise ValueError("controller.method cannot change at run time")

@@ -164,10 +164,27 @@ class DobAdpController:
         self._check_every = (max(1, int(round(params.safety_check_period_s * params.rate_hz)))
                              if params.safety_check_period_s > 0.0 else 0)
         self._safe_weights = list(self.critic.W)
+        self._k = 0                # steps since the (re)start: phase of the safety check
 
     def reset(self) -> None:
         """Restart the observer (e.g. after a data gap); the critic keeps its weights."""
         self.observer.reset()
+
+    def restart(self, weights: Sequence[float] | None = None) -> None:
+        """Begin a new run (time restarts): afterwards the controller behaves exactly as one
+        just built with ``weights`` (default: its current weights) as the initial weights.
+
+        The observer, the critic's learning state (stored-state cycle, rate scale), the
+        fallback weights of the safety check and its phase start afresh; the counters in
+        ``status`` carry on.
+        """
+        W = list(self.critic.W) if weights is None else list(weights)
+        critic = Critic(self.params.critic)
+        critic.reset(W)            # raises ValueError on bad weights, before anything changes
+        self.critic = critic
+        self.observer.reset()
+        self._safe_weights = list(critic.W)
+        self._k = 0
 
     # Growth rate [1/s] beyond the open loop's that marks a diverged critic. The stochastic
     # value iteration passes through mildly unstable weights in its first steps from zero
@@ -218,6 +235,7 @@ class DobAdpController:
         """Torques ``(tau_R, tau_L)`` [N m] for the measurement and reference at ``t`` [s]."""
         st = self.status
         st.steps += 1
+        self._k += 1
         if not (_finite(meas) and _finite(ref) and math.isfinite(t)):
             st.rejected += 1
             self.observer.reset()
@@ -242,7 +260,7 @@ class DobAdpController:
         x = ts.x
         N, Ni = mt.N, mt.N_inv
         A = tracking_drift(mt.K, tp.lam)
-        if self._check_every and st.steps % self._check_every == 0:
+        if self._check_every and self._k % self._check_every == 0:
             self._supervise(A, N)
         u1, u2 = self.critic.step(x, A, N, self.dt, learn=p.learn)
         if self.use_observer:
