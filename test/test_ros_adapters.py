@@ -233,3 +233,93 @@ def test_ground_truth_from_model_evaluate():
     assert (gt["chi_dot"], gt["eta_ddot"], gt["omega_dot"]) == (ev.chi_dot, ev.eta_ddot,
                                                                ev.omega_dot)
     assert (gt["tau_d_R"], gt["tau_d_L"]) == (ev.tau_d_R, ev.tau_d_L)
+
+
+# -- the rules for garbage on the controller's inputs (README fault table) -------------------
+
+def test_frames_must_be_the_configured_ones():
+    msg = ra.odometry_msg(ra.ns_to_stamp(0), 1.0, 2.0, 0.3, 0.4, 0.0, 0.1)
+    assert ra.pose_twist_from_odometry(msg, "odom", "base_link")[0] == 1.0
+    msg.header.frame_id = "map"
+    assert ra.pose_twist_from_odometry(msg)[0] == 1.0          # not checked without frames
+    with pytest.raises(ra.Rejected, match="frame_id 'map', expected 'odom'"):
+        ra.pose_twist_from_odometry(msg, "odom", "base_link")
+    msg.header.frame_id = "odom"
+    msg.child_frame_id = "base_footprint"
+    with pytest.raises(ra.Rejected, match="child_frame_id 'base_footprint'"):
+        ra.pose_twist_from_odometry(msg, "odom", "base_link")
+    ref = _ref_msg()
+    assert ra.reference_from_msg(ref, "odom").x == 1
+    ref.header.frame_id = "map"
+    with pytest.raises(ra.Rejected, match="reference frame_id 'map', expected 'odom'"):
+        ra.reference_from_msg(ref, "odom")
+
+
+@pytest.mark.parametrize("field", ["position.x", "position.y", "linear.x", "linear.y",
+                                   "angular.z"])
+def test_absurd_odometry_values_are_rejected(field):
+    big = ra.MAX_MAGNITUDE
+    for value, ok in ((big, True), (-big, True), (big * (1 + 1e-12), False), (-1e300, False)):
+        msg = ra.odometry_msg(ra.ns_to_stamp(0), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        part, attr = field.split(".")
+        obj = msg.pose.pose.position if part == "position" else getattr(msg.twist.twist, part)
+        setattr(obj, attr, value)
+        if ok:
+            assert value in ra.pose_twist_from_odometry(msg)
+        else:
+            with pytest.raises(ra.Rejected, match="magnitude"):
+                ra.pose_twist_from_odometry(msg)
+
+
+def test_absurd_wheel_speeds_and_reference_values_are_rejected():
+    from sensor_msgs.msg import JointState
+
+    msg = JointState(name=list(JOINTS), velocity=[ra.MAX_MAGNITUDE, -ra.MAX_MAGNITUDE])
+    assert ra.wheels_from_joint_state(msg, JOINTS) == (1e6, -1e6)
+    msg.velocity = [0.0, -1e300]
+    with pytest.raises(ra.Rejected, match="velocity of 'left_wheel_joint' has magnitude"):
+        ra.wheels_from_joint_state(msg, JOINTS)
+    msg.velocity, msg.position, msg.effort = [0.0, 0.0], [1e300, float("nan")], [float("inf")]
+    assert ra.wheels_from_joint_state(msg, JOINTS) == (0.0, 0.0)   # not read, not checked
+    for path in ("transforms.translation.x", "velocities.angular.z", "accelerations.linear.y"):
+        ref = _ref_msg()
+        group, part, attr = path.split(".")
+        setattr(getattr(getattr(ref.points[0], group)[0], part), attr, 1e300)
+        with pytest.raises(ra.Rejected, match="magnitude"):
+            ra.reference_from_msg(ref)
+    ref = _ref_msg()
+    ref.points[0].transforms[0].rotation.z = 1e300     # an unnormalised quaternion is fine
+    assert ra.reference_from_msg(ref).theta == pytest.approx(math.pi)
+
+
+S = 1_000_000_000
+
+
+@pytest.mark.parametrize("ns, newest, now, reason", [
+    (10 * S, None, 10 * S, None),                     # the first message
+    (10 * S, 9 * S, 10 * S, None),                    # in order
+    (8 * S, 9 * S, 10 * S, None),                     # newest 1 s old (stale): taken again
+    (10 * S + S // 10, None, 10 * S, None),           # 0.1 s ahead: within the timeout
+    (10 * S + S // 10 + 1, None, 10 * S, "ahead of the clock"),
+    (8 * S, 10 * S - S // 20, 10 * S, "went back by 1.950 s"),   # newest still current
+    (8 * S, 10 * S - S // 10 - 1, 10 * S, None),      # newest stale: the source may restart
+    (10 * S - 1, 10 * S, 10 * S, "went back by 0.000 s"),
+    (10 * S, 10 * S, 10 * S, None),                   # the same stamp again
+])
+def test_real_time_stamp_rule(ns, newest, now, reason):
+    """Timeout 0.1 s."""
+    got = ra.stamp_problem(ns, newest, now, S // 10)
+    if reason is None:
+        assert got is None, got
+    else:
+        assert got is not None and reason in got, got
+
+
+def test_clock_rule():
+    from builtin_interfaces.msg import Time
+
+    assert ra.clock_problem(Time(sec=0, nanosec=0)) is None
+    assert ra.clock_problem(Time(sec=2 ** 31 - 1, nanosec=999_999_999)) is None
+    assert "negative" in ra.clock_problem(Time(sec=-1, nanosec=999_999_999))
+    assert "nanosec" in ra.clock_problem(Time(sec=1, nanosec=1_000_000_000))
+    assert ra.stamp_to_ns(Time(sec=2 ** 31 - 1, nanosec=999_999_999)) == ra.MAX_STAMP_NS

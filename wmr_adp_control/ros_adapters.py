@@ -6,7 +6,13 @@ ROS graph. Needs the message packages, not a running rclpy context.
 
 Incoming messages are validated; a message that cannot be used raises
 :class:`Rejected` with a one-line reason, which the node counts and reports
-(throttled) instead of acting on it.
+(throttled) instead of acting on it. The rules (README, "What each node does on
+each fault"): every value the controller reads must be finite and at most
+:data:`MAX_MAGNITUDE` in magnitude (SI units); frames and joint names must be the
+configured ones; a quaternion may be unnormalised but not (near) zero; the
+stamps follow :func:`stamp_problem` (real time) and :func:`clock_problem`
+(``/clock``). Values the nodes do not read (wheel positions and efforts, the
+quaternion's roll and pitch) are not checked.
 """
 from __future__ import annotations
 
@@ -32,12 +38,21 @@ __all__ = ["Rejected", "REFERENCE_JOINT", "stamp_to_ns", "ns_to_stamp", "seconds
            "pose_twist_from_odometry", "joint_state_msg", "wheels_from_joint_state",
            "measurement_from", "reference_msg", "reference_from_msg", "path_msg",
            "ground_truth_values", "ground_truth_msg", "tracking_error_msg",
-           "disturbance_msg", "critic_weights_msg"]
+           "disturbance_msg", "critic_weights_msg", "MAX_MAGNITUDE", "MAX_STAMP_NS",
+           "clock_problem", "stamp_problem"]
 
 # The single "joint" of the reference trajectory: the robot base (DESIGN 8).
 REFERENCE_JOINT = "base_link"
 
 _NS = 1_000_000_000
+
+# Largest magnitude accepted for any value read from odom, joint_states or reference
+# (positions [m], speeds [m/s, rad/s], accelerations): 1000 km, far beyond a wheeled robot.
+# Larger finite values are garbage; they could overflow the control law's squares.
+MAX_MAGNITUDE = 1.0e6
+
+# Latest time a builtin_interfaces/Time can hold (int32 seconds).
+MAX_STAMP_NS = (2 ** 31 - 1) * _NS + _NS - 1
 
 
 class Rejected(ValueError):
@@ -64,6 +79,44 @@ def stamp_to_ns(stamp) -> int:
 
 def stamp_to_seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
+
+
+def clock_problem(stamp) -> Optional[str]:
+    """Why a ``/clock`` time cannot be used (None when it can): negative (rclpy refuses it:
+    its time source would raise), or ``nanosec`` not below 1e9 (not a normalised time)."""
+    if stamp.sec < 0:
+        return f"negative time {stamp.sec} s"
+    if stamp.nanosec >= _NS:
+        return f"nanosec {stamp.nanosec} is not below 1e9"
+    return None
+
+
+def stamp_problem(ns: int, newest_ns: Optional[int], now_ns: int, timeout_ns: int
+                  ) -> Optional[str]:
+    """Real-time input: why a message stamped ``ns`` must not replace the newest one
+    (stamped ``newest_ns``; None if there is none) at node time ``now_ns``; None if it may.
+
+    Rejected: a stamp more than ``timeout_ns`` ahead of the node clock (garbage or clock
+    skew; it would stay "fresh" for ever), and a stamp older than the newest accepted one
+    while that one is still current (at most ``timeout_ns`` old): out of order or going
+    back. Once the newest is stale any stamp not from the future is taken again, so a
+    source whose clock was set back recovers after ``timeout_ns``.
+    """
+    if ns > now_ns + timeout_ns:
+        return f"stamp {(ns - now_ns) * 1e-9:.3f} s ahead of the clock"
+    if newest_ns is not None and ns < newest_ns and now_ns - newest_ns <= timeout_ns:
+        return f"stamp went back by {(newest_ns - ns) * 1e-9:.3f} s"
+    return None
+
+
+def _check_magnitudes(values: Iterable[float], what: str) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise Rejected(f"{what} is not finite")
+    for v in values:
+        if abs(v) > MAX_MAGNITUDE:
+            raise Rejected(f"{what} has a value of magnitude {abs(v):.3g} "
+                           f"(above {MAX_MAGNITUDE:g})")
 
 
 # -- orientation -----------------------------------------------------------------------------
@@ -205,19 +258,28 @@ def odometry_msg(stamp: Time, x: float, y: float, psi: float, chi: float, eta_do
     return msg
 
 
-def pose_twist_from_odometry(msg: Odometry) -> Tuple[float, float, float, float, float, float]:
+def pose_twist_from_odometry(msg: Odometry, frame_id: Optional[str] = None,
+                             child_frame_id: Optional[str] = None
+                             ) -> Tuple[float, float, float, float, float, float]:
     """``(x, y, psi, chi, eta_dot, omega)`` of M.
+
+    ``frame_id`` / ``child_frame_id``: the frames the message must name (not checked if None).
 
     Raises
     ------
     Rejected
-        Non-finite pose or twist, invalid quaternion.
+        Other frames, non-finite or absurd (above MAX_MAGNITUDE) pose or twist, invalid
+        quaternion.
     """
+    if frame_id is not None and msg.header.frame_id != frame_id:
+        raise Rejected(f"odometry frame_id '{msg.header.frame_id}', expected '{frame_id}'")
+    if child_frame_id is not None and msg.child_frame_id != child_frame_id:
+        raise Rejected(f"odometry child_frame_id '{msg.child_frame_id}', "
+                       f"expected '{child_frame_id}'")
     p = msg.pose.pose.position
     tw = msg.twist.twist
     vals = (p.x, p.y, tw.linear.x, tw.linear.y, tw.angular.z)
-    if not all(math.isfinite(v) for v in vals):
-        raise Rejected("odometry pose or twist is not finite")
+    _check_magnitudes(vals, "odometry pose or twist")
     psi = quaternion_to_yaw(msg.pose.pose.orientation)
     return p.x, p.y, psi, tw.linear.x, tw.linear.y, tw.angular.z
 
@@ -244,7 +306,8 @@ def wheels_from_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[floa
     Raises
     ------
     Rejected
-        A wheel joint missing or duplicated, velocities missing or not finite.
+        A wheel joint missing or duplicated, velocities missing, not finite or above
+        MAX_MAGNITUDE (positions and efforts are not read).
     """
     listed = list(msg.name)
     vel = msg.velocity
@@ -259,6 +322,9 @@ def wheels_from_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[floa
         v = float(vel[listed.index(n)])
         if not math.isfinite(v):
             raise Rejected(f"velocity of '{n}' is not finite")
+        if abs(v) > MAX_MAGNITUDE:
+            raise Rejected(f"velocity of '{n}' has magnitude {abs(v):.3g} "
+                           f"(above {MAX_MAGNITUDE:g})")
         out.append(v)
     return out[0], out[1]
 
@@ -306,15 +372,20 @@ def reference_msg(stamp: Time, ref: Reference, frame_id: str = "odom",
     return msg
 
 
-def reference_from_msg(msg: MultiDOFJointTrajectory) -> Reference:
+def reference_from_msg(msg: MultiDOFJointTrajectory, frame_id: Optional[str] = None
+                       ) -> Reference:
     """The reference in the first point (accelerations default to zero when absent).
+
+    ``frame_id``: the frame the message must name (not checked if None).
 
     Raises
     ------
     Rejected
-        Joint names other than ``['base_link']``, no point, no transform or velocity,
-        non-finite values.
+        Another frame, joint names other than ``['base_link']``, no point, no transform or
+        velocity, non-finite or absurd (above MAX_MAGNITUDE) values.
     """
+    if frame_id is not None and msg.header.frame_id != frame_id:
+        raise Rejected(f"reference frame_id '{msg.header.frame_id}', expected '{frame_id}'")
     if list(msg.joint_names) != [REFERENCE_JOINT]:
         raise Rejected(f"reference joint_names must be ['{REFERENCE_JOINT}'], "
                        f"got {list(msg.joint_names)}")
@@ -333,8 +404,7 @@ def reference_from_msg(msg: MultiDOFJointTrajectory) -> Reference:
         ax = ay = alpha = 0.0
     vals = (tf.translation.x, tf.translation.y, vel.linear.x, vel.linear.y, vel.angular.z,
             ax, ay, alpha)
-    if not all(math.isfinite(v) for v in vals):
-        raise Rejected("reference values are not finite")
+    _check_magnitudes(vals, "reference")
     theta = quaternion_to_yaw(tf.rotation)
     return Reference(tf.translation.x, tf.translation.y, theta, vel.linear.x, vel.linear.y,
                      vel.angular.z, ax, ay, alpha)
