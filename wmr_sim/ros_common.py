@@ -16,7 +16,8 @@ from wmr_sim import ros_signals
 from wmr_sim.paramspec import ConfigError, load_ros_yaml
 
 __all__ = ["EXIT_CONFIG", "RELIABLE", "BEST_EFFORT", "RECORDED", "EVALUATION", "LATCHED",
-           "quiet_publisher", "subscription_events", "explain_init_failure", "run_node"]
+           "quiet_publisher", "subscription_events", "ClockGuard", "guard_time_source",
+           "explain_init_failure", "run_node"]
 
 # Exit code of a node that refused its configuration.
 EXIT_CONFIG = 2
@@ -60,6 +61,53 @@ def subscription_events(lockstep: bool) -> dict:
     if lockstep:
         return {"event_callbacks": SubscriptionEventCallbacks(use_default_callbacks=False)}
     return {}
+
+
+class ClockGuard:
+    """Filters the ``/clock`` messages that reach rclpy's time source of one node.
+
+    rclpy's TimeSource raises (and the executor with it: the node dies) on a negative
+    ``/clock`` time; this drops such messages (``ros_adapters.clock_problem``). Unless
+    ``quiet`` (a node that counts and reports them from its own ``/clock`` subscription),
+    it counts them in ``rejected`` and warns at most once a second.
+    """
+
+    def __init__(self, node, quiet: bool = False) -> None:
+        self.node = node
+        self.quiet = quiet
+        self.rejected = 0
+        self.guarded = 0    # time-source subscriptions wrapped
+
+    def wrap(self, callback: Callable) -> Callable:
+        from wmr_adp_control.ros_adapters import clock_problem
+
+        def guarded(msg):
+            reason = clock_problem(msg.clock)
+            if reason is None:
+                callback(msg)
+                return
+            if not self.quiet:
+                self.rejected += 1
+                self.node.get_logger().warn(
+                    f"ignored a /clock message ({self.rejected} so far): {reason}",
+                    throttle_duration_sec=1.0)
+        guarded.wmr_clock_guard = True
+        return guarded
+
+
+def guard_time_source(node, quiet: bool = False) -> ClockGuard:
+    """Wrap the callback of the node's sim-time ``/clock`` subscription (rclpy's TimeSource,
+    present with ``use_sim_time``) in a :class:`ClockGuard`. Call after the node is built."""
+    from rclpy.time_source import TimeSource
+
+    guard = ClockGuard(node, quiet)
+    for sub in node.subscriptions:
+        cb = sub.callback
+        if (sub.topic_name == "/clock" and isinstance(getattr(cb, "__self__", None), TimeSource)
+                and not getattr(cb, "wmr_clock_guard", False)):
+            sub.callback = guard.wrap(cb)
+            guard.guarded += 1
+    return guard
 
 
 def _params_files(argv: Sequence[str]) -> List[str]:
