@@ -78,6 +78,8 @@ controller:
     e1_min: 0.05
     state_timeout_s: 0.1
     lockstep: true
+    odom_frame: odom             # odometry and reference must name these frames (else rejected)
+    base_frame: base_link
     weights_file: ""
     weights_save_period_s: 5.0
     nominal:                     # the controller's model of the robot (Table 1)

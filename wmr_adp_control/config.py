@@ -61,6 +61,8 @@ CONTROLLER_SPECS = _prefixed("nominal", ROBOT_SPECS) + (
     ParamSpec("e1_min", 0.05, "lower clamp of e1 in kappa [m] (<= lookahead)", 1e-4, 10.0),
     ParamSpec("state_timeout_s", 0.1, "zero torque when state or reference is older [s]", 1e-3, 60.0),
     ParamSpec("lockstep", True, "step on each state message whose reference has the same stamp"),
+    ParamSpec("odom_frame", "odom", "frame the odometry pose and the reference must name"),
+    ParamSpec("base_frame", "base_link", "child frame the odometry must name"),
     ParamSpec("weights_file", "", "critic weights file (load at start, save periodically); '' = none"),
     ParamSpec("weights_save_period_s", 5.0, "period of the weight checkpoints [s]", 0.01, 1e5),
     ParamSpec("observer.gain", 50.0, "DOB gain l_d [1/s]; time constant 1/l_d", 1e-3, 1e4),
@@ -121,6 +123,8 @@ class ControllerConfig:
     lockstep: bool
     weights_file: str
     weights_save_period_s: float
+    odom_frame: str = "odom"
+    base_frame: str = "base_link"
 
 
 @dataclass(frozen=True)
@@ -207,7 +211,7 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
 
     params = _built("controller", build)
     return ControllerConfig(params, v["state_timeout_s"], v["lockstep"], v["weights_file"],
-                            v["weights_save_period_s"])
+                            v["weights_save_period_s"], v["odom_frame"], v["base_frame"])
 
 
 def simulation_config(values: Mapping[str, Any]) -> SimulationConfig:

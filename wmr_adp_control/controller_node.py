@@ -11,13 +11,22 @@ first command after each state as that step's). A missing input is waited for,
 unless it is older than ``state_timeout_s`` in sim time (the stamps), in which
 case that step is answered with zero torque. Staleness never depends on wall
 time while the plant runs, so lockstep runs stay deterministic. If the plant
-disappears (no odom publisher) for ``state_timeout_s`` of wall time, zero torque
-is published.
+disappears (no odom publisher) for ``state_timeout_s`` of wall time, one zero
+torque command is published. A state stamped before the last step is a new run
+(the plant restarted): the old run's buffered inputs are dropped and the
+controller restarts with the weights learned so far (``controller.restart()``).
 
 Real time (``lockstep: false``): a timer at ``rate_hz`` on the node clock steps
 with the latest data; state or reference older than ``state_timeout_s`` (or
 missing) gives zero torque and a throttled warning; when data returns the
-observer restarts (``controller.reset()``).
+observer restarts (``controller.reset()``). A message does not replace the
+latest one when its stamp is ahead of the node clock by more than
+``state_timeout_s`` or older than the latest while that is current
+(``ros_adapters.stamp_problem``): rejected and counted.
+
+Input rules (ros_adapters): odom must name ``odom_frame`` / ``base_frame``, the
+reference ``odom_frame``; values finite and at most 1e6; otherwise rejected,
+counted in ``/diagnostics`` and warned about (at most once a second).
 
 Critic weights persist to ``weights_file`` (weights_io: atomic JSON) every
 ``weights_save_period_s`` of wall time and on shutdown; they are loaded at
@@ -53,8 +62,8 @@ from wmr_adp_control.controllers import make_controller
 from wmr_adp_control.trajectories import Reference
 from wmr_adp_control.weights_io import WeightsFileError, load_weights, save_weights
 from wmr_sim.paramspec import ConfigError
-from wmr_sim.ros_common import (BEST_EFFORT, EVALUATION, RECORDED, RELIABLE, quiet_publisher,
-                                run_node, subscription_events)
+from wmr_sim.ros_common import (BEST_EFFORT, EVALUATION, RECORDED, RELIABLE, guard_time_source,
+                                quiet_publisher, run_node, subscription_events)
 from wmr_sim.ros_params import declare_and_build, values_with
 
 __all__ = ["ControllerNode", "main", "WHEEL_JOINTS", "FIXED_AT_START"]
@@ -103,6 +112,8 @@ class ControllerNode(Node):
         self.e1_clamped = 0
         self.stale_events = 0
         self.stale_steps = 0
+        self.restarts = 0
+        self._plant_gone = False
         self._stale = False
         self._stale_reason = ""
         self._steps_at_save = 0
@@ -153,6 +164,7 @@ class ControllerNode(Node):
         self.create_timer(HOUSEKEEPING_S, self._housekeeping,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._clock_guard = guard_time_source(self)     # sim time: a negative /clock is dropped
         self.get_logger().info(
             f"{cfg.params.method} at {cfg.params.rate_hz} Hz, "
             f"{'lockstep' if cfg.lockstep else 'real time'}"
@@ -175,7 +187,7 @@ class ControllerNode(Node):
         if not hasattr(self.ctrl, "critic"):
             raise ConfigError(f"controller.weights_file: method {self.cfg.params.method} "
                               "has no critic to load weights into")
-        self.ctrl.critic.reset(weights)
+        self.ctrl.restart(weights)     # as if configured with these initial weights
         self._loaded_from = path
 
     def save_weights(self) -> bool:
@@ -254,24 +266,31 @@ class ControllerNode(Node):
         self.get_logger().warn(f"rejected {topic} message ({self.rejected[topic]} so far): {exc}",
                                throttle_duration_sec=1.0)
 
+    def _in_order(self, topic: str, ns: int) -> bool:
+        """Real time: the stamp rule of ros_adapters.stamp_problem (rejects and counts)."""
+        latest = self._latest[topic]
+        reason = ra.stamp_problem(ns, None if latest is None else latest[0],
+                                  self.get_clock().now().nanoseconds, self._timeout_ns)
+        if reason is None:
+            return True
+        self._reject(topic, ra.Rejected(reason))
+        return False
+
     def _on_odom(self, msg: Odometry) -> None:
         try:
-            pt = ra.pose_twist_from_odometry(msg)
+            pt = ra.pose_twist_from_odometry(msg, self.cfg.odom_frame, self.cfg.base_frame)
         except ra.Rejected as exc:
             self._reject("odom", exc)
             return
         ns = ra.stamp_to_ns(msg.header.stamp)
-        self._last_odom_wall = time.monotonic()
         if not self.cfg.lockstep:
-            self._latest["odom"] = (ns, pt)
+            if self._in_order("odom", ns):
+                self._latest["odom"] = (ns, pt)
             return
+        self._last_odom_wall = time.monotonic()
+        self._plant_gone = False
         if ns < self._last_step_ns:
-            self.get_logger().info(f"state time went back to {ns * 1e-9:.3f} s: restarting")
-            self._odom.clear(), self._js.clear(), self._refs.clear()
-            self._newest = {"joint_states": None, "reference": None}
-            self._first_ns = None
-            self._last_step_ns = -1
-            self.ctrl.reset()
+            self._restart(ns)
         if self._first_ns is None:
             self._first_ns = ns
         self._odom[ns] = pt
@@ -286,7 +305,8 @@ class ControllerNode(Node):
             return
         ns = ra.stamp_to_ns(msg.header.stamp)
         if not self.cfg.lockstep:
-            self._latest["joint_states"] = (ns, w)
+            if self._in_order("joint_states", ns):
+                self._latest["joint_states"] = (ns, w)
             return
         self._js[ns] = w
         self._newest_update("joint_states", ns)
@@ -295,13 +315,14 @@ class ControllerNode(Node):
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
         try:
-            ref = ra.reference_from_msg(msg)
+            ref = ra.reference_from_msg(msg, self.cfg.odom_frame)
         except ra.Rejected as exc:
             self._reject("reference", exc)
             return
         ns = ra.stamp_to_ns(msg.header.stamp)
         if not self.cfg.lockstep:
-            self._latest["reference"] = (ns, ref)
+            if self._in_order("reference", ns):
+                self._latest["reference"] = (ns, ref)
             return
         self._refs[ns] = ref
         self._newest_update("reference", ns)
@@ -314,6 +335,29 @@ class ControllerNode(Node):
             self._newest[key] = ns
 
     # -- lockstep -------------------------------------------------------------------------------
+    def _restart(self, ns: int) -> None:
+        """The state time went back (a restarted plant, a replayed bag): a new run begins.
+
+        The old run's leftovers are dropped: everything stamped after its last step (what
+        was stamped up to it was pruned when stepping). Inputs of the new run that came
+        before this state (the new run's joint_states or references, stamped earlier) are
+        kept, so the restart does not depend on the order of arrival. The controller starts
+        over as a fresh one with the weights learned so far
+        (controllers.DobAdpController.restart).
+        """
+        self.restarts += 1
+        self.get_logger().info(f"state time went back to {ns * 1e-9:.3f} s: restarting "
+                               f"({self.restarts} restarts)", throttle_duration_sec=1.0)
+        last = self._last_step_ns
+        for buf in (self._odom, self._js, self._refs):
+            for k in [k for k in buf if k > last]:
+                del buf[k]
+        self._newest = {"joint_states": max(self._js, default=None),
+                        "reference": max(self._refs, default=None)}
+        self._first_ns = None
+        self._last_step_ns = -1
+        self.ctrl.restart()
+
     def _age_ns(self, key: str, ns: int) -> int:
         """Sim-time age at stamp ``ns`` of the newest ``key`` input (since the first state if
         none came yet)."""
@@ -343,10 +387,14 @@ class ControllerNode(Node):
             _prune(self._odom, ns), _prune(self._js, ns), _prune(self._refs, ns)
 
     def _lockstep_watchdog(self) -> None:
-        """Plant gone: no odom publisher and no odom for state_timeout_s of wall time."""
-        if self._last_odom_wall is None or self._odom_sub.get_publisher_count() > 0:
+        """Plant gone: no odom publisher and no odom for state_timeout_s of wall time. One
+        zero command per loss: a lockstep plant takes the first command after each state as
+        that step's, so repeating it could answer a restarted plant's first step."""
+        if (self._last_odom_wall is None or self._plant_gone
+                or self._odom_sub.get_publisher_count() > 0):
             return
         if time.monotonic() - self._last_odom_wall > self.cfg.state_timeout_s:
+            self._plant_gone = True
             self._zero("no odom publisher (plant gone)")
 
     # -- real time ------------------------------------------------------------------------------
@@ -419,6 +467,7 @@ class ControllerNode(Node):
             "rejected_nonfinite_input": st.rejected, "nonfinite_internal": st.nonfinite,
             "saturated_steps": self.saturated, "e1_clamped_steps": self.e1_clamped,
             "stale_events": self.stale_events, "zero_torque_steps": self.stale_steps,
+            "rejected_clock": self._clock_guard.rejected, "restarts": self.restarts,
             "critic_unsafe_events": getattr(st, "unsafe_events", 0),
             "weight_norm": f"{wnorm:.6g}",
             "hjb_residual": f"{critic.last_residual:.6g}" if critic else "n/a",
