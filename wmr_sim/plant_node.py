@@ -2,8 +2,11 @@
 
 Integrates ``wmr_sim.model`` with fixed-step RK4 (zero-order-hold torque) and
 publishes what a robot driver publishes: ``odom``, ``joint_states``, plus
-``~/ground_truth`` for evaluation and ``/clock`` in lockstep. Subscribes the
-JointGroupEffortController command ``wheel_effort_controller/commands``.
+``~/ground_truth`` for evaluation, ``/clock`` in lockstep and ``/diagnostics``
+(about 1 Hz of wall time: rejected, clamped and unsolicited commands, lockstep
+timeouts). Subscribes the JointGroupEffortController command
+``wheel_effort_controller/commands``: a command that is not 2 finite values is
+rejected, one above ``max_effort`` is clamped (ros_adapters.command_from_msg).
 
 Lockstep (``lockstep: true``) is event driven, nothing ever blocks: publishing
 the state of step k arms a wall-clock timeout; the command callback (or the
@@ -26,6 +29,7 @@ from typing import Optional, Tuple
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -35,8 +39,8 @@ from wmr_adp_control import ros_adapters as ra
 from wmr_sim.integrator import rk4_step
 from wmr_sim.model import evaluate
 from wmr_sim.plant_config import PLANT_SPECS, plant_config
-from wmr_sim.ros_common import (BEST_EFFORT, EVALUATION, RECORDED, RELIABLE, quiet_publisher,
-                                run_node, subscription_events)
+from wmr_sim.ros_common import (BEST_EFFORT, EVALUATION, RECORDED, RELIABLE, guard_time_source,
+                                quiet_publisher, run_node, subscription_events)
 from wmr_sim.ros_params import declare_and_build
 
 __all__ = ["PlantNode", "main", "COMMAND_TOPIC"]
@@ -44,6 +48,7 @@ __all__ = ["PlantNode", "main", "COMMAND_TOPIC"]
 COMMAND_TOPIC = "wheel_effort_controller/commands"
 HANDSHAKE_PERIOD_S = 0.1     # lockstep: re-send step 0 until the loop is closed
 MAX_REALTIME_STEP_PERIODS = 10  # real-time mode: longest catch-up per tick, in periods
+DIAGNOSTICS_PERIOD_S = 1.0      # wall time between /diagnostics messages (from the callbacks)
 
 
 class PlantNode(Node):
@@ -80,6 +85,11 @@ class PlantNode(Node):
         self._js_pub = self.create_publisher(JointState, "joint_states", state_qos, **quiet)
         self._gt_pub = self.create_publisher(Float64MultiArray, "~/ground_truth", EVALUATION,
                                              **quiet)
+        # Published from the callbacks that run anyway (no timer of its own: in lockstep
+        # every entity in the wait set costs time per message).
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE, **quiet)
+        self._next_diag = time.monotonic() + DIAGNOSTICS_PERIOD_S
+        self._fresh = False             # real time: the applied command is a fresh one
         # A lockstep command must never be lost (commands carry no stamp): reliable.
         # Real time: best effort accepts reliable and best-effort commanders alike.
         self._cmd_sub = self.create_subscription(
@@ -103,6 +113,35 @@ class PlantNode(Node):
             self._last_tick: Optional[float] = None
             self._timer = self.create_timer(self._period, self._on_tick, clock=self._steady)
             self.get_logger().info(f"real time: publishing at {cfg.publish_rate_hz} Hz")
+        self._clock_guard = guard_time_source(self)     # only with use_sim_time
+
+    # -- diagnostics ----------------------------------------------------------------------------
+    def _maybe_diagnostics(self) -> None:
+        now = time.monotonic()
+        if now < self._next_diag:
+            return
+        self._next_diag = now + DIAGNOSTICS_PERIOD_S
+        cfg = self.cfg
+        level, message = DiagnosticStatus.OK, "running"
+        if self._halted:
+            level, message = DiagnosticStatus.ERROR, "state went non-finite: halted"
+        elif cfg.lockstep and self._k == 0:
+            level, message = DiagnosticStatus.WARN, "lockstep: waiting for the controller"
+        elif not cfg.lockstep and not self._fresh:
+            level, message = DiagnosticStatus.WARN, "no fresh command: zero torque"
+        values = {
+            "mode": "lockstep" if cfg.lockstep else "real time", "t": f"{self._t:.3f}",
+            "steps": self._k, "rejected_commands": self.rejected,
+            "clamped_commands": self.clamped, "lockstep_timeouts": self.timeouts,
+            "unsolicited_commands": self.unsolicited, "halted": self._halted,
+            "tau": f"{self._tau[0]:.4g}, {self._tau[1]:.4g}",
+        }
+        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: simulated robot",
+                                  message=message, hardware_id="wmr_sim")
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = self._stamp()
+        self._diag_pub.publish(arr)
 
     # -- publishing ---------------------------------------------------------------------------
     def _stamp(self):
@@ -168,6 +207,7 @@ class PlantNode(Node):
 
     def _on_startup(self) -> None:
         """Wait for the controller, then (re-)send step 0 until its command arrives."""
+        self._maybe_diagnostics()
         if self._cmd_sub.get_publisher_count() < 1 or self._odom_pub.get_subscription_count() < 1:
             self.get_logger().info("lockstep: waiting for a controller (commands publisher and "
                                    "odom subscriber)", throttle_duration_sec=5.0)
@@ -178,6 +218,7 @@ class PlantNode(Node):
         self._publish_step()
 
     def _on_timeout(self) -> None:
+        self._maybe_diagnostics()
         if not self._awaiting or self._k == 0:
             return
         if time.monotonic() - self._published_at < 0.999 * self.cfg.lockstep_timeout_s:
@@ -219,9 +260,11 @@ class PlantNode(Node):
         self._publish_step()
         self._timeout_timer.reset()
         self._publish_ground_truth(t0, s0, tau)     # step k's truth, off the critical path
+        self._maybe_diagnostics()
 
     # -- real time ------------------------------------------------------------------------------
     def _on_tick(self) -> None:
+        self._maybe_diagnostics()
         now = time.monotonic()
         if self._last_tick is None:
             self._last_tick = now
@@ -236,6 +279,7 @@ class PlantNode(Node):
                                    throttle_duration_sec=5.0)
             dt = cap
         fresh = self._cmd is not None and now - self._cmd_time <= self.cfg.command_timeout_s
+        self._fresh = fresh
         tau = self._cmd if fresh else (0.0, 0.0)
         if self._cmd is not None and not fresh:
             self.get_logger().warn(f"no command for {now - self._cmd_time:.2f} s: zero torque",
