@@ -13,8 +13,14 @@ period ahead, that of t_k + 1/rate_hz. In lockstep (plant period = 1/rate_hz)
 this gives exactly one reference per control instant, already waiting at the
 controller when the state of that instant arrives, so the trajectory is off the
 loop's critical path. A re-sent clock instant (the plant's start handshake)
-gets its references re-sent. Without sim time a wall-clock timer at ``rate_hz``
-publishes ``reference(now - start)`` stamped now.
+gets its references re-sent. A clock instant more than two periods before the one
+expected is a new run (the plant restarted): the grid restarts there. Invalid
+``/clock`` times are dropped and counted: negative or unnormalised ones (before
+rclpy's time source sees them, ros_common.ClockGuard) and instants whose next
+grid instant no stamp can hold (beyond int32 seconds). Without sim time a
+wall-clock timer at ``rate_hz`` publishes ``reference(now - start)`` stamped now.
+``/diagnostics`` about once a second of wall time (references published,
+restarts, rejected clock messages).
 """
 from __future__ import annotations
 
@@ -23,9 +29,11 @@ from wmr_sim import ros_signals  # noqa: E402
 
 ros_signals.install()
 
+import time
 from typing import Optional
 
 from rclpy.node import Node
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Path
 from rosgraph_msgs.msg import Clock as ClockMsg
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -33,12 +41,13 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from wmr_adp_control import ros_adapters as ra
 from wmr_adp_control.config import TRAJECTORY_SPECS, trajectory_config
 from wmr_adp_control.trajectories import reference
-from wmr_sim.ros_common import (LATCHED, RECORDED, RELIABLE, quiet_publisher, run_node,
-                                subscription_events)
+from wmr_sim.ros_common import (LATCHED, RECORDED, RELIABLE, guard_time_source, quiet_publisher,
+                                run_node, subscription_events)
 from wmr_sim.ros_params import declare_and_build
 
 __all__ = ["TrajectoryNode", "main"]
 
+DIAGNOSTICS_PERIOD_S = 1.0   # wall time between /diagnostics messages (from the callbacks)
 
 
 class TrajectoryNode(Node):
@@ -55,6 +64,9 @@ class TrajectoryNode(Node):
         self._ahead_ns: Optional[int] = None     # instant published one period ahead
         self._start_ns: Optional[int] = None
         self.published = 0
+        self.restarts = 0
+        self.rejected_clock = 0
+        self.off_grid = 0
         self._msg = None     # refilled in place
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         # Following /clock (lockstep): a deep history for recorders, as the plant's topics.
@@ -62,6 +74,9 @@ class TrajectoryNode(Node):
                                           RECORDED if self._sim_time else RELIABLE,
                                           **quiet_publisher())
         self._path_pub = self.create_publisher(Path, "reference_path", LATCHED)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE,
+                                               **quiet_publisher())
+        self._next_diag = time.monotonic() + DIAGNOSTICS_PERIOD_S
         if self._sim_time:
             # Reliable and ordered: in lockstep a lost clock tick would cost the step.
             self._clock_sub = self.create_subscription(ClockMsg, "/clock", self._on_clock,
@@ -69,6 +84,9 @@ class TrajectoryNode(Node):
         else:
             self._timer = self.create_timer(1.0 / cfg.rate_hz, self._on_timer)
         self._publish_path()
+        # Sim time: a negative /clock would make rclpy's time source raise (the node died);
+        # _on_clock counts and reports the invalid ones.
+        self._clock_guard = guard_time_source(self, quiet=True)
         self.get_logger().info(
             f"{cfg.params.kind} at {cfg.params.speed} m/s, {cfg.rate_hz} Hz, "
             f"{'following /clock' if self._sim_time else 'wall clock'}")
@@ -85,11 +103,40 @@ class TrajectoryNode(Node):
         self._pub.publish(self._msg)
         self.published += 1
 
+    def _maybe_diagnostics(self) -> None:
+        now = time.monotonic()
+        if now < self._next_diag:
+            return
+        self._next_diag = now + DIAGNOSTICS_PERIOD_S
+        values = {"mode": "following /clock" if self._sim_time else "wall clock",
+                  "published": self.published, "restarts": self.restarts,
+                  "rejected_clock": self.rejected_clock, "off_grid_clock": self.off_grid}
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.OK if self.published else DiagnosticStatus.WARN,
+            name=f"{self.get_name()}: reference", hardware_id="wmr_adp_control",
+            message="publishing" if self.published else "waiting for /clock")
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(arr)
+
     def _on_clock(self, msg: ClockMsg) -> None:
+        self._maybe_diagnostics()
         ns = ra.stamp_to_ns(msg.clock)
+        reason = ra.clock_problem(msg.clock)
+        if reason is None and ns + self._period_ns > ra.MAX_STAMP_NS:
+            reason = (f"instant {ns * 1e-9:.3f} s: the next reference instant cannot be "
+                      "stamped (int32 seconds)")
+        if reason is not None:
+            self.rejected_clock += 1
+            self.get_logger().warn(f"ignored a /clock message ({self.rejected_clock} so far): "
+                                   f"{reason}", throttle_duration_sec=1.0)
+            return
         ahead = self._ahead_ns
         if ahead is not None and ns < ahead - 2 * self._period_ns:
-            self.get_logger().info(f"/clock went back to {ns * 1e-9:.3f} s: restarting")
+            self.restarts += 1
+            self.get_logger().info(f"/clock went back to {ns * 1e-9:.3f} s: restarting "
+                                   f"({self.restarts} restarts)", throttle_duration_sec=1.0)
             ahead = None
         if ahead is None or ns == self._current_ns:
             # First instant, or the same instant re-sent: (re-)send it and the next one.
@@ -109,6 +156,7 @@ class TrajectoryNode(Node):
             self._off_grid(ns)
 
     def _off_grid(self, ns: int) -> None:
+        self.off_grid += 1
         self.get_logger().warn(
             f"/clock instant {ns * 1e-9:.6f} s is off the {self.cfg.rate_hz} Hz reference grid "
             "(in lockstep set rate_hz = 1 / the plant's control_period_s)",
@@ -118,6 +166,7 @@ class TrajectoryNode(Node):
         self._publish(ns * 1e-9, ra.ns_to_stamp(ns))
 
     def _on_timer(self) -> None:
+        self._maybe_diagnostics()
         now = self.get_clock().now()
         if self._start_ns is None:
             self._start_ns = now.nanoseconds
