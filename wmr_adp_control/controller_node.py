@@ -17,7 +17,8 @@ torque command is published. A state stamped before the last step is a new run
 controller restarts with the weights learned so far (``controller.restart()``).
 
 Real time (``lockstep: false``): a timer at ``rate_hz`` on the node clock steps
-with the latest data; state or reference older than ``state_timeout_s`` (or
+with the latest data, once per odom sample (a tick without a new one re-sends the
+last command); state or reference older than ``state_timeout_s`` (or
 missing) gives zero torque and a throttled warning; when data returns the
 observer restarts (``controller.reset()``). A message does not replace the
 latest one when its stamp is ahead of the node clock by more than
@@ -131,6 +132,8 @@ class ControllerNode(Node):
         self._latest: Dict[str, Optional[Tuple[int, object]]] = {
             "odom": None, "joint_states": None, "reference": None}
         self._start_ns: Optional[int] = None
+        self._rt_stepped_ns: Optional[int] = None    # odom stamp of the last real-time step
+        self.held_ticks = 0
 
         self._cmd_msg = self._e_msg = self._d_msg = self._w_msg = None   # refilled in place
         quiet = quiet_publisher()
@@ -407,10 +410,20 @@ class ControllerNode(Node):
                        f"{self.cfg.state_timeout_s} s")
             return
         o_ns, pt = self._latest["odom"]
+        if o_ns == self._rt_stepped_ns and self._cmd_msg is not None:
+            # No new state since the last step (the driver is late, or this node was
+            # starved and ticks again at once): stepping on the same sample would feed the
+            # observer a state that did not move under the torque, which it reads as a
+            # disturbance cancelling the torque (measured: windup to the torque limit and a
+            # lost path under CPU load). Hold the last command instead.
+            self.held_ticks += 1
+            self._cmd_pub.publish(self._cmd_msg)
+            return
         _, w = self._latest["joint_states"]
         _, ref = self._latest["reference"]
         if self._start_ns is None:
             self._start_ns = now
+        self._rt_stepped_ns = o_ns
         self._step(o_ns, ra.measurement_from(pt, w), ref, (now - self._start_ns) * 1e-9)
 
     # -- output ---------------------------------------------------------------------------------
@@ -468,6 +481,7 @@ class ControllerNode(Node):
             "saturated_steps": self.saturated, "e1_clamped_steps": self.e1_clamped,
             "stale_events": self.stale_events, "zero_torque_steps": self.stale_steps,
             "rejected_clock": self._clock_guard.rejected, "restarts": self.restarts,
+            "held_ticks": self.held_ticks,
             "critic_unsafe_events": getattr(st, "unsafe_events", 0),
             "weight_norm": f"{wnorm:.6g}",
             "hjb_residual": f"{critic.last_residual:.6g}" if critic else "n/a",

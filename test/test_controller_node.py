@@ -1,0 +1,128 @@
+"""The controller node's input handling in-process (no graph, no spinning): the callbacks are
+called directly with messages, so the order of arrival is the test's.
+
+- real time: one step per odom sample (a tick without a new one re-sends the last command),
+  the stamp rule (ahead of the clock, going back) and the frame rule;
+- lockstep: a state stamped before the last step restarts the run; the new run's inputs that
+  came before its first state are kept, the old run's leftovers dropped.
+"""
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("rclpy", reason="rclpy not importable")
+
+pytestmark = pytest.mark.integration   # rclpy nodes (in-process)
+
+S = 1_000_000_000
+
+
+@pytest.fixture
+def make_controller_node():
+    import rclpy
+
+    started = []
+
+    def make(*overrides):
+        args = ["controller", "--ros-args"]
+        for o in overrides:
+            args += ["-p", o]
+        rclpy.init(args=args)
+        started.append(True)
+        from wmr_adp_control.controller_node import ControllerNode
+
+        return ControllerNode()
+
+    yield make
+    if started:
+        rclpy.try_shutdown()
+
+
+def _inputs(ns, x=0.0, ref_x=0.0):
+    from wmr_adp_control import ros_adapters as ra
+    from wmr_adp_control.controller_node import WHEEL_JOINTS
+    from wmr_adp_control.trajectories import Reference
+
+    stamp = ra.ns_to_stamp(ns)
+    odom = ra.odometry_msg(stamp, x, -2.1, 0.0, 0.1, 0.0, 0.0)
+    js = ra.joint_state_msg(stamp, WHEEL_JOINTS, (0.0, 0.0), (0.6, 0.7), (0.0, 0.0))
+    ref = ra.reference_msg(stamp, Reference(ref_x, -2.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0))
+    return odom, js, ref
+
+
+def test_real_time_steps_once_per_state_sample_and_applies_the_stamp_rule(make_controller_node):
+    node = make_controller_node("lockstep:=false", "use_sim_time:=false")
+    try:
+        now = node.get_clock().now().nanoseconds
+        odom, js, ref = _inputs(now - S // 100)
+        node._on_odom(odom), node._on_joint_states(js), node._on_reference(ref)
+        node._on_control_timer()
+        assert node.steps == 1 and node.held_ticks == 0
+        cmd = list(node._cmd_msg.data)
+        node._on_control_timer()                 # no new odom: hold, do not step
+        node._on_control_timer()
+        assert node.steps == 1 and node.held_ticks == 2 and list(node._cmd_msg.data) == cmd
+        assert node.ctrl.status.steps == 1
+        odom2, _, _ = _inputs(now)
+        node._on_odom(odom2)
+        node._on_control_timer()
+        assert node.steps == 2
+
+        # Stamp rule: going back while the newest is current, or ahead of the clock.
+        back, _, _ = _inputs(now - 2 * S, x=10.0)
+        ahead, _, _ = _inputs(node.get_clock().now().nanoseconds + S, x=10.0)
+        node._on_odom(back), node._on_odom(ahead)
+        assert node.rejected["odom"] == 2 and node._latest["odom"][0] == now
+        _, js_back, ref_back = _inputs(now - 2 * S)
+        node._on_joint_states(js_back), node._on_reference(ref_back)
+        assert node.rejected["joint_states"] == 1 and node.rejected["reference"] == 1
+        # Frame rule.
+        wrong, _, _ = _inputs(now, x=10.0)
+        wrong.header.frame_id = "map"
+        node._on_odom(wrong)
+        assert node.rejected["odom"] == 3
+        _, _, ref_map = _inputs(now)
+        ref_map.header.frame_id = "map"
+        node._on_reference(ref_map)
+        assert node.rejected["reference"] == 2
+    finally:
+        node.destroy_node()
+
+
+def test_lockstep_restart_keeps_the_new_runs_early_inputs(make_controller_node):
+    node = make_controller_node("lockstep:=true", "use_sim_time:=false")
+    try:
+        P = S // 100
+        for k in range(5):                       # the old run: steps at 0 .. 0.04 s
+            odom, js, ref = _inputs(k * P)
+            node._on_reference(ref), node._on_joint_states(js), node._on_odom(odom)
+        assert node.steps == 5
+        _, _, ahead = _inputs(5 * P)             # the old run's reference one period ahead
+        node._on_reference(ahead)
+        W = list(node.ctrl.critic.W)
+        # The new run: its first references and joint states arrive before its first state.
+        odom0, js0, ref0 = _inputs(0)
+        _, _, ref1 = _inputs(P)
+        node._on_reference(ref0), node._on_reference(ref1), node._on_joint_states(js0)
+        assert node.steps == 5
+        node._on_odom(odom0)
+        assert node.restarts == 1 and node.steps == 6        # answered at once
+        assert 5 * P not in node._refs and P in node._refs   # old leftover gone, new kept
+        odom1, js1, _ = _inputs(P)
+        node._on_joint_states(js1), node._on_odom(odom1)
+        assert node.steps == 7
+        # The controller restarted from the weights it had: as a fresh one with them.
+        from wmr_adp_control.controllers import make_controller
+        from wmr_adp_control import ros_adapters as ra
+
+        fresh = make_controller(node.cfg.params)
+        fresh.restart(W)
+        for o, j, r in (_inputs(0), _inputs(P)):
+            fresh.step(ra.stamp_to_ns(o.header.stamp) * 1e-9,
+                       ra.measurement_from(ra.pose_twist_from_odometry(o),
+                                           ra.wheels_from_joint_state(j, ("right_wheel_joint",
+                                                                          "left_wheel_joint"))),
+                       ra.reference_from_msg(r))
+        assert list(fresh.critic.W) == list(node.ctrl.critic.W)
+    finally:
+        node.destroy_node()
