@@ -13,6 +13,7 @@ All waits are bounded; no assertion is on a wall-clock duration.
 """
 from __future__ import annotations
 
+import bisect
 import math
 import signal
 import time
@@ -285,14 +286,32 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
     assert c1["rejected_nonfinite_input"] == c0["rejected_nonfinite_input"] == "0", c1
     assert c1["nonfinite_internal"] == "0", c1
     assert int(c1["steps"]) > int(c0["steps"]) + 100, (c0, c1)
-    # Tracking went on with the plant's data: each garbage message, if used in a step, gives
-    # |x1| of 7 m or more (odometry 10 m off, reference at (10, 10) m). Real-time tracking
-    # itself depends on the load (starved steps), hence the loose bound.
+    # Every step used the plant's odometry and the trajectory's reference: its state stamp is
+    # one the plant published (ground truth carries the odometry stamps), and its target point
+    # T = M + R(psi) (e1, e2), with M the true pose at that stamp, lies on the path's offset
+    # circle |T| = sqrt(r^2 + L^2). Garbage stamps are the probe's; garbage references sit
+    # at (10, 10) m. (How well real time tracks depends on the load: not asserted.)
     rows = [r for _, r in te[n_te:]]
     assert rows and all(all(math.isfinite(v) for v in r) for r in rows)
+    probe.spin_for(0.5)     # the ground truth of the last steps
+    truth = sorted((r[g["t"]], r) for _, r in gt)
+    t_truth = [t_ for t_, _ in truth]
+    radius = math.hypot(2.0, 0.2)                    # config/wmr.yaml: circle r, lookahead L
+    off_path = not_plant = 0
+    for r in rows:
+        i = bisect.bisect_left(t_truth, r[e["t"]] - 1e-6)
+        if i == len(truth) or abs(t_truth[i] - r[e["t"]]) > 1e-6:
+            not_plant += 1
+            continue
+        m = truth[i][1]
+        c_, s_ = math.cos(m[g["psi"]]), math.sin(m[g["psi"]])
+        tx = m[g["x"]] + c_ * r[e["e1"]] - s_ * r[e["e2"]]
+        ty = m[g["y"]] + s_ * r[e["e1"]] + c_ * r[e["e2"]]
+        off_path += abs(math.hypot(tx, ty) - radius) > 1e-6
     worst = max(math.hypot(r[e["x1_1"]], r[e["x1_2"]]) for r in rows)
-    print(f"phase 1: {ticks} ticks in {phase1_wall:.1f} s, worst |x1| {worst * 1e3:.1f} mm")
-    assert worst < 1.0, worst
+    print(f"phase 1: {ticks} ticks in {phase1_wall:.1f} s; {len(rows)} steps, worst |x1| "
+          f"{worst * 1e3:.1f} mm")
+    assert not_plant == 0 and off_path == 0, (not_plant, off_path, len(rows))
 
     # Warnings: present, throttled (at most one a second from the one call site, so far
     # fewer lines than rejected messages).
@@ -505,7 +524,7 @@ def test_controller_killed_mid_run_reloads_its_weights_and_tracks_again(launcher
 
     # Tracking: back near the uninterrupted run (offline, same instants) within a few seconds.
     end = new_te[-1][0]
-    log = run_closed_loop(sc, duration=end + 0.005)["log"]
+    log = run_closed_loop(sc, duration=end + 0.02)["log"]      # past the last instant
     f = {k: i for i, k in enumerate(LOG_FIELDS)}
     nominal = {round(r[f["t"]], 6): math.hypot(r[f["x1_1"]], r[f["x1_2"]]) for r in log}
     cp = _control_point_errors(new_te)
