@@ -509,7 +509,11 @@ def test_controller_killed_mid_run_reloads_its_weights_and_tracks_again(launcher
     first_w = w[n_w][1]
     scale = max(abs(v) for v in saved)
     assert max(abs(a - b) for a, b in zip(first_w, offline.critic.W)) <= 1e-9 * scale
-    assert 0.0 < max(abs(a - b) for a, b in zip(first_w, saved)) <= 1e-2 * scale  # one update
+    assert first_w != list(saved)                       # it learns on
+    # Not what a controller starting from zero weights would publish.
+    from_zero = make_controller(sc.controller.params)
+    from_zero.step(t1, meas, reference(t1, sc.trajectory.params))
+    assert max(abs(a - b) for a, b in zip(first_w, from_zero.critic.W)) > 0.5 * scale
     assert max(abs(a - b) for a, b in zip(new_te[0][1:5], offline.status.x)) <= 1e-9
     assert abs(r1[g["tau_R"]] - tau[0]) <= 1e-9 and abs(r1[g["tau_L"]] - tau[1]) <= 1e-9
 

@@ -200,11 +200,13 @@ def test_real_time_mode_and_controller_zero_torque_when_the_plant_stops(launcher
     bad_pub = probe.node.create_publisher(Float64MultiArray, "/wheel_effort_controller/commands",
                                           10)
     assert probe.spin_until(lambda: bad_pub.get_subscription_count() > 0, START_TIMEOUT)
-    for data in ([1.0, 2.0, 3.0], [float("nan"), 0.0]):
-        bad_pub.publish(Float64MultiArray(data=data))
+    # Best effort: a sample sent before the plant's reader has matched this writer is lost
+    # (seen under load), so send them again until the plant reports the rejection.
     deadline = time.monotonic() + 10.0
     while time.monotonic() < deadline and "rejected command" not in plant.stderr():
-        probe.spin_for(0.1)
+        for data in ([1.0, 2.0, 3.0], [float("nan"), 0.0]):
+            bad_pub.publish(Float64MultiArray(data=data))
+        probe.spin_for(0.2)
     assert "rejected command" in plant.stderr() and "expected 2 efforts" in plant.stderr()
     assert plant.stop(signal.SIGTERM) == 0, plant.stderr()
     t0 = time.monotonic()
