@@ -21,7 +21,7 @@ import sys
 import numpy as np
 import pytest
 
-from nodes_harness import Launcher, Probe, Proc, private_domain
+from nodes_harness import Proc, params as _params
 
 pytestmark = pytest.mark.integration
 
@@ -36,41 +36,6 @@ RECOVER_S = 10.0        # time after the state returned by which tracking is bac
 START_TIMEOUT = 30.0
 WALL = ["-p", "use_sim_time:=false"]
 RELAYED = ["-r", "odom:=relayed/odom", "-r", "joint_states:=relayed/joint_states"]
-
-
-@pytest.fixture
-def domain():
-    return private_domain()
-
-
-@pytest.fixture
-def launcher(install_prefix, tmp_path, domain):
-    launcher = Launcher(install_prefix, tmp_path, domain)
-    yield launcher
-    launcher.close()
-
-
-@pytest.fixture
-def probe(not_available, domain):
-    try:
-        import rclpy  # noqa: F401
-        from std_msgs.msg import Float64MultiArray  # noqa: F401
-    except ImportError as exc:
-        not_available(f"rclpy / messages not importable ({exc})")
-    p = Probe(domain=domain)
-    yield p
-    p.close()
-
-
-@pytest.fixture
-def config_file(install_prefix):
-    path = install_prefix / "share" / "wmr_adp_control" / "config" / "wmr.yaml"
-    assert path.is_file(), path
-    return path
-
-
-def _params(cfg):
-    return ["--ros-args", "--params-file", str(cfg)]
 
 
 def _control_point_error(row) -> float:
