@@ -323,3 +323,25 @@ def test_clock_rule():
     assert "negative" in ra.clock_problem(Time(sec=-1, nanosec=999_999_999))
     assert "nanosec" in ra.clock_problem(Time(sec=1, nanosec=1_000_000_000))
     assert ra.stamp_to_ns(Time(sec=2 ** 31 - 1, nanosec=999_999_999)) == ra.MAX_STAMP_NS
+
+
+@pytest.mark.parametrize("stamp_ns", [0, 10_000_000, 2**62])
+def test_command_stamp_round_trip_and_refill(stamp_ns):
+    from wmr_adp_control.interfaces import COMMAND_FIELDS
+
+    msg = ra.command_msg((1.0, -2.0), stamp_ns=stamp_ns)
+    assert ra.command_stamp(msg) == stamp_ns
+    assert ra.array_fields(msg) == COMMAND_FIELDS                  # the fields still read
+    assert ra.command_from_msg(msg, 40.0) == ((1.0, -2.0), False)
+    again = ra.command_msg((0.0, 0.0), msg, stamp_ns + 5)          # refilled in place
+    assert again is msg and ra.command_stamp(msg) == stamp_ns + 5
+    assert ra.command_stamp(ra.command_msg((0.0, 0.0), msg)) is None   # mark removed
+
+
+def test_unmarked_or_unreadable_command_stamp_is_none():
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    assert ra.command_stamp(Float64MultiArray(data=[1.0, 2.0])) is None
+    msg = ra.command_msg((1.0, 2.0))
+    msg.layout.dim.append(MultiArrayDimension(label=ra.COMMAND_STAMP_LABEL + "x", size=1))
+    assert ra.command_stamp(msg) is None

@@ -8,8 +8,9 @@ Lockstep (``lockstep: true``): one step per state stamp, as soon as odom,
 joint_states and a reference with that exact stamp are all in; the command is
 published at once and no stamp is ever answered twice (the plant takes the
 first command after each state as that step's). A missing input is waited for,
-unless it is older than ``state_timeout_s`` in sim time (the stamps), in which
-case that step is answered with zero torque. Staleness never depends on wall
+unless the newest one of its topic is older than ``state_timeout_s`` in sim time
+(the stamps), in which case that step is answered with zero torque; one that
+never came in this run is waited for (the plant's lockstep timeout paces it). Staleness never depends on wall
 time while the plant runs, so lockstep runs stay deterministic. If the plant
 disappears (no odom publisher) for ``state_timeout_s`` of wall time, one zero
 torque command is published. A state stamped before the last step is a new run
@@ -127,7 +128,6 @@ class ControllerNode(Node):
         self._js: Dict[int, Tuple[float, float]] = {}
         self._refs: Dict[int, Reference] = {}
         self._newest = {"joint_states": None, "reference": None}
-        self._first_ns: Optional[int] = None
         self._last_step_ns = -1
         self._last_odom_wall: Optional[float] = None
         # real-time latest values: (stamp ns, value)
@@ -297,8 +297,6 @@ class ControllerNode(Node):
         self._plant_gone = False
         if ns < self._last_step_ns:
             self._restart(ns)
-        if self._first_ns is None:
-            self._first_ns = ns
         self._odom[ns] = pt
         _prune(self._odom)
         self._try_step(ns)
@@ -360,16 +358,18 @@ class ControllerNode(Node):
                 del buf[k]
         self._newest = {"joint_states": max(self._js, default=None),
                         "reference": max(self._refs, default=None)}
-        self._first_ns = None
         self._last_step_ns = -1
         self.ctrl.restart()
 
     def _age_ns(self, key: str, ns: int) -> int:
-        """Sim-time age at stamp ``ns`` of the newest ``key`` input (since the first state if
-        none came yet)."""
+        """Sim-time age at stamp ``ns`` of the newest ``key`` input; 0 while none came in
+        this run. An input never received is waited for, not answered with zero torque:
+        zero-torque answers would let the plant run ahead at full speed while, say, a
+        restarted controller still discovers the trajectory (measured: 3.9 s of sim time
+        without control, the robot 12 m off); waiting leaves the pace to the plant's
+        lockstep timeout and its command timeout (held command, then zero torque)."""
         newest = self._newest[key]
-        ref = self._first_ns if newest is None else newest
-        return max(0, ns - ref) if ref is not None else 0
+        return max(0, ns - newest) if newest is not None else 0
 
     def _try_step(self, ns: int) -> None:
         if ns <= self._last_step_ns:
@@ -388,7 +388,7 @@ class ControllerNode(Node):
                  if v is None and self._age_ns(k, ns) > self._timeout_ns]
         if stale:   # answer this step with zero torque: deterministic (stamp based)
             self._zero(f"no {' or '.join(stale)} for more than {self.cfg.state_timeout_s} s "
-                       f"at t = {ns * 1e-9:.3f} s")
+                       f"at t = {ns * 1e-9:.3f} s", ns)
             self._last_step_ns = ns
             _prune(self._odom, ns), _prune(self._js, ns), _prune(self._refs, ns)
 
@@ -435,13 +435,22 @@ class ControllerNode(Node):
         self._step(o_ns, ra.measurement_from(pt, w), ref, (o_ns - self._start_ns) * 1e-9)
 
     # -- output ---------------------------------------------------------------------------------
-    def _zero(self, reason: str) -> None:
+    def _answers(self, stamp_ns: Optional[int]) -> Optional[int]:
+        """The stamp a lockstep command carries (the plant refuses late ones); none in real
+        time, where commands are not tied to a state."""
+        return stamp_ns if self.cfg.lockstep else None
+
+    def _zero(self, reason: str, stamp_ns: Optional[int] = None) -> None:
+        """Publish zero torque; in lockstep ``stamp_ns`` is the step answered (default: the
+        last one, which a restarted plant does not take for its first step)."""
         if not self._stale:
             self._stale = True
             self.stale_events += 1
         self._stale_reason = reason
         self.stale_steps += 1
-        self._cmd_msg = ra.command_msg((0.0, 0.0), self._cmd_msg)
+        if stamp_ns is None:
+            stamp_ns = max(self._last_step_ns, 0)
+        self._cmd_msg = ra.command_msg((0.0, 0.0), self._cmd_msg, self._answers(stamp_ns))
         self._cmd_pub.publish(self._cmd_msg)
         self.get_logger().warn(f"zero torque: {reason}", throttle_duration_sec=1.0)
 
@@ -451,7 +460,7 @@ class ControllerNode(Node):
             self.ctrl.reset()     # observer restarts from the new data: no spike
             self.get_logger().info("state and reference back: control resumed")
         tau = self.ctrl.step(t, meas, ref)
-        self._cmd_msg = ra.command_msg(tau, self._cmd_msg)
+        self._cmd_msg = ra.command_msg(tau, self._cmd_msg, self._answers(stamp_ns))
         self._cmd_pub.publish(self._cmd_msg)
         st = self.ctrl.status
         self.steps += 1

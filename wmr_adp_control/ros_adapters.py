@@ -34,7 +34,8 @@ from wmr_adp_control.trajectories import Reference
 
 __all__ = ["Rejected", "REFERENCE_JOINT", "stamp_to_ns", "ns_to_stamp", "seconds_to_ns",
            "stamp_to_seconds", "yaw_to_quaternion", "quaternion_to_yaw", "labelled_array",
-           "array_fields", "array_as_dict", "command_msg", "command_from_msg", "odometry_msg",
+           "array_fields", "array_as_dict", "command_msg", "command_from_msg", "command_stamp",
+           "COMMAND_STAMP_LABEL", "odometry_msg",
            "pose_twist_from_odometry", "joint_state_msg", "wheels_from_joint_state",
            "measurement_from", "reference_msg", "reference_from_msg", "path_msg",
            "ground_truth_values", "ground_truth_msg", "tracking_error_msg",
@@ -197,10 +198,39 @@ def array_as_dict(msg: Float64MultiArray) -> Dict[str, float]:
 
 # -- wheel effort command (std_msgs/Float64MultiArray [tau_R, tau_L]) ------------------------
 
-def command_msg(tau: Sequence[float], out: Optional[Float64MultiArray] = None
-                ) -> Float64MultiArray:
-    """The command of a JointGroupEffortController: ``[tau_R, tau_L]`` [N m], labelled."""
-    return labelled_array(COMMAND_FIELDS, tau, out)
+# Second layout dimension of a lockstep command: ``for_stamp_ns=<ns>``, the stamp of the
+# state it answers (size 1, so the layout still describes the 2 values). ros2_control
+# ignores the layout; the lockstep plant uses it to refuse a late command for an earlier
+# step, which it would otherwise take as the current step's (commands carry no header).
+COMMAND_STAMP_LABEL = "for_stamp_ns="
+
+
+def command_msg(tau: Sequence[float], out: Optional[Float64MultiArray] = None,
+                stamp_ns: Optional[int] = None) -> Float64MultiArray:
+    """The command of a JointGroupEffortController: ``[tau_R, tau_L]`` [N m], labelled;
+    with ``stamp_ns``, also the stamp of the state it answers (lockstep)."""
+    msg = labelled_array(COMMAND_FIELDS, tau, out)
+    dims = msg.layout.dim
+    if stamp_ns is None:
+        if len(dims) > 1:
+            del dims[1:]
+    elif len(dims) > 1:
+        dims[1].label = f"{COMMAND_STAMP_LABEL}{stamp_ns}"
+    else:
+        dims.append(MultiArrayDimension(label=f"{COMMAND_STAMP_LABEL}{stamp_ns}", size=1,
+                                        stride=1))
+    return msg
+
+
+def command_stamp(msg: Float64MultiArray) -> Optional[int]:
+    """The stamp [ns] of the state a command answers, or None (no or unreadable mark)."""
+    dims = msg.layout.dim
+    if len(dims) < 2 or not dims[1].label.startswith(COMMAND_STAMP_LABEL):
+        return None
+    try:
+        return int(dims[1].label[len(COMMAND_STAMP_LABEL):])
+    except ValueError:
+        return None
 
 
 def command_from_msg(msg: Float64MultiArray, max_effort: Optional[float] = None

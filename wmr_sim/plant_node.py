@@ -13,7 +13,9 @@ the state of step k arms a wall-clock timeout; the command callback (or the
 timeout) integrates one ``control_period_s`` with the torque held and
 publishes step k+1. This reproduces ``closed_loop.run_closed_loop`` step by
 step. Step 0 is re-published every 0.1 s until its command arrives, so the
-start does not depend on discovery order. Real-time mode integrates the elapsed
+start does not depend on discovery order. A command marked with the stamp of
+another step (``ros_adapters.command_stamp``: the answer to a step that already
+timed out) is ignored and counted; unmarked commands are taken as they come. Real-time mode integrates the elapsed
 wall time at ``publish_rate_hz``.
 """
 from __future__ import annotations
@@ -73,6 +75,7 @@ class PlantNode(Node):
         self.clamped = 0
         self.timeouts = 0
         self.unsolicited = 0
+        self.late = 0
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._odom_msg = self._js_msg = self._gt_msg = None
         self._clock_msg = ClockMsg()
@@ -133,7 +136,8 @@ class PlantNode(Node):
             "mode": "lockstep" if cfg.lockstep else "real time", "t": f"{self._t:.3f}",
             "steps": self._k, "rejected_commands": self.rejected,
             "clamped_commands": self.clamped, "lockstep_timeouts": self.timeouts,
-            "unsolicited_commands": self.unsolicited, "halted": self._halted,
+            "unsolicited_commands": self.unsolicited, "late_commands": self.late,
+            "halted": self._halted,
             "tau": f"{self._tau[0]:.4g}, {self._tau[1]:.4g}",
         }
         status = DiagnosticStatus(level=level, name=f"{self.get_name()}: simulated robot",
@@ -191,6 +195,15 @@ class PlantNode(Node):
             self.unsolicited += 1
             self.get_logger().warn(f"lockstep: ignored a command that arrived between steps "
                                    f"({self.unsolicited} so far)", throttle_duration_sec=1.0)
+            return
+        answers = ra.command_stamp(msg)
+        if answers is not None and answers != ra.seconds_to_ns(self._t):
+            # The answer to an earlier step that came after that step timed out: taking it
+            # would apply every command from here on one step late.
+            self.late += 1
+            self.get_logger().warn(f"lockstep: ignored a late command for t = {answers * 1e-9:.3f}"
+                                   f" s while waiting on t = {self._t:.3f} s ({self.late} so far)",
+                                   throttle_duration_sec=1.0)
             return
         self._cmd = tau
         self._cmd_time = self._t
