@@ -40,17 +40,22 @@ def frozen_model(omega):
     return mt, A, Bm, N
 
 
-def run(ld, omega, control, ramp=np.zeros(2), T=2.0):
-    """Observer on the exactly integrated x-system; returns times and d - d_hat."""
+def augmented_model(omega):
+    """``(model terms, N, LQR gain F, one-period transition Phi)`` of the augmented system
+    z = [x (4), d (2), c (2), tau (2)]: x' = A x + Bm tau + [0; d], d' = c, c' = 0, tau' = 0."""
     mt, A, Bm, N = frozen_model(omega)
     F = Bm.T @ solve_continuous_are(A, Bm, np.eye(4), np.eye(2))
-    # z = [x (4), d (2), c (2), tau (2)]: x' = A x + Bm tau + [0; d], d' = c, c' = 0, tau' = 0
     M = np.zeros((10, 10))
     M[:4, :4] = A
     M[2:4, 4:6] = np.eye(2)
     M[4:6, 6:8] = np.eye(2)
     M[:4, 8:10] = Bm
-    Phi = expm(M * DT)
+    return mt, N, F, expm(M * DT)
+
+
+def run(ld, omega, control, ramp=np.zeros(2), T=2.0):
+    """Observer on the exactly integrated x-system; returns times and d - d_hat."""
+    mt, N, F, Phi = augmented_model(omega)
     obs = DisturbanceObserver(ld, TP.lam)
     z = np.concatenate([np.zeros(4), D0, ramp, np.zeros(2)])
     ts, errs = [], []
@@ -172,14 +177,7 @@ def run_lossy(ld, control, lost, ramp=np.zeros(2), T=3.0, use_times=True):
     controller holds its last torque over them (controller_node in real time) and the
     next state arrives after two or more periods. ``use_times`` False differences over the
     nominal period anyway (what the observer did before it took the states' times)."""
-    mt, A, Bm, N = frozen_model(0.25)
-    F = Bm.T @ solve_continuous_are(A, Bm, np.eye(4), np.eye(2))
-    M = np.zeros((10, 10))
-    M[:4, :4] = A
-    M[2:4, 4:6] = np.eye(2)
-    M[4:6, 6:8] = np.eye(2)
-    M[:4, 8:10] = Bm
-    Phi = expm(M * DT)
+    mt, N, F, Phi = augmented_model(0.25)
     obs = DisturbanceObserver(ld, TP.lam)
     z = np.concatenate([np.zeros(4), D0, ramp, np.zeros(2)])
     tau = np.zeros(2)

@@ -56,7 +56,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import pytest
 
-from nodes_harness import Launcher, Probe, Proc, private_domain
+from nodes_harness import Proc
 
 pytestmark = [pytest.mark.integration, pytest.mark.soak]
 
@@ -254,30 +254,6 @@ def _progress(s: Sample, prev: Optional[Sample], t_end: float) -> None:
     rss = " ".join(f"{n} {s.rss[n] / MiB:.1f}" for n in NODES)
     print(f"soak: t = {s.t_sim:7.1f} / {t_end:.0f} s sim | {rtf:4.1f}x real time | "
           f"RSS MiB {rss}", file=sys.stderr, flush=True)
-
-
-@pytest.fixture
-def domain() -> int:
-    return private_domain()
-
-
-@pytest.fixture
-def launcher(install_prefix, tmp_path, domain):
-    launcher = Launcher(install_prefix, tmp_path, domain)
-    yield launcher
-    launcher.close()
-
-
-@pytest.fixture
-def probe(not_available, domain):
-    try:
-        import rclpy  # noqa: F401
-        from std_msgs.msg import Float64MultiArray  # noqa: F401
-    except ImportError as exc:
-        not_available(f"rclpy / messages not importable ({exc})")
-    p = Probe(name="wmr_soak_probe", domain=domain)
-    yield p
-    p.close()
 
 
 def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_path,
