@@ -51,7 +51,8 @@ def _inputs(ns, x=0.0, ref_x=0.0):
 
 
 def test_real_time_steps_once_per_state_sample_and_applies_the_stamp_rule(make_controller_node):
-    node = make_controller_node("lockstep:=false", "use_sim_time:=false")
+    # state_timeout_s 1.5 s: the steps below stay fresh however slowly this process runs.
+    node = make_controller_node("lockstep:=false", "use_sim_time:=false", "state_timeout_s:=1.5")
     try:
         now = node.get_clock().now().nanoseconds
         odom, js, ref = _inputs(now - S // 100)
@@ -70,7 +71,7 @@ def test_real_time_steps_once_per_state_sample_and_applies_the_stamp_rule(make_c
 
         # Stamp rule: going back while the newest is current, or ahead of the clock.
         back, _, _ = _inputs(now - 2 * S, x=10.0)
-        ahead, _, _ = _inputs(node.get_clock().now().nanoseconds + S, x=10.0)
+        ahead, _, _ = _inputs(node.get_clock().now().nanoseconds + 3 * S, x=10.0)
         node._on_odom(back), node._on_odom(ahead)
         assert node.rejected["odom"] == 2 and node._latest["odom"][0] == now
         _, js_back, ref_back = _inputs(now - 2 * S)

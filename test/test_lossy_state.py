@@ -4,10 +4,12 @@ The plant, trajectory and controller run in real time as separate processes; bet
 plant and the controller sits ``state_relay.py``, which drops 20 % of the odom and joint_states
 messages (seeded), delays the rest by 20 ms, and can stop forwarding altogether.
 
-The controller's rule (controller_node, real time): each control tick steps with the newest
-state and reference; a tick at which the newest state's stamp is older than
-``state_timeout_s`` publishes zero torque instead, and the first tick with fresh data again
-restarts the observer (``controller.reset()``) and resumes.
+The controller's rule (controller_node, real time): a control tick with a new state steps
+with it and the newest reference, a tick without one re-sends the last command; a tick at
+which the newest state's stamp is older than ``state_timeout_s`` publishes zero torque
+instead, and the first tick with fresh data again restarts the observer
+(``controller.reset()``) and resumes. (Stepping once per state is unit-tested in
+test_controller_node.py; here the held run before the zero is its consequence.)
 
 Assertions count control ticks and compare tracking errors; none is on wall-clock time.
 """

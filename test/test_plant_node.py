@@ -50,3 +50,10 @@ def test_a_late_answer_is_not_taken_for_the_next_step(plant):
     assert plant._k == 3 and plant._tau == (3.0, 3.0)
     plant._on_command(_command((4.0, 4.0)))             # unmarked: taken as it comes
     assert plant._k == 4 and plant._tau == (4.0, 4.0) and plant.late == 1
+    plant._on_command(_command((5.0, 5.0), -1))         # answers no step (plant gone zero)
+    assert plant._k == 4 and plant.late == 2
+    huge = _command((6.0, 6.0))
+    from std_msgs.msg import MultiArrayDimension
+    huge.layout.dim.append(MultiArrayDimension(label="for_stamp_ns=" + "9" * 400, size=1))
+    plant._on_command(huge)                             # unreadable mark: as unmarked
+    assert plant._k == 5 and plant._tau == (6.0, 6.0)

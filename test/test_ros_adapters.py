@@ -325,7 +325,7 @@ def test_clock_rule():
     assert ra.stamp_to_ns(Time(sec=2 ** 31 - 1, nanosec=999_999_999)) == ra.MAX_STAMP_NS
 
 
-@pytest.mark.parametrize("stamp_ns", [0, 10_000_000, 2**62])
+@pytest.mark.parametrize("stamp_ns", [0, 10_000_000, ra.MAX_STAMP_NS - 5])
 def test_command_stamp_round_trip_and_refill(stamp_ns):
     from wmr_adp_control.interfaces import COMMAND_FIELDS
 
@@ -342,6 +342,8 @@ def test_unmarked_or_unreadable_command_stamp_is_none():
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
     assert ra.command_stamp(Float64MultiArray(data=[1.0, 2.0])) is None
-    msg = ra.command_msg((1.0, 2.0))
-    msg.layout.dim.append(MultiArrayDimension(label=ra.COMMAND_STAMP_LABEL + "x", size=1))
-    assert ra.command_stamp(msg) is None
+    for mark in ("x", "9" * 400, str(ra.MAX_STAMP_NS + 1), "1.5", ""):
+        msg = ra.command_msg((1.0, 2.0))
+        msg.layout.dim.append(MultiArrayDimension(label=ra.COMMAND_STAMP_LABEL + mark, size=1))
+        assert ra.command_stamp(msg) is None, mark
+    assert ra.command_stamp(ra.command_msg((1.0, 2.0), stamp_ns=-1)) == -1   # answers no step

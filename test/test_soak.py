@@ -286,9 +286,11 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
     diag: Dict[str, str] = {}
 
     def on_diag(msg) -> None:
-        if msg.status:
-            diag.clear()
-            diag.update({kv.key: kv.value for kv in msg.status[0].values})
+        # The plant and the trajectory publish /diagnostics too: the controller's only.
+        for status in msg.status:
+            if status.name.split(":")[0] == "controller":
+                diag.clear()
+                diag.update({kv.key: kv.value for kv in status.values})
 
     diag_sub = probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
 

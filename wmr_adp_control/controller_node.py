@@ -440,16 +440,15 @@ class ControllerNode(Node):
         time, where commands are not tied to a state."""
         return stamp_ns if self.cfg.lockstep else None
 
-    def _zero(self, reason: str, stamp_ns: Optional[int] = None) -> None:
-        """Publish zero torque; in lockstep ``stamp_ns`` is the step answered (default: the
-        last one, which a restarted plant does not take for its first step)."""
+    def _zero(self, reason: str, stamp_ns: int = -1) -> None:
+        """Publish zero torque; in lockstep ``stamp_ns`` is the step answered. The default,
+        -1, answers no step: the plant-gone command must not be taken by a restarted plant
+        for its step 0."""
         if not self._stale:
             self._stale = True
             self.stale_events += 1
         self._stale_reason = reason
         self.stale_steps += 1
-        if stamp_ns is None:
-            stamp_ns = max(self._last_step_ns, 0)
         self._cmd_msg = ra.command_msg((0.0, 0.0), self._cmd_msg, self._answers(stamp_ns))
         self._cmd_pub.publish(self._cmd_msg)
         self.get_logger().warn(f"zero torque: {reason}", throttle_duration_sec=1.0)

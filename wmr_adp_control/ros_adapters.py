@@ -223,14 +223,19 @@ def command_msg(tau: Sequence[float], out: Optional[Float64MultiArray] = None,
 
 
 def command_stamp(msg: Float64MultiArray) -> Optional[int]:
-    """The stamp [ns] of the state a command answers, or None (no or unreadable mark)."""
+    """The stamp [ns] of the state a command answers, or None (no mark, or one that is not
+    an integer of at most MAX_STAMP_NS in magnitude). A negative mark answers no step."""
     dims = msg.layout.dim
     if len(dims) < 2 or not dims[1].label.startswith(COMMAND_STAMP_LABEL):
         return None
+    text = dims[1].label[len(COMMAND_STAMP_LABEL):]
+    if len(text) > 20:          # int() of a long digit string is slow; no stamp is that long
+        return None
     try:
-        return int(dims[1].label[len(COMMAND_STAMP_LABEL):])
+        value = int(text)
     except ValueError:
         return None
+    return value if abs(value) <= MAX_STAMP_NS else None
 
 
 def command_from_msg(msg: Float64MultiArray, max_effort: Optional[float] = None

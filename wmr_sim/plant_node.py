@@ -201,7 +201,7 @@ class PlantNode(Node):
             # The answer to an earlier step that came after that step timed out: taking it
             # would apply every command from here on one step late.
             self.late += 1
-            self.get_logger().warn(f"lockstep: ignored a late command for t = {answers * 1e-9:.3f}"
+            self.get_logger().warn(f"lockstep: ignored a late command for t = {answers / 1e9:.3f}"
                                    f" s while waiting on t = {self._t:.3f} s ({self.late} so far)",
                                    throttle_duration_sec=1.0)
             return
