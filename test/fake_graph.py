@@ -38,13 +38,10 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint  # noqa: E402
 
 from wmr_adp_control import interfaces as itf  # noqa: E402
-from wmr_adp_control.closed_loop import measure  # noqa: E402
+from wmr_adp_control.closed_loop import closed_loop_steps  # noqa: E402
 from wmr_adp_control.config import load_scenario  # noqa: E402
 from wmr_adp_control.controllers import make_controller, wrap_angle  # noqa: E402
-from wmr_adp_control.tracking import lumped_disturbance  # noqa: E402
 from wmr_adp_control.trajectories import reference  # noqa: E402
-from wmr_sim.integrator import rk4_step  # noqa: E402
-from wmr_sim.model import evaluate  # noqa: E402
 
 
 def stamp(t: float) -> Time:
@@ -89,14 +86,9 @@ def build_frames(sc, duration: float, ground_truth: bool = True):
     """
     cp = sc.controller.params
     ctrl = make_controller(cp)
-    plant = sc.plant.params
     dt = 1.0 / cp.rate_hz
     steps = int(round(duration / dt))
-    sub = sc.plant.substeps(dt)
-    h = dt / sub
-    state = sc.plant.initial_state()
     tp = sc.trajectory.params
-    track = cp.tracking
 
     path = Path()
     path.header.frame_id = "odom"
@@ -114,28 +106,26 @@ def build_frames(sc, duration: float, ground_truth: bool = True):
     log = {k: np.empty(steps) for k in ("t", "cpe", "pe", "he", "tau_R", "tau_L", "d1", "d2",
                                         "dh1", "dh2")}
     W = np.empty((steps, 10))
-    tau = (0.0, 0.0)
-    for k in range(steps):
-        t = k * dt
+    for step in closed_loop_steps(sc, ctrl, duration):
+        k, t, state, ref, tau, ev = step.k, step.t, step.state, step.ref, step.tau, step.ev
         st_ = stamp(t)
         out = [("clock", Clock(clock=st_))]
         frames.append(out)
-        ref = reference(t, tp)
-        ev = evaluate(t, state, tau, plant)
-        meas = measure(t, state, ev)
 
         od = Odometry()
         od.header.stamp, od.header.frame_id, od.child_frame_id = st_, "odom", "base_link"
         od.pose.pose.position.x, od.pose.pose.position.y = state[0], state[1]
         (od.pose.pose.orientation.x, od.pose.pose.orientation.y, od.pose.pose.orientation.z,
          od.pose.pose.orientation.w) = quat(state[2])
-        od.twist.twist.linear.x, od.twist.twist.linear.y = ev.chi, ev.eta_dot
-        od.twist.twist.angular.z = ev.omega
+        meas = step.meas      # the twist the plant reports at t (under the torque then held)
+        od.twist.twist.linear.x, od.twist.twist.linear.y = meas.chi, meas.eta_dot
+        od.twist.twist.angular.z = meas.omega
         out.append(("odom", od))
         js = JointState()
         js.header.stamp = st_
         js.name = ["right_wheel_joint", "left_wheel_joint"]
-        js.position, js.velocity, js.effort = [state[3], state[4]], [state[5], state[6]], list(tau)
+        js.position, js.velocity, js.effort = ([state[3], state[4]], [state[5], state[6]],
+                                               list(step.tau_prev))
         out.append(("joint_states", js))
 
         tr = MultiDOFJointTrajectory()
@@ -151,10 +141,6 @@ def build_frames(sc, duration: float, ground_truth: bool = True):
         tr.points = [pt]
         out.append(("reference", tr))
 
-        tau = ctrl.step(t, meas, ref)
-        ev = evaluate(t, state, tau, plant)
-        d_true = lumped_disturbance(meas.x, meas.y, meas.psi, ev.chi, ev.eta_dot, ev.omega,
-                                    ev.chi_dot, ev.eta_ddot, ev.omega_dot, tau, ref, track)
         s = ctrl.status
         x = s.x
         pe = math.hypot(ref.x - state[0], ref.y - state[1])
@@ -179,11 +165,9 @@ def build_frames(sc, duration: float, ground_truth: bool = True):
 
         log["t"][k], log["cpe"][k], log["pe"][k], log["he"][k] = t, math.hypot(x[0], x[1]), pe, he
         log["tau_R"][k], log["tau_L"][k] = tau
-        log["d1"][k], log["d2"][k] = d_true
+        log["d1"][k], log["d2"][k] = step.d_true
         log["dh1"][k], log["dh2"][k] = s.d_hat
         W[k] = ctrl.critic.W
-        for i in range(sub):
-            state = rk4_step(t + i * h, state, tau, h, plant)
 
     log["W"] = W
     return path, frames, log

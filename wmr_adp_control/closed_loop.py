@@ -10,18 +10,18 @@ from __future__ import annotations
 import math
 import sys
 import time
-from typing import Callable, Dict, Optional
+from typing import Callable, Dict, Iterator, NamedTuple, Optional, Tuple
 
 import numpy as np
 
 from wmr_adp_control.config import Scenario
 from wmr_adp_control.controllers import Measurement, make_controller, wrap_angle
 from wmr_adp_control.tracking import lumped_disturbance
-from wmr_adp_control.trajectories import reference
+from wmr_adp_control.trajectories import Reference, reference
 from wmr_sim.integrator import rk4_step
 from wmr_sim.model import evaluate
 
-__all__ = ["run_closed_loop", "measure", "LOG_FIELDS"]
+__all__ = ["run_closed_loop", "closed_loop_steps", "LoopStep", "measure", "LOG_FIELDS"]
 
 # Columns of the run log (one row per control step); 'W' is 10 columns.
 LOG_FIELDS = ("t", "x", "y", "psi", "ref_x", "ref_y", "ref_theta", "x1_1", "x1_2", "x2_1", "x2_2",
@@ -33,6 +33,60 @@ LOG_FIELDS = ("t", "x", "y", "psi", "ref_x", "ref_y", "ref_theta", "x1_1", "x1_2
 def measure(t: float, state, ev) -> Measurement:
     """What a fused odometry and the wheel encoders report for the plant state."""
     return Measurement(state[0], state[1], state[2], ev.chi, ev.eta_dot, ev.omega, state[5], state[6])
+
+
+class LoopStep(NamedTuple):
+    """One control step of the closed loop, as the graph would publish it."""
+
+    k: int
+    t: float                     # [s]
+    state: Tuple[float, ...]     # plant state at t (before the step's integration)
+    ref: Reference
+    meas: Measurement
+    tau_prev: Tuple[float, float]  # torque applied over the period that ended at t [N m]
+    tau: Tuple[float, float]     # the controller's torque at t, held until t + dt [N m]
+    ev: object                   # wmr_sim.model.evaluate at (t, state, tau): true rates
+    d_true: Tuple[float, float]  # true lumped disturbance under tau
+
+
+def closed_loop_steps(sc: Scenario, ctrl, duration: Optional[float] = None
+                      ) -> Iterator[LoopStep]:
+    """The closed loop as a sequence of steps (the one loop of ``run_closed_loop`` and of
+    the test graph publisher). The plant integrates to ``t + dt`` when the next step is
+    asked for; the sequence ends early, with a message on stderr, when the plant state
+    goes non-finite."""
+    duration = sc.simulation.duration_s if duration is None else duration
+    cp = sc.controller.params
+    plant = sc.plant.params
+    dt = 1.0 / cp.rate_hz
+    steps = int(round(duration / dt))
+    sub = sc.plant.substeps(dt)
+    h = dt / sub
+    state = sc.plant.initial_state()
+    tp = sc.trajectory.params
+    track = cp.tracking
+    tau = (0.0, 0.0)
+    wants_truth = getattr(ctrl, "oracle", False)
+    for k in range(steps):
+        t = k * dt
+        ref = reference(t, tp)
+        ev = evaluate(t, state, tau, plant)
+        meas = measure(t, state, ev)
+        if wants_truth:   # the oracle: d at this state under the torque still applied
+            ctrl.true_disturbance = lumped_disturbance(
+                meas.x, meas.y, meas.psi, ev.chi, ev.eta_dot, ev.omega, ev.chi_dot, ev.eta_ddot,
+                ev.omega_dot, tau, ref, track)
+        tau_prev, tau = tau, ctrl.step(t, meas, ref)
+        # Evaluation only: the true accelerations under the torque just chosen.
+        ev = evaluate(t, state, tau, plant)
+        d_true = lumped_disturbance(meas.x, meas.y, meas.psi, ev.chi, ev.eta_dot, ev.omega,
+                                    ev.chi_dot, ev.eta_ddot, ev.omega_dot, tau, ref, track)
+        yield LoopStep(k, t, state, ref, meas, tau_prev, tau, ev, d_true)
+        for i in range(sub):
+            state = rk4_step(t + i * h, state, tau, h, plant)
+        if not all(math.isfinite(v) for v in state):
+            print(f"simulate: the plant state went non-finite at t = {t:.3f} s", file=sys.stderr)
+            return
 
 
 def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
@@ -56,50 +110,26 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
         ``'log'`` (n x len(LOG_FIELDS)), ``'weights'`` (n x 10), ``'fields'``.
     """
     duration = sc.simulation.duration_s if duration is None else duration
-    cp = sc.controller.params
-    ctrl = make_controller(cp) if controller is None else controller
-    plant = sc.plant.params
-    dt = 1.0 / cp.rate_hz
+    ctrl = make_controller(sc.controller.params) if controller is None else controller
+    dt = 1.0 / sc.controller.params.rate_hz
     steps = int(round(duration / dt))
-    sub = sc.plant.substeps(dt)
-    h = dt / sub
-    state = sc.plant.initial_state()
-    tp = sc.trajectory.params
-    track = cp.tracking
     log = np.empty((steps, len(LOG_FIELDS)))
     weights = np.empty((steps, 10))
-    tau = (0.0, 0.0)
-    wants_truth = getattr(ctrl, "oracle", False)
+    has_critic = hasattr(ctrl, "critic")
     wall0 = time.perf_counter()
     every = max(1, int(round(1.0 / dt)))
-    for k in range(steps):
-        t = k * dt
-        ref = reference(t, tp)
-        ev = evaluate(t, state, tau, plant)
-        meas = measure(t, state, ev)
-        if wants_truth:   # the oracle: d at this state under the torque still applied
-            ctrl.true_disturbance = lumped_disturbance(
-                meas.x, meas.y, meas.psi, ev.chi, ev.eta_dot, ev.omega, ev.chi_dot, ev.eta_ddot,
-                ev.omega_dot, tau, ref, track)
-        tau = ctrl.step(t, meas, ref)
-        # Evaluation only: the true accelerations under the torque just chosen.
-        ev = evaluate(t, state, tau, plant)
-        d_true = lumped_disturbance(meas.x, meas.y, meas.psi, ev.chi, ev.eta_dot, ev.omega,
-                                    ev.chi_dot, ev.eta_ddot, ev.omega_dot, tau, ref, track)
-        st = ctrl.status
+    n = 0
+    for s in closed_loop_steps(sc, ctrl, duration):
+        t, state, ref, tau, ev, st = s.t, s.state, s.ref, s.tau, s.ev, ctrl.status
         x = st.x
-        log[k] = (t, state[0], state[1], state[2], ref.x, ref.y, ref.theta, x[0], x[1], x[2], x[3],
-                  math.hypot(ref.x - state[0], ref.y - state[1]), wrap_angle(ref.theta - state[2]),
-                  tau[0], tau[1], st.d_hat[0], st.d_hat[1], d_true[0], d_true[1],
-                  ev.chi, ev.eta_dot, ev.omega, math.hypot(ref.vx, ref.vy), ref.omega,
-                  ev.delta_dot_R, ev.delta_dot_L, ev.tau_d_R, ev.tau_d_L, st.e1, st.e2)
-        weights[k] = ctrl.critic.W if hasattr(ctrl, "critic") else 0.0
-        for i in range(sub):
-            state = rk4_step(t + i * h, state, tau, h, plant)
-        if progress is not None and k % every == 0:
+        log[s.k] = (t, state[0], state[1], state[2], ref.x, ref.y, ref.theta, x[0], x[1], x[2],
+                    x[3], math.hypot(ref.x - state[0], ref.y - state[1]),
+                    wrap_angle(ref.theta - state[2]), tau[0], tau[1], st.d_hat[0], st.d_hat[1],
+                    s.d_true[0], s.d_true[1], ev.chi, ev.eta_dot, ev.omega,
+                    math.hypot(ref.vx, ref.vy), ref.omega, ev.delta_dot_R, ev.delta_dot_L,
+                    ev.tau_d_R, ev.tau_d_L, st.e1, st.e2)
+        weights[s.k] = ctrl.critic.W if has_critic else 0.0
+        n = s.k + 1
+        if progress is not None and s.k % every == 0:
             progress(t, time.perf_counter() - wall0)
-        if not all(math.isfinite(v) for v in state):
-            print(f"simulate: the plant state went non-finite at t = {t:.3f} s", file=sys.stderr)
-            log, weights = log[:k + 1], weights[:k + 1]
-            break
-    return {"log": log, "weights": weights, "fields": np.array(LOG_FIELDS)}
+    return {"log": log[:n], "weights": weights[:n], "fields": np.array(LOG_FIELDS)}
