@@ -76,6 +76,18 @@ def install_prefix():
             f'{os.environ.get("AMENT_PREFIX_PATH", "")!r}: {exc}); {hint}')
 
 
+@pytest.fixture(scope='session')
+def installed_exe(install_prefix):
+    """``installed_exe(name)``: the path of an installed executable (where ``ros2 run``
+    looks); a test fails when it is missing."""
+    def path(name):
+        exe = install_prefix / 'lib' / PACKAGE_NAME / name
+        if not exe.is_file():
+            pytest.fail(f'{exe} not installed')
+        return str(exe)
+    return path
+
+
 @pytest.fixture
 def private_ros_domain(monkeypatch):
     """A ROS domain of its own for one test's processes (1..100, where Fast DDS ports stay

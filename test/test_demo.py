@@ -28,11 +28,8 @@ def own_domain(private_ros_domain):
 
 
 @pytest.fixture
-def demo_exe(install_prefix):
-    exe = install_prefix / "lib" / "wmr_adp_control" / "demo"
-    if not exe.is_file():
-        pytest.fail(f"{exe} not installed")
-    return str(exe)
+def demo_exe(installed_exe):
+    return installed_exe("demo")
 
 
 def _nodes_installed(install_prefix):

@@ -82,11 +82,8 @@ def own_domain(private_ros_domain):
 
 
 @pytest.fixture
-def recorder_exe(install_prefix):
-    exe = install_prefix / "lib" / "wmr_adp_control" / "recorder"
-    if not exe.is_file():
-        pytest.fail(f"{exe} not installed")
-    return str(exe)
+def recorder_exe(installed_exe):
+    return installed_exe("recorder")
 
 
 def start_recorder(exe, out, *params, debug=False, sim_time=True):
