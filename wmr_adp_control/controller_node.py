@@ -282,16 +282,28 @@ class ControllerNode(Node):
         self._reject(topic, ra.Rejected(reason))
         return False
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _parse(self, topic: str, convert, msg, *args):
+        """``convert(msg, *args)``, or None when the adapter rejects the message (counted)."""
         try:
-            pt = ra.pose_twist_from_odometry(msg, self.cfg.odom_frame, self.cfg.base_frame)
+            return convert(msg, *args)
         except ra.Rejected as exc:
-            self._reject("odom", exc)
-            return
+            self._reject(topic, exc)
+            return None
+
+    def _kept_as_latest(self, topic: str, ns: int, value) -> bool:
+        """Real time: ``value`` becomes the latest of ``topic`` if the stamp rule allows, and
+        True (handled). Lockstep: False, the caller buffers it by stamp."""
+        if self.cfg.lockstep:
+            return False
+        if self._in_order(topic, ns):
+            self._latest[topic] = (ns, value)
+        return True
+
+    def _on_odom(self, msg: Odometry) -> None:
+        pt = self._parse("odom", ra.pose_twist_from_odometry, msg, self.cfg.odom_frame,
+                         self.cfg.base_frame)
         ns = ra.stamp_to_ns(msg.header.stamp)
-        if not self.cfg.lockstep:
-            if self._in_order("odom", ns):
-                self._latest["odom"] = (ns, pt)
+        if pt is None or self._kept_as_latest("odom", ns, pt):
             return
         self._last_odom_wall = time.monotonic()
         self._plant_gone = False
@@ -302,35 +314,21 @@ class ControllerNode(Node):
         self._try_step(ns)
 
     def _on_joint_states(self, msg: JointState) -> None:
-        try:
-            w = ra.wheels_from_joint_state(msg, WHEEL_JOINTS)
-        except ra.Rejected as exc:
-            self._reject("joint_states", exc)
-            return
-        ns = ra.stamp_to_ns(msg.header.stamp)
-        if not self.cfg.lockstep:
-            if self._in_order("joint_states", ns):
-                self._latest["joint_states"] = (ns, w)
-            return
-        self._js[ns] = w
-        self._newest_update("joint_states", ns)
-        _prune(self._js)
-        self._try_step(ns)
+        self._on_input("joint_states", msg, self._js, ra.wheels_from_joint_state, WHEEL_JOINTS)
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
-        try:
-            ref = ra.reference_from_msg(msg, self.cfg.odom_frame)
-        except ra.Rejected as exc:
-            self._reject("reference", exc)
-            return
+        self._on_input("reference", msg, self._refs, ra.reference_from_msg, self.cfg.odom_frame)
+
+    def _on_input(self, topic: str, msg, buf: Dict[int, object], convert, *args) -> None:
+        """joint_states and reference: parsed, then the latest (real time) or buffered by
+        stamp for the lockstep step of that stamp."""
+        value = self._parse(topic, convert, msg, *args)
         ns = ra.stamp_to_ns(msg.header.stamp)
-        if not self.cfg.lockstep:
-            if self._in_order("reference", ns):
-                self._latest["reference"] = (ns, ref)
+        if value is None or self._kept_as_latest(topic, ns, value):
             return
-        self._refs[ns] = ref
-        self._newest_update("reference", ns)
-        _prune(self._refs)
+        buf[ns] = value
+        self._newest_update(topic, ns)
+        _prune(buf)
         self._try_step(ns)
 
     def _newest_update(self, key: str, ns: int) -> None:
