@@ -19,6 +19,8 @@ from wmr_adp_control.controllers import (ControllerParams, DobAdpController, Mea
 from wmr_adp_control.critic import CriticParams, local_riccati_weights
 from wmr_adp_control.observer import DisturbanceObserver
 from wmr_adp_control.tracking import TrackingParams, model_terms
+
+from test_critic import sym_of  # weights -> symmetric P, the critic tests' oracle
 from wmr_adp_control.trajectories import TrajectoryParams, reference
 
 TRAJ = TrajectoryParams(kind='circle', speed=0.5, ramp_time_s=2.0)
@@ -81,12 +83,7 @@ def np_model(e, omega, tp):
 
 
 def np_policy(W, x, N, R):
-    P = np.zeros((4, 4))
-    k = 0
-    for i in range(4):
-        for j in range(i, 4):
-            P[i, j] = P[j, i] = W[k] if i == j else W[k] / 2
-            k += 1
+    P = sym_of(W)
     B = np.vstack([np.zeros((2, 2)), N])
     return -np.linalg.solve(np.array(R).reshape(2, 2), B.T @ P @ x)
 

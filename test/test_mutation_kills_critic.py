@@ -24,29 +24,7 @@ import pytest
 
 from wmr_adp_control.critic import Critic, CriticParams
 
-
-def basis(x):
-    return np.array([x[i] * x[j] for i in range(4) for j in range(i, 4)])
-
-
-def basis_jacobian(x):
-    x = np.asarray(x, float)
-    return np.column_stack([(basis(x + e) - basis(x - e)) / 2.0 for e in np.eye(4)])
-
-
-def sym_of(w):
-    P = np.zeros((4, 4))
-    k = 0
-    for i in range(4):
-        for j in range(i, 4):
-            P[i, j] = P[j, i] = w[k] if i == j else w[k] / 2
-            k += 1
-    return P
-
-
-def weights_of(M):
-    M = 0.5 * (M + M.T)
-    return np.array([M[i, j] if i == j else 2 * M[i, j] for i in range(4) for j in range(i, 4)])
+from test_critic import basis, basis_jacobian, sym_of, weights_of  # the same oracles
 
 
 def random_spd(rng, n):
