@@ -233,6 +233,18 @@ SCENARIOS = {
 }
 
 
+def _random_pose(rng, traj, tp):
+    """A random instant t in [0.5, 20] s of ``traj``, a look-ahead error e (e1 in [0.1, 0.5] m,
+    e2 in [-0.3, 0.3] m) and heading within 0.5 rad of the reference's: ``(t, ref, e, psi, px,
+    py)`` with (px, py) the position of M that gives e."""
+    t = rng.uniform(0.5, 20.0)
+    ref = reference(t, traj)
+    e = np.array([rng.uniform(0.1, 0.5), rng.uniform(-0.3, 0.3)])
+    psi = ref.theta + rng.uniform(-0.5, 0.5)
+    px, py = pose_for_error(e, psi, ref, tp.lookahead)
+    return t, ref, e, psi, px, py
+
+
 @pytest.mark.parametrize('name', list(SCENARIOS))
 def test_lumped_disturbance_is_what_the_nominal_model_misses(name):
     """d = x2_dot - (K (x2 - lambda x1) + N tau) with x2_dot by finite differences along the
@@ -241,11 +253,7 @@ def test_lumped_disturbance_is_what_the_nominal_model_misses(name):
     rng = np.random.default_rng(4)
     h = 1e-5
     for _ in range(20):
-        t = rng.uniform(0.5, 20.0)
-        ref = reference(t, CIRCLE)
-        e = np.array([rng.uniform(0.1, 0.5), rng.uniform(-0.3, 0.3)])
-        psi = ref.theta + rng.uniform(-0.5, 0.5)
-        px, py = pose_for_error(e, psi, ref, tp.lookahead)
+        t, ref, e, psi, px, py = _random_pose(rng, CIRCLE, tp)
         state = (px, py, psi, 0.0, 0.0, rng.uniform(0, 6), rng.uniform(0, 6))
         tau = tuple(rng.uniform(-3, 3, 2))
         ev = evaluate(t, state, tau, plant)
@@ -275,11 +283,7 @@ def test_lumped_disturbance_closed_form_without_slip():
     rng = np.random.default_rng(5)
     h = 1e-5
     for _ in range(20):
-        t = rng.uniform(0.5, 20.0)
-        ref = reference(t, EIGHT)
-        e = np.array([rng.uniform(0.1, 0.5), rng.uniform(-0.3, 0.3)])
-        psi = ref.theta + rng.uniform(-0.5, 0.5)
-        px, py = pose_for_error(e, psi, ref, tp.lookahead)
+        t, ref, e, psi, px, py = _random_pose(rng, EIGHT, tp)
         v = rng.uniform(0, 6, 2)
         state = (px, py, psi, 0.0, 0.0, v[0], v[1])
         tau = tuple(rng.uniform(-3, 3, 2))
