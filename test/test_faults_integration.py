@@ -410,17 +410,19 @@ def _rms(values):
     return math.sqrt(sum(v * v for v in values) / len(values))
 
 
-def _start_lockstep_graph(launcher, probe, config_file, weights_file):
+def _start_lockstep_graph(launcher, probe, config_file, weights_file, lockstep_timeout_s=0.2):
     """Plant and controller first, the trajectory once the probe is matched (so it sees every
     step live: Fast DDS may not deliver transient-local history to a reader matched late,
-    eProsima/Fast-DDS#3822; the loop cannot close before the first reference)."""
+    eProsima/Fast-DDS#3822; the loop cannot close before the first reference).
+    ``lockstep_timeout_s``: short to step on quickly without a controller; a run compared with
+    the offline simulator step for step wants it long (a timeout steps with a held command)."""
     from std_msgs.msg import Float64MultiArray
 
     streams = {}
     for key, topic in (("gt", "/plant/ground_truth"), ("te", "/controller/tracking_error"),
                        ("w", "/controller/critic_weights")):
         streams[key] = probe.subscribe(Float64MultiArray, topic, data, transient_local=True)
-    plant_args = (*params(config_file), "-p", "lockstep_timeout_s:=0.2")
+    plant_args = (*params(config_file), "-p", f"lockstep_timeout_s:={lockstep_timeout_s}")
     ctrl_args = (*params(config_file), "-p", f"weights_file:={weights_file}", "-p",
                  "weights_save_period_s:=0.2")
     plant = launcher.start("plant", *plant_args)
@@ -572,8 +574,9 @@ def test_plant_restarted_mid_run_the_graph_restarts_with_it(launcher, probe, con
     kill_at, rerun = 8.0, 10.0      # simulated seconds
     weights_file = tmp_path / "w.json"
     clocks, _ = probe.subscribe(Clock, "/clock", lambda m: ra.stamp_to_ns(m.clock))
+    # The default lockstep timeout (2 s): the new run is compared with the offline one.
     plant, ctrl, traj, plant_args, _, s = _start_lockstep_graph(launcher, probe, config_file,
-                                                                weights_file)
+                                                                weights_file, 2.0)
     gt, te, w = s["gt"], s["te"], s["w"]
     assert probe.spin_until(lambda: bool(te) and te[-1][1][0] >= kill_at, 120.0), \
         plant.output()[-2000:] + ctrl.output()[-2000:]
@@ -591,10 +594,26 @@ def test_plant_restarted_mid_run_the_graph_restarts_with_it(launcher, probe, con
     W = tuple(w[-1][1])
     n_gt, n_te, n_clock = len(gt), len(te), len(clocks)
 
-    plant2 = launcher.start("plant", *plant_args)
+    # The new plant's ground truth from its first step: Fast DDS may not deliver
+    # transient-local history to a reader that matched late (eProsima/Fast-DDS#3822; seen:
+    # fewer than half of the steps). The trajectory is paused until the probe has matched the
+    # new plant: the controller waits for a reference of the new run, so the loop cannot
+    # close before (sim time stands at 0 meanwhile).
+    old_gt = _publisher_gids(probe, "/plant/ground_truth")
+    traj.send(signal.SIGSTOP)
+    try:
+        plant2 = launcher.start("plant", *plant_args)
+        assert probe.spin_until(lambda: _publisher_gids(probe, "/plant/ground_truth") - old_gt,
+                                START_TIMEOUT), plant2.output()[-2000:]
+        probe.spin_for(0.5)
+    finally:
+        traj.send(signal.SIGCONT)
     assert probe.spin_until(lambda: len(te) > n_te and te[-1][1][0] >= rerun - 0.01 - 1e-9,
                             120.0), \
         plant2.output()[-2000:] + ctrl.output()[-2000:] + traj.output()[-2000:]
+    # A step's ground truth follows its command (published off the loop's critical path).
+    assert probe.spin_until(lambda: len(gt) > n_gt and gt[-1][1][0] >= rerun - 0.01 - 1e-9,
+                            10.0), plant2.output()[-2000:]
     c_err, t_err = ctrl.stderr(), traj.stderr()
     assert "state time went back to 0.000 s: restarting" in c_err, c_err[-2000:]
     assert "/clock went back to 0.000 s: restarting" in t_err, t_err[-2000:]
@@ -611,22 +630,22 @@ def test_plant_restarted_mid_run_the_graph_restarts_with_it(launcher, probe, con
     f = {k: i for i, k in enumerate(LOG_FIELDS)}
     e = {k: i for i, k in enumerate(TRACKING_ERROR_FIELDS)}
     new_te = {round(r[0], 6): r for _, r in te[n_te:]}
-    assert len(new_te) == len(log) and new_te[0.0][0] == 0.0     # every step, from t = 0
+    missing = [r[f["t"]] for r in log if round(r[f["t"]], 6) not in new_te]
+    assert not missing and new_te[0.0][0] == 0.0, missing[:5]    # every step, from t = 0
     x1_graph = [(new_te[round(r[f["t"]], 6)][e["x1_1"]], new_te[round(r[f["t"]], 6)][e["x1_2"]])
                 for r in log]
     x1_diff = max(max(abs(a - r[f["x1_1"]]), abs(b - r[f["x1_2"]]))
                   for (a, b), r in zip(x1_graph, log))
     assert x1_diff < 1e-6, x1_diff
-    # The plant's ground truth at the steps the probe got (it matches the new plant late).
+    # The plant's ground truth at every step.
     g = {k: i for i, k in enumerate(GROUND_TRUTH_FIELDS)}
     new_gt = {round(r[0], 6): r for _, r in gt[n_gt:]}
     common = [r for r in log if round(r[f["t"]], 6) in new_gt]
-    assert len(common) >= 0.5 * len(log), len(common)
+    assert len(common) == len(log), (len(common), len(log))
     pose_diff = max(math.hypot(new_gt[round(r[f["t"]], 6)][g["x"]] - r[f["x"]],
                                new_gt[round(r[f["t"]], 6)][g["y"]] - r[f["y"]]) for r in common)
     assert pose_diff < 1e-6, pose_diff
-    if 0.0 in new_gt:
-        assert new_gt[0.0][1:4] == gt[0][1][1:4]       # the initial pose, as in the first run
+    assert new_gt[0.0][1:4] == gt[0][1][1:4]           # the initial pose, as in the first run
     # Tracking: over the same instants as at the end of the first run (from zero weights),
     # at least as good: with learned weights the start transient settles sooner.
     cp_new = dict(_control_point_errors([r for _, r in te[n_te:]]))
