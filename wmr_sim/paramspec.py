@@ -15,7 +15,7 @@ from typing import Any, Dict, Iterable, Mapping, Optional, Sequence, Tuple
 import yaml
 
 __all__ = ["ParamSpec", "ConfigError", "flatten", "validate", "load_ros_yaml", "ROS_BUILTIN_KEYS",
-           "YamlLoader", "parse_yaml_value"]
+           "YamlLoader", "parse_yaml_value", "prefixed", "spec_names"]
 
 
 class YamlLoader(yaml.SafeLoader):
@@ -71,6 +71,8 @@ class ParamSpec:
             return "float"
         if isinstance(d, str):
             return "str"
+        if isinstance(d, (list, tuple)) and d and all(isinstance(v, str) for v in d):
+            return "str_list"
         if isinstance(d, (list, tuple)):
             return "float_list"
         raise TypeError(f"unsupported default for {self.name}: {d!r}")
@@ -107,6 +109,12 @@ class ParamSpec:
             if self.choices and value not in self.choices:
                 raise ConfigError(f"{where}: must be one of {', '.join(self.choices)}, got {value!r}")
             return value
+        if kind == "str_list":
+            if not isinstance(value, (list, tuple)) or not value or not all(
+                    isinstance(v, str) and v for v in value):
+                raise ConfigError(f"{where}: expected a non-empty list of non-empty strings, "
+                                  f"got {value!r}")
+            return tuple(value)
         if not isinstance(value, (list, tuple)) or any(
                 isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
             raise ConfigError(f"{where}: expected a list of numbers, got {value!r}")
@@ -183,4 +191,12 @@ def load_ros_yaml(path: str) -> Dict[str, Dict[str, Any]]:
 
 
 def spec_names(specs: Iterable[ParamSpec]) -> Tuple[str, ...]:
+    """The names of ``specs``, in order."""
     return tuple(s.name for s in specs)
+
+
+def prefixed(prefix: str, specs: Iterable[ParamSpec]) -> Tuple[ParamSpec, ...]:
+    """``specs`` with their names under ``prefix.`` (the robot table as ``robot.*`` and
+    ``nominal.*``)."""
+    return tuple(ParamSpec(f"{prefix}.{s.name}", s.default, s.description, s.lo, s.hi,
+                           s.choices, s.length) for s in specs)

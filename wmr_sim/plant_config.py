@@ -5,8 +5,9 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Tuple
 
 from wmr_sim.disturbance import DisturbanceParams
+from wmr_sim.interfaces import BASE_FRAME, ODOM_FRAME, WHEEL_JOINTS
 from wmr_sim.model import PlantParams
-from wmr_sim.paramspec import ConfigError, ParamSpec, validate
+from wmr_sim.paramspec import ConfigError, ParamSpec, prefixed, validate
 from wmr_sim.robot import RobotParams
 from wmr_sim.slip import SlipParams
 
@@ -26,12 +27,7 @@ ROBOT_SPECS = (
 )
 
 
-def _prefixed(prefix: str, specs) -> Tuple[ParamSpec, ...]:
-    return tuple(ParamSpec(f"{prefix}.{s.name}", s.default, s.description, s.lo, s.hi,
-                           s.choices, s.length) for s in specs)
-
-
-PLANT_SPECS = _prefixed("robot", ROBOT_SPECS) + (
+PLANT_SPECS = prefixed("robot", ROBOT_SPECS) + (
     ParamSpec("integration_rate_hz", 500.0, "RK4 rate of the plant integrator [Hz]", 10.0, 1e5),
     ParamSpec("lockstep", True, "own simulated time: publish state, wait for the command, step"),
     ParamSpec("control_period_s", 0.01, "lockstep: simulated time advanced per command [s]", 1e-4, 1.0),
@@ -40,9 +36,9 @@ PLANT_SPECS = _prefixed("robot", ROBOT_SPECS) + (
     ParamSpec("command_timeout_s", 0.1, "apply zero torque when the last command is older [s]", 1e-3, 60.0),
     ParamSpec("max_effort", 40.0, "actuator limit: commands are clamped to +-max_effort [N m]", 1e-3, 1e4),
     ParamSpec("initial_pose", [0.0, -2.0, 0.0], "initial pose of M [x m, y m, psi rad]", -1e6, 1e6, length=3),
-    ParamSpec("odom_frame", "odom", "frame of the odometry pose"),
-    ParamSpec("base_frame", "base_link", "child frame of the odometry"),
-    ParamSpec("wheel_joints", "right_wheel_joint,left_wheel_joint",
+    ParamSpec("odom_frame", ODOM_FRAME, "frame of the odometry pose"),
+    ParamSpec("base_frame", BASE_FRAME, "child frame of the odometry"),
+    ParamSpec("wheel_joints", ",".join(WHEEL_JOINTS),
               "joint names, right then left, comma separated"),
     ParamSpec("payload.mass", 0.0, "extra body mass carried at G, plant only [kg]", 0.0, 1e4),
     ParamSpec("payload.inertia", 0.0, "extra body inertia at G, plant only [kg m^2]", 0.0, 1e4),

@@ -9,7 +9,7 @@ builder as the offline tools (``plant_config``, ``trajectory_config``,
 ``controller_config``), so nodes and ``simulate`` refuse the same files with the
 same messages. Any failure raises :class:`ConfigError` naming the parameter; the
 node's ``main`` turns it into a fatal log line and exit code 2
-(``wmr_sim.ros_common.run_node``).
+(:func:`wmr_sim.ros.node_runner.run_node`).
 """
 from __future__ import annotations
 

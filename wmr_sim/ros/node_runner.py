@@ -1,0 +1,115 @@
+"""Start-up and shutdown policy of every node of the package (DESIGN 8.6).
+
+:func:`run_node` is each executable's ``main``: a refused configuration exits with code 2 and a
+fatal message naming the parameter; SIGINT / SIGTERM end the node with exit code 0 and no
+traceback.
+"""
+from __future__ import annotations
+
+import sys
+from typing import Any, Callable, List, Mapping, Optional, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+from wmr_sim.paramspec import ConfigError, load_ros_yaml
+from wmr_sim.ros import signals
+
+__all__ = ["EXIT_CONFIG", "SPIN_TIMEOUT_S", "explain_init_failure", "run_node"]
+
+# Exit code of a node that refused its configuration.
+EXIT_CONFIG = 2
+# Longest executor wait [s]: bounds how long a recorded signal can go unnoticed.
+SPIN_TIMEOUT_S = 0.25
+
+
+def _params_files(argv: Sequence[str]) -> List[str]:
+    files = []
+    for i, a in enumerate(argv):
+        if a == "--params-file" and i + 1 < len(argv):
+            files.append(argv[i + 1])
+    return files
+
+
+def _mixed_list(sections: Mapping[str, Mapping[str, Any]]) -> Optional[str]:
+    for sec, values in sections.items():
+        for key, v in values.items():
+            if isinstance(v, list) and len({type(e).__name__ for e in v}) > 1:
+                return (f"{sec}.{key}: a list must not mix types (write all numbers as floats, "
+                        f"e.g. 1.0), got {v!r}")
+            if isinstance(v, list) and not v:
+                return f"{sec}.{key}: empty lists cannot be typed by the ROS parameter parser"
+    return None
+
+
+def explain_init_failure(exc: Exception, argv: Sequence[str]) -> str:
+    """A message for a failed ``rclpy.init`` (usually an unparsable params file)."""
+    text = str(exc)
+    for path in _params_files(argv):
+        try:
+            sections = load_ros_yaml(path)
+        except ConfigError as cexc:
+            return f"{cexc} (rcl: {text})"
+        mixed = _mixed_list(sections)
+        if mixed:
+            return f"{path}: {mixed} (rcl: {text})"
+    return text
+
+
+def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] = None) -> int:
+    """Init rclpy, build the node, spin until SIGINT/SIGTERM; return the exit code.
+
+    0 on a signal or external shutdown (no traceback), 2 when the configuration is
+    refused (fatal message naming the parameter), 1 on an unexpected error.
+    ``make_node()`` may return a node with a ``close()`` method, called before the
+    node is destroyed (e.g. to save state).
+    """
+    signals.install()     # normally done already by the node module, before its imports
+    argv = list(sys.argv if args is None else args)
+    if signals.SIGNALLED:
+        return 0
+    try:
+        rclpy.init(args=argv)
+    except Exception as exc:  # rclpy raises RCLError (not exported) on a bad params file
+        print(f"[FATAL] [{name}]: cannot start: {explain_init_failure(exc, argv)}",
+              file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+    node = None
+    rc = 0
+    try:
+        # From here on rclpy's handlers see any signal; one that came before is recorded.
+        if signals.SIGNALLED:
+            return 0
+        executor = SingleThreadedExecutor()
+        node = make_node()
+        executor.add_node(node)
+        # Not executor.spin(): rclpy's handler does not always wake a wait that has no timer
+        # (measured: 2 of 25 SIGINTs left the trajectory blocked). A bounded wait lets the
+        # recorded signal end the loop in any case; with traffic it never times out.
+        while rclpy.ok() and not signals.SIGNALLED:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+    except ConfigError as exc:
+        rclpy.logging.get_logger(name).fatal(f"invalid configuration: {exc}")
+        rc = EXIT_CONFIG
+    except (KeyboardInterrupt, ExternalShutdownException):
+        rc = 0
+    except Exception:
+        if rclpy.ok() and not signals.SIGNALLED:
+            raise
+        # Interrupted by the shutdown (e.g. a publish on a dead context).
+        rc = 0
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                try:
+                    close()
+                except Exception as exc:  # shutdown must not hide behind a traceback
+                    rclpy.logging.get_logger(name).error(f"error while closing: {exc}")
+                    rc = rc or 1
+            try:
+                node.destroy_node()
+            except Exception:
+                pass
+        rclpy.try_shutdown()
+    return rc
