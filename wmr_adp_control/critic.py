@@ -28,7 +28,10 @@ from __future__ import annotations
 import math
 import random
 from dataclasses import dataclass
-from typing import List, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+from scipy.linalg import solve_continuous_are
 
 __all__ = ["CriticParams", "Critic", "PAIRS", "weights_to_matrix", "matrix_to_weights",
            "riccati_weights", "local_riccati_weights", "tracking_drift"]
@@ -82,8 +85,6 @@ class CriticParams:
     seed: int = 1
 
     def __post_init__(self) -> None:
-        import numpy as np  # validation only, never in the loop
-
         if len(self.Q) != 16 or len(self.R) != 4:
             raise ValueError("controller.critic.Q must have 16 entries (4x4), R 4 entries (2x2)")
         for name, flat, n in (("Q", self.Q, 4), ("R", self.R, 2)):
@@ -106,8 +107,6 @@ class CriticParams:
 
 def weights_to_matrix(W: Sequence[float]):
     """P (4x4 numpy array) with ``W^T Phi(x) = x^T P x``."""
-    import numpy as np
-
     P = np.zeros((4, 4))
     for w, (i, j) in zip(W, PAIRS):
         if i == j:
@@ -124,9 +123,6 @@ def matrix_to_weights(P) -> Tuple[float, ...]:
 
 def riccati_weights(A, B, Q, R) -> Tuple[float, ...]:
     """Critic weights of the LTI optimum: CARE solution P mapped to the basis."""
-    import numpy as np
-    from scipy.linalg import solve_continuous_are
-
     return matrix_to_weights(solve_continuous_are(np.asarray(A, float), np.asarray(B, float),
                                                   np.asarray(Q, float), np.asarray(R, float)))
 
@@ -143,8 +139,6 @@ def tracking_drift(K: Sequence[float], lam: float) -> Tuple[float, ...]:
 def local_riccati_weights(N: Sequence[float], K: Sequence[float], lam: float,
                           Q: Sequence[float], R: Sequence[float]) -> Tuple[float, ...]:
     """W* of DESIGN 5: the Riccati weights of the tracking model frozen at K, N."""
-    import numpy as np
-
     A = np.asarray(tracking_drift(K, lam)).reshape(4, 4)
     B = np.vstack([np.zeros((2, 2)), np.asarray(N, float).reshape(2, 2)])
     return riccati_weights(A, B, np.asarray(Q, float).reshape(4, 4), np.asarray(R, float).reshape(2, 2))
@@ -172,7 +166,7 @@ class Critic:
         # Multiplies every learning rate; the safety supervisor halves it after an unsafe event.
         self.rate_scale = 1.0
 
-    def reset(self, weights: Sequence[float] | None = None) -> None:
+    def reset(self, weights: Optional[Sequence[float]] = None) -> None:
         """Set the weights (default: the initial weights)."""
         src = self.params.initial_weights if weights is None else weights
         if len(src) != 10 or not all(math.isfinite(w) for w in src):
@@ -182,8 +176,6 @@ class Critic:
     @staticmethod
     def _least_squares_directions(samples) -> Tuple[Tuple[float, ...], ...]:
         """``Gamma Phi(x_j)`` for each stored state, ``Gamma = (sum_j Phi_j Phi_j^T)^-1`` (once)."""
-        import numpy as np
-
         phi = np.array([[x[i] * x[j] for i, j in PAIRS] for x in samples])
         gram = phi.T @ phi
         if np.linalg.matrix_rank(gram) < len(PAIRS):
@@ -224,8 +216,6 @@ class Critic:
         what no control does, and ``V = x^T P x`` is a Lyapunov function of it only if
         P > 0. Uses numpy: call it every so often, not every step.
         """
-        import numpy as np
-
         open_loop = float(np.max(np.linalg.eigvals(np.asarray(A, float).reshape(4, 4)).real))
         if not all(math.isfinite(w) for w in self.W):
             return math.inf, open_loop, -math.inf

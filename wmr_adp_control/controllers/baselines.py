@@ -1,8 +1,8 @@
 """Baseline tracking controllers for comparison (DESIGN 7).
 
-All share the interface of :class:`wmr_adp_control.controllers.DobAdpController`:
-``step(t, meas, ref) -> (tau_R, tau_L)`` with saturation and the non-finite guard,
-and a ``status`` updated in place.
+Each implements :class:`~wmr_adp_control.controllers.interface.TrackingController`:
+``step(t, meas, ref) -> (tau_R, tau_L)`` with saturation and the non-finite guard, and a
+``status`` updated in place; none has a critic.
 
 - ``pid``: PID on the control-point error, longitudinal error -> common torque,
   lateral error -> differential torque.
@@ -14,49 +14,27 @@ and a ``status`` updated in place.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Tuple
+from typing import Optional, Sequence, Tuple
 
+from wmr_adp_control.controllers.interface import ControllerStatus, Measurement
+from wmr_adp_control.controllers.params import BaselineGains, ControllerParams
 from wmr_adp_control.observer import DisturbanceObserver
 from wmr_adp_control.tracking import model_terms, tracking_state
 from wmr_adp_control.trajectories import Reference
+from wmr_sim.geometry import wrap_angle
 
-__all__ = ["BaselineGains", "PidController", "BacksteppingController", "FeedbackLinearisingPD"]
-
-
-@dataclass(frozen=True)
-class BaselineGains:
-    """Gains of the baselines (SI units).
-
-    pid_kp, pid_ki, pid_kd : (longitudinal, lateral) gains from control-point error [m] to torque [N m].
-    bs_kx, bs_ky, bs_ktheta : Kanayama gains [1/s, 1/m^2, 1/m].
-    wheel_kp, wheel_ki : PI wheel-speed loop [N m s/rad, N m/rad].
-    pd_k1, pd_k2 : x2_dot = -k1 x1 - k2 x2 after linearisation [1/s^2, 1/s].
-    """
-
-    pid_kp: Tuple[float, float] = (60.0, 60.0)
-    pid_ki: Tuple[float, float] = (10.0, 10.0)
-    pid_kd: Tuple[float, float] = (20.0, 20.0)
-    bs_kx: float = 2.0
-    bs_ky: float = 8.0
-    bs_ktheta: float = 4.0
-    wheel_kp: float = 3.0
-    wheel_ki: float = 20.0
-    pd_k1: float = 6.0
-    pd_k2: float = 5.0
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+__all__ = ["PidController", "BacksteppingController", "FeedbackLinearisingPD"]
 
 
 class _Base:
     """Guard, saturation and status shared by the baselines."""
 
-    def __init__(self, params) -> None:
-        from wmr_adp_control.controllers import ControllerStatus
+    critic = None                      # no learned value function
+    needs_true_disturbance = False
 
+    def __init__(self, params: ControllerParams) -> None:
         self.params = params
+        self.true_disturbance = (0.0, 0.0)
         self.gains: BaselineGains = params.baseline
         self.dt = 1.0 / params.rate_hz
         self.status = ControllerStatus()
@@ -66,21 +44,23 @@ class _Base:
         """Forget integrators and estimates (after a data gap)."""
         self._integral[:] = [0.0, 0.0]
 
-    def restart(self, weights=None) -> None:
+    def restart(self, weights: Optional[Sequence[float]] = None) -> None:
         """Begin a new run (time restarts): as a freshly built controller. No critic, so
         ``weights`` must be None."""
         if weights is not None:
             raise ValueError(f"controller.method {self.params.method} has no critic weights")
         self.reset()
 
-    def set_params(self, params) -> None:
+    def set_params(self, params: ControllerParams) -> None:
+        """Apply new gains at run time (integrators and estimates kept)."""
         if params.method != self.params.method:
             raise ValueError("controller.method cannot change at run time")
         self.params = params
         self.gains = params.baseline
         self.dt = 1.0 / params.rate_hz
 
-    def step(self, t: float, meas, ref: Reference) -> Tuple[float, float]:
+    def step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:
+        """Torques ``(tau_R, tau_L)`` [N m], saturated; zero on a non-finite value."""
         st = self.status
         st.steps += 1
         if not all(math.isfinite(v) for v in (t, *meas, *ref)):
@@ -105,7 +85,7 @@ class _Base:
         self._after(ts, meas, tau)
         st.x, st.tau, st.saturated = ts.x, tau, sat
         st.e1, st.e2 = ts.e1, ts.e2
-        st.heading_error = _wrap(ref.theta - meas.psi)
+        st.heading_error = wrap_angle(ref.theta - meas.psi)
         return tau
 
     def _after(self, ts, meas, tau) -> None:
@@ -136,7 +116,7 @@ class BacksteppingController(_Base):
         c, s = math.cos(meas.psi), math.sin(meas.psi)
         dx, dy = ref.x - meas.x, ref.y - meas.y
         ex, ey = c * dx + s * dy, -s * dx + c * dy
-        eth = _wrap(ref.theta - meas.psi)
+        eth = wrap_angle(ref.theta - meas.psi)
         vr = math.hypot(ref.vx, ref.vy)
         v = vr * math.cos(eth) + g.bs_kx * ex
         w = ref.omega + vr * (g.bs_ky * ey + g.bs_ktheta * math.sin(eth))
@@ -151,7 +131,7 @@ class BacksteppingController(_Base):
 class FeedbackLinearisingPD(_Base):
     """N tau = -K (x2 - lambda x1) - k1 x1 - k2 x2 (- d_hat with the DOB)."""
 
-    def __init__(self, params, use_observer: bool = False) -> None:
+    def __init__(self, params: ControllerParams, use_observer: bool = False) -> None:
         super().__init__(params)
         self.use_observer = use_observer
         self.observer = DisturbanceObserver(params.observer_gain, params.tracking.lam)

@@ -1,50 +1,24 @@
-"""Composite DOB + ADP tracking controller (DESIGN 6) and its common interface.
+"""Composite DOB + single-critic ADP tracking controller (DESIGN 6) and its ablations.
 
-Every method maps a measurement of M and the reference at the same instant to
-wheel torques ``[tau_R, tau_L]``. ``step`` never returns a non-finite or
-out-of-limit torque: non-finite inputs or internal values give zero torque and
-are counted in ``status``.
+``tau = u_op - N^-1 d_hat`` (+ probing), saturated; ``use_observer=False`` is the ADP-only
+ablation, ``oracle=True`` replaces ``d_hat`` by the true lumped disturbance (offline only).
+``step`` never returns a non-finite or out-of-limit torque: non-finite inputs or internal
+values give zero torque and are counted in ``status``.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import NamedTuple, Sequence, Tuple
+from typing import Optional, Sequence, Tuple
 
-from wmr_adp_control.critic import Critic, CriticParams, tracking_drift
+from wmr_adp_control.controllers.interface import ControllerStatus, Measurement
+from wmr_adp_control.controllers.params import ControllerParams, ProbingParams
+from wmr_adp_control.critic import Critic, tracking_drift
 from wmr_adp_control.observer import DisturbanceObserver
-from wmr_adp_control.tracking import TrackingParams, model_terms, tracking_state
+from wmr_adp_control.tracking import model_terms, tracking_state
 from wmr_adp_control.trajectories import Reference
+from wmr_sim.geometry import wrap_angle
 
-__all__ = ["Measurement", "ProbingParams", "ControllerParams", "ControllerStatus",
-           "DobAdpController", "probing_torque", "make_controller", "METHODS"]
-
-
-class Measurement(NamedTuple):
-    """State of the robot as a driver reports it (odom frame, body twist; SI)."""
-
-    x: float
-    y: float
-    psi: float
-    chi: float         # forward speed of M [m/s]
-    eta_dot: float     # lateral speed of M [m/s]
-    omega: float       # yaw rate [rad/s]
-    w_R: float         # wheel speeds [rad/s]
-    w_L: float
-
-
-@dataclass(frozen=True)
-class ProbingParams:
-    """Persistent-excitation signal added to the torque during learning.
-
-    ``tau_p(t) = amplitude * exp(-t/decay_s) * sum_k sin(2 pi f_k t + k)`` for ``t < until_s``
-    on both wheels with different phases.
-    """
-
-    amplitude: float = 0.0
-    until_s: float = 0.0
-    decay_s: float = 1.0e9
-    frequencies_hz: Tuple[float, ...] = (0.13, 0.37, 0.71, 1.1, 1.9)
+__all__ = ["DobAdpController", "probing_torque"]
 
 
 def probing_torque(t: float, p: ProbingParams) -> Tuple[float, float]:
@@ -60,77 +34,11 @@ def probing_torque(t: float, p: ProbingParams) -> Tuple[float, float]:
     return a * sr, a * sl
 
 
-@dataclass(frozen=True)
-class ControllerParams:
-    """Parameters shared by the tracking controllers.
-
-    Parameters
-    ----------
-    method : str
-        One of :data:`METHODS`.
-    rate_hz : float
-        Control rate [Hz]; the step is ``1/rate_hz``.
-    torque_limit : float
-        Symmetric saturation per wheel [N m] (> 0).
-    tracking : TrackingParams
-    observer_gain : float
-        DOB gain l_d [1/s].
-    critic : CriticParams
-    probing : ProbingParams
-    learn : bool
-        Whether the critic weights adapt.
-    safety_check_period_s : float
-        Period of the critic's Lyapunov check (0 disables it).
-    """
-
-    method: str = "dob_adp"
-    rate_hz: float = 100.0
-    torque_limit: float = 20.0
-    tracking: TrackingParams = field(default_factory=TrackingParams)
-    observer_gain: float = 50.0
-    critic: CriticParams = field(default_factory=CriticParams)
-    probing: ProbingParams = field(default_factory=ProbingParams)
-    learn: bool = True
-    baseline: "BaselineGains" = None  # type: ignore[assignment]
-    safety_check_period_s: float = 0.1
-
-    def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ValueError(f"controller.method must be one of {', '.join(METHODS)}, got {self.method!r}")
-        if not self.rate_hz > 0.0:
-            raise ValueError("controller.rate_hz must be > 0")
-        if not self.torque_limit > 0.0:
-            raise ValueError(f"controller.torque_limit must be > 0, got {self.torque_limit!r}")
-        if not self.observer_gain > 0.0:
-            raise ValueError("controller.observer.gain must be > 0")
-        if self.baseline is None:
-            from wmr_adp_control.baselines import BaselineGains
-
-            object.__setattr__(self, "baseline", BaselineGains())
-
-
-class ControllerStatus:
-    """What the last step saw and did (for diagnostics and logs); updated in place."""
-
-    __slots__ = ("x", "d_hat", "u_op", "tau", "saturated", "e1_clamped", "rejected",
-                 "nonfinite", "steps", "e1", "e2", "heading_error", "unsafe_events",
-                 "closed_loop_margin")
-
-    def __init__(self) -> None:
-        self.x = (0.0, 0.0, 0.0, 0.0)
-        self.d_hat = (0.0, 0.0)
-        self.u_op = (0.0, 0.0)
-        self.tau = (0.0, 0.0)
-        self.saturated = False
-        self.e1_clamped = False
-        self.rejected = 0          # steps refused for non-finite input
-        self.nonfinite = 0         # steps whose internal values went non-finite
-        self.steps = 0
-        self.e1 = 0.0
-        self.e2 = 0.0
-        self.heading_error = 0.0
-        self.unsafe_events = 0       # Lyapunov-check failures of the critic (weights restored)
-        self.closed_loop_margin = 0.0
+def _check_period_steps(p: ControllerParams) -> int:
+    """Steps between two Lyapunov checks of the critic (0: no check)."""
+    if p.safety_check_period_s > 0.0:
+        return max(1, int(round(p.safety_check_period_s * p.rate_hz)))
+    return 0
 
 
 def _finite(values: Sequence[float]) -> bool:
@@ -140,29 +48,25 @@ def _finite(values: Sequence[float]) -> bool:
     return True
 
 
-def wrap_angle(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 class DobAdpController:
     """tau = u_op - N^-1 d_hat (+ probing), saturated (DESIGN 6).
 
-    ``use_observer`` False gives the ADP-without-DOB ablation; ``oracle`` gives
-    the known-d oracle (``step`` then needs ``d_true``).
+    ``use_observer`` False gives the ADP-without-DOB ablation; ``oracle`` gives the
+    known-d oracle (the caller sets ``true_disturbance`` before each step). Implements
+    :class:`~wmr_adp_control.controllers.interface.TrackingController`.
     """
 
-    def __init__(self, params: ControllerParams, use_observer: bool = True, oracle: bool = False) -> None:
+    def __init__(self, params: ControllerParams, use_observer: bool = True,
+                 oracle: bool = False) -> None:
         self.params = params
-        self.oracle = oracle
+        self.needs_true_disturbance = oracle
         self.true_disturbance = (0.0, 0.0)
         self.dt = 1.0 / params.rate_hz
         self.critic = Critic(params.critic)
         self.observer = DisturbanceObserver(params.observer_gain, params.tracking.lam)
         self.use_observer = use_observer
         self.status = ControllerStatus()
-        self._check_every = (max(1, int(round(params.safety_check_period_s * params.rate_hz)))
-                             if params.safety_check_period_s > 0.0 else 0)
+        self.check_every = _check_period_steps(params)
         self._safe_weights = list(self.critic.W)
         self._k = 0                # steps since the (re)start: phase of the safety check
 
@@ -170,7 +74,7 @@ class DobAdpController:
         """Restart the observer (e.g. after a data gap); the critic keeps its weights."""
         self.observer.reset()
 
-    def restart(self, weights: Sequence[float] | None = None) -> None:
+    def restart(self, weights: Optional[Sequence[float]] = None) -> None:
         """Begin a new run (time restarts): afterwards the controller behaves exactly as one
         just built with ``weights`` (default: its current weights) as the initial weights.
 
@@ -225,8 +129,7 @@ class DobAdpController:
         self.critic = Critic(params.critic)
         self.critic.reset(weights)
         self.critic.rate_scale = rate_scale
-        self._check_every = (max(1, int(round(params.safety_check_period_s * params.rate_hz)))
-                             if params.safety_check_period_s > 0.0 else 0)
+        self.check_every = _check_period_steps(params)
         # The estimate and the step under way carry over; only the gains change.
         self.observer.gain = params.observer_gain
         self.observer.lam = params.tracking.lam
@@ -264,12 +167,12 @@ class DobAdpController:
         x = ts.x
         N, Ni = mt.N, mt.N_inv
         A = tracking_drift(mt.K, tp.lam)
-        if self._check_every and self._k % self._check_every == 0:
+        if self.check_every and self._k % self.check_every == 0:
             self._supervise(A, N)
         u1, u2 = self.critic.step(x, A, N, self.dt, learn=p.learn)
         if self.use_observer:
             d1, d2 = self.observer.estimate(x, t)
-        elif self.oracle:
+        elif self.needs_true_disturbance:
             d1, d2 = self.true_disturbance
         else:
             d1 = d2 = 0.0
@@ -301,33 +204,3 @@ class DobAdpController:
         st.e1, st.e2 = ts.e1, ts.e2
         st.heading_error = wrap_angle(ref.theta - meas.psi)
         return tau
-
-
-METHODS = ("dob_adp", "adp", "oracle", "dob_pd", "fl_pd", "pid", "backstepping")
-
-
-def make_controller(params: ControllerParams):
-    """The controller object for ``params.method`` (DESIGN 7).
-
-    ``oracle`` is DOB + ADP with the observer replaced by the true lumped
-    disturbance, which the caller supplies in ``controller.true_disturbance``
-    before each step (offline only: a simulator knows it).
-    """
-    from wmr_adp_control import baselines
-
-    m = params.method
-    if m == "dob_adp":
-        return DobAdpController(params)
-    if m == "adp":
-        return DobAdpController(params, use_observer=False)
-    if m == "oracle":
-        return DobAdpController(params, use_observer=False, oracle=True)
-    if m == "dob_pd":
-        return baselines.FeedbackLinearisingPD(params, use_observer=True)
-    if m == "fl_pd":
-        return baselines.FeedbackLinearisingPD(params)
-    if m == "pid":
-        return baselines.PidController(params)
-    if m == "backstepping":
-        return baselines.BacksteppingController(params)
-    raise ValueError(f"unknown controller.method {m!r}")

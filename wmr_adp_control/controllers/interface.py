@@ -1,0 +1,93 @@
+"""The interface of every tracking method (DESIGN 7): what nodes, the offline loop and the
+benchmarks rely on, and nothing else."""
+from __future__ import annotations
+
+from typing import NamedTuple, Optional, Protocol, Sequence, Tuple, runtime_checkable
+
+from wmr_adp_control.controllers.params import ControllerParams
+from wmr_adp_control.critic import Critic
+from wmr_adp_control.trajectories import Reference
+
+__all__ = ["Measurement", "ControllerStatus", "TrackingController"]
+
+
+class Measurement(NamedTuple):
+    """State of the robot as a driver reports it (odom frame, body twist; SI)."""
+
+    x: float
+    y: float
+    psi: float
+    chi: float         # forward speed of M [m/s]
+    eta_dot: float     # lateral speed of M [m/s]
+    omega: float       # yaw rate [rad/s]
+    w_R: float         # wheel speeds [rad/s]
+    w_L: float
+
+
+class ControllerStatus:
+    """What the last step saw and did (for diagnostics and logs); updated in place."""
+
+    __slots__ = ("x", "d_hat", "u_op", "tau", "saturated", "e1_clamped", "rejected",
+                 "nonfinite", "steps", "e1", "e2", "heading_error", "unsafe_events",
+                 "closed_loop_margin")
+
+    def __init__(self) -> None:
+        self.x = (0.0, 0.0, 0.0, 0.0)
+        self.d_hat = (0.0, 0.0)
+        self.u_op = (0.0, 0.0)
+        self.tau = (0.0, 0.0)
+        self.saturated = False
+        self.e1_clamped = False
+        self.rejected = 0          # steps refused for non-finite input
+        self.nonfinite = 0         # steps whose internal values went non-finite
+        self.steps = 0
+        self.e1 = 0.0
+        self.e2 = 0.0
+        self.heading_error = 0.0
+        self.unsafe_events = 0       # Lyapunov-check failures of the critic (weights restored)
+        self.closed_loop_margin = 0.0
+
+
+@runtime_checkable
+class TrackingController(Protocol):
+    """A tracking method: wheel torques from a measurement of M and the reference.
+
+    Attributes
+    ----------
+    params : ControllerParams
+        The parameters in force (:meth:`set_params` replaces them).
+    status : ControllerStatus
+        What the last step saw and did.
+    critic : Critic or None
+        The learned value function; None for methods that learn none.
+    needs_true_disturbance : bool
+        True for methods that need the true lumped disturbance (offline only): the caller
+        sets ``true_disturbance`` before each step.
+    true_disturbance : (float, float)
+        The true lumped disturbance d [m/s^2] (read only when ``needs_true_disturbance``).
+    """
+
+    params: ControllerParams
+    status: ControllerStatus
+    critic: Optional[Critic]
+    needs_true_disturbance: bool
+    true_disturbance: Tuple[float, float]
+
+    def step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:
+        """Torques ``(tau_R, tau_L)`` [N m] for the measurement and reference at ``t`` [s].
+
+        Never non-finite, never beyond ``params.torque_limit``: a non-finite input or
+        internal value gives zero torque and is counted in ``status``.
+        """
+
+    def reset(self) -> None:
+        """Forget the estimates that a data gap invalidates (observer, integrators)."""
+
+    def restart(self, weights: Optional[Sequence[float]] = None) -> None:
+        """Begin a new run (time restarts): behave as a controller just built with
+        ``weights`` (default: the current ones) as the initial critic weights. Methods
+        without a critic take no weights (ValueError)."""
+
+    def set_params(self, params: ControllerParams) -> None:
+        """Apply new gains at run time, keeping what was learned (ValueError if
+        ``params.method`` differs)."""
