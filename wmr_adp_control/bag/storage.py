@@ -1,0 +1,52 @@
+"""What every part of the bag package shares: the storages, the metadata version, the Jazzy
+typestore, and where a bag directory keeps its file (DESIGN 9)."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Tuple, Union
+
+from rosbags.typesys import Stores, get_typestore
+
+__all__ = ["STORAGES", "METADATA_VERSION", "PathLike", "jazzy_typestore", "storage_file",
+           "bag_is_complete", "bag_dir"]
+
+STORAGES = ("sqlite3", "mcap")
+METADATA_VERSION = 9
+
+PathLike = Union[str, os.PathLike]
+
+_TYPESTORE = None
+
+
+def jazzy_typestore():
+    """The shared ROS 2 Jazzy typestore (message definitions and hashes of the Jazzy msgs)."""
+    global _TYPESTORE
+    if _TYPESTORE is None:
+        _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+    return _TYPESTORE
+
+
+def storage_file(path: PathLike) -> Tuple[str, Path]:
+    """``(storage_id, file)`` of the bag directory ``path`` (first .db3 or .mcap in it)."""
+    path = Path(path)
+    for ext, sid in ((".db3", "sqlite3"), (".mcap", "mcap")):
+        files = sorted(path.glob(f"*{ext}"))
+        if files:
+            return sid, files[0]
+    raise FileNotFoundError(f"{path}: no .db3 or .mcap file in the bag directory")
+
+
+def bag_is_complete(path: PathLike) -> bool:
+    """True when the bag directory has its metadata.yaml."""
+    return (Path(path) / "metadata.yaml").is_file()
+
+
+def bag_dir(path: PathLike) -> Path:
+    """The bag directory of ``path`` (a bag directory or a file in it)."""
+    path = Path(path)
+    if path.is_file():
+        path = path.parent
+    if not path.is_dir():
+        raise FileNotFoundError(f"{path}: no such bag directory")
+    return path
