@@ -15,11 +15,13 @@ from typing import Callable, Dict, Iterator, NamedTuple, Optional, Tuple
 import numpy as np
 
 from wmr_adp_control.config import Scenario
-from wmr_adp_control.controllers import Measurement, make_controller, wrap_angle
+from wmr_adp_control.controllers.factory import make_controller
+from wmr_adp_control.controllers.interface import Measurement, TrackingController
 from wmr_adp_control.tracking import lumped_disturbance
 from wmr_adp_control.trajectories import Reference, reference
-from wmr_sim.integrator import rk4_step
+from wmr_sim.geometry import wrap_angle
 from wmr_sim.model import evaluate
+from wmr_sim.plant import Plant
 
 __all__ = ["run_closed_loop", "closed_loop_steps", "LoopStep", "measure", "LOG_FIELDS"]
 
@@ -49,8 +51,8 @@ class LoopStep(NamedTuple):
     d_true: Tuple[float, float]  # true lumped disturbance under tau
 
 
-def closed_loop_steps(sc: Scenario, ctrl, duration: Optional[float] = None
-                      ) -> Iterator[LoopStep]:
+def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
+                      duration: Optional[float] = None) -> Iterator[LoopStep]:
     """The closed loop as a sequence of steps (the one loop of ``run_closed_loop`` and of
     the test graph publisher). The plant integrates to ``t + dt`` when the next step is
     asked for; the sequence ends early, with a message on stderr, when the plant state
@@ -60,15 +62,14 @@ def closed_loop_steps(sc: Scenario, ctrl, duration: Optional[float] = None
     plant = sc.plant.params
     dt = 1.0 / cp.rate_hz
     steps = int(round(duration / dt))
-    sub = sc.plant.substeps(dt)
-    h = dt / sub
-    state = sc.plant.initial_state()
+    sim = Plant(sc.plant, dt)
     tp = sc.trajectory.params
     track = cp.tracking
     tau = (0.0, 0.0)
-    wants_truth = getattr(ctrl, "oracle", False)
+    wants_truth = ctrl.needs_true_disturbance
     for k in range(steps):
         t = k * dt
+        state = sim.state
         ref = reference(t, tp)
         ev = evaluate(t, state, tau, plant)
         meas = measure(t, state, ev)
@@ -82,16 +83,14 @@ def closed_loop_steps(sc: Scenario, ctrl, duration: Optional[float] = None
         d_true = lumped_disturbance(meas.x, meas.y, meas.psi, ev.chi, ev.eta_dot, ev.omega,
                                     ev.chi_dot, ev.eta_ddot, ev.omega_dot, tau, ref, track)
         yield LoopStep(k, t, state, ref, meas, tau_prev, tau, ev, d_true)
-        for i in range(sub):
-            state = rk4_step(t + i * h, state, tau, h, plant)
-        if not all(math.isfinite(v) for v in state):
+        if not sim.step(tau):
             print(f"simulate: the plant state went non-finite at t = {t:.3f} s", file=sys.stderr)
             return
 
 
 def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
                     progress: Optional[Callable[[float, float], None]] = None,
-                    controller=None) -> Dict[str, np.ndarray]:
+                    controller: Optional[TrackingController] = None) -> Dict[str, np.ndarray]:
     """Simulate the scenario and return the log.
 
     Parameters
@@ -115,7 +114,6 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
     steps = int(round(duration / dt))
     log = np.empty((steps, len(LOG_FIELDS)))
     weights = np.empty((steps, 10))
-    has_critic = hasattr(ctrl, "critic")
     wall0 = time.perf_counter()
     every = max(1, int(round(1.0 / dt)))
     n = 0
@@ -128,7 +126,7 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
                     s.d_true[0], s.d_true[1], ev.chi, ev.eta_dot, ev.omega,
                     math.hypot(ref.vx, ref.vy), ref.omega, ev.delta_dot_R, ev.delta_dot_L,
                     ev.tau_d_R, ev.tau_d_L, st.e1, st.e2)
-        weights[s.k] = ctrl.critic.W if has_critic else 0.0
+        weights[s.k] = ctrl.critic.W if ctrl.critic is not None else 0.0
         n = s.k + 1
         if progress is not None and s.k % every == 0:
             progress(t, time.perf_counter() - wall0)

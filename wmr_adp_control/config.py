@@ -9,14 +9,16 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 from yaml import YAMLError
 
-from wmr_adp_control.baselines import BaselineGains
-from wmr_adp_control.controllers import METHODS, ControllerParams, ProbingParams
+from wmr_adp_control.controllers.params import (METHODS, BaselineGains, ControllerParams,
+                                                ProbingParams)
 from wmr_adp_control.critic import CriticParams
 from wmr_adp_control.tracking import TrackingParams
 from wmr_adp_control.trajectories import (CircleParams, FigureEightParams, LineTurnParams,
                                           TrajectoryParams)
-from wmr_sim.paramspec import ConfigError, ParamSpec, load_ros_yaml, parse_yaml_value, validate
-from wmr_sim.plant_config import ROBOT_SPECS, PlantConfig, _prefixed, plant_config, robot_from
+from wmr_sim.interfaces import BASE_FRAME, ODOM_FRAME
+from wmr_sim.paramspec import (ConfigError, ParamSpec, load_ros_yaml, parse_yaml_value, prefixed,
+                               validate)
+from wmr_sim.plant_config import ROBOT_SPECS, PlantConfig, plant_config, robot_from
 
 __all__ = ["TRAJECTORY_SPECS", "CONTROLLER_SPECS", "SIMULATION_SPECS", "TrajectoryConfig",
            "ControllerConfig", "SimulationConfig", "Scenario", "trajectory_config",
@@ -34,7 +36,7 @@ TRAJECTORY_SPECS = (
     ParamSpec("speed", 0.5, "path speed after the ramp [m/s] (figure_eight: at the crossing)", 1e-3, 10.0),
     ParamSpec("ramp_time_s", 2.0, "smooth start from rest [s]", 0.0, 1e3),
     ParamSpec("rate_hz", 100.0, "publish rate of 'reference' [Hz]", 1.0, 1e4),
-    ParamSpec("frame_id", "odom", "frame of the reference"),
+    ParamSpec("frame_id", ODOM_FRAME, "frame of the reference"),
     ParamSpec("path.duration_s", 60.0, "time span drawn in 'reference_path' [s]", 0.1, 1e5),
     ParamSpec("path.samples", 600, "poses in 'reference_path'", 2, 100000),
     ParamSpec("circle.center", [0.0, 0.0], "circle centre [m]", -1e6, 1e6, length=2),
@@ -52,7 +54,7 @@ TRAJECTORY_SPECS = (
 
 _IDENTITY4 = [1.0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 1.0]
 
-CONTROLLER_SPECS = _prefixed("nominal", ROBOT_SPECS) + (
+CONTROLLER_SPECS = prefixed("nominal", ROBOT_SPECS) + (
     ParamSpec("method", "dob_adp", "control law", choices=METHODS),
     ParamSpec("rate_hz", 100.0, "control rate [Hz]", 1.0, 1e4),
     ParamSpec("torque_limit", 20.0, "saturation of each wheel torque [N m]", 1e-3, 1e4),
@@ -61,8 +63,8 @@ CONTROLLER_SPECS = _prefixed("nominal", ROBOT_SPECS) + (
     ParamSpec("e1_min", 0.05, "lower clamp of e1 in kappa [m] (<= lookahead)", 1e-4, 10.0),
     ParamSpec("state_timeout_s", 0.1, "zero torque when state or reference is older [s]", 1e-3, 60.0),
     ParamSpec("lockstep", True, "step on each state message whose reference has the same stamp"),
-    ParamSpec("odom_frame", "odom", "frame the odometry pose and the reference must name"),
-    ParamSpec("base_frame", "base_link", "child frame the odometry must name"),
+    ParamSpec("odom_frame", ODOM_FRAME, "frame the odometry pose and the reference must name"),
+    ParamSpec("base_frame", BASE_FRAME, "child frame the odometry must name"),
     ParamSpec("weights_file", "", "critic weights file (load at start, save periodically); '' = none"),
     ParamSpec("weights_save_period_s", 5.0, "period of the weight checkpoints [s]", 0.01, 1e5),
     ParamSpec("observer.gain", 50.0, "DOB gain l_d [1/s]; time constant 1/l_d", 1e-3, 1e4),
@@ -123,8 +125,8 @@ class ControllerConfig:
     lockstep: bool
     weights_file: str
     weights_save_period_s: float
-    odom_frame: str = "odom"
-    base_frame: str = "base_link"
+    odom_frame: str = ODOM_FRAME
+    base_frame: str = BASE_FRAME
 
 
 @dataclass(frozen=True)

@@ -1,113 +1,93 @@
-"""``controller``: DOB + ADP tracking controller as a ROS node (DESIGN 3-6, 8).
+"""``controller``: the tracking controller as a ROS node (DESIGN 6, 8.3, 8.4).
 
-Subscribes ``odom``, ``joint_states``, ``reference``; publishes the wheel effort
-command ``wheel_effort_controller/commands``, ``~/critic_weights``,
-``~/disturbance_estimate``, ``~/tracking_error`` and ``/diagnostics``.
+Subscribes ``odom``, ``joint_states`` and ``reference``; publishes the wheel effort command,
+``~/critic_weights``, ``~/disturbance_estimate``, ``~/tracking_error`` and ``/diagnostics``.
+The callbacks convert the messages (input rules of :mod:`wmr_sim.ros.messages` and
+:mod:`wmr_adp_control.ros.adapters`: rejected messages are counted and warned about at most
+once a second), hand them to the input matching of :mod:`wmr_adp_control.inputs`, and step
+the controller of :func:`wmr_adp_control.controllers.factory.make_controller` on what it
+returns:
 
-Lockstep (``lockstep: true``): one step per state stamp, as soon as odom,
-joint_states and a reference with that exact stamp are all in; the command is
-published at once and no stamp is ever answered twice (the plant takes the
-first command after each state as that step's). A missing input is waited for,
-unless the newest one of its topic is older than ``state_timeout_s`` in sim time
-(the stamps), in which case that step is answered with zero torque; one that
-never came in this run is waited for (the plant's lockstep timeout paces it). Staleness never depends on wall
-time while the plant runs, so lockstep runs stay deterministic. If the plant
-disappears (no odom publisher) for ``state_timeout_s`` of wall time, one zero
-torque command is published. A state stamped before the last step is a new run
-(the plant restarted): the old run's buffered inputs are dropped and the
-controller restarts with the weights learned so far (``controller.restart()``).
+- lockstep: one step per state stamp, as soon as odom, joint_states and a reference with that
+  stamp are in; the command carries the stamp it answers. A state stamped before the last
+  step starts a new run (``controller.restart()``: the weights learned so far are kept). If
+  the plant disappears (no odom publisher) for ``state_timeout_s`` of wall time, one zero
+  command is published.
+- real time: a timer at ``rate_hz`` steps once per new odom stamp; ticks without one re-send
+  the last command; zero torque while an input is missing or stale, and the observer
+  restarts (``controller.reset()``) when data returns.
 
-Real time (``lockstep: false``): a timer at ``rate_hz`` on the node clock steps
-once per new odom stamp with the latest joint_states and reference, the step's
-time being that stamp (so the observer differences over the real interval); a
-tick without a new state re-sends the last command (zero-order hold). A tick at
-which state or reference is older than ``state_timeout_s`` (or missing) gives
-zero torque and a throttled warning; when data returns the observer restarts
-(``controller.reset()``). A message does not replace the latest one when its
-stamp is ahead of the node clock by more than ``state_timeout_s`` or older than
-the latest while that is current (``ros_adapters.stamp_problem``): rejected and
-counted.
-
-Input rules (ros_adapters): odom must name ``odom_frame`` / ``base_frame``, the
-reference ``odom_frame``; values finite and at most 1e6; otherwise rejected,
-counted in ``/diagnostics`` and warned about (at most once a second).
-
-Critic weights persist to ``weights_file`` (weights_io: atomic JSON) every
-``weights_save_period_s`` of wall time and on shutdown; they are loaded at
-start-up when the file exists. Gains can change at run time (set_parameters):
-the whole new parameter set is validated with ``controller_config`` and applied
+Critic weights persist to ``weights_file`` (atomic JSON) every ``weights_save_period_s`` of
+wall time and on shutdown, and load at start-up when the file exists. Gains change at run
+time (set_parameters): the whole new set is validated with ``controller_config`` and applied
 with ``set_params`` (learned weights kept), or refused with the reason.
 """
 from __future__ import annotations
 
 # Before the slow imports: a SIGINT/SIGTERM during start-up ends the node cleanly.
-from wmr_sim import ros_signals  # noqa: E402
+from wmr_sim.ros import signals  # noqa: E402
 
-ros_signals.install()
+signals.install()
 
-import datetime
-import math
-import os
-import time
-from typing import Dict, Optional, Tuple
+import datetime  # noqa: E402
+import math  # noqa: E402
+import os  # noqa: E402
+import time  # noqa: E402
+from typing import Optional  # noqa: E402
 
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from nav_msgs.msg import Odometry
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-from trajectory_msgs.msg import MultiDOFJointTrajectory
+from nav_msgs.msg import Odometry  # noqa: E402
+from rcl_interfaces.msg import SetParametersResult  # noqa: E402
+from rclpy.clock import Clock, ClockType  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 
-from wmr_adp_control import ros_adapters as ra
-from wmr_adp_control.config import CONTROLLER_SPECS, controller_config
-from wmr_adp_control.controllers import make_controller
-from wmr_adp_control.trajectories import Reference
-from wmr_adp_control.weights_io import WeightsFileError, load_weights, save_weights
-from wmr_sim.paramspec import ConfigError
-from wmr_sim.ros_common import (BEST_EFFORT, EVALUATION, RECORDED, RELIABLE, guard_time_source,
-                                quiet_publisher, run_node, subscription_events)
-from wmr_sim.ros_params import declare_and_build, values_with
+from wmr_adp_control.config import CONTROLLER_SPECS, controller_config  # noqa: E402
+from wmr_adp_control.controllers.factory import make_controller  # noqa: E402
+from wmr_adp_control.controllers.params import OFFLINE_ONLY_METHODS  # noqa: E402
+from wmr_adp_control.inputs import (Hold, LockstepInputs, RealtimeInputs, Restart,  # noqa: E402
+                                    Step, Zero)
+from wmr_adp_control.interfaces import (CONTROLLER_NODE, CRITIC_WEIGHTS_TOPIC,  # noqa: E402
+                                        DISTURBANCE_TOPIC, REFERENCE_TOPIC,
+                                        TRACKING_ERROR_TOPIC)
+from wmr_adp_control.ros import adapters as ad  # noqa: E402
+from wmr_adp_control.weights_io import WeightsFileError, load_weights, save_weights  # noqa: E402
+from wmr_sim.interfaces import (COMMAND_TOPIC, JOINT_STATES_TOPIC, ODOM_TOPIC,  # noqa: E402
+                                WHEEL_JOINTS)
+from wmr_sim.paramspec import ConfigError  # noqa: E402
+from wmr_sim.ros import messages as rm  # noqa: E402
+from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
+from wmr_sim.ros.diagnostics import ERROR, OK, WARN, Diagnostics  # noqa: E402
+from wmr_sim.ros.node_runner import run_node  # noqa: E402
+from wmr_sim.ros.params import declare_and_build, values_with  # noqa: E402
+from wmr_sim.ros.qos import (BEST_EFFORT, EVALUATION, RECORDED, RELIABLE,  # noqa: E402
+                             quiet_publisher, subscription_events)
+from wmr_sim.ros.stamps import stamp_to_ns  # noqa: E402
 
-__all__ = ["ControllerNode", "main", "WHEEL_JOINTS", "FIXED_AT_START"]
+__all__ = ["ControllerNode", "main", "FIXED_AT_START"]
 
-COMMAND_TOPIC = "wheel_effort_controller/commands"
-# joint_states names the controller reads (right, left): DESIGN 8.
-WHEEL_JOINTS = ("right_wheel_joint", "left_wheel_joint")
 # Parameters that cannot change while the node runs.
 FIXED_AT_START = ("method", "rate_hz", "lockstep", "weights_file")
-# Methods that need what only a simulator knows (controllers.make_controller docstring).
-OFFLINE_ONLY = ("oracle",)
-BUFFER = 50                 # lockstep: messages kept per input while waiting for a match
 HOUSEKEEPING_S = 0.05       # wall period of the watchdog / diagnostics / checkpoint timer
-DIAGNOSTICS_PERIOD_S = 1.0
-
-
-
-def _prune(buf: Dict[int, object], upto: Optional[int] = None) -> None:
-    if upto is not None:
-        for k in [k for k in buf if k <= upto]:
-            del buf[k]
-    while len(buf) > BUFFER:
-        del buf[min(buf)]
 
 
 class ControllerNode(Node):
     """Tracking controller; see the module docstring."""
 
     def __init__(self) -> None:
-        super().__init__("controller")
+        super().__init__(CONTROLLER_NODE)
         self.cfg, self._values = declare_and_build(self, CONTROLLER_SPECS, "controller",
                                                    controller_config)
         cfg = self.cfg
-        if cfg.params.method in OFFLINE_ONLY:
+        if cfg.params.method in OFFLINE_ONLY_METHODS:
             raise ConfigError(f"controller.method: '{cfg.params.method}' needs the true "
                               "disturbance, which only the offline simulator knows (simulate)")
         self.ctrl = make_controller(cfg.params)
         self._loaded_from: Optional[str] = None
         self._load_weights()
-        self._timeout_ns = ra.seconds_to_ns(cfg.state_timeout_s)
+        self.lockstep = LockstepInputs(cfg.state_timeout_s)
+        self.realtime = RealtimeInputs(cfg.state_timeout_s)
 
         # counters (diagnostics)
         self.steps = 0
@@ -116,48 +96,34 @@ class ControllerNode(Node):
         self.e1_clamped = 0
         self.stale_events = 0
         self.stale_steps = 0
-        self.restarts = 0
         self._plant_gone = False
         self._stale = False
         self._stale_reason = ""
         self._steps_at_save = 0
         self._last_t = 0.0
-
-        # lockstep buffers {stamp ns: value} and newest stamps
-        self._odom: Dict[int, tuple] = {}
-        self._js: Dict[int, Tuple[float, float]] = {}
-        self._refs: Dict[int, Reference] = {}
-        self._newest = {"joint_states": None, "reference": None}
-        self._last_step_ns = -1
         self._last_odom_wall: Optional[float] = None
-        # real-time latest values: (stamp ns, value)
-        self._latest: Dict[str, Optional[Tuple[int, object]]] = {
-            "odom": None, "joint_states": None, "reference": None}
-        self._start_ns: Optional[int] = None     # real time: stamp of the first state stepped
-        self._rt_stepped_ns: Optional[int] = None    # odom stamp of the last real-time step
-        self._held_ticks = 0                      # real time: ticks since the last step
-        self.held_ticks = 0                       # real time: all ticks that held a command
 
         self._cmd_msg = self._e_msg = self._d_msg = self._w_msg = None   # refilled in place
         quiet = quiet_publisher()
         # Lockstep: a deep history for recorders (as the plant's state topics).
         self._cmd_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC,
                                               RECORDED if cfg.lockstep else RELIABLE, **quiet)
-        self._w_pub = self.create_publisher(Float64MultiArray, "~/critic_weights", EVALUATION,
+        self._w_pub = self.create_publisher(Float64MultiArray, CRITIC_WEIGHTS_TOPIC, EVALUATION,
                                             **quiet)
-        self._d_pub = self.create_publisher(Float64MultiArray, "~/disturbance_estimate",
-                                            EVALUATION, **quiet)
-        self._e_pub = self.create_publisher(Float64MultiArray, "~/tracking_error", EVALUATION,
+        self._d_pub = self.create_publisher(Float64MultiArray, DISTURBANCE_TOPIC, EVALUATION,
                                             **quiet)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE, **quiet)
+        self._e_pub = self.create_publisher(Float64MultiArray, TRACKING_ERROR_TOPIC, EVALUATION,
+                                            **quiet)
+        self._diag = Diagnostics(self, "tracking controller", "wmr_adp_control")
         # Real time: best effort takes reliable and best-effort drivers alike. Lockstep:
         # reliable, lossless input is part of determinism (the plant is ours and reliable).
         qos = RELIABLE if cfg.lockstep else BEST_EFFORT
         ev = subscription_events(cfg.lockstep)
-        self._odom_sub = self.create_subscription(Odometry, "odom", self._on_odom, qos, **ev)
-        self.create_subscription(JointState, "joint_states", self._on_joint_states, qos, **ev)
-        self.create_subscription(MultiDOFJointTrajectory, "reference", self._on_reference, qos,
+        self._odom_sub = self.create_subscription(Odometry, ODOM_TOPIC, self._on_odom, qos, **ev)
+        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states, qos,
                                  **ev)
+        self.create_subscription(MultiDOFJointTrajectory, REFERENCE_TOPIC, self._on_reference,
+                                 qos, **ev)
 
         if not cfg.lockstep:
             self.create_timer(1.0 / cfg.params.rate_hz, self._on_control_timer)
@@ -165,7 +131,6 @@ class ControllerNode(Node):
         # (few entities keep the executor's per-message cost low).
         now = time.monotonic()
         self._created = now
-        self._next_diag = now + DIAGNOSTICS_PERIOD_S
         self._next_save = now + cfg.weights_save_period_s
         self.create_timer(HOUSEKEEPING_S, self._housekeeping,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -175,6 +140,16 @@ class ControllerNode(Node):
             f"{cfg.params.method} at {cfg.params.rate_hz} Hz, "
             f"{'lockstep' if cfg.lockstep else 'real time'}"
             + (f", weights from {self._loaded_from}" if self._loaded_from else ""))
+
+    @property
+    def restarts(self) -> int:
+        """New runs begun (lockstep: the state time went back)."""
+        return self.lockstep.restarts
+
+    @property
+    def held_ticks(self) -> int:
+        """Real time: control ticks that re-sent the last command (no new state)."""
+        return self.realtime.held_ticks
 
     # -- weights file ---------------------------------------------------------------------------
     def _load_weights(self) -> None:
@@ -190,7 +165,7 @@ class ControllerNode(Node):
             weights, _ = load_weights(path)
         except WeightsFileError as exc:
             raise ConfigError(f"controller.weights_file: {exc}") from exc
-        if not hasattr(self.ctrl, "critic"):
+        if self.ctrl.critic is None:
             raise ConfigError(f"controller.weights_file: method {self.cfg.params.method} "
                               "has no critic to load weights into")
         self.ctrl.restart(weights)     # as if configured with these initial weights
@@ -199,11 +174,12 @@ class ControllerNode(Node):
     def save_weights(self) -> bool:
         """Write the weights file now (if configured); True when written."""
         path = self.cfg.weights_file
-        if not path or not hasattr(self.ctrl, "critic"):
+        critic = self.ctrl.critic
+        if not path or critic is None:
             return False
-        save_weights(path, self.ctrl.critic.W, {
+        save_weights(path, critic.W, {
             "method": self.cfg.params.method, "node": self.get_fully_qualified_name(),
-            "controller_steps": self.steps, "critic_updates": self.ctrl.critic.updates,
+            "controller_steps": self.steps, "critic_updates": critic.updates,
             "time_s": self._last_t,
             "saved_at": datetime.datetime.now(datetime.timezone.utc).isoformat(),
             "loaded_from": self._loaded_from})
@@ -220,8 +196,7 @@ class ControllerNode(Node):
                                    throttle_duration_sec=10.0)
         if self.cfg.lockstep:
             self._lockstep_watchdog()
-        if now >= self._next_diag:
-            self._next_diag = now + DIAGNOSTICS_PERIOD_S
+        if self._diag.due():
             self._publish_diagnostics()
         if now >= self._next_save:
             self._next_save = now + self.cfg.weights_save_period_s
@@ -259,7 +234,8 @@ class ControllerNode(Node):
             return SetParametersResult(successful=False, reason=str(exc))
         old = self.cfg
         self.cfg, self._values = cfg, new
-        self._timeout_ns = ra.seconds_to_ns(cfg.state_timeout_s)
+        self.lockstep.set_timeout(cfg.state_timeout_s)
+        self.realtime.set_timeout(cfg.state_timeout_s)
         if cfg.weights_save_period_s != old.weights_save_period_s:
             self._next_save = time.monotonic() + cfg.weights_save_period_s
         self.get_logger().info("parameters updated: " + ", ".join(
@@ -267,128 +243,52 @@ class ControllerNode(Node):
         return SetParametersResult(successful=True)
 
     # -- input ----------------------------------------------------------------------------------
-    def _reject(self, topic: str, exc: Exception) -> None:
+    def _reject(self, topic: str, reason) -> None:
         self.rejected[topic] += 1
-        self.get_logger().warn(f"rejected {topic} message ({self.rejected[topic]} so far): {exc}",
-                               throttle_duration_sec=1.0)
-
-    def _in_order(self, topic: str, ns: int) -> bool:
-        """Real time: the stamp rule of ros_adapters.stamp_problem (rejects and counts)."""
-        latest = self._latest[topic]
-        reason = ra.stamp_problem(ns, None if latest is None else latest[0],
-                                  self.get_clock().now().nanoseconds, self._timeout_ns)
-        if reason is None:
-            return True
-        self._reject(topic, ra.Rejected(reason))
-        return False
-
-    def _parse(self, topic: str, convert, msg, *args):
-        """``convert(msg, *args)``, or None when the adapter rejects the message (counted)."""
-        try:
-            return convert(msg, *args)
-        except ra.Rejected as exc:
-            self._reject(topic, exc)
-            return None
-
-    def _kept_as_latest(self, topic: str, ns: int, value) -> bool:
-        """Real time: ``value`` becomes the latest of ``topic`` if the stamp rule allows, and
-        True (handled). Lockstep: False, the caller buffers it by stamp."""
-        if self.cfg.lockstep:
-            return False
-        if self._in_order(topic, ns):
-            self._latest[topic] = (ns, value)
-        return True
+        self.get_logger().warn(f"rejected {topic} message ({self.rejected[topic]} so far): "
+                               f"{reason}", throttle_duration_sec=1.0)
 
     def _on_odom(self, msg: Odometry) -> None:
-        pt = self._parse("odom", ra.pose_twist_from_odometry, msg, self.cfg.odom_frame,
-                         self.cfg.base_frame)
-        ns = ra.stamp_to_ns(msg.header.stamp)
-        if pt is None or self._kept_as_latest("odom", ns, pt):
-            return
-        self._last_odom_wall = time.monotonic()
-        self._plant_gone = False
-        if ns < self._last_step_ns:
-            self._restart(ns)
-        self._odom[ns] = pt
-        _prune(self._odom)
-        self._try_step(ns)
+        self._on_input("odom", msg, rm.pose_twist_from_odometry, self.cfg.odom_frame,
+                       self.cfg.base_frame)
 
     def _on_joint_states(self, msg: JointState) -> None:
-        self._on_input("joint_states", msg, self._js, ra.wheels_from_joint_state, WHEEL_JOINTS)
+        self._on_input("joint_states", msg, rm.wheels_from_joint_state, WHEEL_JOINTS)
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
-        self._on_input("reference", msg, self._refs, ra.reference_from_msg, self.cfg.odom_frame)
+        self._on_input("reference", msg, ad.reference_from_msg, self.cfg.odom_frame)
 
-    def _on_input(self, topic: str, msg, buf: Dict[int, object], convert, *args) -> None:
-        """joint_states and reference: parsed, then the latest (real time) or buffered by
-        stamp for the lockstep step of that stamp."""
-        value = self._parse(topic, convert, msg, *args)
-        ns = ra.stamp_to_ns(msg.header.stamp)
-        if value is None or self._kept_as_latest(topic, ns, value):
+    def _on_input(self, topic: str, msg, convert, *args) -> None:
+        """Parse (or reject and count) one input, then hand it to the input matching."""
+        try:
+            value = convert(msg, *args)
+        except rm.Rejected as exc:
+            self._reject(topic, exc)
             return
-        buf[ns] = value
-        self._newest_update(topic, ns)
-        _prune(buf)
-        self._try_step(ns)
-
-    def _newest_update(self, key: str, ns: int) -> None:
-        cur = self._newest[key]
-        if cur is None or ns > cur:
-            self._newest[key] = ns
-
-    # -- lockstep -------------------------------------------------------------------------------
-    def _restart(self, ns: int) -> None:
-        """The state time went back (a restarted plant, a replayed bag): a new run begins.
-
-        The old run's leftovers are dropped: everything stamped after its last step (what
-        was stamped up to it was pruned when stepping). Inputs of the new run that came
-        before this state (the new run's joint_states or references, stamped earlier) are
-        kept, so the restart does not depend on the order of arrival. The controller starts
-        over as a fresh one with the weights learned so far
-        (controllers.DobAdpController.restart).
-        """
-        self.restarts += 1
-        self.get_logger().info(f"state time went back to {ns * 1e-9:.3f} s: restarting "
-                               f"({self.restarts} restarts)", throttle_duration_sec=1.0)
-        last = self._last_step_ns
-        for buf in (self._odom, self._js, self._refs):
-            for k in [k for k in buf if k > last]:
-                del buf[k]
-        self._newest = {"joint_states": max(self._js, default=None),
-                        "reference": max(self._refs, default=None)}
-        self._last_step_ns = -1
-        self.ctrl.restart()
-
-    def _age_ns(self, key: str, ns: int) -> int:
-        """Sim-time age at stamp ``ns`` of the newest ``key`` input; 0 while none came in
-        this run. An input never received is waited for, not answered with zero torque:
-        zero-torque answers would let the plant run ahead at full speed while, say, a
-        restarted controller still discovers the trajectory (measured: 3.9 s of sim time
-        without control, the robot 12 m off); waiting leaves the pace to the plant's
-        lockstep timeout and its command timeout (held command, then zero torque)."""
-        newest = self._newest[key]
-        return max(0, ns - newest) if newest is not None else 0
-
-    def _try_step(self, ns: int) -> None:
-        if ns <= self._last_step_ns:
+        ns = stamp_to_ns(msg.header.stamp)
+        if not self.cfg.lockstep:
+            reason = self.realtime.offer(topic, ns, value, self.get_clock().now().nanoseconds)
+            if reason is not None:
+                self._reject(topic, reason)
             return
-        pt = self._odom.get(ns)
-        if pt is None:
-            return
-        w = self._js.get(ns)
-        ref = self._refs.get(ns)
-        if w is not None and ref is not None:
-            self._step(ns, ra.measurement_from(pt, w), ref, ns * 1e-9)
-            self._last_step_ns = ns
-            _prune(self._odom, ns), _prune(self._js, ns), _prune(self._refs, ns)
-            return
-        stale = [k for k, v in (("joint_states", w), ("reference", ref))
-                 if v is None and self._age_ns(k, ns) > self._timeout_ns]
-        if stale:   # answer this step with zero torque: deterministic (stamp based)
-            self._zero(f"no {' or '.join(stale)} for more than {self.cfg.state_timeout_s} s "
-                       f"at t = {ns * 1e-9:.3f} s", ns)
-            self._last_step_ns = ns
-            _prune(self._odom, ns), _prune(self._js, ns), _prune(self._refs, ns)
+        if topic == "odom":
+            self._last_odom_wall = time.monotonic()
+            self._plant_gone = False
+        for event in self.lockstep.add(topic, ns, value):
+            self._apply(event)
+
+    def _apply(self, event) -> None:
+        if isinstance(event, Step):
+            self._step(event)
+        elif isinstance(event, Zero):
+            self._zero(event.reason, event.stamp_ns)
+        elif isinstance(event, Restart):
+            self.get_logger().info(f"state time went back to {event.stamp_ns * 1e-9:.3f} s: "
+                                   f"restarting ({self.restarts} restarts)",
+                                   throttle_duration_sec=1.0)
+            self.ctrl.restart()
+        elif isinstance(event, Hold):
+            self._cmd_pub.publish(self._cmd_msg)
 
     def _lockstep_watchdog(self) -> None:
         """Plant gone: no odom publisher and no odom for state_timeout_s of wall time. One
@@ -401,39 +301,11 @@ class ControllerNode(Node):
             self._plant_gone = True
             self._zero("no odom publisher (plant gone)")
 
-    # -- real time ------------------------------------------------------------------------------
     def _on_control_timer(self) -> None:
-        now = self.get_clock().now().nanoseconds
-        missing = [k for k, v in self._latest.items()
-                   if v is None or now - v[0] > self._timeout_ns]
-        if missing:
-            self._zero(f"{' and '.join(missing)} missing or older than "
-                       f"{self.cfg.state_timeout_s} s"
-                       + (f" ({self._held_ticks} ticks held the last command)"
-                          if not self._stale else ""))
-            return
-        o_ns, pt = self._latest["odom"]
-        if o_ns == self._rt_stepped_ns and self._cmd_msg is not None:
-            # No new state since the last step (the driver is late, or this node was
-            # starved and ticks again at once): stepping on the same sample would feed the
-            # observer a state that did not move under the torque, which it reads as a
-            # disturbance cancelling the torque (measured: windup to the torque limit and a
-            # lost path under CPU load). Hold the last command instead; the next state
-            # steps with the real interval since this one.
-            self._held_ticks += 1
-            self.held_ticks += 1
-            self._cmd_pub.publish(self._cmd_msg)
-            return
-        _, w = self._latest["joint_states"]
-        _, ref = self._latest["reference"]
-        if self._start_ns is None:
-            self._start_ns = o_ns
-        self._held_ticks = 0
-        self._rt_stepped_ns = o_ns
-        self._step(o_ns, ra.measurement_from(pt, w), ref, (o_ns - self._start_ns) * 1e-9)
+        self._apply(self.realtime.tick(self.get_clock().now().nanoseconds))
 
     # -- output ---------------------------------------------------------------------------------
-    def _answers(self, stamp_ns: Optional[int]) -> Optional[int]:
+    def _answers(self, stamp_ns: int) -> Optional[int]:
         """The stamp a lockstep command carries (the plant refuses late ones); none in real
         time, where commands are not tied to a state."""
         return stamp_ns if self.cfg.lockstep else None
@@ -447,45 +319,47 @@ class ControllerNode(Node):
             self.stale_events += 1
         self._stale_reason = reason
         self.stale_steps += 1
-        self._cmd_msg = ra.command_msg((0.0, 0.0), self._cmd_msg, self._answers(stamp_ns))
+        self._cmd_msg = rm.command_msg((0.0, 0.0), self._cmd_msg, self._answers(stamp_ns))
         self._cmd_pub.publish(self._cmd_msg)
         self.get_logger().warn(f"zero torque: {reason}", throttle_duration_sec=1.0)
 
-    def _step(self, stamp_ns: int, meas, ref: Reference, t: float) -> None:
+    def _step(self, step: Step) -> None:
         if self._stale:
             self._stale = False
             self.ctrl.reset()     # observer restarts from the new data: no spike
             self.get_logger().info("state and reference back: control resumed")
-        tau = self.ctrl.step(t, meas, ref)
-        self._cmd_msg = ra.command_msg(tau, self._cmd_msg, self._answers(stamp_ns))
+        meas = ad.measurement_from(step.odom, step.wheels)
+        ref = step.ref
+        tau = self.ctrl.step(step.t, meas, ref)
+        self._cmd_msg = rm.command_msg(tau, self._cmd_msg, self._answers(step.stamp_ns))
         self._cmd_pub.publish(self._cmd_msg)
         st = self.ctrl.status
         self.steps += 1
-        self._last_t = t
+        self._last_t = step.t
         self.saturated += bool(st.saturated)
         self.e1_clamped += bool(st.e1_clamped)
-        ts = stamp_ns * 1e-9
-        self._e_msg = ra.tracking_error_msg(ts, st, meas, ref, self._e_msg)
+        ts = step.stamp_ns * 1e-9
+        self._e_msg = ad.tracking_error_msg(ts, st, meas, ref, self._e_msg)
         self._e_pub.publish(self._e_msg)
-        self._d_msg = ra.disturbance_msg(ts, st, self._d_msg)
+        self._d_msg = ad.disturbance_msg(ts, st, self._d_msg)
         self._d_pub.publish(self._d_msg)
-        if hasattr(self.ctrl, "critic"):
-            self._w_msg = ra.critic_weights_msg(self.ctrl.critic.W, self._w_msg)
+        critic = self.ctrl.critic
+        if critic is not None:
+            self._w_msg = ad.critic_weights_msg(critic.W, self._w_msg)
             self._w_pub.publish(self._w_msg)
 
     def _publish_diagnostics(self) -> None:
         st = self.ctrl.status
-        critic = getattr(self.ctrl, "critic", None)
+        critic = self.ctrl.critic
         wnorm = math.sqrt(sum(w * w for w in critic.W)) if critic else 0.0
-        level = DiagnosticStatus.OK
-        message = "tracking"
+        level, message = OK, "tracking"
         if st.nonfinite:
-            level, message = DiagnosticStatus.ERROR, "non-finite values in the controller"
+            level, message = ERROR, "non-finite values in the controller"
         elif self._stale:
-            level, message = DiagnosticStatus.WARN, f"zero torque: {self._stale_reason}"
+            level, message = WARN, f"zero torque: {self._stale_reason}"
         elif self.steps == 0:
-            level, message = DiagnosticStatus.WARN, "waiting for state and reference"
-        values = {
+            level, message = WARN, "waiting for state and reference"
+        self._diag.publish(level, message, {
             "mode": "lockstep" if self.cfg.lockstep else "real time",
             "method": self.cfg.params.method, "steps": self.steps,
             "rejected_odom": self.rejected["odom"],
@@ -496,21 +370,16 @@ class ControllerNode(Node):
             "stale_events": self.stale_events, "zero_torque_steps": self.stale_steps,
             "rejected_clock": self._clock_guard.rejected, "restarts": self.restarts,
             "held_ticks": self.held_ticks,
-            "critic_unsafe_events": getattr(st, "unsafe_events", 0),
+            "critic_unsafe_events": st.unsafe_events,
             "weight_norm": f"{wnorm:.6g}",
             "hjb_residual": f"{critic.last_residual:.6g}" if critic else "n/a",
             "tau": f"{st.tau[0]:.4g}, {st.tau[1]:.4g}",
             "d_hat": f"{st.d_hat[0]:.4g}, {st.d_hat[1]:.4g}",
-        }
-        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: tracking controller",
-                                  message=message, hardware_id="wmr_adp_control")
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray(status=[status])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(arr)
+        }, self.get_clock().now().to_msg())
 
 
 def main(args=None) -> int:
+    """Entry point of ``controller``."""
     return run_node(ControllerNode, "controller", args)
 
 

@@ -24,11 +24,10 @@ see the tests). Parameter services are not offered (the parameters are read-only
 Stopping. SIGINT or SIGTERM: the queues are drained until the topics are quiet (0.3 s, at most
 5 s) and the bag is closed (metadata.yaml written). The bag is flushed every ``flush_period_s`` of
 wall time; after SIGKILL the messages up to the last flush are on disk and
-:func:`wmr_adp_control.bag_io.recover_bag` (called by ``report``) rebuilds the bag.
+:func:`wmr_adp_control.bag.recovery.recover_bag` (called by ``report``) rebuilds the bag.
 """
 from __future__ import annotations
 
-import bisect
 import datetime
 import importlib
 import signal
@@ -38,23 +37,40 @@ import time
 from typing import Callable, Dict, List, Optional
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from wmr_adp_control.bag_io import STORAGES, BagWriter, qos_from_fields
-from wmr_adp_control.interfaces import DEFAULT_RECORD_TOPICS, TOPICS
+from wmr_adp_control.bag.clock_map import ClockMap
+from wmr_adp_control.bag.storage import STORAGES
+from wmr_adp_control.bag.writer import BagWriter, qos_from_fields
+from wmr_adp_control.interfaces import (DEFAULT_RECORD_TOPICS, RECORDER_NODE,
+                                        REFERENCE_PATH_TOPIC, TOPICS)
+from wmr_sim.interfaces import CLOCK_TOPIC
+from wmr_sim.paramspec import ConfigError, ParamSpec
+from wmr_sim.ros.params import declare_specs
 
 __all__ = ["Recorder", "main", "subscription_qos"]
 
-CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+CLOCK_TYPE = TOPICS[CLOCK_TOPIC.lstrip("/")]
 
-
-class ParameterError(ValueError):
-    """An invalid recorder parameter (the message names it)."""
+RECORDER_SPECS = (
+    ParamSpec("topics", list(DEFAULT_RECORD_TOPICS),
+              "topics to record (relative names resolve in the recorder's namespace)"),
+    ParamSpec("output", "", "bag directory to create (must not exist); '' = "
+              "rosbag2_<date>-<time> in the working directory"),
+    ParamSpec("storage", "sqlite3", "storage plugin", choices=STORAGES),
+    ParamSpec("flush_period_s", 1.0,
+              "wall-clock period of the flush to disk [s]: what a SIGKILL can lose", 0.01, 3600.0),
+    ParamSpec("discovery_period_s", 0.2,
+              "wall-clock period of the graph poll for late topics and publishers [s]",
+              0.01, 60.0),
+    ParamSpec("queue_depth", 2000,
+              "subscription history depth per topic (messages buffered while the writer is busy)",
+              1, 1000000),
+)
 
 
 def _clock_ns(data: bytes) -> int:
@@ -109,8 +125,8 @@ class Recorder(Node):
     """The recorder node: :meth:`spin_once` records, :meth:`close` finishes the bag."""
 
     def __init__(self, **kwargs) -> None:
-        super().__init__("recorder", start_parameter_services=False, **kwargs)
-        p = self._declare_parameters()
+        super().__init__(RECORDER_NODE, start_parameter_services=False, **kwargs)
+        p = declare_specs(self, RECORDER_SPECS, "recorder", read_only=lambda s: True)
         self.storage_id: str = p["storage"]
         self.output: str = p["output"] or datetime.datetime.now().strftime(
             "rosbag2_%Y_%m_%d-%H_%M_%S")
@@ -118,11 +134,11 @@ class Recorder(Node):
         self.flush_period = p["flush_period_s"]
         self.discovery_period = p["discovery_period_s"]
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
-        self._clock_topic = self.resolve_topic_name("/clock")
+        self._clock_topic = self.resolve_topic_name(CLOCK_TOPIC)
         try:
             self.writer = BagWriter(self.output, self.storage_id)
         except Exception as exc:  # noqa: BLE001 - report any failure to open as a parameter error
-            raise ParameterError(f"output: cannot create bag {self.output!r}: {exc}") from exc
+            raise ConfigError(f"recorder.output: cannot create bag {self.output!r}: {exc}") from exc
         self.topics: Dict[str, _Topic] = {}
         for t in p["topics"]:
             name = self.resolve_topic_name(t)
@@ -133,10 +149,7 @@ class Recorder(Node):
             # Not recorded, but needed for the stamps in simulated time.
             self.topics[self._clock_topic] = _Topic(self._clock_topic, CLOCK_TYPE, False, True)
         self._clock_ts: Optional[_Topic] = self.topics.get(self._clock_topic)
-        self._clock_recv: List[int] = []   # reception stamps of /clock messages (system ns)
-        self._clock_sim: List[int] = []    # their simulated times (ns)
-        self._latest_sim = 0
-        self._pending: List = []           # sim time: (topic, data, info) not yet stamped
+        self._clock_map = ClockMap()           # sim time: /clock samples and unstamped messages
         self.messages = 0
         self._last_activity = time.monotonic()
         self._wait_set = None
@@ -151,42 +164,6 @@ class Recorder(Node):
             + (", stamps in simulated time (/clock)" if self._sim_time else ""))
 
     # -- parameters ------------------------------------------------------------------------
-
-    def _declare_parameters(self) -> dict:
-        def desc(text, **kw):
-            return ParameterDescriptor(description=text, read_only=True, **kw)
-
-        specs = [
-            ("topics", list(DEFAULT_RECORD_TOPICS),
-             desc("topics to record (relative names resolve in the recorder's namespace)")),
-            ("output", "", desc("bag directory to create (must not exist); '' = "
-                                "rosbag2_<date>-<time> in the working directory")),
-            ("storage", "sqlite3", desc("storage plugin: " + " or ".join(STORAGES),
-                                        additional_constraints="one of " + ", ".join(STORAGES))),
-            ("flush_period_s", 1.0, desc(
-                "wall-clock period of the flush to disk [s]: what a SIGKILL can lose",
-                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)])),
-            ("discovery_period_s", 0.2, desc(
-                "wall-clock period of the graph poll for late topics and publishers [s]",
-                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)])),
-            ("queue_depth", 2000, desc(
-                "subscription history depth per topic (messages buffered while the writer is busy)",
-                integer_range=[IntegerRange(from_value=1, to_value=1000000, step=1)])),
-        ]
-        values = {}
-        for name, default, d in specs:
-            try:
-                values[name] = self.declare_parameter(name, default, d).value
-            except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds
-                raise ParameterError(f"{name}: {exc}") from exc
-        if values["storage"] not in STORAGES:
-            raise ParameterError(f"storage: must be one of {', '.join(STORAGES)}, "
-                                 f"got {values['storage']!r}")
-        if not isinstance(values["topics"], (list, tuple)) or not values["topics"] or not all(
-                isinstance(t, str) and t for t in values["topics"]):
-            raise ParameterError(f"topics: expected a non-empty list of topic names, "
-                                 f"got {values['topics']!r}")
-        return values
 
     # -- discovery and subscriptions ---------------------------------------------------------
 
@@ -227,7 +204,7 @@ class Recorder(Node):
             elif ts.sub is None:
                 qos = QoSProfile(depth=self.depth, reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL
-                                 if ts.name.endswith("reference_path")
+                                 if ts.name.endswith(REFERENCE_PATH_TOPIC)
                                  else DurabilityPolicy.VOLATILE)
             else:
                 continue
@@ -285,7 +262,7 @@ class Recorder(Node):
         discovery timers. Returns the number of messages recorded."""
         now = time.monotonic()
         timeout = max(0.0, min(timeout_s, self._next_flush - now, self._next_discovery - now,
-                               0.02 if self._pending else timeout_s))
+                               0.02 if self._clock_map.pending else timeout_s))
         if self._wait_set is None:
             self._wait_subs = [t for t in self.topics.values() if t.sub is not None]
             self._wait_set = _rclpy.WaitSet(len(self._wait_subs), 0, 0, 0, 0, 0,
@@ -330,9 +307,9 @@ class Recorder(Node):
             if not self.writer.has_topic(ts.name) and not self._register(ts):
                 return 0
             if self._sim_time:
-                pending = self._pending
+                hold = self._clock_map.hold
                 while got is not None:
-                    pending.append((ts, got[0], got[1]))
+                    hold(ts, got[1].get("received_timestamp", 0), got)
                     n += 1
                     got = take(mt, True)
             else:
@@ -345,43 +322,18 @@ class Recorder(Node):
                     got = take(mt, True)
         return n
 
-    # With use_sim_time the stamp of a message is the /clock value current when the middleware
-    # received it: the /clock messages are kept with their reception stamps, and a message is
-    # stamped only once it is PENDING_NS old, so that every /clock received before it has been
-    # taken (the middleware stamps a message a little before it queues it; under CPU load the
-    # gap between the two can be milliseconds). Without sim time the stamp is the reception time.
-
-    PENDING_NS = 50_000_000
-
     def _write_pending(self, everything: bool = False) -> None:
-        pending = self._pending
-        if not pending:
+        """Sim time: write the held messages whose /clock is known (all with ``everything``)."""
+        if not self._clock_map.pending:
             return
         self._pump_clock()
-        if everything:
-            cut = len(pending)
-        else:
-            limit = time.time_ns() - self.PENDING_NS
-            cut = 0
-            for _ts, _data, info in pending:
-                if info.get("received_timestamp", 0) > limit:
-                    break
-                cut += 1
-        if not cut:
-            return
-        recv, sim = self._clock_recv, self._clock_sim
-        write = self.writer.write
-        for ts, data, info in pending[:cut]:
-            r = info.get("received_timestamp", 0)
-            if r and recv:
-                i = bisect.bisect_right(recv, r) - 1
-                stamp = sim[i] if i >= 0 else 0
-            else:
-                stamp = self._latest_sim
-            if ts.name in self.topics:
-                write(ts.name, stamp, data)
-                self._sequence(ts, info)
-        del pending[:cut]
+        self._clock_map.release(time.time_ns(), self._write_stamped, everything)
+
+    def _write_stamped(self, ts: _Topic, stamp: int, got) -> None:
+        data, info = got
+        if ts.name in self.topics:
+            self.writer.write(ts.name, stamp, data)
+            self._sequence(ts, info)
 
     def _pump_clock(self) -> int:
         ts = self._clock_ts
@@ -396,12 +348,7 @@ class Recorder(Node):
                 data, info = got
                 sim = _clock_ns(data)
                 recv = info.get("received_timestamp", 0)
-                if recv and (not self._clock_recv or recv >= self._clock_recv[-1]):
-                    self._clock_recv.append(recv)
-                    self._clock_sim.append(sim)
-                    if len(self._clock_recv) > 200000:
-                        del self._clock_recv[:100000], self._clock_sim[:100000]
-                self._latest_sim = sim
+                self._clock_map.add_clock(recv, sim)
                 if ts.record and (self.writer.has_topic(ts.name) or self._register(ts)):
                     self.writer.write(ts.name, sim if self._sim_time else
                                       (recv or self.get_clock().now().nanoseconds), data)
@@ -480,7 +427,7 @@ def main(args: Optional[List[str]] = None) -> int:
     try:
         try:
             node = Recorder()
-        except ParameterError as exc:
+        except ConfigError as exc:
             print(f"recorder: invalid parameter {exc}", file=sys.stderr)
             return 2
         while not _stop_requests:

@@ -16,7 +16,7 @@ loop's critical path. A re-sent clock instant (the plant's start handshake)
 gets its references re-sent. A clock instant more than two periods before the one
 expected is a new run (the plant restarted): the grid restarts there. Invalid
 ``/clock`` times are dropped and counted: negative or unnormalised ones (before
-rclpy's time source sees them, ros_common.ClockGuard) and instants whose next
+rclpy's time source sees them, wmr_sim.ros.clock_guard) and instants whose next
 grid instant no stamp can hold (beyond int32 seconds). Without sim time a
 wall-clock timer at ``rate_hz`` publishes ``reference(now - start)`` stamped now.
 ``/diagnostics`` about once a second of wall time (references published,
@@ -25,41 +25,45 @@ restarts, rejected clock messages).
 from __future__ import annotations
 
 # Before the slow imports: a SIGINT/SIGTERM during start-up ends the node cleanly.
-from wmr_sim import ros_signals  # noqa: E402
+from wmr_sim.ros import signals  # noqa: E402
 
-ros_signals.install()
+signals.install()
 
-import time
-from typing import Optional
+from typing import Optional  # noqa: E402
 
-from rclpy.node import Node
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from nav_msgs.msg import Path
-from rosgraph_msgs.msg import Clock as ClockMsg
-from trajectory_msgs.msg import MultiDOFJointTrajectory
+from nav_msgs.msg import Path  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rosgraph_msgs.msg import Clock as ClockMsg  # noqa: E402
+from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 
-from wmr_adp_control import ros_adapters as ra
-from wmr_adp_control.config import TRAJECTORY_SPECS, trajectory_config
-from wmr_adp_control.trajectories import reference
-from wmr_sim.ros_common import (LATCHED, RECORDED, RELIABLE, guard_time_source, quiet_publisher,
-                                run_node, subscription_events)
-from wmr_sim.ros_params import declare_and_build
+from wmr_adp_control.config import TRAJECTORY_SPECS, trajectory_config  # noqa: E402
+from wmr_adp_control.interfaces import (REFERENCE_PATH_TOPIC, REFERENCE_TOPIC,  # noqa: E402
+                                        TRAJECTORY_NODE)
+from wmr_adp_control.ros import adapters as ad  # noqa: E402
+from wmr_adp_control.trajectories import reference  # noqa: E402
+from wmr_sim.interfaces import CLOCK_TOPIC  # noqa: E402
+from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
+from wmr_sim.ros.diagnostics import OK, WARN, Diagnostics  # noqa: E402
+from wmr_sim.ros.node_runner import run_node  # noqa: E402
+from wmr_sim.ros.params import declare_and_build  # noqa: E402
+from wmr_sim.ros.qos import (LATCHED, RECORDED, RELIABLE, quiet_publisher,  # noqa: E402
+                             subscription_events)
+from wmr_sim.ros.stamps import clock_problem, ns_to_stamp, stamp_to_ns  # noqa: E402
+from wmr_sim.timebase import MAX_STAMP_NS, seconds_to_ns  # noqa: E402
 
 __all__ = ["TrajectoryNode", "main"]
-
-DIAGNOSTICS_PERIOD_S = 1.0   # wall time between /diagnostics messages (from the callbacks)
 
 
 class TrajectoryNode(Node):
     """Reference publisher; see the module docstring."""
 
     def __init__(self) -> None:
-        super().__init__("trajectory")
+        super().__init__(TRAJECTORY_NODE)
         self.cfg, _ = declare_and_build(self, TRAJECTORY_SPECS, "trajectory", trajectory_config,
                                         read_only=lambda s: True)
         cfg = self.cfg
         self._params = cfg.params
-        self._period_ns = ra.seconds_to_ns(1.0 / cfg.rate_hz)
+        self._period_ns = seconds_to_ns(1.0 / cfg.rate_hz)
         self._current_ns: Optional[int] = None   # last clock instant served
         self._ahead_ns: Optional[int] = None     # instant published one period ahead
         self._start_ns: Optional[int] = None
@@ -70,16 +74,14 @@ class TrajectoryNode(Node):
         self._msg = None     # refilled in place
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         # Following /clock (lockstep): a deep history for recorders, as the plant's topics.
-        self._pub = self.create_publisher(MultiDOFJointTrajectory, "reference",
+        self._pub = self.create_publisher(MultiDOFJointTrajectory, REFERENCE_TOPIC,
                                           RECORDED if self._sim_time else RELIABLE,
                                           **quiet_publisher())
-        self._path_pub = self.create_publisher(Path, "reference_path", LATCHED)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE,
-                                               **quiet_publisher())
-        self._next_diag = time.monotonic() + DIAGNOSTICS_PERIOD_S
+        self._path_pub = self.create_publisher(Path, REFERENCE_PATH_TOPIC, LATCHED)
+        self._diag = Diagnostics(self, "reference", "wmr_adp_control")
         if self._sim_time:
             # Reliable and ordered: in lockstep a lost clock tick would cost the step.
-            self._clock_sub = self.create_subscription(ClockMsg, "/clock", self._on_clock,
+            self._clock_sub = self.create_subscription(ClockMsg, CLOCK_TOPIC, self._on_clock,
                                                        RELIABLE, **subscription_events(True))
         else:
             self._timer = self.create_timer(1.0 / cfg.rate_hz, self._on_timer)
@@ -95,36 +97,30 @@ class TrajectoryNode(Node):
         cfg = self.cfg
         n = cfg.path_samples
         refs = (reference(i * cfg.path_duration_s / (n - 1), self._params) for i in range(n))
-        self._path_pub.publish(ra.path_msg(self.get_clock().now().to_msg(), cfg.frame_id, refs))
+        self._path_pub.publish(ad.path_msg(self.get_clock().now().to_msg(), cfg.frame_id, refs))
 
     def _publish(self, t: float, stamp) -> None:
-        self._msg = ra.reference_msg(stamp, reference(t, self._params), self.cfg.frame_id,
+        self._msg = ad.reference_msg(stamp, reference(t, self._params), self.cfg.frame_id,
                                      self._msg)
         self._pub.publish(self._msg)
         self.published += 1
 
     def _maybe_diagnostics(self) -> None:
-        now = time.monotonic()
-        if now < self._next_diag:
+        if not self._diag.due():
             return
-        self._next_diag = now + DIAGNOSTICS_PERIOD_S
-        values = {"mode": "following /clock" if self._sim_time else "wall clock",
-                  "published": self.published, "restarts": self.restarts,
-                  "rejected_clock": self.rejected_clock, "off_grid_clock": self.off_grid}
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.OK if self.published else DiagnosticStatus.WARN,
-            name=f"{self.get_name()}: reference", hardware_id="wmr_adp_control",
-            message="publishing" if self.published else "waiting for /clock")
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray(status=[status])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(arr)
+        self._diag.publish(
+            OK if self.published else WARN,
+            "publishing" if self.published else "waiting for /clock",
+            {"mode": "following /clock" if self._sim_time else "wall clock",
+             "published": self.published, "restarts": self.restarts,
+             "rejected_clock": self.rejected_clock, "off_grid_clock": self.off_grid},
+            self.get_clock().now().to_msg())
 
     def _on_clock(self, msg: ClockMsg) -> None:
         self._maybe_diagnostics()
-        ns = ra.stamp_to_ns(msg.clock)
-        reason = ra.clock_problem(msg.clock)
-        if reason is None and ns + self._period_ns > ra.MAX_STAMP_NS:
+        ns = stamp_to_ns(msg.clock)
+        reason = clock_problem(msg.clock)
+        if reason is None and ns + self._period_ns > MAX_STAMP_NS:
             reason = (f"instant {ns * 1e-9:.3f} s: the next reference instant cannot be "
                       "stamped (int32 seconds)")
         if reason is not None:
@@ -163,7 +159,7 @@ class TrajectoryNode(Node):
             throttle_duration_sec=10.0)
 
     def _publish_ns(self, ns: int) -> None:
-        self._publish(ns * 1e-9, ra.ns_to_stamp(ns))
+        self._publish(ns * 1e-9, ns_to_stamp(ns))
 
     def _on_timer(self) -> None:
         self._maybe_diagnostics()
@@ -174,6 +170,7 @@ class TrajectoryNode(Node):
 
 
 def main(args=None) -> int:
+    """Entry point of ``trajectory``."""
     return run_node(TrajectoryNode, "trajectory", args)
 
 

@@ -237,7 +237,7 @@ def record_replay(config: str, duration: float, overrides: Sequence[str] = ()) -
     """
     from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
     from wmr_adp_control.config import load_scenario
-    from wmr_adp_control.controllers import make_controller
+    from wmr_adp_control.controllers.factory import make_controller
 
     sc = load_scenario(config, list(overrides))
     rec = _Recorder(make_controller(sc.controller.params))
@@ -299,7 +299,7 @@ def _ratio(a: Optional[float], b: Optional[float]) -> Optional[float]:
 
 
 def accuracy(args, argv=None) -> Dict[str, Any]:
-    from wmr_adp_control.controllers import METHODS
+    from wmr_adp_control.controllers.params import METHODS
 
     files = scenario_files(args.scenarios)
     if not files:
@@ -424,7 +424,8 @@ def _timer_overhead(count: int = 20000) -> float:
 def compute(args, argv=None) -> Dict[str, Any]:
     from dataclasses import replace
 
-    from wmr_adp_control.controllers import METHODS, make_controller
+    from wmr_adp_control.controllers.factory import make_controller
+    from wmr_adp_control.controllers.params import METHODS
     from wmr_adp_control.reference_numpy import NumpyDobAdp
 
     if args.steps < 1:
@@ -448,7 +449,7 @@ def compute(args, argv=None) -> Dict[str, Any]:
     for m in METHODS:
         ctrl = make_controller(params(m))
         before = None
-        if getattr(ctrl, "oracle", False):
+        if ctrl.needs_true_disturbance:
             def before(k, c=ctrl):
                 c.true_disturbance = d_true[k]
         entries.append((m, f"{m} ({cp.critic.update_law})" if m in ("dob_adp", "adp", "oracle") else m,
@@ -487,7 +488,7 @@ def compute(args, argv=None) -> Dict[str, Any]:
         st = percentiles([v / 1000.0 for v in samples[key]])
         st.update(label=label, steps=len(samples[key]), steps_per_s=1e6 / st["mean"] if st["mean"] else None,
                   cpu_mean=cpu_ns[key] / 1000.0 / len(samples[key]))
-        every = getattr(ctrl, "_check_every", 0) or 0
+        every = getattr(ctrl, "check_every", 0) or 0
         if every:   # the critic's Lyapunov check runs on step numbers divisible by `every`
             checked = [v / 1000.0 for i, v in enumerate(samples[key]) if (warm + i + 1) % every == 0]
             other = [v / 1000.0 for i, v in enumerate(samples[key]) if (warm + i + 1) % every != 0]
@@ -562,7 +563,7 @@ def _per_call_us(fn: Callable, inputs: Sequence[Tuple], repeat: int) -> float:
 def sim(args, argv=None) -> Dict[str, Any]:
     from wmr_adp_control.closed_loop import run_closed_loop
     from wmr_adp_control.config import load_scenario
-    from wmr_adp_control.controllers import make_controller
+    from wmr_adp_control.controllers.factory import make_controller
     from wmr_adp_control.tracking import lumped_disturbance
     from wmr_adp_control.trajectories import reference
     from wmr_sim.integrator import rk4_step
@@ -702,7 +703,8 @@ def sim(args, argv=None) -> Dict[str, Any]:
 
 # -- ros --------------------------------------------------------------------------------------
 
-NODE_MODULES = ("wmr_sim.plant_node", "wmr_adp_control.trajectory_node", "wmr_adp_control.controller_node")
+NODE_MODULES = ("wmr_sim.plant_node", "wmr_adp_control.ros.trajectory_node",
+                "wmr_adp_control.ros.controller_node")
 PING_TOPIC, PONG_TOPIC = "bench_ping", "bench_pong"
 
 
@@ -1160,7 +1162,7 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from wmr_adp_control.controllers import METHODS
+    from wmr_adp_control.controllers.params import METHODS
 
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--out", default=argparse.SUPPRESS, help="output directory (default docs/bench)")

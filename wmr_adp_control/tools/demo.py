@@ -87,9 +87,9 @@ def write_config(sections: Dict[str, Dict[str, Any]], path: Path) -> None:
 
 
 def _default_config() -> str:
-    from wmr_adp_control.tools.simulate import default_config_path
+    from wmr_adp_control.tools.paths import default_config
 
-    return default_config_path()
+    return default_config()
 
 
 # -- child processes -------------------------------------------------------------------------
@@ -192,7 +192,7 @@ class Monitor:
         self.executor.add_node(self.node)
 
     def _on_error(self, msg) -> None:
-        from wmr_adp_control.interfaces import fields_from_label
+        from wmr_sim.interfaces import fields_from_label
 
         label = msg.layout.dim[0].label if msg.layout.dim else ""
         f = fields_from_label(label) or ("t", "x1_1", "x1_2")
@@ -499,7 +499,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                 raise
             print(f"demo: {exc}; reporting the second half of what was recorded",
                   file=sys.stderr)
-            from wmr_adp_control.bag_io import read_bag
+            from wmr_adp_control.bag.reader import read_bag
             from wmr_adp_control.tools.report import extract
 
             r = extract(read_bag(bag), sc)

@@ -20,7 +20,7 @@ import numpy as np
 from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
 from wmr_adp_control.config import load_scenario
 from wmr_adp_control.critic import local_riccati_weights
-from wmr_adp_control.tools.simulate import default_config_path
+from wmr_adp_control.tools.paths import default_config
 from wmr_adp_control.tracking import model_terms
 from wmr_sim.paramspec import ConfigError
 
@@ -51,7 +51,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     curves: Dict[str, Dict] = {}
     for law in LAWS:
         try:
-            sc = load_scenario(args.config or default_config_path(),
+            sc = load_scenario(args.config or default_config(),
                                list(args.overrides) + [f"controller.critic.update_law={law}"])
         except ConfigError as exc:
             print(f"learning_curve: invalid configuration: {exc}", file=sys.stderr)

@@ -2,7 +2,7 @@
 
 Works on any rosbag2 (sqlite3 or mcap; the ``recorder``'s or one from ``ros2 bag record``) that
 holds the topics of DESIGN 8, also under a namespace (topics are matched by name suffix). An
-incomplete bag (recorder killed) is recovered first (:func:`wmr_adp_control.bag_io.recover_bag`).
+incomplete bag (recorder killed) is recovered first (:func:`wmr_adp_control.bag.recovery.recover_bag`).
 
 The series are built at the controller's control instants, the stamps ``t`` inside
 ``controller/tracking_error``, so the metrics (:func:`wmr_adp_control.metrics.compute_metrics`,
@@ -37,6 +37,8 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from wmr_adp_control import interfaces as itf
+from wmr_sim import interfaces as robot_itf
+from wmr_sim.geometry import wrap_angle
 from wmr_adp_control.metrics import compute_metrics
 
 __all__ = ["RunData", "extract", "run_metrics", "make_figures", "write_report", "main",
@@ -88,7 +90,7 @@ def _table(bag, suffix: str, default_fields: Sequence[str]):
         data = np.asarray(msg.data, dtype=float)
         f = None
         if msg.layout.dim and msg.layout.dim[0].label:
-            f = itf.fields_from_label(msg.layout.dim[0].label)
+            f = robot_itf.fields_from_label(msg.layout.dim[0].label)
         if not f or len(f) != len(data):
             f = tuple(default_fields) if len(default_fields) == len(data) else None
         if f is None:
@@ -244,12 +246,8 @@ def _per_step(name: str, table, t: np.ndarray, dt: float, notes: List[str], widt
     return arr[order][_hold(stamps[order], t, 0.5 * dt)]
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
-    """Build the run's series from a :class:`wmr_adp_control.bag_io.Bag`.
+    """Build the run's series from a :class:`wmr_adp_control.bag.reader.Bag`.
 
     Parameters
     ----------
@@ -270,7 +268,7 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
         dt = float(np.median(np.diff(t))) if len(t) > 1 else (dt_cfg or 0.01)
         cpe = np.hypot(cols["x1_1"], cols["x1_2"])
         pe = cols["position_error"]
-        he = _wrap(cols["heading_error"])
+        he = wrap_angle(cols["heading_error"])
         e12 = (cols["e1"], cols["e2"]) if "e1" in cols and "e2" in cols else None
         keep = np.ones(len(t), bool)
     else:
@@ -296,7 +294,7 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
 
     # Per-step topics without stamps are paired before cropping (their counts match the
     # control steps of the whole recording).
-    cmd = _table(bag, SUFFIX["commands"], itf.COMMAND_FIELDS)
+    cmd = _table(bag, SUFFIX["commands"], robot_itf.COMMAND_FIELDS)
     gt_tau = (_ground_truth_tau(bag, t, tol, keep)
               if cmd is None or len(cmd[2]) != len(t) else None)
     if gt_tau is not None:
@@ -330,7 +328,7 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
                                                    _ref_tuple(r), tp).x[:2])
                         for p, v, r in zip(pose, twist, ref)])
         pe = np.hypot(ref[:, 0] - pose[:, 0], ref[:, 1] - pose[:, 1])
-        he = _wrap(ref[:, 2] - pose[:, 2])
+        he = wrap_angle(ref[:, 2] - pose[:, 2])
     else:
         cpe, pe, he = cpe[keep], pe[keep], he[keep]
         if e12 is not None:
@@ -381,7 +379,7 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
 def _ground_truth_tau(bag, t: np.ndarray, tol: float, need: np.ndarray) -> Optional[np.ndarray]:
     """[tau_R, tau_L] the plant applied from each control instant on (None unless every
     control instant in ``need`` has its ground-truth row)."""
-    gt = _table(bag, SUFFIX["gt"], itf.GROUND_TRUTH_FIELDS)
+    gt = _table(bag, SUFFIX["gt"], robot_itf.GROUND_TRUTH_FIELDS)
     if gt is None or not {"t", "tau_R", "tau_L"} <= set(gt[1]):
         return None
     cols = gt[1]
@@ -403,7 +401,7 @@ def _ref_tuple(r):
 
 
 def _true_disturbance(bag, t, tol, ref, sc, notes) -> Optional[np.ndarray]:
-    gt = _table(bag, SUFFIX["gt"], itf.GROUND_TRUTH_FIELDS)
+    gt = _table(bag, SUFFIX["gt"], robot_itf.GROUND_TRUTH_FIELDS)
     if gt is None or "t" not in gt[1]:
         notes.append("plant/ground_truth missing: true disturbance not shown (a real robot has "
                      "none)")
@@ -753,7 +751,7 @@ def write_report(bag_path, out, config: Optional[str] = None,
                  eval_window: Optional[Sequence[float]] = None,
                  until: Optional[float] = None, quiet: bool = False) -> Dict[str, Any]:
     """Read the bag, write figures, metrics.json and summary.md into ``out``; return metrics."""
-    from wmr_adp_control.bag_io import read_bag
+    from wmr_adp_control.bag.reader import read_bag
     from wmr_adp_control.config import load_scenario
 
     out = Path(out)

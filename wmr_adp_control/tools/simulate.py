@@ -22,24 +22,11 @@ from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
 from wmr_adp_control.config import Scenario, load_scenario
 from wmr_adp_control.critic import local_riccati_weights
 from wmr_adp_control.metrics import compute_metrics
+from wmr_adp_control.tools.paths import default_config
 from wmr_adp_control.tracking import model_terms
 from wmr_sim.paramspec import ConfigError
 
-__all__ = ["main", "log_metrics", "default_config_path"]
-
-
-def default_config_path() -> str:
-    """config/wmr.yaml from the install (share/) or the source tree."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    source = os.path.normpath(os.path.join(here, "..", "..", "config", "wmr.yaml"))
-    if os.path.exists(source):
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        return os.path.join(get_package_share_directory("wmr_adp_control"), "config", "wmr.yaml")
-    except Exception:  # noqa: BLE001 - no ament index: fall back to the source layout
-        return source
+__all__ = ["main", "log_metrics"]
 
 
 def log_metrics(sc: Scenario, out: Dict[str, np.ndarray]) -> Dict[str, Any]:
@@ -54,7 +41,7 @@ def log_metrics(sc: Scenario, out: Dict[str, np.ndarray]) -> Dict[str, Any]:
         sc.simulation.convergence_tolerance)
     sel = (t >= window[0]) & (t <= window[1])
     cp = sc.controller.params
-    if sel.any() and hasattr(cp, "critic"):
+    if sel.any():
         mt = model_terms(float(np.mean(col["e1"][sel])), float(np.mean(col["e2"][sel])),
                          float(np.mean(col["omega"][sel])), cp.tracking)
         wstar = np.array(local_riccati_weights(mt.N, mt.K, cp.tracking.lam, cp.critic.Q, cp.critic.R))
@@ -98,7 +85,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--out", required=True, help="output directory")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
     args = parser.parse_args(argv)
-    path = args.config or default_config_path()
+    path = args.config or default_config()
     try:
         sc = load_scenario(path, args.overrides)
         if args.duration is not None and not args.duration > 0:

@@ -1,0 +1,245 @@
+"""Which inputs the controller steps on: lockstep stamp matching and real-time sampling.
+
+Pure logic on integer-nanosecond stamps and opaque values (the converted odom, joint_states
+and reference); the controller node feeds it the messages that passed the input rules and
+acts on the events it returns (DESIGN 8.3, 8.4).
+
+- :class:`LockstepInputs`: one step per state stamp, once odom, joint_states and a
+  reference with that exact stamp are all in; zero torque for a step whose missing input is
+  stale in sim time; a state stamped before the last step is a new run.
+- :class:`RealtimeInputs`: the latest sample of each input under the stamp rule
+  (:func:`stamp_problem`); each control tick steps once per new odom stamp, holds the last
+  command on a tick without one, and gives zero torque while an input is missing or stale.
+"""
+from __future__ import annotations
+
+from typing import Any, Dict, List, NamedTuple, Optional, Tuple, Union
+
+from wmr_sim.timebase import seconds_to_ns
+
+__all__ = ["TOPICS", "Step", "Zero", "Restart", "Hold", "Event", "stamp_problem",
+           "LockstepInputs", "RealtimeInputs"]
+
+# The controller's inputs, in the order of the zero-torque reasons.
+TOPICS = ("odom", "joint_states", "reference")
+# Lockstep: messages kept per input while waiting for a match.
+DEPTH = 50
+
+
+class Step(NamedTuple):
+    """Step the controller on these inputs, stamped ``stamp_ns``, at time ``t`` [s]."""
+
+    stamp_ns: int
+    odom: Any
+    wheels: Any
+    ref: Any
+    t: float
+
+
+class Zero(NamedTuple):
+    """Answer with zero torque (lockstep: the step ``stamp_ns``; real time: -1)."""
+
+    stamp_ns: int
+    reason: str
+
+
+class Restart(NamedTuple):
+    """The state time went back to ``stamp_ns``: a new run (the plant restarted)."""
+
+    stamp_ns: int
+
+
+class Hold(NamedTuple):
+    """Real time: no new state since the last step; re-send the last command."""
+
+    held: int          # ticks held since the last step
+
+
+Event = Union[Step, Zero, Restart, Hold]
+
+
+def stamp_problem(ns: int, newest_ns: Optional[int], now_ns: int, timeout_ns: int
+                  ) -> Optional[str]:
+    """Why a real-time input stamped ``ns`` must not replace the newest one of its topic.
+
+    ``newest_ns`` is the stamp of the newest accepted one (None if none), ``now_ns`` the node
+    clock. None if it may. Rejected: a stamp more than ``timeout_ns`` ahead of the clock
+    (garbage or clock skew; it would stay fresh for ever), and a stamp older than the newest
+    while that one is still current (at most ``timeout_ns`` old): out of order or going back.
+    Once the newest is stale any stamp not from the future is taken again, so a source whose
+    clock was set back recovers after ``timeout_ns``.
+    """
+    if ns > now_ns + timeout_ns:
+        return f"stamp {(ns - now_ns) * 1e-9:.3f} s ahead of the clock"
+    if newest_ns is not None and ns < newest_ns and now_ns - newest_ns <= timeout_ns:
+        return f"stamp went back by {(newest_ns - ns) * 1e-9:.3f} s"
+    return None
+
+
+class LockstepInputs:
+    """Matches odom, joint_states and reference by exact stamp (DESIGN 8.3).
+
+    :meth:`add` takes one accepted input and returns the events it causes, in order. A
+    step's inputs may arrive in any order. A missing input is waited for, unless the newest
+    one of its topic is older than ``timeout_s`` in sim time (the stamps), in which case
+    that step is answered with zero torque; an input never received in this run is waited
+    for (the plant's lockstep timeout paces the steps). No stamp is ever answered twice.
+
+    Parameters
+    ----------
+    timeout_s : float
+        ``state_timeout_s`` [s].
+    depth : int
+        Messages kept per input while waiting for a match.
+    """
+
+    def __init__(self, timeout_s: float, depth: int = DEPTH) -> None:
+        self.depth = depth
+        self.set_timeout(timeout_s)
+        self.buffers: Dict[str, Dict[int, Any]] = {k: {} for k in TOPICS}
+        self._newest: Dict[str, Optional[int]] = {"joint_states": None, "reference": None}
+        self.last_step_ns = -1
+        self.restarts = 0
+
+    def set_timeout(self, timeout_s: float) -> None:
+        """Change ``state_timeout_s`` [s]."""
+        self.timeout_s = timeout_s
+        self.timeout_ns = seconds_to_ns(timeout_s)
+
+    def add(self, topic: str, ns: int, value: Any) -> List[Event]:
+        """Take ``value`` of ``topic`` (one of :data:`TOPICS`) stamped ``ns``."""
+        events: List[Event] = []
+        if topic == "odom" and ns < self.last_step_ns:
+            self._restart()
+            events.append(Restart(ns))
+        buf = self.buffers[topic]
+        buf[ns] = value
+        if topic != "odom":
+            newest = self._newest[topic]
+            if newest is None or ns > newest:
+                self._newest[topic] = ns
+        self._prune(buf)
+        event = self._match(ns)
+        if event is not None:
+            events.append(event)
+        return events
+
+    def _restart(self) -> None:
+        """A new run begins: the old run's leftovers are dropped, everything stamped after
+        its last step (what was stamped up to it was pruned when stepping). Inputs of the new
+        run that came before this state (stamped earlier) are kept, so the restart does not
+        depend on the order of arrival."""
+        self.restarts += 1
+        last = self.last_step_ns
+        for buf in self.buffers.values():
+            for k in [k for k in buf if k > last]:
+                del buf[k]
+        self._newest = {"joint_states": max(self.buffers["joint_states"], default=None),
+                        "reference": max(self.buffers["reference"], default=None)}
+        self.last_step_ns = -1
+
+    def _age_ns(self, topic: str, ns: int) -> int:
+        """Sim-time age at stamp ``ns`` of the newest ``topic`` input; 0 while none came in
+        this run. An input never received is waited for, not answered with zero torque:
+        zero-torque answers would let the plant run ahead uncontrolled while, say, a
+        restarted controller still discovers the trajectory."""
+        newest = self._newest[topic]
+        return max(0, ns - newest) if newest is not None else 0
+
+    def _match(self, ns: int) -> Optional[Event]:
+        if ns <= self.last_step_ns:
+            return None
+        odom = self.buffers["odom"].get(ns)
+        if odom is None:
+            return None
+        wheels = self.buffers["joint_states"].get(ns)
+        ref = self.buffers["reference"].get(ns)
+        if wheels is not None and ref is not None:
+            self._answered(ns)
+            return Step(ns, odom, wheels, ref, ns * 1e-9)
+        stale = [k for k, v in (("joint_states", wheels), ("reference", ref))
+                 if v is None and self._age_ns(k, ns) > self.timeout_ns]
+        if stale:   # zero torque for this step: deterministic (stamp based)
+            self._answered(ns)
+            return Zero(ns, f"no {' or '.join(stale)} for more than {self.timeout_s} s "
+                            f"at t = {ns * 1e-9:.3f} s")
+        return None
+
+    def _answered(self, ns: int) -> None:
+        self.last_step_ns = ns
+        for buf in self.buffers.values():
+            self._prune(buf, ns)
+
+    def _prune(self, buf: Dict[int, Any], upto: Optional[int] = None) -> None:
+        if upto is not None:
+            for k in [k for k in buf if k <= upto]:
+                del buf[k]
+        while len(buf) > self.depth:
+            del buf[min(buf)]
+
+
+class RealtimeInputs:
+    """The latest accepted sample of each input and the decision at each control tick
+    (DESIGN 8.4).
+
+    Parameters
+    ----------
+    timeout_s : float
+        ``state_timeout_s`` [s]: older inputs (by their stamps, on the node clock) are stale.
+    """
+
+    def __init__(self, timeout_s: float) -> None:
+        self.set_timeout(timeout_s)
+        self.latest: Dict[str, Optional[Tuple[int, Any]]] = {k: None for k in TOPICS}
+        self._start_ns: Optional[int] = None     # stamp of the first state stepped
+        self._stepped_ns: Optional[int] = None   # odom stamp of the last step
+        self._held = 0                           # ticks since the last step
+        self.held_ticks = 0                      # all ticks that held a command
+        self._zeroed = False                     # zero torque since the last step
+
+    def set_timeout(self, timeout_s: float) -> None:
+        """Change ``state_timeout_s`` [s]."""
+        self.timeout_s = timeout_s
+        self.timeout_ns = seconds_to_ns(timeout_s)
+
+    def offer(self, topic: str, ns: int, value: Any, now_ns: int) -> Optional[str]:
+        """``value`` of ``topic`` stamped ``ns`` becomes the latest unless the stamp rule
+        refuses it; returns the reason (None when taken)."""
+        latest = self.latest[topic]
+        reason = stamp_problem(ns, None if latest is None else latest[0], now_ns,
+                               self.timeout_ns)
+        if reason is None:
+            self.latest[topic] = (ns, value)
+        return reason
+
+    def tick(self, now_ns: int) -> Event:
+        """The decision at a control tick at node time ``now_ns``.
+
+        :class:`Zero` while an input is missing or older than ``timeout_s``;
+        :class:`Hold` when no new state came since the last step (stepping again on the same
+        sample would feed the observer a state that did not move under the torque, which it
+        reads as a disturbance cancelling the torque); else :class:`Step` with the latest
+        inputs, its time being the odom stamp counted from the first state stepped (so the
+        observer differences over the real interval).
+        """
+        missing = [k for k, v in self.latest.items()
+                   if v is None or now_ns - v[0] > self.timeout_ns]
+        if missing:
+            reason = (f"{' and '.join(missing)} missing or older than {self.timeout_s} s"
+                      + (f" ({self._held} ticks held the last command)"
+                         if not self._zeroed else ""))
+            self._zeroed = True
+            return Zero(-1, reason)
+        o_ns, odom = self.latest["odom"]
+        if o_ns == self._stepped_ns:
+            self._held += 1
+            self.held_ticks += 1
+            return Hold(self._held)
+        _, wheels = self.latest["joint_states"]
+        _, ref = self.latest["reference"]
+        if self._start_ns is None:
+            self._start_ns = o_ns
+        self._held = 0
+        self._zeroed = False
+        self._stepped_ns = o_ns
+        return Step(o_ns, odom, wheels, ref, (o_ns - self._start_ns) * 1e-9)
