@@ -29,9 +29,9 @@ setup(
     entry_points={
         'console_scripts': [
             'plant = wmr_sim.plant_node:main',
-            'trajectory = wmr_adp_control.trajectory_node:main',
-            'controller = wmr_adp_control.controller_node:main',
-            'recorder = wmr_adp_control.recorder_node:main',
+            'trajectory = wmr_adp_control.ros.trajectory_node:main',
+            'controller = wmr_adp_control.ros.controller_node:main',
+            'recorder = wmr_adp_control.ros.recorder_node:main',
             'demo = wmr_adp_control.tools.demo:main',
             'report = wmr_adp_control.tools.report:main',
             'simulate = wmr_adp_control.tools.simulate:main',

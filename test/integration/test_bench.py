@@ -9,11 +9,13 @@ import os
 import numpy as np
 import pytest
 
-from wmr_adp_control.controllers import Measurement, make_controller
+from wmr_adp_control.controllers.factory import make_controller
+from wmr_adp_control.controllers.interface import Measurement
 from wmr_adp_control.reference_numpy import NumpyDobAdp, basis, basis_jacobian
 from wmr_adp_control.tools import bench
 
-SCENARIO = os.path.join(os.path.dirname(__file__), '..', 'config', 'scenarios', 'circle_combined.yaml')
+SCENARIO = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'scenarios',
+                        'circle_combined.yaml')
 
 # The gradient law from zero weights barely moves in a few hundred steps; start it near W* so
 # that u_op, the regressor and the stabilising term are all exercised.

@@ -29,7 +29,7 @@ def make_controller_node():
             args += ["-p", o]
         rclpy.init(args=args)
         started.append(True)
-        from wmr_adp_control.controller_node import ControllerNode
+        from wmr_adp_control.ros.controller_node import ControllerNode
 
         return ControllerNode()
 
@@ -39,14 +39,16 @@ def make_controller_node():
 
 
 def _inputs(ns, x=0.0, ref_x=0.0):
-    from wmr_adp_control import ros_adapters as ra
-    from wmr_adp_control.controller_node import WHEEL_JOINTS
+    from wmr_adp_control.ros import adapters as ad
+    from wmr_sim.ros import messages as rm
+    from wmr_sim.ros import stamps
+    from wmr_sim.interfaces import WHEEL_JOINTS
     from wmr_adp_control.trajectories import Reference
 
-    stamp = ra.ns_to_stamp(ns)
-    odom = ra.odometry_msg(stamp, x, -2.1, 0.0, 0.1, 0.0, 0.0)
-    js = ra.joint_state_msg(stamp, WHEEL_JOINTS, (0.0, 0.0), (0.6, 0.7), (0.0, 0.0))
-    ref = ra.reference_msg(stamp, Reference(ref_x, -2.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0))
+    stamp = stamps.ns_to_stamp(ns)
+    odom = rm.odometry_msg(stamp, x, -2.1, 0.0, 0.1, 0.0, 0.0)
+    js = rm.joint_state_msg(stamp, WHEEL_JOINTS, (0.0, 0.0), (0.6, 0.7), (0.0, 0.0))
+    ref = ad.reference_msg(stamp, Reference(ref_x, -2.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0))
     return odom, js, ref
 
 
@@ -73,7 +75,7 @@ def test_real_time_steps_once_per_state_sample_and_applies_the_stamp_rule(make_c
         back, _, _ = _inputs(now - 2 * S, x=10.0)
         ahead, _, _ = _inputs(node.get_clock().now().nanoseconds + 3 * S, x=10.0)
         node._on_odom(back), node._on_odom(ahead)
-        assert node.rejected["odom"] == 2 and node._latest["odom"][0] == now
+        assert node.rejected["odom"] == 2 and node.realtime.latest["odom"][0] == now
         _, js_back, ref_back = _inputs(now - 2 * S)
         node._on_joint_states(js_back), node._on_reference(ref_back)
         assert node.rejected["joint_states"] == 1 and node.rejected["reference"] == 1
@@ -108,22 +110,24 @@ def test_lockstep_restart_keeps_the_new_runs_early_inputs(make_controller_node):
         assert node.steps == 5
         node._on_odom(odom0)
         assert node.restarts == 1 and node.steps == 6        # answered at once
-        assert 5 * P not in node._refs and P in node._refs   # old leftover gone, new kept
+        assert 5 * P not in node.lockstep.buffers["reference"] and P in node.lockstep.buffers["reference"]   # old leftover gone, new kept
         odom1, js1, _ = _inputs(P)
         node._on_joint_states(js1), node._on_odom(odom1)
         assert node.steps == 7
         # The controller restarted from the weights it had: as a fresh one with them.
-        from wmr_adp_control.controllers import make_controller
-        from wmr_adp_control import ros_adapters as ra
+        from wmr_adp_control.controllers.factory import make_controller
+        from wmr_adp_control.ros import adapters as ad
+        from wmr_sim.ros import messages as rm
+        from wmr_sim.ros import stamps
 
         fresh = make_controller(node.cfg.params)
         fresh.restart(W)
         for o, j, r in (_inputs(0), _inputs(P)):
-            fresh.step(ra.stamp_to_ns(o.header.stamp) * 1e-9,
-                       ra.measurement_from(ra.pose_twist_from_odometry(o),
-                                           ra.wheels_from_joint_state(j, ("right_wheel_joint",
+            fresh.step(stamps.stamp_to_ns(o.header.stamp) * 1e-9,
+                       ad.measurement_from(rm.pose_twist_from_odometry(o),
+                                           rm.wheels_from_joint_state(j, ("right_wheel_joint",
                                                                           "left_wheel_joint"))),
-                       ra.reference_from_msg(r))
+                       ad.reference_from_msg(r))
         assert list(fresh.critic.W) == list(node.ctrl.critic.W)
     finally:
         node.destroy_node()

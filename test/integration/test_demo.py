@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 import yaml
 
-from wmr_adp_control import bag_io
+from wmr_adp_control.bag import reader as bag_reader
+from wmr_adp_control.bag import storage as bag_storage
 
 pytestmark = pytest.mark.integration
 
@@ -33,14 +34,7 @@ def demo_exe(installed_exe):
 
 
 def _nodes_installed(install_prefix):
-    lib = install_prefix / "lib" / "wmr_adp_control"
-    try:
-        import wmr_sim.plant_node  # noqa: F401
-        import wmr_adp_control.controller_node  # noqa: F401
-        import wmr_adp_control.trajectory_node  # noqa: F401
-    except ImportError as exc:
-        pytest.skip(f"the node modules are not there yet ({exc})")
-    return lib
+    return install_prefix / "lib" / "wmr_adp_control"
 
 
 def test_invalid_configuration_exits_2_naming_the_parameter(demo_exe, tmp_path):
@@ -86,7 +80,7 @@ def test_lockstep_demo_report_equals_simulate(demo_exe, install_prefix, tmp_path
     cfg = yaml.safe_load((run / "config.yaml").read_text())
     assert cfg["simulation"]["ros__parameters"]["duration_s"] == 6.0
     assert cfg["simulation"]["ros__parameters"]["eval_window_s"] == [3.0, 6.0]
-    assert bag_io.bag_is_complete(run / "bag")
+    assert bag_storage.bag_is_complete(run / "bag")
     for name in ("recorder", "plant", "controller", "trajectory"):
         assert (run / "logs" / f"{name}.log").is_file()
     report = run / "report"
@@ -128,8 +122,8 @@ def test_ctrl_c_stops_the_graph_and_finalises_the_bag(demo_exe, install_prefix, 
     out = "".join(lines)
     assert p.returncode == 130, out
     bag = runs / "cc" / "bag"
-    assert bag_io.bag_is_complete(bag), out
-    b = bag_io.read_bag(bag)
+    assert bag_storage.bag_is_complete(bag), out
+    b = bag_reader.read_bag(bag)
     assert b.counts["/controller/tracking_error"] > 10
     # Every child was stopped (none needed escalation) and nothing is left running.
     assert "needed SIG" not in out, out
@@ -150,7 +144,7 @@ def test_realtime_demo_records_and_reports(demo_exe, install_prefix, tmp_path):
     assert cfg["plant"]["ros__parameters"]["lockstep"] is False
     assert cfg["controller"]["ros__parameters"]["use_sim_time"] is False
     assert cfg["trajectory"]["ros__parameters"]["speed"] == 1.0      # typed as the double
-    b = bag_io.read_bag(run / "bag")
+    b = bag_reader.read_bag(run / "bag")
     assert b.counts["/odom"] > 100 and "/clock" not in b.counts     # no /clock in real time
     # Real time on a loaded 2-core machine is not deterministic: only ask for a report.
     got = json.loads((run / "report" / "metrics.json").read_text())

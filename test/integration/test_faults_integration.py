@@ -84,9 +84,11 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
     from std_msgs.msg import Float64MultiArray
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-    from wmr_adp_control import ros_adapters as ra
-    from wmr_adp_control.interfaces import (COMMAND_FIELDS, GROUND_TRUTH_FIELDS,
-                                            TRACKING_ERROR_FIELDS)
+    from wmr_adp_control.ros import adapters as ad
+    from wmr_sim.ros import messages as rm
+    from wmr_sim.ros import stamps
+    from wmr_adp_control.interfaces import TRACKING_ERROR_FIELDS
+    from wmr_sim.interfaces import COMMAND_FIELDS, GROUND_TRUTH_FIELDS
     from wmr_adp_control.trajectories import Reference
 
     torque_limit, max_effort = 20.0, 40.0       # config/wmr.yaml
@@ -94,7 +96,7 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
     e = {k: i for i, k in enumerate(TRACKING_ERROR_FIELDS)}
 
     def own_command(m):   # the controller's commands carry the layout label; garbage does not
-        return list(m.data) if ra.array_fields(m) == COMMAND_FIELDS else None
+        return list(m.data) if rm.array_fields(m) == COMMAND_FIELDS else None
 
     cmds, _ = probe.subscribe(Float64MultiArray, "/wheel_effort_controller/commands",
                               own_command)
@@ -104,7 +106,7 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
     diags, _ = probe.subscribe(DiagnosticArray, "/diagnostics", _diag)
     sim_refs, _ = probe.subscribe(
         MultiDOFJointTrajectory, "/simtraj/reference",
-        lambda m: (ra.stamp_to_ns(m.header.stamp), ra.reference_from_msg(m)))
+        lambda m: (stamps.stamp_to_ns(m.header.stamp), ad.reference_from_msg(m)))
 
     # Real time on a loaded 2-core machine: the nodes can be starved for more than the default
     # 0.1 s timeouts (zero torque, the robot drifts); 0.5 s keeps the loop closed. The garbage
@@ -145,7 +147,7 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
     # Every garbage message below would move |x1| by metres if the controller used it.
     def odom_garbage(k):
         m = copy.deepcopy(odom[-1][1])      # the plant's latest, then spoiled
-        m.header.stamp = ra.ns_to_stamp(now_ns())
+        m.header.stamp = stamps.ns_to_stamp(now_ns())
         p, q, tw = m.pose.pose.position, m.pose.pose.orientation, m.twist.twist
         p.x += 10.0
         if k == 0:
@@ -161,7 +163,7 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
         elif k == 5:
             m.child_frame_id = "base_footprint"
         elif k == 6:
-            m.header.stamp = ra.ns_to_stamp(now_ns() - 2_000_000_000)   # time going back
+            m.header.stamp = stamps.ns_to_stamp(now_ns() - 2_000_000_000)   # time going back
         elif k == 7:
             p.x = HUGE
         elif k == 8:
@@ -172,7 +174,7 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
     def js_garbage(k):
         m = JointState(name=["right_wheel_joint", "left_wheel_joint"], velocity=[1e3, -1e3],
                        position=[0.0, 0.0], effort=[0.0, 0.0])
-        m.header.stamp = ra.ns_to_stamp(now_ns())
+        m.header.stamp = stamps.ns_to_stamp(now_ns())
         if k == 0:
             m.name = ["right_wheel", "left_wheel"]
         elif k == 1:
@@ -186,14 +188,14 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
         elif k == 5:
             m.name = ["right_wheel_joint", "right_wheel_joint"]
         elif k == 6:
-            m.header.stamp = ra.ns_to_stamp(now_ns() - 2_000_000_000)
+            m.header.stamp = stamps.ns_to_stamp(now_ns() - 2_000_000_000)
         elif k == 7:
             m.velocity = [0.0, -INF]
         return m
     js_kinds = 8
 
     def ref_garbage(k):
-        m = ra.reference_msg(ra.ns_to_stamp(now_ns()), Reference(10.0, 10.0, 0.0, 0.5, 0.0,
+        m = ad.reference_msg(stamps.ns_to_stamp(now_ns()), Reference(10.0, 10.0, 0.0, 0.5, 0.0,
                                                                  0.0, 0.0, 0.0, 0.0))
         pt = m.points[0]
         if k == 0:
@@ -205,7 +207,7 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
         elif k == 3:
             m.header.frame_id = "map"
         elif k == 4:
-            m.header.stamp = ra.ns_to_stamp(now_ns() - 2_000_000_000)
+            m.header.stamp = stamps.ns_to_stamp(now_ns() - 2_000_000_000)
         elif k == 5:
             m.points = []
         elif k == 6:
@@ -236,7 +238,7 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
             return Clock(clock=Time(sec=2 ** 31 - 1, nanosec=999_999_999))
         clock_ns[0] += -5 * 10 ** 9 if k == 0 else period
         good_clock.append(clock_ns[0])
-        return Clock(clock=ra.ns_to_stamp(clock_ns[0]))
+        return Clock(clock=stamps.ns_to_stamp(clock_ns[0]))
 
     # The sim-time trajectory reports from its /clock callback: valid clock ticks around the
     # garbage let it publish its counters.
@@ -329,8 +331,8 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
     assert probe.spin_until(lambda: any(ns == last_good + period for _, (ns, _r) in sim_refs),
                             10.0), (last_good, sim_refs[-3:])
     allowed = set(good_clock) | {ns + period for ns in good_clock}
-    stamps = {ns for _, (ns, _r) in sim_refs}
-    assert stamps <= allowed, sorted(stamps - allowed)[:5]
+    ref_stamps = {ns for _, (ns, _r) in sim_refs}
+    assert ref_stamps <= allowed, sorted(ref_stamps - allowed)[:5]
     assert all(math.isfinite(v) for _, (_ns, r) in sim_refs for v in r)
     s0, s1 = before["simtraj"], mid["simtraj"]
     got = int(s1["rejected_clock"]) - int(s0["rejected_clock"])
@@ -448,8 +450,9 @@ def test_controller_killed_mid_run_reloads_its_weights_and_tracks_again(launcher
     tracks again. The plant meanwhile holds the last command, then zero torque."""
     from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
     from wmr_adp_control.config import load_scenario
-    from wmr_adp_control.controllers import Measurement, make_controller
-    from wmr_adp_control.interfaces import GROUND_TRUTH_FIELDS
+    from wmr_adp_control.controllers.factory import make_controller
+    from wmr_adp_control.controllers.interface import Measurement
+    from wmr_sim.interfaces import GROUND_TRUTH_FIELDS
     from wmr_adp_control.trajectories import reference
     from wmr_adp_control.weights_io import load_weights
 
@@ -461,7 +464,7 @@ def test_controller_killed_mid_run_reloads_its_weights_and_tracks_again(launcher
     assert probe.spin_until(lambda: bool(te) and te[-1][1][0] >= kill_at, 120.0), \
         plant.output()[-2000:] + ctrl.output()[-2000:]
     old_gids = _publisher_gids(probe, "/controller/critic_weights")
-    ctrl.popen.kill()
+    ctrl.send(signal.SIGKILL)
     assert ctrl.wait(10.0) == -signal.SIGKILL
     probe.spin_for(1.0)              # what was in flight; the plant steps on timeouts
     old_w = [tuple(r) for _, r in w]
@@ -564,16 +567,19 @@ def test_plant_restarted_mid_run_the_graph_restarts_with_it(launcher, probe, con
     the offline simulator started with those weights, step for step."""
     from rosgraph_msgs.msg import Clock
 
-    from wmr_adp_control import ros_adapters as ra
+    from wmr_adp_control.ros import adapters as ad
+    from wmr_sim.ros import messages as rm
+    from wmr_sim.ros import stamps
     from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
     from wmr_adp_control.config import load_scenario
-    from wmr_adp_control.controllers import make_controller
-    from wmr_adp_control.interfaces import GROUND_TRUTH_FIELDS, TRACKING_ERROR_FIELDS
+    from wmr_adp_control.controllers.factory import make_controller
+    from wmr_adp_control.interfaces import TRACKING_ERROR_FIELDS
+    from wmr_sim.interfaces import GROUND_TRUTH_FIELDS
     from wmr_adp_control.weights_io import load_weights
 
     kill_at, rerun = 8.0, 10.0      # simulated seconds
     weights_file = tmp_path / "w.json"
-    clocks, _ = probe.subscribe(Clock, "/clock", lambda m: ra.stamp_to_ns(m.clock))
+    clocks, _ = probe.subscribe(Clock, "/clock", lambda m: stamps.stamp_to_ns(m.clock))
     # The default lockstep timeout (2 s): the new run is compared with the offline one.
     plant, ctrl, traj, plant_args, _, s = _start_lockstep_graph(launcher, probe, config_file,
                                                                 weights_file, 2.0)

@@ -27,7 +27,7 @@ from nodes_harness import Proc, params as _params
 
 pytestmark = pytest.mark.integration
 
-RELAY = pathlib.Path(__file__).with_name("state_relay.py")
+RELAY = pathlib.Path(__file__).resolve().parents[1] / "support" / "state_relay.py"
 DROP = 0.2              # fraction of state messages lost
 DELAY_S = 0.02          # latency added to every forwarded state message [s]
 SEED = 7
@@ -63,7 +63,7 @@ def _run(launcher, probe, config_file, relay: bool):
                               [str(RELAY), "--drop", str(DROP), "--delay", str(DELAY_S),
                                "--seed", str(SEED)], launcher.logdir, "relay", launcher.domain)
         launcher.procs.append(procs["relay"])
-        from wmr_sim.ros_common import LATCHED
+        from wmr_sim.ros.qos import LATCHED
         gate = probe.node.create_publisher(Bool, "/relay/pass", LATCHED)
     procs["controller"] = launcher.start(
         "controller", *_params(config_file), "-p", "lockstep:=false", *WALL,

@@ -33,7 +33,8 @@ def test_lockstep_graph_reproduces_offline_run(launcher, probe, config_file, rec
 
     from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
     from wmr_adp_control.config import load_scenario
-    from wmr_adp_control.interfaces import GROUND_TRUTH_FIELDS, TRACKING_ERROR_FIELDS
+    from wmr_adp_control.interfaces import TRACKING_ERROR_FIELDS
+    from wmr_sim.interfaces import GROUND_TRUTH_FIELDS
 
     # Transient local: the evaluation streams keep their start for a probe that matches late.
     gt, gt_sub = probe.subscribe(Float64MultiArray, "/plant/ground_truth", _data,
@@ -225,7 +226,8 @@ def test_runtime_parameter_changes_and_diagnostics(launcher, probe, config_file)
     from diagnostic_msgs.msg import DiagnosticArray
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-    from wmr_adp_control import ros_adapters as ra
+    from wmr_adp_control.ros import adapters as ad
+    from wmr_sim.ros import stamps
     from wmr_adp_control.trajectories import Reference
 
     diags, _ = probe.subscribe(DiagnosticArray, "/diagnostics",
@@ -251,7 +253,7 @@ def test_runtime_parameter_changes_and_diagnostics(launcher, probe, config_file)
     # A reference for the wrong joint is rejected and counted in /diagnostics (~1 Hz).
     ref_pub = probe.node.create_publisher(MultiDOFJointTrajectory, "/reference", 10)
     assert probe.spin_until(lambda: ref_pub.get_subscription_count() > 0, START_TIMEOUT)
-    bad_ref = ra.reference_msg(ra.ns_to_stamp(0), Reference(0, 0, 0, 0, 0, 0, 0, 0, 0))
+    bad_ref = ad.reference_msg(stamps.ns_to_stamp(0), Reference(0, 0, 0, 0, 0, 0, 0, 0, 0))
     bad_ref.joint_names = ["base_footprint"]
     ref_pub.publish(bad_ref)
     assert probe.spin_until(lambda: bool(diags) and diags[-1][1]["rejected_reference"] == "1",

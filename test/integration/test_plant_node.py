@@ -32,28 +32,28 @@ def plant():
 
 
 def _command(tau, stamp_ns=None):
-    from wmr_adp_control import ros_adapters as ra
-    return ra.command_msg(tau, stamp_ns=stamp_ns)
+    from wmr_sim.ros import messages as rm
+    return rm.command_msg(tau, stamp_ns=stamp_ns)
 
 
 def test_a_late_answer_is_not_taken_for_the_next_step(plant):
     period_ns = int(round(plant.cfg.control_period_s * NS))
     plant._publish_step()                               # step 0 waits for its command
     plant._on_command(_command((1.0, 1.0), 0))
-    assert plant._k == 1 and plant._tau == (1.0, 1.0)
+    assert plant.plant.k == 1 and plant.plant.tau == (1.0, 1.0)
     time.sleep(0.01)                                    # past lockstep_timeout_s (1 ms)
     plant._on_timeout()                                 # step 1 times out: the held command
-    assert plant._k == 2 and plant.timeouts == 1 and plant._tau == (1.0, 1.0)
+    assert plant.plant.k == 2 and plant.timeouts == 1 and plant.plant.tau == (1.0, 1.0)
     plant._on_command(_command((2.0, 2.0), period_ns))  # step 1's answer, too late
-    assert plant._k == 2 and plant.late == 1            # not taken for step 2
+    assert plant.plant.k == 2 and plant.late == 1            # not taken for step 2
     plant._on_command(_command((3.0, 3.0), 2 * period_ns))
-    assert plant._k == 3 and plant._tau == (3.0, 3.0)
+    assert plant.plant.k == 3 and plant.plant.tau == (3.0, 3.0)
     plant._on_command(_command((4.0, 4.0)))             # unmarked: taken as it comes
-    assert plant._k == 4 and plant._tau == (4.0, 4.0) and plant.late == 1
+    assert plant.plant.k == 4 and plant.plant.tau == (4.0, 4.0) and plant.late == 1
     plant._on_command(_command((5.0, 5.0), -1))         # answers no step (plant gone zero)
-    assert plant._k == 4 and plant.late == 2
+    assert plant.plant.k == 4 and plant.late == 2
     huge = _command((6.0, 6.0))
     from std_msgs.msg import MultiArrayDimension
     huge.layout.dim.append(MultiArrayDimension(label="for_stamp_ns=" + "9" * 400, size=1))
     plant._on_command(huge)                             # unreadable mark: as unmarked
-    assert plant._k == 5 and plant._tau == (6.0, 6.0)
+    assert plant.plant.k == 5 and plant.plant.tau == (6.0, 6.0)

@@ -16,11 +16,12 @@ import numpy as np
 import pytest
 import yaml
 
-from wmr_adp_control import bag_io
+from wmr_adp_control.bag import reader as bag_reader
+from wmr_adp_control.bag import storage as bag_storage
 
 pytestmark = pytest.mark.integration
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+SUPPORT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "support")
 STEP_TOPICS = ("/wheel_effort_controller/commands", "/odom", "/joint_states",
                "/plant/ground_truth", "/reference", "/controller/critic_weights",
                "/controller/disturbance_estimate", "/controller/tracking_error", "/clock")
@@ -99,7 +100,7 @@ def start_recorder(exe, out, *params, debug=False, sim_time=True):
 
 
 def fake_graph(source_root, *args):
-    return Proc([sys.executable, os.path.join(HERE, "fake_graph.py"), "--config",
+    return Proc([sys.executable, os.path.join(SUPPORT, "fake_graph.py"), "--config",
                  str(source_root / "config" / "wmr.yaml"), *args], cwd=str(source_root))
 
 
@@ -120,7 +121,7 @@ def run_graph(source_root, rec, tmp_path, *args):
 def check_complete_bag(path, steps):
     info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["version"] == 9
-    ts = bag_io.jazzy_typestore()
+    ts = bag_storage.jazzy_typestore()
     topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
     for name, t in topics.items():
         meta = t["topic_metadata"]
@@ -129,7 +130,7 @@ def check_complete_bag(path, steps):
     path_qos = topics["/reference_path"]["topic_metadata"]["offered_qos_profiles"]
     assert [q["durability"] for q in path_qos] == ["transient_local"]
 
-    bag = bag_io.read_bag(path)           # deserialises every message
+    bag = bag_reader.read_bag(path)           # deserialises every message
     assert not bag.recovered
     for topic in STEP_TOPICS:
         assert bag.counts[topic] == steps, (topic, bag.counts)
@@ -164,7 +165,7 @@ def test_signal_closes_a_complete_bag_with_every_message(tmp_path, source_root, 
     check_complete_bag(out, 400)
 
 
-@pytest.mark.parametrize("storage", bag_io.STORAGES)
+@pytest.mark.parametrize("storage", bag_storage.STORAGES)
 def test_sigkill_leaves_a_bag_recoverable_up_to_the_last_flush(tmp_path, source_root,
                                                                recorder_exe, storage):
     out = tmp_path / "bag"
@@ -185,8 +186,8 @@ def test_sigkill_leaves_a_bag_recoverable_up_to_the_last_flush(tmp_path, source_
     flushed = [int(m.group(1)) for m in
                (re.search(r"flushed: (\d+) messages on disk", x) for x in rec.lines) if m]
     assert flushed and flushed[-1] > 0
-    assert not bag_io.bag_is_complete(out)
-    bag = bag_io.read_bag(out)
+    assert not bag_storage.bag_is_complete(out)
+    bag = bag_reader.read_bag(out)
     assert bag.recovered
     total = sum(bag.counts.values())
     # Everything up to the last flush that was logged survives (a later flush may have
@@ -196,7 +197,7 @@ def test_sigkill_leaves_a_bag_recoverable_up_to_the_last_flush(tmp_path, source_
     ticks = np.array([m.data[0] for _t, m in bag.messages["/controller/tracking_error"]])
     assert len(ticks) > 100
     np.testing.assert_allclose(ticks, 0.01 * np.arange(len(ticks)), atol=1e-9)  # no gap
-    assert bag_io.bag_is_complete(out)
+    assert bag_storage.bag_is_complete(out)
 
 
 def test_without_sim_time_messages_carry_their_wall_clock_reception_time(
@@ -215,7 +216,7 @@ def test_without_sim_time_messages_carry_their_wall_clock_reception_time(
         if g is not None:
             g.kill()
         rec.kill()
-    bag = bag_io.read_bag(out)
+    bag = bag_reader.read_bag(out)
     for topic in STEP_TOPICS:
         assert bag.counts[topic] == 200, (topic, bag.counts)
     stamps = np.array([t for t, _m in bag.messages["/odom"]])
@@ -240,5 +241,5 @@ def test_stopped_before_any_topic_appeared_leaves_an_empty_complete_bag(tmp_path
     time.sleep(0.5)
     assert rec.stop(signal.SIGINT) == 0, rec.text
     assert "never published: /never_published" in rec.text
-    bag = bag_io.read_bag(out)
+    bag = bag_reader.read_bag(out)
     assert not bag.recovered and bag.counts == {}

@@ -23,7 +23,7 @@ import os
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
@@ -38,9 +38,11 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint  # noqa: E402
 
 from wmr_adp_control import interfaces as itf  # noqa: E402
+from wmr_sim import interfaces as robot_itf  # noqa: E402
 from wmr_adp_control.closed_loop import closed_loop_steps  # noqa: E402
 from wmr_adp_control.config import load_scenario  # noqa: E402
-from wmr_adp_control.controllers import make_controller, wrap_angle  # noqa: E402
+from wmr_adp_control.controllers.factory import make_controller  # noqa: E402
+from wmr_sim.geometry import wrap_angle
 from wmr_adp_control.trajectories import reference  # noqa: E402
 
 
@@ -51,7 +53,7 @@ def stamp(t: float) -> Time:
 
 def labelled(fields, values) -> Float64MultiArray:
     m = Float64MultiArray()
-    m.layout.dim = [MultiArrayDimension(label=itf.layout_label(fields), size=len(fields),
+    m.layout.dim = [MultiArrayDimension(label=robot_itf.layout_label(fields), size=len(fields),
                                         stride=len(fields))]
     m.data = [float(v) for v in values]
     return m
@@ -145,13 +147,13 @@ def build_frames(sc, duration: float, ground_truth: bool = True):
         x = s.x
         pe = math.hypot(ref.x - state[0], ref.y - state[1])
         he = wrap_angle(ref.theta - state[2])
-        out.append(("commands", labelled(itf.COMMAND_FIELDS, tau)))
+        out.append(("commands", labelled(robot_itf.COMMAND_FIELDS, tau)))
         out.append(("weights", labelled(itf.CRITIC_WEIGHT_FIELDS, ctrl.critic.W)))
         out.append(("dhat", labelled(itf.DISTURBANCE_FIELDS, (t, s.d_hat[0], s.d_hat[1]))))
         out.append(("err", labelled(itf.TRACKING_ERROR_FIELDS,
                                     (t, x[0], x[1], x[2], x[3], s.e1, s.e2, pe, he))))
         if ground_truth:
-            out.append(("gt", labelled(itf.GROUND_TRUTH_FIELDS, (
+            out.append(("gt", labelled(robot_itf.GROUND_TRUTH_FIELDS, (
                 t, state[0], state[1], state[2], state[5], state[6], ev.delta_dot_R,
                 ev.delta_dot_L, ev.eta_dot, ev.tau_d_R, ev.tau_d_L, tau[0], tau[1], ev.chi,
                 ev.omega, ev.chi_dot, ev.eta_ddot, ev.omega_dot))))

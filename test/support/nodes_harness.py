@@ -10,9 +10,10 @@ import os
 import pathlib
 import random
 import signal
-import subprocess
 import time
 from typing import Callable, Dict, List, Optional
+
+from wmr_adp_control.tools.processes import Process
 
 PACKAGE = "wmr_adp_control"
 
@@ -28,57 +29,26 @@ def private_domain() -> int:
     return rng.randint(*PRIVATE_DOMAINS)
 
 
-class Proc:
-    """One node process with its output in files."""
+class Proc(Process):
+    """One node process (tools.processes.Process) with stdout and stderr in files of their own,
+    unbuffered, uncoloured, in ``domain``."""
 
     def __init__(self, exe: pathlib.Path, args: List[str], logdir: pathlib.Path, name: str,
                  domain: Optional[int] = None):
-        self.name = name
-        self.out_path = logdir / f"{name}.out"
-        self.err_path = logdir / f"{name}.err"
         env = dict(os.environ)
         if domain is not None:
             env["ROS_DOMAIN_ID"] = str(domain)
         env.setdefault("PYTHONUNBUFFERED", "1")
         env["RCUTILS_COLORIZED_OUTPUT"] = "0"
         env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"
-        with open(self.out_path, "wb") as out, open(self.err_path, "wb") as err:
-            self.popen = subprocess.Popen([str(exe)] + list(args), stdout=out, stderr=err,
-                                          stdin=subprocess.DEVNULL, env=env)
-        self.returncode: Optional[int] = None
-
-    @property
-    def pid(self) -> int:
-        return self.popen.pid
-
-    def alive(self) -> bool:
-        return self.popen.poll() is None
-
-    def send(self, sig: int) -> None:
-        if self.alive():
-            self.popen.send_signal(sig)
-
-    def wait(self, timeout: float) -> Optional[int]:
-        """Exit code, or None if still running after ``timeout`` seconds."""
-        try:
-            self.returncode = self.popen.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            return None
-        return self.returncode
-
-    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> Optional[int]:
-        self.send(sig)
-        rc = self.wait(timeout)
-        if rc is None:
-            self.popen.kill()
-            self.popen.wait(timeout=10.0)
-        return rc
-
-    def stderr(self) -> str:
-        return self.err_path.read_text(errors="replace")
+        self.out_path = logdir / f"{name}.out"
+        self.err_path = logdir / f"{name}.err"
+        super().__init__(name, [str(exe)] + list(args), log=self.out_path,
+                         err_log=self.err_path, env=env)
 
     def output(self) -> str:
-        return self.out_path.read_text(errors="replace") + self.stderr()
+        """stdout and stderr."""
+        return super().output() + self.stderr()
 
 
 class Launcher:
@@ -104,7 +74,7 @@ class Launcher:
         deadline = time.monotonic() + 10.0
         for p in self.procs:
             if p.wait(max(0.1, deadline - time.monotonic())) is None:
-                p.popen.kill()
+                p.send(signal.SIGKILL)
                 p.popen.wait(timeout=10.0)
 
 

@@ -10,7 +10,10 @@ import numpy as np
 import pytest
 import yaml
 
-from wmr_adp_control import bag_io
+from wmr_adp_control.bag import reader as bag_reader
+from wmr_adp_control.bag import recovery as bag_recovery
+from wmr_adp_control.bag import storage as bag_storage
+from wmr_adp_control.bag import writer as bag_writer
 
 F64 = "std_msgs/msg/Float64MultiArray"
 CLOCK = "rosgraph_msgs/msg/Clock"
@@ -31,15 +34,15 @@ def _clock(ts, ns):
         sec=ns // 10**9, nanosec=ns % 10**9)), CLOCK))
 
 
-RELIABLE = bag_io.qos_from_fields(history=3, depth=0, reliability=1, durability=2)
-LATCHED = bag_io.qos_from_fields(history=3, depth=0, reliability=1, durability=1)
+RELIABLE = bag_writer.qos_from_fields(history=3, depth=0, reliability=1, durability=2)
+LATCHED = bag_writer.qos_from_fields(history=3, depth=0, reliability=1, durability=1)
 
 
-@pytest.mark.parametrize("storage", bag_io.STORAGES)
+@pytest.mark.parametrize("storage", bag_storage.STORAGES)
 def test_written_bag_reads_back_with_jazzy_metadata(tmp_path, storage):
-    ts = bag_io.jazzy_typestore()
+    ts = bag_storage.jazzy_typestore()
     path = tmp_path / "bag"
-    with bag_io.BagWriter(path, storage) as w:
+    with bag_writer.BagWriter(path, storage) as w:
         w.add_topic("/a", F64, [RELIABLE])
         w.add_topic("/clock", CLOCK, [LATCHED, RELIABLE])
         for i in range(250):
@@ -67,7 +70,7 @@ def test_written_bag_reads_back_with_jazzy_metadata(tmp_path, storage):
     assert meta["offered_qos_profiles"][0]["deadline"] == {"sec": 9223372036,
                                                            "nsec": 854775807}
 
-    bag = bag_io.read_bag(path)
+    bag = bag_reader.read_bag(path)
     assert not bag.recovered
     assert bag.topics == {"/a": F64, "/clock": CLOCK}
     assert bag.counts == {"/a": 250, "/clock": 250}
@@ -79,7 +82,7 @@ def test_written_bag_reads_back_with_jazzy_metadata(tmp_path, storage):
 
 
 def test_bag_find_matches_namespaced_suffixes():
-    bag = bag_io.Bag(path=None, topics={"/r1/odom": "x", "/r1/controller/tracking_error": "y",
+    bag = bag_reader.Bag(path=None, topics={"/r1/odom": "x", "/r1/controller/tracking_error": "y",
                                         "/myodom": "z"})
     assert bag.find("odom") == "/r1/odom"
     assert bag.find("controller/tracking_error") == "/r1/controller/tracking_error"
@@ -88,7 +91,7 @@ def test_bag_find_matches_namespaced_suffixes():
 
 
 def test_type_hash_mismatch_is_refused(tmp_path):
-    with bag_io.BagWriter(tmp_path / "bag") as w:
+    with bag_writer.BagWriter(tmp_path / "bag") as w:
         with pytest.raises(ValueError, match="type hash"):
             w.add_topic("/a", F64, rihs01="RIHS01_" + "0" * 64)
         with pytest.raises(ValueError, match="already added"):
@@ -98,21 +101,24 @@ def test_type_hash_mismatch_is_refused(tmp_path):
 
 def test_writer_refuses_existing_directory_and_unknown_storage(tmp_path):
     with pytest.raises(ValueError, match="storage"):
-        bag_io.BagWriter(tmp_path / "x", "rosbag1")
+        bag_writer.BagWriter(tmp_path / "x", "rosbag1")
     (tmp_path / "exists").mkdir()
     with pytest.raises(Exception, match="exists"):
-        bag_io.BagWriter(tmp_path / "exists")
+        bag_writer.BagWriter(tmp_path / "exists")
 
 
 CHILD = textwrap.dedent("""
     import os, signal, sys, time
     sys.path.insert(0, {root!r})
     import numpy as np
-    from wmr_adp_control import bag_io
+    from wmr_adp_control.bag import reader as bag_reader
+    from wmr_adp_control.bag import recovery as bag_recovery
+    from wmr_adp_control.bag import storage as bag_storage
+    from wmr_adp_control.bag import writer as bag_writer
     sys.path.insert(0, {here!r})
     from test_bag_io import _f64, RELIABLE
-    ts = bag_io.jazzy_typestore()
-    w = bag_io.BagWriter({path!r}, {storage!r})
+    ts = bag_storage.jazzy_typestore()
+    w = bag_writer.BagWriter({path!r}, {storage!r})
     w.add_topic('/a', 'std_msgs/msg/Float64MultiArray', [RELIABLE])
     for i in range(3000):
         w.write('/a', i * 10_000_000, _f64(ts, [i * 0.01, i]))
@@ -124,7 +130,7 @@ CHILD = textwrap.dedent("""
 """)
 
 
-@pytest.mark.parametrize("storage", bag_io.STORAGES)
+@pytest.mark.parametrize("storage", bag_storage.STORAGES)
 def test_sigkill_leaves_a_bag_recovered_up_to_the_last_flush(tmp_path, storage, source_root):
     path = tmp_path / "bag"
     code = CHILD.format(root=str(source_root), here=os.path.dirname(__file__), path=str(path),
@@ -135,36 +141,36 @@ def test_sigkill_leaves_a_bag_recovered_up_to_the_last_flush(tmp_path, storage, 
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
-    assert not bag_io.bag_is_complete(path)
+    assert not bag_storage.bag_is_complete(path)
     with pytest.raises(FileNotFoundError, match="metadata.yaml"):
-        bag_io.read_bag(path, recover=False)
+        bag_reader.read_bag(path, recover=False)
 
-    bag = bag_io.read_bag(path)
+    bag = bag_reader.read_bag(path)
     assert bag.recovered
     assert bag.counts == {"/a": 2000}
     assert [m.data[1] for _t, m in bag.messages["/a"]] == list(range(2000))
     # Complete again: metadata.yaml rebuilt, storage self-contained (no -wal/-shm left).
-    assert bag_io.bag_is_complete(path)
+    assert bag_storage.bag_is_complete(path)
     leftovers = [p.name for p in path.iterdir() if p.name.endswith(("-wal", "-shm"))]
     assert leftovers == []
     info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["version"] == 9 and info["message_count"] == 2000
     assert info["topics_with_message_count"][0]["topic_metadata"]["type_description_hash"] == \
-        bag_io.jazzy_typestore().hash_rihs01(F64)
-    again = bag_io.read_bag(path)
+        bag_storage.jazzy_typestore().hash_rihs01(F64)
+    again = bag_reader.read_bag(path)
     assert not again.recovered and again.counts == {"/a": 2000}
     # recover_bag on a complete bag changes nothing.
     before = (path / "metadata.yaml").read_text()
-    assert bag_io.recover_bag(path)["message_count"] == 2000
+    assert bag_recovery.recover_bag(path)["message_count"] == 2000
     assert (path / "metadata.yaml").read_text() == before
 
 
 def test_recover_mcap_cut_mid_chunk(tmp_path):
     """A chunk torn by the kill (partial write) is dropped, the complete ones kept, and the
     messages come back in time order even if they were written out of order."""
-    ts = bag_io.jazzy_typestore()
+    ts = bag_storage.jazzy_typestore()
     path = tmp_path / "bag"
-    w = bag_io.BagWriter(path, "mcap")
+    w = bag_writer.BagWriter(path, "mcap")
     w.add_topic("/a", F64, [RELIABLE])
     for i in range(100):
         w.write("/a", 49 - i if i < 50 else i, _f64(ts, [49 - i if i < 50 else i, i]))
@@ -177,7 +183,7 @@ def test_recover_mcap_cut_mid_chunk(tmp_path):
     w._writer.storage.bio.close()  # the process "dies" here: no summary, no footer
     with open(f, "r+b") as fh:
         fh.truncate(first + 500)     # ... and the second chunk was only partly written
-    bag = bag_io.read_bag(path)
+    bag = bag_reader.read_bag(path)
     assert bag.recovered
     assert [m.data[0] for _t, m in bag.messages["/a"]] == list(range(100))
     assert [t for t, _m in bag.messages["/a"]] == list(range(100))

@@ -6,7 +6,9 @@ import pytest
 
 from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
 from wmr_adp_control.config import load_scenario
-from wmr_adp_control.controllers import METHODS, ControllerParams, Measurement, make_controller
+from wmr_adp_control.controllers.factory import make_controller
+from wmr_adp_control.controllers.interface import Measurement
+from wmr_adp_control.controllers.params import ControllerParams, METHODS
 from wmr_adp_control.tracking import model_terms, tracking_state
 from wmr_adp_control.trajectories import Reference
 

@@ -14,7 +14,7 @@ from builtin_interfaces.msg import Time  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
-from wmr_sim.ros_common import guard_time_source  # noqa: E402
+from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
 
 
 @pytest.fixture

@@ -50,7 +50,7 @@ def test_default_scenario_loads(default_yaml):
 def test_dataclass_defaults_are_the_parameter_table_defaults():
     """The algorithm dataclasses and the YAML parameter tables must not drift apart."""
     from wmr_adp_control.config import controller_config, trajectory_config
-    from wmr_adp_control.controllers import ControllerParams
+    from wmr_adp_control.controllers.params import ControllerParams
     from wmr_adp_control.trajectories import TrajectoryParams
     from wmr_sim.plant_config import plant_config
     from wmr_sim.robot import RobotParams

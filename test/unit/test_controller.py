@@ -14,13 +14,16 @@ import math
 import numpy as np
 import pytest
 
-from wmr_adp_control.controllers import (ControllerParams, DobAdpController, Measurement, ProbingParams,
-                                         make_controller, probing_torque, wrap_angle)
+from wmr_adp_control.controllers.dob_adp import DobAdpController, probing_torque
+from wmr_adp_control.controllers.factory import make_controller
+from wmr_adp_control.controllers.interface import Measurement
+from wmr_adp_control.controllers.params import ControllerParams, ProbingParams
+from wmr_sim.geometry import wrap_angle
 from wmr_adp_control.critic import CriticParams, local_riccati_weights
 from wmr_adp_control.observer import DisturbanceObserver
 from wmr_adp_control.tracking import TrackingParams, model_terms
 
-from test_critic import sym_of  # weights -> symmetric P, the critic tests' oracle
+from oracles import sym_of  # weights -> symmetric P, the critic tests' oracle
 from wmr_adp_control.trajectories import TrajectoryParams, reference
 
 TRAJ = TrajectoryParams(kind='circle', speed=0.5, ramp_time_s=2.0)
@@ -269,7 +272,7 @@ def _drive(ctrl, rng, t0, n):
         t = t0 + 0.01 * k
         ref = reference(t, TRAJ)
         out.append((ctrl.step(t, random_measurement(rng, ref), ref),
-                    tuple(getattr(getattr(ctrl, "critic", None), "W", ()))))
+                    tuple(ctrl.critic.W) if ctrl.critic is not None else ()))
     return out
 
 
@@ -280,13 +283,13 @@ def test_restart_is_a_fresh_controller_with_the_weights_learned_so_far(method):
     state cycle, rate scale after unsafe events) and the safety check's phase start afresh."""
     import dataclasses
 
-    from wmr_adp_control.controllers import make_controller
+    from wmr_adp_control.controllers.factory import make_controller
 
     cp = controller_params(method=method, weights=w_star() * 3.0)   # unsafe events likely
     used = make_controller(cp)
     _drive(used, np.random.default_rng(1), 0.0, 137)     # 137: off the safety check's phase
     counters = (used.status.steps, used.status.unsafe_events)
-    if hasattr(used, "critic"):
+    if used.critic is not None:
         W = tuple(used.critic.W)
         assert W != cp.critic.initial_weights
         fresh = make_controller(dataclasses.replace(
@@ -300,7 +303,7 @@ def test_restart_is_a_fresh_controller_with_the_weights_learned_so_far(method):
     a = _drive(used, np.random.default_rng(2), 0.0, 300)
     b = _drive(fresh, np.random.default_rng(2), 0.0, 300)
     assert a == b
-    if hasattr(used, "critic"):
+    if used.critic is not None:
         # reset() (a data gap: the observer only) is not a restart: the run differs.
         again = make_controller(cp)
         _drive(again, np.random.default_rng(1), 0.0, 137)

@@ -20,46 +20,18 @@ import numpy as np
 import pytest
 from scipy.linalg import expm, solve_continuous_are
 
-from wmr_adp_control.controllers import ProbingParams, probing_torque
+from wmr_adp_control.controllers.dob_adp import probing_torque
+from wmr_adp_control.controllers.params import ProbingParams
 from wmr_adp_control.critic import (PAIRS, Critic, CriticParams, local_riccati_weights, matrix_to_weights,
                                     riccati_weights, tracking_drift, weights_to_matrix)
 from wmr_adp_control.tracking import TrackingParams, model_terms
+
+from oracles import basis, basis_jacobian, sym_of, weights_of  # noqa: F401 - the basis oracles
 
 TP = TrackingParams()              # Table 1, L = 0.2, lambda = 1
 Q_DESIGN = np.diag([40.0, 40.0, 4.0, 4.0])
 R_DESIGN = np.eye(2)
 W_STAR_DESIGN = [16.69, 0, 12.49, 0, 19.22, 0, 24.99, 9.86, 0, 53.87]
-
-
-def basis(x):
-    """Phi(x): x_i x_j, i <= j, order X0X0, X0X1, X0X2, X0X3, X1X1, ... X3X3."""
-    return np.array([x[i] * x[j] for i in range(4) for j in range(i, 4)])
-
-
-def basis_jacobian(x):
-    """d Phi / dx (10 x 4) by central differences (exact for a quadratic up to round-off)."""
-    x = np.asarray(x, float)
-    return np.column_stack([(basis(x + e) - basis(x - e)) / 2.0 for e in np.eye(4)])
-
-
-def weights_of(M):
-    """Weights w with w^T Phi(x) = x^T M x for symmetric M."""
-    M = 0.5 * (M + M.T)
-    return np.array([M[i, j] if i == j else 2 * M[i, j] for i in range(4) for j in range(i, 4)])
-
-
-def sym_of(w):
-    """Symmetric P with x^T P x = w^T Phi(x)."""
-    P = np.zeros((4, 4))
-    k = 0
-    for i in range(4):
-        for j in range(i, 4):
-            if i == j:
-                P[i, i] = w[k]
-            else:
-                P[i, j] = P[j, i] = w[k] / 2
-            k += 1
-    return P
 
 
 def lti(omega, tp=TP):

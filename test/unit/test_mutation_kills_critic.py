@@ -24,7 +24,7 @@ import pytest
 
 from wmr_adp_control.critic import Critic, CriticParams
 
-from test_critic import basis_jacobian, sym_of, weights_of  # the same oracles
+from oracles import basis_jacobian, sym_of, weights_of  # the same oracles
 
 
 def random_spd(rng, n):

@@ -13,8 +13,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from wmr_adp_control import ros_adapters as ra
-from wmr_adp_control.controllers import METHODS, ControllerParams, Measurement, make_controller
+from wmr_adp_control.ros import adapters as ad
+from wmr_sim.ros import messages as rm
+from wmr_adp_control.controllers.factory import make_controller
+from wmr_adp_control.controllers.interface import Measurement
+from wmr_adp_control.controllers.params import ControllerParams, METHODS
 from wmr_adp_control.trajectories import Reference
 
 ANY = st.floats(allow_nan=True, allow_infinity=True, width=64)
@@ -35,8 +38,8 @@ def _finite(values):
 def test_command_adapter(data, max_effort):
     msg = Float64MultiArray(data=list(data))
     try:
-        (tr, tl), clamped = ra.command_from_msg(msg, max_effort)
-    except ra.Rejected:
+        (tr, tl), clamped = rm.command_from_msg(msg, max_effort)
+    except rm.Rejected:
         assert len(data) != 2 or not _finite(data)
         return
     assert len(data) == 2 and _finite(data)
@@ -51,8 +54,8 @@ def test_odometry_adapter(v):
     p, q, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
     p.x, p.y, q.x, q.y, q.z, q.w, tw.linear.x, tw.linear.y, tw.angular.z = v
     try:
-        out = ra.pose_twist_from_odometry(msg)
-    except ra.Rejected:
+        out = rm.pose_twist_from_odometry(msg)
+    except rm.Rejected:
         return
     assert _finite(out) and -math.pi - 1e-12 <= out[2] <= math.pi + 1e-12
 
@@ -65,8 +68,8 @@ NAMES = st.sampled_from(["right_wheel_joint", "left_wheel_joint", "caster", ""])
 def test_joint_state_adapter(names, velocities):
     msg = JointState(name=list(names), velocity=list(velocities))
     try:
-        w = ra.wheels_from_joint_state(msg, ("right_wheel_joint", "left_wheel_joint"))
-    except ra.Rejected:
+        w = rm.wheels_from_joint_state(msg, ("right_wheel_joint", "left_wheel_joint"))
+    except rm.Rejected:
         return
     assert names.count("right_wheel_joint") == 1 and names.count("left_wheel_joint") == 1
     assert _finite(w)
@@ -85,8 +88,8 @@ def test_reference_adapter(v, joints, with_point):
         msg.points = [MultiDOFJointTrajectoryPoint(transforms=[tf], velocities=[vel],
                                                    accelerations=[acc])]
     try:
-        ref = ra.reference_from_msg(msg)
-    except ra.Rejected:
+        ref = ad.reference_from_msg(msg)
+    except rm.Rejected:
         return
     assert joints == ["base_link"] and with_point and _finite(ref)
 

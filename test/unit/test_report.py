@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 import yaml
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from wmr_adp_control import bag_io  # noqa: E402
+from wmr_adp_control.bag import reader as bag_reader  # noqa: E402
+from wmr_adp_control.bag import writer as bag_writer
 from wmr_adp_control.config import load_scenario  # noqa: E402
 from wmr_adp_control.metrics import compute_metrics  # noqa: E402
 from wmr_adp_control.tools import report  # noqa: E402
@@ -44,7 +44,7 @@ def write_bag(path, sc, namespace="", ground_truth=True, drop_commands=()):
     for key, (name, cls) in fake_graph.TOPICS.items():
         full = name if name.startswith("/") else f"{namespace}/{name}"
         names[key] = (full, f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}")
-    with bag_io.BagWriter(path) as w:
+    with bag_writer.BagWriter(path) as w:
         for key, (topic, msgtype) in names.items():
             if key != "gt" or ground_truth:
                 w.add_topic(topic, msgtype)
@@ -113,7 +113,7 @@ def test_report_metrics_equal_those_of_the_closed_loop_log(scenario_and_bag):
 
 def test_true_disturbance_from_ground_truth_matches_the_closed_loop(scenario_and_bag):
     d, _cfg, sc, log = scenario_and_bag
-    run = report.extract(bag_io.read_bag(d / "bag"), sc)
+    run = report.extract(bag_reader.read_bag(d / "bag"), sc)
     np.testing.assert_allclose(run.d_true[:, 0], log["d1"], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(run.d_true[:, 1], log["d2"], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(run.d_hat[:, 0], log["dh1"], atol=1e-12)
@@ -151,7 +151,7 @@ def test_commands_missing_some_steps(tmp_path, source_root, ground_truth):
     sc = load_scenario(str(cfg))
     log = write_bag(tmp_path / "bag", sc, ground_truth=ground_truth,
                     drop_commands={100, 101, 500})
-    run = report.extract(bag_io.read_bag(tmp_path / "bag"), sc)
+    run = report.extract(bag_reader.read_bag(tmp_path / "bag"), sc)
     tau = np.column_stack([log["tau_R"], log["tau_L"]])
     if ground_truth:
         assert any("taken from plant/ground_truth" in n for n in run.notes)

@@ -9,9 +9,8 @@ from wmr_adp_control.config import (CONTROLLER_SPECS, TRAJECTORY_SPECS,  # noqa:
                                     controller_config, trajectory_config)
 from wmr_sim.paramspec import ConfigError, ParamSpec  # noqa: E402
 from wmr_sim.plant_config import PLANT_SPECS, plant_config  # noqa: E402
-from wmr_sim.ros_params import (declare_and_build, descriptor, ros_default,  # noqa: E402
-                                unknown_keys, values_with)
-from wmr_sim.ros_common import explain_init_failure  # noqa: E402
+from wmr_sim.ros.params import declare_and_build, descriptor, ros_default, unknown_keys, values_with
+from wmr_sim.ros.node_runner import explain_init_failure  # noqa: E402
 
 
 def test_descriptors_carry_description_and_ranges():

@@ -6,7 +6,7 @@ import pytest
 
 from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
 from wmr_adp_control.config import load_scenario
-from wmr_adp_control.controllers import make_controller
+from wmr_adp_control.controllers.factory import make_controller
 
 F = list(LOG_FIELDS)
 
