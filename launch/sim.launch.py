@@ -1,4 +1,5 @@
-"""Launch the simulated graph: plant, trajectory and controller with one params file.
+"""
+Launch the simulated graph: plant, trajectory and controller with one params file.
 
     ros2 launch wmr_adp_control sim.launch.py [params_file:=/path/to/scenario.yaml]
 
@@ -14,16 +15,16 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-NODES = ("plant", "trajectory", "controller")
+NODES = ('plant', 'trajectory', 'controller')
 
 
 def generate_launch_description():
-    default = os.path.join(get_package_share_directory("wmr_adp_control"), "config", "wmr.yaml")
-    params_file = LaunchConfiguration("params_file")
+    default = os.path.join(get_package_share_directory('wmr_adp_control'), 'config', 'wmr.yaml')
+    params_file = LaunchConfiguration('params_file')
     return LaunchDescription(
-        [DeclareLaunchArgument("params_file", default_value=default,
-                               description="ROS 2 parameter file with plant:, trajectory:, "
-                                           "controller: sections")]
-        + [Node(package="wmr_adp_control", executable=name, name=name, output="screen",
+        [DeclareLaunchArgument('params_file', default_value=default,
+                               description='ROS 2 parameter file with plant:, trajectory:, '
+                                           'controller: sections')]
+        + [Node(package='wmr_adp_control', executable=name, name=name, output='screen',
                 parameters=[params_file], emulate_tty=True)
            for name in NODES])

@@ -1,4 +1,5 @@
-"""Shared pytest setup for wmr_adp_control.
+"""
+Shared pytest setup for wmr_adp_control.
 
 At import time (before any test creates a ROS context or starts a subprocess) this keeps DDS
 traffic on this host and gives the run its own ROS domain, so parallel runs and other ROS graphs
@@ -30,7 +31,8 @@ def pytest_configure(config):
 
 
 def pytest_collection_modifyitems(config, items):
-    """A soak runs only when asked for by name (`-m soak`, as `make soak` does): pytest.ini's
+    """
+    A soak runs only when asked for by name (`-m soak`, as `make soak` does): pytest.ini's
     `-m "not soak"` is replaced by any later `-m`, and `-m integration` would otherwise start
     a 15-minute soak."""
     if 'soak' in (config.getoption('markexpr', '') or ''):
@@ -78,7 +80,8 @@ def install_prefix():
 
 @pytest.fixture(scope='session')
 def installed_exe(install_prefix):
-    """``installed_exe(name)``: the path of an installed executable (where ``ros2 run``
+    """
+    ``installed_exe(name)``: the path of an installed executable (where ``ros2 run``
     looks); a test fails when it is missing."""
     def path(name):
         exe = install_prefix / 'lib' / PACKAGE_NAME / name
@@ -90,15 +93,16 @@ def installed_exe(install_prefix):
 
 @pytest.fixture
 def private_ros_domain(monkeypatch):
-    """A ROS domain of its own for one test's processes (1..100, where Fast DDS ports stay
+    """
+    A ROS domain of its own for one test's processes (1..100, where Fast DDS ports stay
     below the ephemeral range; not the run's): left-overs of other tests or other graphs on
     this host are far less likely to cross-talk."""
     import random
 
-    run = os.environ.get("ROS_DOMAIN_ID", "")
+    run = os.environ.get('ROS_DOMAIN_ID', '')
     choices = [d for d in range(1, 101) if str(d) != run]
     domain = str(random.SystemRandom().choice(choices))
-    monkeypatch.setenv("ROS_DOMAIN_ID", domain)
+    monkeypatch.setenv('ROS_DOMAIN_ID', domain)
     return domain
 
 
@@ -129,7 +133,7 @@ def probe(not_available, domain):
         import rclpy  # noqa: F401
         from std_msgs.msg import Float64MultiArray  # noqa: F401
     except ImportError as exc:
-        not_available(f"rclpy / messages not importable ({exc})")
+        not_available(f'rclpy / messages not importable ({exc})')
     from nodes_harness import Probe
 
     p = Probe(domain=domain)
@@ -140,6 +144,6 @@ def probe(not_available, domain):
 @pytest.fixture
 def config_file(install_prefix):
     """The installed default scenario (share/wmr_adp_control/config/wmr.yaml)."""
-    path = install_prefix / "share" / "wmr_adp_control" / "config" / "wmr.yaml"
+    path = install_prefix / 'share' / 'wmr_adp_control' / 'config' / 'wmr.yaml'
     assert path.is_file(), path
     return path

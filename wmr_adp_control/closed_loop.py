@@ -1,4 +1,5 @@
-"""Offline closed loop: plant + trajectory + controller without middleware.
+"""
+Offline closed loop: plant + trajectory + controller without middleware.
 
 The sequence per control period is the one the ROS graph runs in lockstep
 (DESIGN 8): the plant reports its state at ``t_k``, the trajectory its reference
@@ -23,13 +24,13 @@ from wmr_sim.geometry import wrap_angle
 from wmr_sim.model import evaluate
 from wmr_sim.plant import Plant
 
-__all__ = ["run_closed_loop", "closed_loop_steps", "LoopStep", "measure", "LOG_FIELDS"]
+__all__ = ['run_closed_loop', 'closed_loop_steps', 'LoopStep', 'measure', 'LOG_FIELDS']
 
 # Columns of the run log (one row per control step); 'W' is 10 columns.
-LOG_FIELDS = ("t", "x", "y", "psi", "ref_x", "ref_y", "ref_theta", "x1_1", "x1_2", "x2_1", "x2_2",
-              "position_error", "heading_error", "tau_R", "tau_L", "d_hat_1", "d_hat_2",
-              "d_true_1", "d_true_2", "chi", "eta_dot", "omega", "ref_v", "ref_omega",
-              "delta_dot_R", "delta_dot_L", "tau_d_R", "tau_d_L", "e1", "e2")
+LOG_FIELDS = ('t', 'x', 'y', 'psi', 'ref_x', 'ref_y', 'ref_theta', 'x1_1', 'x1_2', 'x2_1', 'x2_2',
+              'position_error', 'heading_error', 'tau_R', 'tau_L', 'd_hat_1', 'd_hat_2',
+              'd_true_1', 'd_true_2', 'chi', 'eta_dot', 'omega', 'ref_v', 'ref_omega',
+              'delta_dot_R', 'delta_dot_L', 'tau_d_R', 'tau_d_L', 'e1', 'e2')
 
 
 def measure(t: float, state, ev) -> Measurement:
@@ -53,7 +54,8 @@ class LoopStep(NamedTuple):
 
 def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
                       duration: Optional[float] = None) -> Iterator[LoopStep]:
-    """The closed loop as a sequence of steps (the one loop of ``run_closed_loop`` and of
+    """
+    The closed loop as a sequence of steps (the one loop of ``run_closed_loop`` and of
     the test graph publisher). The plant integrates to ``t + dt`` when the next step is
     asked for; the sequence ends early, with a message on stderr, when the plant state
     goes non-finite."""
@@ -84,14 +86,15 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
                                     ev.chi_dot, ev.eta_ddot, ev.omega_dot, tau, ref, track)
         yield LoopStep(k, t, state, ref, meas, tau_prev, tau, ev, d_true)
         if not sim.step(tau):
-            print(f"simulate: the plant state went non-finite at t = {t:.3f} s", file=sys.stderr)
+            print(f'simulate: the plant state went non-finite at t = {t:.3f} s', file=sys.stderr)
             return
 
 
 def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
                     progress: Optional[Callable[[float, float], None]] = None,
                     controller: Optional[TrackingController] = None) -> Dict[str, np.ndarray]:
-    """Simulate the scenario and return the log.
+    """
+    Simulate the scenario and return the log.
 
     Parameters
     ----------
@@ -130,4 +133,4 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
         n = s.k + 1
         if progress is not None and s.k % every == 0:
             progress(t, time.perf_counter() - wall0)
-    return {"log": log[:n], "weights": weights[:n], "fields": np.array(LOG_FIELDS)}
+    return {'log': log[:n], 'weights': weights[:n], 'fields': np.array(LOG_FIELDS)}

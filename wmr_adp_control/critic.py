@@ -1,4 +1,5 @@
-"""Single-critic online ADP (DESIGN 5; paper eq. 16-25).
+"""
+Single-critic online ADP (DESIGN 5; paper eq. 16-25).
 
 Critic ``V_hat(x) = W^T Phi(x)`` with the quadratic basis
 ``Phi = [x_i x_j, i <= j]`` (10 terms, order X0X0, X0X1, X0X2, X0X3, X1X1, X1X2,
@@ -33,15 +34,16 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 from scipy.linalg import solve_continuous_are
 
-__all__ = ["CriticParams", "Critic", "PAIRS", "weights_to_matrix", "matrix_to_weights",
-           "riccati_weights", "local_riccati_weights", "tracking_drift"]
+__all__ = ['CriticParams', 'Critic', 'PAIRS', 'weights_to_matrix', 'matrix_to_weights',
+           'riccati_weights', 'local_riccati_weights', 'tracking_drift']
 
 PAIRS: Tuple[Tuple[int, int], ...] = tuple((i, j) for i in range(4) for j in range(i, 4))
 
 
 @dataclass(frozen=True)
 class CriticParams:
-    """Cost, learning rates and safeguards of the critic.
+    """
+    Cost, learning rates and safeguards of the critic.
 
     Parameters
     ----------
@@ -75,7 +77,7 @@ class CriticParams:
     R: Tuple[float, ...] = (1.0, 0.0, 0.0, 1.0)
     alpha_c: float = 20.0
     alpha_s: float = 0.5
-    update_law: str = "concurrent"
+    update_law: str = 'concurrent'
     initial_weights: Tuple[float, ...] = (0.0,) * 10
     weight_bound: float = 1.0e4
     samples: int = 32
@@ -86,23 +88,23 @@ class CriticParams:
 
     def __post_init__(self) -> None:
         if len(self.Q) != 16 or len(self.R) != 4:
-            raise ValueError("controller.critic.Q must have 16 entries (4x4), R 4 entries (2x2)")
-        for name, flat, n in (("Q", self.Q, 4), ("R", self.R, 2)):
+            raise ValueError('controller.critic.Q must have 16 entries (4x4), R 4 entries (2x2)')
+        for name, flat, n in (('Q', self.Q, 4), ('R', self.R, 2)):
             mat = np.asarray(flat, dtype=float).reshape(n, n)
             if not np.all(np.isfinite(mat)) or not np.allclose(mat, mat.T):
-                raise ValueError(f"controller.critic.{name} must be finite and symmetric")
+                raise ValueError(f'controller.critic.{name} must be finite and symmetric')
             if np.linalg.eigvalsh(mat).min() <= 0.0:
-                raise ValueError(f"controller.critic.{name} must be positive definite")
+                raise ValueError(f'controller.critic.{name} must be positive definite')
         if len(self.initial_weights) != 10:
-            raise ValueError("controller.critic.initial_weights must have 10 entries")
-        if self.update_law not in ("gradient", "concurrent"):
+            raise ValueError('controller.critic.initial_weights must have 10 entries')
+        if self.update_law not in ('gradient', 'concurrent'):
             raise ValueError("controller.critic.update_law must be 'gradient' or 'concurrent'")
         if self.alpha_c < 0.0 or self.alpha_s < 0.0 or self.alpha_cl < 0.0:
-            raise ValueError("controller.critic learning rates must be >= 0")
+            raise ValueError('controller.critic learning rates must be >= 0')
         if not self.weight_bound > 0.0:
-            raise ValueError("controller.critic.weight_bound must be > 0")
-        if self.update_law == "concurrent" and not (1 <= self.samples_per_step <= self.samples):
-            raise ValueError("controller.critic needs 1 <= samples_per_step <= samples")
+            raise ValueError('controller.critic.weight_bound must be > 0')
+        if self.update_law == 'concurrent' and not (1 <= self.samples_per_step <= self.samples):
+            raise ValueError('controller.critic needs 1 <= samples_per_step <= samples')
 
 
 def weights_to_matrix(W: Sequence[float]):
@@ -159,7 +161,7 @@ class Critic:
         self._next_sample = 0
         # Gamma Phi(x_j) per stored state: the step then costs 10 multiply-adds per state.
         self._gamma_phi = (self._least_squares_directions(self._samples)
-                           if params.update_law == "concurrent" else ())
+                           if params.update_law == 'concurrent' else ())
         self.last_residual = 0.0
         self.updates = 0
         self.rejected_updates = 0
@@ -170,7 +172,7 @@ class Critic:
         """Set the weights (default: the initial weights)."""
         src = self.params.initial_weights if weights is None else weights
         if len(src) != 10 or not all(math.isfinite(w) for w in src):
-            raise ValueError("critic weights must be 10 finite numbers")
+            raise ValueError('critic weights must be 10 finite numbers')
         self.W[:] = [float(w) for w in src]
 
     @staticmethod
@@ -179,13 +181,14 @@ class Critic:
         phi = np.array([[x[i] * x[j] for i, j in PAIRS] for x in samples])
         gram = phi.T @ phi
         if np.linalg.matrix_rank(gram) < len(PAIRS):
-            raise ValueError("controller.critic.concurrent.samples: the stored states do not span the "
-                             "quadratic basis; use at least 10 samples")
+            raise ValueError('controller.critic.concurrent.samples: the stored states do not span the '
+                             'quadratic basis; use at least 10 samples')
         directions = phi @ np.linalg.inv(gram)      # row j = (Gamma Phi_j)^T, Gamma symmetric
         return tuple(tuple(float(v) for v in row) for row in directions)
 
     def _extrapolate(self, A, N, dW: List[float]) -> None:
-        """Value-iteration term from the HJB residual at stored states.
+        """
+        Value-iteration term from the HJB residual at stored states.
 
         ``W_dot += alpha_cl Gamma sum_j Phi(x_j) e_c(x_j) (n / m)`` over the m states
         visited this step (cycling through all n). With every state visited this is
@@ -209,7 +212,8 @@ class Critic:
         self._next_sample = j
 
     def closed_loop_margin(self, A: Sequence[float], N: Sequence[float]) -> Tuple[float, float, float]:
-        """Lyapunov check of the current weights at the current operating point.
+        """
+        Lyapunov check of the current weights at the current operating point.
 
         Returns ``(max Re eig(A - B R^-1 B^T P), max Re eig(A), min eig(P))`` with
         B = [0; N]: the greedy policy must not destabilise the nominal tracking model beyond
@@ -290,7 +294,8 @@ class Critic:
     # -- the law -------------------------------------------------------------------------------
     def step(self, x: Sequence[float], A: Sequence[float], N: Sequence[float], dt: float,
              learn: bool = True) -> Tuple[float, float]:
-        """Greedy control at ``x`` and (if ``learn``) one Euler step of the weight law.
+        """
+        Greedy control at ``x`` and (if ``learn``) one Euler step of the weight law.
 
         Parameters
         ----------
@@ -329,7 +334,7 @@ class Critic:
             k = 0.5 * p.alpha_s
             for i in range(10):
                 dW[i] += k * grad[i]
-        if p.update_law == "concurrent":
+        if p.update_law == 'concurrent':
             self._extrapolate(A, N, dW)
         h = dt * self.rate_scale
         new = [w + h * d for w, d in zip(self.W, dW)]

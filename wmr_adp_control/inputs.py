@@ -1,4 +1,5 @@
-"""Which inputs the controller steps on: lockstep stamp matching and real-time sampling.
+"""
+Which inputs the controller steps on: lockstep stamp matching and real-time sampling.
 
 Pure logic on integer-nanosecond stamps and opaque values (the converted odom, joint_states
 and reference); the controller node feeds it the messages that passed the input rules and
@@ -17,11 +18,11 @@ from typing import Any, Dict, List, NamedTuple, Optional, Tuple, Union
 
 from wmr_sim.timebase import seconds_to_ns
 
-__all__ = ["TOPICS", "Step", "Zero", "Restart", "Hold", "Event", "stamp_problem",
-           "LockstepInputs", "RealtimeInputs"]
+__all__ = ['TOPICS', 'Step', 'Zero', 'Restart', 'Hold', 'Event', 'stamp_problem',
+           'LockstepInputs', 'RealtimeInputs']
 
 # The controller's inputs, in the order of the zero-torque reasons.
-TOPICS = ("odom", "joint_states", "reference")
+TOPICS = ('odom', 'joint_states', 'reference')
 # Lockstep: messages kept per input while waiting for a match.
 DEPTH = 50
 
@@ -60,7 +61,8 @@ Event = Union[Step, Zero, Restart, Hold]
 
 def stamp_problem(ns: int, newest_ns: Optional[int], now_ns: int, timeout_ns: int
                   ) -> Optional[str]:
-    """Why a real-time input stamped ``ns`` must not replace the newest one of its topic.
+    """
+    Why a real-time input stamped ``ns`` must not replace the newest one of its topic.
 
     ``newest_ns`` is the stamp of the newest accepted one (None if none), ``now_ns`` the node
     clock. None if it may. Rejected: a stamp more than ``timeout_ns`` ahead of the clock
@@ -70,14 +72,15 @@ def stamp_problem(ns: int, newest_ns: Optional[int], now_ns: int, timeout_ns: in
     clock was set back recovers after ``timeout_ns``.
     """
     if ns > now_ns + timeout_ns:
-        return f"stamp {(ns - now_ns) * 1e-9:.3f} s ahead of the clock"
+        return f'stamp {(ns - now_ns) * 1e-9:.3f} s ahead of the clock'
     if newest_ns is not None and ns < newest_ns and now_ns - newest_ns <= timeout_ns:
-        return f"stamp went back by {(newest_ns - ns) * 1e-9:.3f} s"
+        return f'stamp went back by {(newest_ns - ns) * 1e-9:.3f} s'
     return None
 
 
 class LockstepInputs:
-    """Matches odom, joint_states and reference by exact stamp (DESIGN 8.3).
+    """
+    Matches odom, joint_states and reference by exact stamp (DESIGN 8.3).
 
     :meth:`add` takes one accepted input and returns the events it causes, in order. A
     step's inputs may arrive in any order. A missing input is waited for, unless the newest
@@ -97,7 +100,7 @@ class LockstepInputs:
         self.depth = depth
         self.set_timeout(timeout_s)
         self.buffers: Dict[str, Dict[int, Any]] = {k: {} for k in TOPICS}
-        self._newest: Dict[str, Optional[int]] = {"joint_states": None, "reference": None}
+        self._newest: Dict[str, Optional[int]] = {'joint_states': None, 'reference': None}
         self.last_step_ns = -1
         self.restarts = 0
 
@@ -109,12 +112,12 @@ class LockstepInputs:
     def add(self, topic: str, ns: int, value: Any) -> List[Event]:
         """Take ``value`` of ``topic`` (one of :data:`TOPICS`) stamped ``ns``."""
         events: List[Event] = []
-        if topic == "odom" and ns < self.last_step_ns:
+        if topic == 'odom' and ns < self.last_step_ns:
             self._restart()
             events.append(Restart(ns))
         buf = self.buffers[topic]
         buf[ns] = value
-        if topic != "odom":
+        if topic != 'odom':
             newest = self._newest[topic]
             if newest is None or ns > newest:
                 self._newest[topic] = ns
@@ -125,7 +128,8 @@ class LockstepInputs:
         return events
 
     def _restart(self) -> None:
-        """A new run begins: the old run's leftovers are dropped, everything stamped after
+        """
+        A new run begins: the old run's leftovers are dropped, everything stamped after
         its last step (what was stamped up to it was pruned when stepping). Inputs of the new
         run that came before this state (stamped earlier) are kept, so the restart does not
         depend on the order of arrival."""
@@ -134,12 +138,13 @@ class LockstepInputs:
         for buf in self.buffers.values():
             for k in [k for k in buf if k > last]:
                 del buf[k]
-        self._newest = {"joint_states": max(self.buffers["joint_states"], default=None),
-                        "reference": max(self.buffers["reference"], default=None)}
+        self._newest = {'joint_states': max(self.buffers['joint_states'], default=None),
+                        'reference': max(self.buffers['reference'], default=None)}
         self.last_step_ns = -1
 
     def _age_ns(self, topic: str, ns: int) -> int:
-        """Sim-time age at stamp ``ns`` of the newest ``topic`` input; 0 while none came in
+        """
+        Sim-time age at stamp ``ns`` of the newest ``topic`` input; 0 while none came in
         this run. An input never received is waited for, not answered with zero torque:
         zero-torque answers would let the plant run ahead uncontrolled while, say, a
         restarted controller still discovers the trajectory."""
@@ -149,20 +154,20 @@ class LockstepInputs:
     def _match(self, ns: int) -> Optional[Event]:
         if ns <= self.last_step_ns:
             return None
-        odom = self.buffers["odom"].get(ns)
+        odom = self.buffers['odom'].get(ns)
         if odom is None:
             return None
-        wheels = self.buffers["joint_states"].get(ns)
-        ref = self.buffers["reference"].get(ns)
+        wheels = self.buffers['joint_states'].get(ns)
+        ref = self.buffers['reference'].get(ns)
         if wheels is not None and ref is not None:
             self._answered(ns)
             return Step(ns, odom, wheels, ref, ns * 1e-9)
-        stale = [k for k, v in (("joint_states", wheels), ("reference", ref))
+        stale = [k for k, v in (('joint_states', wheels), ('reference', ref))
                  if v is None and self._age_ns(k, ns) > self.timeout_ns]
         if stale:   # zero torque for this step: deterministic (stamp based)
             self._answered(ns)
             return Zero(ns, f"no {' or '.join(stale)} for more than {self.timeout_s} s "
-                            f"at t = {ns * 1e-9:.3f} s")
+                            f'at t = {ns * 1e-9:.3f} s')
         return None
 
     def _answered(self, ns: int) -> None:
@@ -179,7 +184,8 @@ class LockstepInputs:
 
 
 class RealtimeInputs:
-    """The latest accepted sample of each input and the decision at each control tick
+    """
+    The latest accepted sample of each input and the decision at each control tick
     (DESIGN 8.4).
 
     Parameters
@@ -203,7 +209,8 @@ class RealtimeInputs:
         self.timeout_ns = seconds_to_ns(timeout_s)
 
     def offer(self, topic: str, ns: int, value: Any, now_ns: int) -> Optional[str]:
-        """``value`` of ``topic`` stamped ``ns`` becomes the latest unless the stamp rule
+        """
+        ``value`` of ``topic`` stamped ``ns`` becomes the latest unless the stamp rule
         refuses it; returns the reason (None when taken)."""
         latest = self.latest[topic]
         reason = stamp_problem(ns, None if latest is None else latest[0], now_ns,
@@ -213,7 +220,8 @@ class RealtimeInputs:
         return reason
 
     def tick(self, now_ns: int) -> Event:
-        """The decision at a control tick at node time ``now_ns``.
+        """
+        The decision at a control tick at node time ``now_ns``.
 
         :class:`Zero` while an input is missing or older than ``timeout_s``;
         :class:`Hold` when no new state came since the last step (stepping again on the same
@@ -226,17 +234,17 @@ class RealtimeInputs:
                    if v is None or now_ns - v[0] > self.timeout_ns]
         if missing:
             reason = (f"{' and '.join(missing)} missing or older than {self.timeout_s} s"
-                      + (f" ({self._held} ticks held the last command)"
-                         if not self._zeroed else ""))
+                      + (f' ({self._held} ticks held the last command)'
+                         if not self._zeroed else ''))
             self._zeroed = True
             return Zero(-1, reason)
-        o_ns, odom = self.latest["odom"]
+        o_ns, odom = self.latest['odom']
         if o_ns == self._stepped_ns:
             self._held += 1
             self.held_ticks += 1
             return Hold(self._held)
-        _, wheels = self.latest["joint_states"]
-        _, ref = self.latest["reference"]
+        _, wheels = self.latest['joint_states']
+        _, ref = self.latest['reference']
         if self._start_ns is None:
             self._start_ns = o_ns
         self._held = 0

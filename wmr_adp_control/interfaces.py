@@ -1,4 +1,5 @@
-"""The controller side of the ROS interface (DESIGN 8.1), and the whole topic table.
+"""
+The controller side of the ROS interface (DESIGN 8.1), and the whole topic table.
 
 Pure data, no rclpy. The robot's own names (command, odometry, joint states, ground truth,
 clock, diagnostics) are :mod:`wmr_sim.interfaces`; this module adds the trajectory's and the
@@ -13,49 +14,49 @@ from wmr_sim.interfaces import (CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOSTICS_TOPIC,
                                 GROUND_TRUTH_TOPIC, JOINT_STATES_TOPIC, ODOM_TOPIC, PLANT_NODE,
                                 private_topic)
 
-__all__ = ["CONTROLLER_NODE", "TRAJECTORY_NODE", "RECORDER_NODE", "REFERENCE_TOPIC",
-           "REFERENCE_PATH_TOPIC", "REFERENCE_JOINT", "CRITIC_WEIGHTS_TOPIC",
-           "DISTURBANCE_TOPIC", "TRACKING_ERROR_TOPIC", "TRACKING_ERROR_FIELDS",
-           "DISTURBANCE_FIELDS", "CRITIC_WEIGHT_FIELDS", "TOPICS", "DEFAULT_RECORD_TOPICS"]
+__all__ = ['CONTROLLER_NODE', 'TRAJECTORY_NODE', 'RECORDER_NODE', 'REFERENCE_TOPIC',
+           'REFERENCE_PATH_TOPIC', 'REFERENCE_JOINT', 'CRITIC_WEIGHTS_TOPIC',
+           'DISTURBANCE_TOPIC', 'TRACKING_ERROR_TOPIC', 'TRACKING_ERROR_FIELDS',
+           'DISTURBANCE_FIELDS', 'CRITIC_WEIGHT_FIELDS', 'TOPICS', 'DEFAULT_RECORD_TOPICS']
 
-CONTROLLER_NODE = "controller"
-TRAJECTORY_NODE = "trajectory"
-RECORDER_NODE = "recorder"
+CONTROLLER_NODE = 'controller'
+TRAJECTORY_NODE = 'trajectory'
+RECORDER_NODE = 'recorder'
 
 # trajectory_msgs/MultiDOFJointTrajectory: one point, the desired motion of M at its stamp.
-REFERENCE_TOPIC = "reference"
+REFERENCE_TOPIC = 'reference'
 # nav_msgs/Path of the reference, once, transient local (for RViz).
-REFERENCE_PATH_TOPIC = "reference_path"
+REFERENCE_PATH_TOPIC = 'reference_path'
 # The single "joint" of the reference trajectory: the robot base.
-REFERENCE_JOINT = "base_link"
+REFERENCE_JOINT = 'base_link'
 
-CRITIC_WEIGHTS_TOPIC = "~/critic_weights"
-DISTURBANCE_TOPIC = "~/disturbance_estimate"
-TRACKING_ERROR_TOPIC = "~/tracking_error"
+CRITIC_WEIGHTS_TOPIC = '~/critic_weights'
+DISTURBANCE_TOPIC = '~/disturbance_estimate'
+TRACKING_ERROR_TOPIC = '~/tracking_error'
 
 # controller/tracking_error: error coordinates of DESIGN 3 at the state stamp t.
-TRACKING_ERROR_FIELDS = ("t", "x1_1", "x1_2", "x2_1", "x2_2", "e1", "e2", "position_error",
-                         "heading_error")
+TRACKING_ERROR_FIELDS = ('t', 'x1_1', 'x1_2', 'x2_1', 'x2_2', 'e1', 'e2', 'position_error',
+                         'heading_error')
 # controller/disturbance_estimate: d_hat of DESIGN 4 at the state stamp t.
-DISTURBANCE_FIELDS = ("t", "d_hat_1", "d_hat_2")
+DISTURBANCE_FIELDS = ('t', 'd_hat_1', 'd_hat_2')
 # controller/critic_weights: W in the basis order of DESIGN 5.1 (data holds exactly these 10).
-CRITIC_WEIGHT_FIELDS = ("X0X0", "X0X1", "X0X2", "X0X3", "X1X1", "X1X2", "X1X3", "X2X2", "X2X3",
-                        "X3X3")
+CRITIC_WEIGHT_FIELDS = ('X0X0', 'X0X1', 'X0X2', 'X0X3', 'X1X1', 'X1X2', 'X1X3', 'X2X2', 'X2X3',
+                        'X3X3')
 
 # Every topic of the graph as named from the root namespace with the default node names ->
 # its message type.
 TOPICS: Dict[str, str] = {
-    COMMAND_TOPIC: "std_msgs/msg/Float64MultiArray",
-    ODOM_TOPIC: "nav_msgs/msg/Odometry",
-    JOINT_STATES_TOPIC: "sensor_msgs/msg/JointState",
-    private_topic(PLANT_NODE, GROUND_TRUTH_TOPIC): "std_msgs/msg/Float64MultiArray",
-    REFERENCE_TOPIC: "trajectory_msgs/msg/MultiDOFJointTrajectory",
-    REFERENCE_PATH_TOPIC: "nav_msgs/msg/Path",
-    private_topic(CONTROLLER_NODE, CRITIC_WEIGHTS_TOPIC): "std_msgs/msg/Float64MultiArray",
-    private_topic(CONTROLLER_NODE, DISTURBANCE_TOPIC): "std_msgs/msg/Float64MultiArray",
-    private_topic(CONTROLLER_NODE, TRACKING_ERROR_TOPIC): "std_msgs/msg/Float64MultiArray",
-    DIAGNOSTICS_TOPIC.lstrip("/"): "diagnostic_msgs/msg/DiagnosticArray",
-    CLOCK_TOPIC.lstrip("/"): "rosgraph_msgs/msg/Clock",
+    COMMAND_TOPIC: 'std_msgs/msg/Float64MultiArray',
+    ODOM_TOPIC: 'nav_msgs/msg/Odometry',
+    JOINT_STATES_TOPIC: 'sensor_msgs/msg/JointState',
+    private_topic(PLANT_NODE, GROUND_TRUTH_TOPIC): 'std_msgs/msg/Float64MultiArray',
+    REFERENCE_TOPIC: 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    REFERENCE_PATH_TOPIC: 'nav_msgs/msg/Path',
+    private_topic(CONTROLLER_NODE, CRITIC_WEIGHTS_TOPIC): 'std_msgs/msg/Float64MultiArray',
+    private_topic(CONTROLLER_NODE, DISTURBANCE_TOPIC): 'std_msgs/msg/Float64MultiArray',
+    private_topic(CONTROLLER_NODE, TRACKING_ERROR_TOPIC): 'std_msgs/msg/Float64MultiArray',
+    DIAGNOSTICS_TOPIC.lstrip('/'): 'diagnostic_msgs/msg/DiagnosticArray',
+    CLOCK_TOPIC.lstrip('/'): 'rosgraph_msgs/msg/Clock',
 }
 
-DEFAULT_RECORD_TOPICS: Tuple[str, ...] = tuple("/" + t for t in TOPICS)
+DEFAULT_RECORD_TOPICS: Tuple[str, ...] = tuple('/' + t for t in TOPICS)

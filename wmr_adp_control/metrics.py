@@ -5,11 +5,12 @@ from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
-__all__ = ["compute_metrics", "convergence_time"]
+__all__ = ['compute_metrics', 'convergence_time']
 
 
 def convergence_time(t: np.ndarray, W: np.ndarray, tol: float = 0.05) -> Optional[float]:
-    """Earliest time after which ``||W(t) - W_end|| <= tol ||W_end||`` holds to the end.
+    """
+    Earliest time after which ``||W(t) - W_end|| <= tol ||W_end||`` holds to the end.
 
     Returns None when the final weights are zero (nothing was learned).
     """
@@ -31,7 +32,8 @@ def compute_metrics(t: np.ndarray, control_point_error: np.ndarray, position_err
                     eval_window: Sequence[float], tol: float = 0.05,
                     weights_t: Optional[np.ndarray] = None,
                     extra: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
-    """Metrics over the evaluation window ``[start, end]``.
+    """
+    Metrics over the evaluation window ``[start, end]``.
 
     Parameters
     ----------
@@ -42,25 +44,25 @@ def compute_metrics(t: np.ndarray, control_point_error: np.ndarray, position_err
     lo, hi = float(eval_window[0]), float(eval_window[1])
     sel = (t >= lo - 1e-9) & (t <= hi + 1e-9)
     if not sel.any():
-        raise ValueError(f"no samples in the evaluation window [{lo}, {hi}]")
+        raise ValueError(f'no samples in the evaluation window [{lo}, {hi}]')
 
     def rms(a: np.ndarray) -> float:
         return float(np.sqrt(np.mean(np.square(a[sel]))))
 
     wt = t if weights_t is None else weights_t
     out: Dict[str, Any] = {
-        "rms_control_point_error_m": rms(control_point_error),
-        "max_control_point_error_m": float(np.max(np.abs(control_point_error[sel]))),
-        "rms_position_error_m": rms(position_error),
-        "max_position_error_m": float(np.max(np.abs(position_error[sel]))),
-        "rms_heading_error_rad": rms(heading_error),
-        "max_heading_error_rad": float(np.max(np.abs(heading_error[sel]))),
-        "mean_abs_torque_Nm": float(np.mean(np.abs(tau[sel]))),
-        "critic_convergence_time_s": convergence_time(wt, weights, tol) if len(weights) else None,
-        "critic_weights_final": [float(w) for w in weights[-1]] if len(weights) else [],
-        "duration_s": float(t[-1] - t[0]) if len(t) > 1 else 0.0,
-        "eval_window_s": [lo, hi],
-        "samples_in_window": int(sel.sum()),
+        'rms_control_point_error_m': rms(control_point_error),
+        'max_control_point_error_m': float(np.max(np.abs(control_point_error[sel]))),
+        'rms_position_error_m': rms(position_error),
+        'max_position_error_m': float(np.max(np.abs(position_error[sel]))),
+        'rms_heading_error_rad': rms(heading_error),
+        'max_heading_error_rad': float(np.max(np.abs(heading_error[sel]))),
+        'mean_abs_torque_Nm': float(np.mean(np.abs(tau[sel]))),
+        'critic_convergence_time_s': convergence_time(wt, weights, tol) if len(weights) else None,
+        'critic_weights_final': [float(w) for w in weights[-1]] if len(weights) else [],
+        'duration_s': float(t[-1] - t[0]) if len(t) > 1 else 0.0,
+        'eval_window_s': [lo, hi],
+        'samples_in_window': int(sel.sum()),
     }
     if extra:
         out.update(extra)

@@ -1,4 +1,5 @@
-"""Nonlinear disturbance observer of DESIGN 4 (W.-H. Chen 2004; paper eq. 26-31).
+"""
+Nonlinear disturbance observer of DESIGN 4 (W.-H. Chen 2004; paper eq. 26-31).
 
 Continuous form, with ``zeta(x) = l_d x2``::
 
@@ -29,11 +30,12 @@ from typing import Optional, Sequence, Tuple
 
 from wmr_adp_control.tracking import Mat2
 
-__all__ = ["DisturbanceObserver"]
+__all__ = ['DisturbanceObserver']
 
 
 class DisturbanceObserver:
-    """Estimator of the matched lumped disturbance d in the x2 equation.
+    """
+    Estimator of the matched lumped disturbance d in the x2 equation.
 
     Call :meth:`estimate` with each new state, then :meth:`propagate` with the
     model and the torque applied until the next state. Given the states' times ``t``,
@@ -51,7 +53,7 @@ class DisturbanceObserver:
 
     def __init__(self, gain: float, lam: float) -> None:
         if not gain > 0.0:
-            raise ValueError(f"controller.observer.gain must be > 0, got {gain!r}")
+            raise ValueError(f'controller.observer.gain must be > 0, got {gain!r}')
         self.gain = float(gain)
         self.lam = float(lam)
         self.d_hat = [0.0, 0.0]
@@ -66,7 +68,8 @@ class DisturbanceObserver:
         self._pending = None
 
     def estimate(self, x: Sequence[float], t: Optional[float] = None) -> Tuple[float, float]:
-        """``d_hat`` for the new state ``x = [x1; x2]`` measured at ``t`` [s]; zero on first
+        """
+        ``d_hat`` for the new state ``x = [x1; x2]`` measured at ``t`` [s]; zero on first
         use. Without ``t`` (or without a time given to :meth:`propagate`) the interval is
         the ``dt`` given to :meth:`propagate`."""
         d = self.d_hat
@@ -97,10 +100,11 @@ class DisturbanceObserver:
 
     def propagate(self, x: Sequence[float], K: Mat2, N: Mat2, tau: Sequence[float], dt: float,
                   t: Optional[float] = None) -> None:
-        """Record ``x`` (measured at ``t`` [s], if known), K, N and the applied ``tau`` held
+        """
+        Record ``x`` (measured at ``t`` [s], if known), K, N and the applied ``tau`` held
         until the next state, nominally ``dt`` [s] later."""
         if not dt > 0.0:
-            raise ValueError("observer step dt must be > 0")
+            raise ValueError('observer step dt must be > 0')
         x1a, x1b, x2a, x2b = x
         lam = self.lam
         self._pending = (x2a, x2b, x2a - lam * x1a, x2b - lam * x1b, tuple(K),

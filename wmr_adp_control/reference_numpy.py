@@ -1,4 +1,5 @@
-"""Reference implementation of the DOB + ADP step written the plain way with numpy.
+"""
+Reference implementation of the DOB + ADP step written the plain way with numpy.
 
 Every quantity of DESIGN 3-6 is an ``np.ndarray`` and every product an ``@``:
 2x2 H, kappa, Mbar, N, K; the 4x4 drift A and 4x2 g_u; the 10x4 Jacobian of the
@@ -26,7 +27,7 @@ import numpy as np
 
 from wmr_adp_control.critic import PAIRS
 
-__all__ = ["NumpyDobAdp", "basis", "basis_jacobian"]
+__all__ = ['NumpyDobAdp', 'basis', 'basis_jacobian']
 
 _J = np.array([[0.0, 1.0], [-1.0, 0.0]])
 
@@ -46,7 +47,8 @@ def basis_jacobian(x: np.ndarray) -> np.ndarray:
 
 
 class NumpyDobAdp:
-    """DOB + single-critic ADP (DESIGN 6) with numpy matrices; same interface as the controller.
+    """
+    DOB + single-critic ADP (DESIGN 6) with numpy matrices; same interface as the controller.
 
     Parameters
     ----------
@@ -84,7 +86,7 @@ class NumpyDobAdp:
         self.samples = [np.array([rng.uniform(-s, s) for s in cp.sample_scale])
                         for _ in range(cp.samples)]
         self.next_sample = 0
-        if cp.update_law == "concurrent":
+        if cp.update_law == 'concurrent':
             Phi = np.array([basis(xj) for xj in self.samples])        # samples x 10
             self.Gamma = np.linalg.inv(Phi.T @ Phi)                     # (sum_j Phi_j Phi_j^T)^-1
         else:

@@ -1,4 +1,5 @@
-"""Tracking formulation of DESIGN 3 (paper eq. 4-15, with the look-ahead point).
+"""
+Tracking formulation of DESIGN 3 (paper eq. 4-15, with the look-ahead point).
 
 The controller regulates the look-ahead point ``P = M + L [cos psi, sin psi]``
 onto the target ``T = p_d + L [cos theta_d, sin theta_d]``::
@@ -22,15 +23,16 @@ from typing import NamedTuple, Sequence, Tuple
 from wmr_adp_control.trajectories import Reference
 from wmr_sim.robot import RobotParams
 
-__all__ = ["TrackingParams", "TrackingState", "ModelTerms", "tracking_state", "model_terms",
-           "target_point", "lumped_disturbance", "Mat2"]
+__all__ = ['TrackingParams', 'TrackingState', 'ModelTerms', 'tracking_state', 'model_terms',
+           'target_point', 'lumped_disturbance', 'Mat2']
 
 Mat2 = Tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
 class TrackingParams:
-    """Look-ahead and filter gain of the error coordinates, and the nominal robot.
+    """
+    Look-ahead and filter gain of the error coordinates, and the nominal robot.
 
     Parameters
     ----------
@@ -55,15 +57,15 @@ class TrackingParams:
 
     def __post_init__(self) -> None:
         if not self.lookahead > 0.0:
-            raise ValueError(f"controller.lookahead must be > 0, got {self.lookahead!r}")
+            raise ValueError(f'controller.lookahead must be > 0, got {self.lookahead!r}')
         if not self.lam > 0.0:
-            raise ValueError(f"controller.lambda must be > 0, got {self.lam!r}")
+            raise ValueError(f'controller.lambda must be > 0, got {self.lam!r}')
         if not 0.0 < self.e1_min <= self.lookahead:
-            raise ValueError("controller.e1_min must satisfy 0 < e1_min <= lookahead")
+            raise ValueError('controller.e1_min must satisfy 0 < e1_min <= lookahead')
         n = self.nominal
         det = n.m11 * n.m11 - n.m12 * n.m12
-        object.__setattr__(self, "_mi11", n.m11 / det)
-        object.__setattr__(self, "_mi12", -n.m12 / det)
+        object.__setattr__(self, '_mi11', n.m11 / det)
+        object.__setattr__(self, '_mi12', -n.m12 / det)
 
 
 class TrackingState(NamedTuple):
@@ -95,7 +97,8 @@ def target_point(ref: Reference, lookahead: float) -> Tuple[float, float, float,
 
 def tracking_state(px: float, py: float, psi: float, chi: float, eta_dot: float, omega: float,
                    ref: Reference, p: TrackingParams) -> TrackingState:
-    """Error coordinates from the measured pose and twist of M and the reference.
+    """
+    Error coordinates from the measured pose and twist of M and the reference.
 
     Parameters
     ----------
@@ -120,7 +123,8 @@ def tracking_state(px: float, py: float, psi: float, chi: float, eta_dot: float,
 
 
 def model_terms(e1: float, e2: float, omega: float, p: TrackingParams) -> ModelTerms:
-    """kappa, N = kappa Mbar^-1, N^-1 and K = -kappa Mbar^-1 B kappa^-1 (closed form).
+    """
+    kappa, N = kappa Mbar^-1, N^-1 and K = -kappa Mbar^-1 B kappa^-1 (closed form).
 
     ``e1`` is clamped to ``>= p.e1_min`` (DESIGN 3 guard); ``clamped`` reports it.
     """
@@ -152,7 +156,8 @@ def model_terms(e1: float, e2: float, omega: float, p: TrackingParams) -> ModelT
 def lumped_disturbance(px: float, py: float, psi: float, chi: float, eta_dot: float, omega: float,
                        chi_dot: float, eta_ddot: float, omega_dot: float, tau: Sequence[float],
                        ref: Reference, p: TrackingParams) -> Tuple[float, float]:
-    """The true matched disturbance d = x2_dot - (K (x2 - lambda x1) + N tau).
+    """
+    The true matched disturbance d = x2_dot - (K (x2 - lambda x1) + N tau).
 
     For evaluation only: needs the true accelerations of M (a simulator knows them).
     ``x2_dot = e_ddot + lambda e_dot`` with

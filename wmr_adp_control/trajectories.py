@@ -1,4 +1,5 @@
-"""Reference trajectories of the axle midpoint M with analytic derivatives.
+"""
+Reference trajectories of the axle midpoint M with analytic derivatives.
 
 Every trajectory is a path ``P(phi)`` traversed with a time law ``phi(t)`` that
 starts from rest with a smooth speed ramp. The reference is the desired motion
@@ -10,8 +11,8 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple, Tuple
 
-__all__ = ["Reference", "CircleParams", "FigureEightParams", "LineTurnParams",
-           "TrajectoryParams", "reference", "time_law"]
+__all__ = ['Reference', 'CircleParams', 'FigureEightParams', 'LineTurnParams',
+           'TrajectoryParams', 'reference', 'time_law']
 
 
 class Reference(NamedTuple):
@@ -59,7 +60,8 @@ class LineTurnParams:
 
 @dataclass(frozen=True)
 class TrajectoryParams:
-    """Which path, how fast, how it starts.
+    """
+    Which path, how fast, how it starts.
 
     Parameters
     ----------
@@ -72,7 +74,7 @@ class TrajectoryParams:
         Duration of the smooth start from rest [s] (0: start at full speed).
     """
 
-    kind: str = "circle"
+    kind: str = 'circle'
     speed: float = 0.5
     ramp_time_s: float = 2.0
     circle: CircleParams = CircleParams()
@@ -80,18 +82,18 @@ class TrajectoryParams:
     line_turn: LineTurnParams = LineTurnParams()
 
     def __post_init__(self) -> None:
-        if self.kind not in ("circle", "figure_eight", "line_turn"):
-            raise ValueError(f"trajectory.type must be circle, figure_eight or line_turn, got {self.kind!r}")
+        if self.kind not in ('circle', 'figure_eight', 'line_turn'):
+            raise ValueError(f'trajectory.type must be circle, figure_eight or line_turn, got {self.kind!r}')
         if not self.speed > 0.0:
-            raise ValueError("trajectory.speed must be > 0")
+            raise ValueError('trajectory.speed must be > 0')
         if self.ramp_time_s < 0.0:
-            raise ValueError("trajectory.ramp_time_s must be >= 0")
+            raise ValueError('trajectory.ramp_time_s must be >= 0')
         if not self.circle.radius > 0.0:
-            raise ValueError("trajectory.circle.radius must be > 0")
+            raise ValueError('trajectory.circle.radius must be > 0')
         if not (self.figure_eight.half_length > 0.0 and self.figure_eight.half_width > 0.0):
-            raise ValueError("trajectory.figure_eight sizes must be > 0")
+            raise ValueError('trajectory.figure_eight sizes must be > 0')
         if not (self.line_turn.turn_radius > 0.0 and self.line_turn.first_length >= 0.0):
-            raise ValueError("trajectory.line_turn.turn_radius must be > 0, first_length >= 0")
+            raise ValueError('trajectory.line_turn.turn_radius must be > 0, first_length >= 0')
 
 
 def time_law(t: float, ramp: float) -> Tuple[float, float, float]:
@@ -152,10 +154,10 @@ def _line_turn(sarc: float, p: LineTurnParams):
 def reference(t: float, p: TrajectoryParams) -> Reference:
     """Desired pose, velocity and acceleration of M at time ``t`` [s]."""
     g, g1, g2 = time_law(t, p.ramp_time_s)
-    if p.kind == "circle":
+    if p.kind == 'circle':
         phi, phid, phidd = p.speed * g, p.speed * g1, p.speed * g2
         pos, d1, d2, d3, theta = _circle(phi, p.circle)
-    elif p.kind == "figure_eight":
+    elif p.kind == 'figure_eight':
         # |P'(0)| = sqrt(A^2 + B^2): scale so that the crossing speed is `speed`.
         k = p.speed / math.hypot(p.figure_eight.half_length, p.figure_eight.half_width)
         phi, phid, phidd = k * g, k * g1, k * g2

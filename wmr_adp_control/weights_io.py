@@ -1,4 +1,5 @@
-"""Critic weights file: JSON with the 10 weights and metadata, written atomically (DESIGN 9).
+"""
+Critic weights file: JSON with the 10 weights and metadata, written atomically (DESIGN 9).
 
 Layout::
 
@@ -21,10 +22,10 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 from wmr_adp_control.interfaces import CRITIC_WEIGHT_FIELDS
 
-__all__ = ["FORMAT", "VERSION", "WeightsFileError", "save_weights", "load_weights",
-           "weights_document"]
+__all__ = ['FORMAT', 'VERSION', 'WeightsFileError', 'save_weights', 'load_weights',
+           'weights_document']
 
-FORMAT = "wmr_adp_control/critic_weights"
+FORMAT = 'wmr_adp_control/critic_weights'
 VERSION = 1
 
 
@@ -35,7 +36,7 @@ class WeightsFileError(ValueError):
 def _check_weights(weights: Sequence[Any], where: str) -> Tuple[float, ...]:
     if not isinstance(weights, (list, tuple)) or len(weights) != len(CRITIC_WEIGHT_FIELDS):
         raise WeightsFileError(f"{where}: 'weights' must be a list of "
-                               f"{len(CRITIC_WEIGHT_FIELDS)} numbers")
+                               f'{len(CRITIC_WEIGHT_FIELDS)} numbers')
     out = []
     for w in weights:
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w):
@@ -47,27 +48,28 @@ def _check_weights(weights: Sequence[Any], where: str) -> Tuple[float, ...]:
 def weights_document(weights: Sequence[float], metadata: Optional[Mapping[str, Any]] = None
                      ) -> Dict[str, Any]:
     """The JSON document for ``weights`` (validated)."""
-    return {"format": FORMAT, "version": VERSION, "basis": list(CRITIC_WEIGHT_FIELDS),
-            "weights": list(_check_weights(list(weights), "weights")),
-            "metadata": dict(metadata or {})}
+    return {'format': FORMAT, 'version': VERSION, 'basis': list(CRITIC_WEIGHT_FIELDS),
+            'weights': list(_check_weights(list(weights), 'weights')),
+            'metadata': dict(metadata or {})}
 
 
 def save_weights(path: str, weights: Sequence[float],
                  metadata: Optional[Mapping[str, Any]] = None) -> None:
-    """Write the weights file atomically (temp file in the same directory + os.replace).
+    """
+    Write the weights file atomically (temp file in the same directory + os.replace).
 
     Raises
     ------
     WeightsFileError
         Invalid weights. OSError propagates (disk full, no permission).
     """
-    text = json.dumps(weights_document(weights, metadata), indent=2, sort_keys=True) + "\n"
+    text = json.dumps(weights_document(weights, metadata), indent=2, sort_keys=True) + '\n'
     target = os.path.abspath(path)
     directory = os.path.dirname(target)
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(target) + ".", suffix=".tmp",
+    fd, tmp = tempfile.mkstemp(prefix='.' + os.path.basename(target) + '.', suffix='.tmp',
                                dir=directory)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        with os.fdopen(fd, 'w', encoding='utf-8') as fh:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
@@ -91,7 +93,8 @@ def save_weights(path: str, weights: Sequence[float],
 
 
 def load_weights(path: str) -> Tuple[Tuple[float, ...], Dict[str, Any]]:
-    """``(weights, metadata)`` from a weights file.
+    """
+    ``(weights, metadata)`` from a weights file.
 
     Raises
     ------
@@ -99,22 +102,22 @@ def load_weights(path: str) -> Tuple[Tuple[float, ...], Dict[str, Any]]:
         Unreadable file, malformed JSON, wrong format/version/basis, bad weights.
     """
     try:
-        with open(path, "r", encoding="utf-8") as fh:
+        with open(path, 'r', encoding='utf-8') as fh:
             doc = json.load(fh)
     except OSError as exc:
-        raise WeightsFileError(f"{path}: cannot read: {exc.strerror}") from exc
+        raise WeightsFileError(f'{path}: cannot read: {exc.strerror}') from exc
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise WeightsFileError(f"{path}: not a JSON weights file: {exc}") from exc
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise WeightsFileError(f"{path}: not a critic weights file (format must be {FORMAT!r})")
-    if doc.get("version") != VERSION:
+        raise WeightsFileError(f'{path}: not a JSON weights file: {exc}') from exc
+    if not isinstance(doc, dict) or doc.get('format') != FORMAT:
+        raise WeightsFileError(f'{path}: not a critic weights file (format must be {FORMAT!r})')
+    if doc.get('version') != VERSION:
         raise WeightsFileError(f"{path}: unsupported version {doc.get('version')!r} "
-                               f"(expected {VERSION})")
-    if doc.get("basis") != list(CRITIC_WEIGHT_FIELDS):
+                               f'(expected {VERSION})')
+    if doc.get('basis') != list(CRITIC_WEIGHT_FIELDS):
         raise WeightsFileError(f"{path}: basis {doc.get('basis')!r} differs from "
-                               f"{list(CRITIC_WEIGHT_FIELDS)}")
-    weights = _check_weights(doc.get("weights"), path)
-    meta = doc.get("metadata", {})
+                               f'{list(CRITIC_WEIGHT_FIELDS)}')
+    weights = _check_weights(doc.get('weights'), path)
+    meta = doc.get('metadata', {})
     if not isinstance(meta, dict):
         raise WeightsFileError(f"{path}: 'metadata' must be a mapping")
     return weights, meta

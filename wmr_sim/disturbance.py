@@ -1,4 +1,5 @@
-"""External disturbance torque tau_d(t) on the wheels (DESIGN 2.4).
+"""
+External disturbance torque tau_d(t) on the wheels (DESIGN 2.4).
 
 The profile is a pure function of time (the seeded noise is a fixed sum of
 sinusoids drawn once from the seed), so a run is reproducible and smooth enough
@@ -11,14 +12,15 @@ import random
 from dataclasses import dataclass, field
 from typing import Tuple
 
-__all__ = ["DisturbanceParams", "disturbance_torque"]
+__all__ = ['DisturbanceParams', 'disturbance_torque']
 
 _TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
 class DisturbanceParams:
-    """Sum of constant, step, sinusoid and band-limited noise torques [N m].
+    """
+    Sum of constant, step, sinusoid and band-limited noise torques [N m].
 
     Parameters
     ----------
@@ -58,9 +60,9 @@ class DisturbanceParams:
 
     def __post_init__(self) -> None:
         if self.noise_rms < 0.0:
-            raise ValueError("disturbance.noise.rms must be >= 0")
+            raise ValueError('disturbance.noise.rms must be >= 0')
         if self.noise_rms > 0.0 and not (self.noise_bandwidth_hz > 0.0 and self.noise_components >= 1):
-            raise ValueError("disturbance.noise needs bandwidth_hz > 0 and components >= 1")
+            raise ValueError('disturbance.noise needs bandwidth_hz > 0 and components >= 1')
         wheels = ()
         if self.noise_rms > 0.0:
             rng = random.Random(self.noise_seed)
@@ -69,7 +71,7 @@ class DisturbanceParams:
                 tuple((amp, _TWO_PI * rng.uniform(0.05, 1.0) * self.noise_bandwidth_hz,
                        rng.uniform(0.0, _TWO_PI)) for _ in range(self.noise_components))
                 for _ in range(2))
-        object.__setattr__(self, "_noise", wheels)
+        object.__setattr__(self, '_noise', wheels)
 
 
 def disturbance_torque(t: float, p: DisturbanceParams) -> Tuple[float, float]:

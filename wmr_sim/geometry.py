@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["wrap_angle"]
+__all__ = ['wrap_angle']
 
 _TWO_PI = 2.0 * math.pi
 

@@ -5,12 +5,13 @@ from typing import Callable, Sequence, Tuple
 
 from wmr_sim.model import PlantParams, derivative
 
-__all__ = ["rk4_step", "integrate"]
+__all__ = ['rk4_step', 'integrate']
 
 
 def rk4_step(t: float, state: Sequence[float], tau: Sequence[float], dt: float, p: PlantParams,
              f: Callable = derivative) -> Tuple[float, ...]:
-    """Advance ``state`` from ``t`` to ``t + dt`` with ``tau`` held constant.
+    """
+    Advance ``state`` from ``t`` to ``t + dt`` with ``tau`` held constant.
 
     Parameters
     ----------

@@ -1,4 +1,5 @@
-"""Slip-aware dynamics of the differential-drive WMR (DESIGN 2.2, 2.3).
+"""
+Slip-aware dynamics of the differential-drive WMR (DESIGN 2.2, 2.3).
 
 The plant state is the tuple ``(x, y, psi, phi_R, phi_L, w_R, w_L)``: pose of the
 axle midpoint M in the odom frame [m, m, rad], wheel angles [rad] and wheel
@@ -22,8 +23,8 @@ from wmr_sim.disturbance import DisturbanceParams, disturbance_torque
 from wmr_sim.robot import RobotParams
 from wmr_sim.slip import SlipParams, evaluate_slip
 
-__all__ = ["PlantParams", "PlantEval", "derivative", "evaluate", "body_twist",
-           "STATE_SIZE"]
+__all__ = ['PlantParams', 'PlantEval', 'derivative', 'evaluate', 'body_twist',
+           'STATE_SIZE']
 
 STATE_SIZE = 7
 
@@ -38,7 +39,8 @@ class PlantParams:
 
 
 class PlantEval(NamedTuple):
-    """One evaluation of the dynamics with the quantities evaluation needs.
+    """
+    One evaluation of the dynamics with the quantities evaluation needs.
 
     All in SI units; ``state_dot`` is the 7-tuple derivative of the state.
     """
@@ -57,7 +59,8 @@ class PlantEval(NamedTuple):
 
 
 def evaluate(t: float, state: Sequence[float], tau: Sequence[float], p: PlantParams) -> PlantEval:
-    """Evaluate the dynamics at ``(t, state)`` under wheel torque ``tau``.
+    """
+    Evaluate the dynamics at ``(t, state)`` under wheel torque ``tau``.
 
     Parameters
     ----------
@@ -122,7 +125,8 @@ def derivative(t: float, state: Sequence[float], tau: Sequence[float], p: PlantP
 
 
 def body_twist(t: float, state: Sequence[float], p: PlantParams) -> Tuple[float, float, float]:
-    """Twist of M in the body frame ``(chi, eta_dot, omega)`` [m/s, m/s, rad/s].
+    """
+    Twist of M in the body frame ``(chi, eta_dot, omega)`` [m/s, m/s, rad/s].
 
     This is what a fused odometry reports: the true motion, slip included.
     """

@@ -1,4 +1,5 @@
-"""Declarative parameter tables shared by the nodes and the offline tools.
+"""
+Declarative parameter tables shared by the nodes and the offline tools.
 
 A ``ParamSpec`` names one dotted parameter (``robot.m_G``) with its default,
 description and admissible range. The same table declares ROS parameters (with
@@ -14,8 +15,8 @@ from typing import Any, Dict, Iterable, Mapping, Optional, Sequence, Tuple
 
 import yaml
 
-__all__ = ["ParamSpec", "ConfigError", "flatten", "validate", "load_ros_yaml", "ROS_BUILTIN_KEYS",
-           "YamlLoader", "parse_yaml_value", "prefixed", "spec_names"]
+__all__ = ['ParamSpec', 'ConfigError', 'flatten', 'validate', 'load_ros_yaml', 'ROS_BUILTIN_KEYS',
+           'YamlLoader', 'parse_yaml_value', 'prefixed', 'spec_names']
 
 
 class YamlLoader(yaml.SafeLoader):
@@ -23,13 +24,13 @@ class YamlLoader(yaml.SafeLoader):
 
 
 YamlLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    'tag:yaml.org,2002:float',
+    re.compile(r'''^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
     |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
     |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
     |[-+]?\.(?:inf|Inf|INF)
-    |\.(?:nan|NaN|NAN))$""", re.X),
-    list("-+0123456789."))
+    |\.(?:nan|NaN|NAN))$''', re.X),
+    list('-+0123456789.'))
 
 
 def parse_yaml_value(text: str) -> Any:
@@ -37,7 +38,7 @@ def parse_yaml_value(text: str) -> Any:
     return yaml.load(text, Loader=YamlLoader)
 
 # Parameters every rclpy node owns; allowed in any section and passed through.
-ROS_BUILTIN_KEYS = ("use_sim_time", "start_type_description_service")
+ROS_BUILTIN_KEYS = ('use_sim_time', 'start_type_description_service')
 
 
 class ConfigError(ValueError):
@@ -46,7 +47,8 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: dotted name, default (which fixes the type), description, range.
+    """
+    One parameter: dotted name, default (which fixes the type), description, range.
 
     ``lo``/``hi`` bound numbers (and every element of a number list); ``length``
     fixes a list's length; ``choices`` restricts strings.
@@ -64,18 +66,18 @@ class ParamSpec:
     def kind(self) -> str:
         d = self.default
         if isinstance(d, bool):
-            return "bool"
+            return 'bool'
         if isinstance(d, int):
-            return "int"
+            return 'int'
         if isinstance(d, float):
-            return "float"
+            return 'float'
         if isinstance(d, str):
-            return "str"
+            return 'str'
         if isinstance(d, (list, tuple)) and d and all(isinstance(v, str) for v in d):
-            return "str_list"
+            return 'str_list'
         if isinstance(d, (list, tuple)):
-            return "float_list"
-        raise TypeError(f"unsupported default for {self.name}: {d!r}")
+            return 'float_list'
+        raise TypeError(f'unsupported default for {self.name}: {d!r}')
 
     def range_text(self) -> str:
         parts = []
@@ -83,68 +85,69 @@ class ParamSpec:
             parts.append(f"in [{self.lo if self.lo is not None else '-inf'}, "
                          f"{self.hi if self.hi is not None else 'inf'}]")
         if self.choices:
-            parts.append("one of " + ", ".join(self.choices))
+            parts.append('one of ' + ', '.join(self.choices))
         if self.length is not None:
-            parts.append(f"{self.length} numbers")
-        return "; ".join(parts)
+            parts.append(f'{self.length} numbers')
+        return '; '.join(parts)
 
-    def check(self, value: Any, section: str = "") -> Any:
+    def check(self, value: Any, section: str = '') -> Any:
         """Return ``value`` converted to the spec's type or raise :class:`ConfigError`."""
-        where = f"{section}.{self.name}" if section else self.name
+        where = f'{section}.{self.name}' if section else self.name
         kind = self.kind
-        if kind == "bool":
+        if kind == 'bool':
             if not isinstance(value, bool):
-                raise ConfigError(f"{where}: expected true or false, got {value!r}")
+                raise ConfigError(f'{where}: expected true or false, got {value!r}')
             return value
-        if kind in ("int", "float"):
+        if kind in ('int', 'float'):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"{where}: expected a number, got {value!r}")
-            if kind == "int" and not isinstance(value, int):
-                raise ConfigError(f"{where}: expected an integer, got {value!r}")
+                raise ConfigError(f'{where}: expected a number, got {value!r}')
+            if kind == 'int' and not isinstance(value, int):
+                raise ConfigError(f'{where}: expected an integer, got {value!r}')
             self._check_range(float(value), where)
-            return int(value) if kind == "int" else float(value)
-        if kind == "str":
+            return int(value) if kind == 'int' else float(value)
+        if kind == 'str':
             if not isinstance(value, str):
-                raise ConfigError(f"{where}: expected a string, got {value!r}")
+                raise ConfigError(f'{where}: expected a string, got {value!r}')
             if self.choices and value not in self.choices:
                 raise ConfigError(f"{where}: must be one of {', '.join(self.choices)}, got {value!r}")
             return value
-        if kind == "str_list":
+        if kind == 'str_list':
             if not isinstance(value, (list, tuple)) or not value or not all(
                     isinstance(v, str) and v for v in value):
-                raise ConfigError(f"{where}: expected a non-empty list of non-empty strings, "
-                                  f"got {value!r}")
+                raise ConfigError(f'{where}: expected a non-empty list of non-empty strings, '
+                                  f'got {value!r}')
             return tuple(value)
         if not isinstance(value, (list, tuple)) or any(
                 isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
-            raise ConfigError(f"{where}: expected a list of numbers, got {value!r}")
+            raise ConfigError(f'{where}: expected a list of numbers, got {value!r}')
         if self.length is not None and len(value) != self.length:
-            raise ConfigError(f"{where}: expected {self.length} numbers, got {len(value)}")
+            raise ConfigError(f'{where}: expected {self.length} numbers, got {len(value)}')
         for v in value:
             self._check_range(float(v), where)
         return tuple(float(v) for v in value)
 
     def _check_range(self, v: float, where: str) -> None:
         if not math.isfinite(v):
-            raise ConfigError(f"{where}: must be finite, got {v!r}")
+            raise ConfigError(f'{where}: must be finite, got {v!r}')
         if (self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi):
-            raise ConfigError(f"{where}: {v!r} is out of range ({self.range_text()})")
+            raise ConfigError(f'{where}: {v!r} is out of range ({self.range_text()})')
 
 
-def flatten(tree: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
+def flatten(tree: Mapping[str, Any], prefix: str = '') -> Dict[str, Any]:
     """Nested mapping -> dotted keys (``{'robot': {'m_G': 1}}`` -> ``{'robot.m_G': 1}``)."""
     flat: Dict[str, Any] = {}
     for key, value in tree.items():
-        name = f"{prefix}{key}"
+        name = f'{prefix}{key}'
         if isinstance(value, Mapping):
-            flat.update(flatten(value, name + "."))
+            flat.update(flatten(value, name + '.'))
         else:
             flat[name] = value
     return flat
 
 
 def validate(values: Mapping[str, Any], specs: Sequence[ParamSpec], section: str) -> Dict[str, Any]:
-    """Defaults overlaid with ``values``, every key checked against ``specs``.
+    """
+    Defaults overlaid with ``values``, every key checked against ``specs``.
 
     Raises
     ------
@@ -152,41 +155,42 @@ def validate(values: Mapping[str, Any], specs: Sequence[ParamSpec], section: str
         On an unknown key, a wrong type or an out-of-range value (naming the key).
     """
     table = {s.name: s for s in specs}
-    out = {s.name: s.check(s.default, section) if s.kind == "float_list" else s.default for s in specs}
+    out = {s.name: s.check(s.default, section) if s.kind == 'float_list' else s.default for s in specs}
     for key, value in values.items():
         if key in ROS_BUILTIN_KEYS:
             continue
         spec = table.get(key)
         if spec is None:
-            raise ConfigError(f"{section}.{key}: unknown parameter")
+            raise ConfigError(f'{section}.{key}: unknown parameter')
         out[key] = spec.check(value, section)
     return out
 
 
 def load_ros_yaml(path: str) -> Dict[str, Dict[str, Any]]:
-    """Read a ROS 2 parameter file into ``{section: {dotted.key: value}}``.
+    """
+    Read a ROS 2 parameter file into ``{section: {dotted.key: value}}``.
 
     Accepts ``section: {ros__parameters: {...}}`` and the namespaced form
     ``/**: {section: ...}`` is not used here. Raises :class:`ConfigError` on
     malformed YAML or layout.
     """
     try:
-        with open(path, "r", encoding="utf-8") as fh:
+        with open(path, 'r', encoding='utf-8') as fh:
             doc = yaml.load(fh, Loader=YamlLoader)
     except OSError as exc:
-        raise ConfigError(f"cannot read {path}: {exc.strerror}") from exc
+        raise ConfigError(f'cannot read {path}: {exc.strerror}') from exc
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: malformed YAML: {exc}") from exc
+        raise ConfigError(f'{path}: malformed YAML: {exc}') from exc
     if not isinstance(doc, dict):
         raise ConfigError(f"{path}: expected sections 'plant:', 'trajectory:', 'controller:'")
     sections: Dict[str, Dict[str, Any]] = {}
     for name, body in doc.items():
-        if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
+        if not isinstance(body, dict) or not isinstance(body.get('ros__parameters'), dict):
             raise ConfigError(f"{path}: section '{name}' must contain 'ros__parameters:'")
-        extra = set(body) - {"ros__parameters"}
+        extra = set(body) - {'ros__parameters'}
         if extra:
             raise ConfigError(f"{path}: section '{name}' has keys besides ros__parameters: {sorted(extra)}")
-        sections[str(name)] = flatten(body["ros__parameters"])
+        sections[str(name)] = flatten(body['ros__parameters'])
     return sections
 
 
@@ -196,7 +200,8 @@ def spec_names(specs: Iterable[ParamSpec]) -> Tuple[str, ...]:
 
 
 def prefixed(prefix: str, specs: Iterable[ParamSpec]) -> Tuple[ParamSpec, ...]:
-    """``specs`` with their names under ``prefix.`` (the robot table as ``robot.*`` and
+    """
+    ``specs`` with their names under ``prefix.`` (the robot table as ``robot.*`` and
     ``nominal.*``)."""
-    return tuple(ParamSpec(f"{prefix}.{s.name}", s.default, s.description, s.lo, s.hi,
+    return tuple(ParamSpec(f'{prefix}.{s.name}', s.default, s.description, s.lo, s.hi,
                            s.choices, s.length) for s in specs)

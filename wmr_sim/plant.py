@@ -1,4 +1,5 @@
-"""The simulated robot as a stateful object over the pure dynamics (DESIGN 2.5).
+"""
+The simulated robot as a stateful object over the pure dynamics (DESIGN 2.5).
 
 :func:`wmr_sim.integrator.integrate` is the transition (a pure function of time, state and the
 torque held over the interval); :class:`Plant` keeps the state and the time and is what the
@@ -14,11 +15,12 @@ from wmr_sim.integrator import integrate
 from wmr_sim.model import PlantEval, evaluate
 from wmr_sim.plant_config import PlantConfig
 
-__all__ = ["Plant"]
+__all__ = ['Plant']
 
 
 class Plant:
-    """State ``(x, y, psi, phi_R, phi_L, w_R, w_L)`` of the robot at time ``t`` [s].
+    """
+    State ``(x, y, psi, phi_R, phi_L, w_R, w_L)`` of the robot at time ``t`` [s].
 
     Parameters
     ----------
@@ -44,7 +46,8 @@ class Plant:
         return evaluate(self.t, self.state, self.tau, self.params)
 
     def step(self, tau: Sequence[float]) -> bool:
-        """Integrate one period from ``t_k`` with ``tau`` held; ``t`` becomes ``(k + 1) period``.
+        """
+        Integrate one period from ``t_k`` with ``tau`` held; ``t`` becomes ``(k + 1) period``.
 
         Returns False (and halts, keeping the last finite state) when the state goes
         non-finite.
@@ -55,7 +58,8 @@ class Plant:
         return self._accept(state, tau)
 
     def advance(self, tau: Sequence[float], dt: float) -> bool:
-        """Real time: integrate ``dt`` [s] with ``tau`` held (substeps of at most
+        """
+        Real time: integrate ``dt`` [s] with ``tau`` held (substeps of at most
         ``1 / integration_rate_hz``); returns False and halts on a non-finite state."""
         state = integrate(self.t, self.state, tau, dt, self.cfg.substeps(dt), self.params)
         if not self._accept(state, tau):

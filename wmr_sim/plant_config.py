@@ -11,67 +11,67 @@ from wmr_sim.paramspec import ConfigError, ParamSpec, prefixed, validate
 from wmr_sim.robot import RobotParams
 from wmr_sim.slip import SlipParams
 
-__all__ = ["ROBOT_SPECS", "PLANT_SPECS", "PlantConfig", "plant_config", "robot_from"]
+__all__ = ['ROBOT_SPECS', 'PLANT_SPECS', 'PlantConfig', 'plant_config', 'robot_from']
 
-INF = float("inf")
+INF = float('inf')
 
 ROBOT_SPECS = (
-    ParamSpec("m_G", 10.0, "body mass [kg]", 1e-3, 1e4),
-    ParamSpec("m_W", 2.0, "mass of each wheel [kg]", 0.0, 1e3),
-    ParamSpec("I_G", 4.0, "body inertia about the vertical through G [kg m^2]", 1e-6, 1e4),
-    ParamSpec("I_W", 0.1, "wheel inertia about its spin axis [kg m^2]", 1e-6, 1e2),
-    ParamSpec("I_D", 0.05, "wheel inertia about its vertical axis [kg m^2]", 0.0, 1e2),
-    ParamSpec("a", 0.2, "distance from M forward to G [m]", 0.0, 10.0),
-    ParamSpec("b", 0.3, "half axle length [m]", 1e-3, 10.0),
-    ParamSpec("r", 0.15, "wheel radius [m]", 1e-3, 10.0),
+    ParamSpec('m_G', 10.0, 'body mass [kg]', 1e-3, 1e4),
+    ParamSpec('m_W', 2.0, 'mass of each wheel [kg]', 0.0, 1e3),
+    ParamSpec('I_G', 4.0, 'body inertia about the vertical through G [kg m^2]', 1e-6, 1e4),
+    ParamSpec('I_W', 0.1, 'wheel inertia about its spin axis [kg m^2]', 1e-6, 1e2),
+    ParamSpec('I_D', 0.05, 'wheel inertia about its vertical axis [kg m^2]', 0.0, 1e2),
+    ParamSpec('a', 0.2, 'distance from M forward to G [m]', 0.0, 10.0),
+    ParamSpec('b', 0.3, 'half axle length [m]', 1e-3, 10.0),
+    ParamSpec('r', 0.15, 'wheel radius [m]', 1e-3, 10.0),
 )
 
 
-PLANT_SPECS = prefixed("robot", ROBOT_SPECS) + (
-    ParamSpec("integration_rate_hz", 500.0, "RK4 rate of the plant integrator [Hz]", 10.0, 1e5),
-    ParamSpec("lockstep", True, "own simulated time: publish state, wait for the command, step"),
-    ParamSpec("control_period_s", 0.01, "lockstep: simulated time advanced per command [s]", 1e-4, 1.0),
-    ParamSpec("lockstep_timeout_s", 2.0, "lockstep: longest wall-clock wait for a command [s]", 1e-3, 60.0),
-    ParamSpec("publish_rate_hz", 100.0, "real-time mode: odom/joint_states rate [Hz]", 1.0, 1e4),
-    ParamSpec("command_timeout_s", 0.1, "apply zero torque when the last command is older [s]", 1e-3, 60.0),
-    ParamSpec("max_effort", 40.0, "actuator limit: commands are clamped to +-max_effort [N m]", 1e-3, 1e4),
-    ParamSpec("initial_pose", [0.0, -2.0, 0.0], "initial pose of M [x m, y m, psi rad]", -1e6, 1e6, length=3),
-    ParamSpec("odom_frame", ODOM_FRAME, "frame of the odometry pose"),
-    ParamSpec("base_frame", BASE_FRAME, "child frame of the odometry"),
-    ParamSpec("wheel_joints", ",".join(WHEEL_JOINTS),
-              "joint names, right then left, comma separated"),
-    ParamSpec("payload.mass", 0.0, "extra body mass carried at G, plant only [kg]", 0.0, 1e4),
-    ParamSpec("payload.inertia", 0.0, "extra body inertia at G, plant only [kg m^2]", 0.0, 1e4),
-    ParamSpec("slip.ratio", [0.0, 0.0], "uniform slip ratio [right, left]", 0.0, 1.0, length=2),
-    ParamSpec("slip.lateral_gain", 0.0, "uniform lateral skid eta_dot = -c chi omega [s]", 0.0, 10.0),
-    ParamSpec("slip.patch.enabled", False, "a rectangular slippery floor patch"),
-    ParamSpec("slip.patch.x", [-1.0, 1.0], "patch x extent [min, max] [m]", -1e6, 1e6, length=2),
-    ParamSpec("slip.patch.y", [-1.0, 1.0], "patch y extent [min, max] [m]", -1e6, 1e6, length=2),
-    ParamSpec("slip.patch.edge_width", 0.05, "logistic edge width [m]", 1e-4, 100.0),
-    ParamSpec("slip.patch.ratio", 0.3, "extra slip ratio inside the patch", 0.0, 1.0),
-    ParamSpec("slip.patch.lateral_gain", 0.0, "extra lateral skid gain inside the patch [s]", 0.0, 10.0),
-    ParamSpec("slip.patch.active_from_s", -1.0e9, "patch slippery from this time [s]", -1e9, 1e9),
-    ParamSpec("slip.patch.active_until_s", 1.0e9, "patch slippery until this time [s]", -1e9, 1e9),
-    ParamSpec("slip.patch.time_ramp_s", 0.1, "logistic ramp of the time window [s]", 1e-4, 1e3),
-    ParamSpec("slip.exogenous.delta_amplitude", [0.0, 0.0],
-              "sinusoidal longitudinal slip velocity [right, left] [m/s]", -10.0, 10.0, length=2),
-    ParamSpec("slip.exogenous.delta_frequency_hz", 0.0, "its frequency [Hz]", 0.0, 100.0),
-    ParamSpec("slip.exogenous.delta_phase", [0.0, 0.0], "its phase [right, left] [rad]", -10.0, 10.0, length=2),
-    ParamSpec("slip.exogenous.eta_amplitude", 0.0, "sinusoidal lateral slip velocity [m/s]", -10.0, 10.0),
-    ParamSpec("slip.exogenous.eta_frequency_hz", 0.0, "its frequency [Hz]", 0.0, 100.0),
-    ParamSpec("slip.exogenous.eta_phase", 0.0, "its phase [rad]", -10.0, 10.0),
-    ParamSpec("disturbance.constant", [0.0, 0.0], "constant torque [right, left] [N m]", -1e3, 1e3, length=2),
-    ParamSpec("disturbance.step.time_s", 0.0, "step switch-on time [s]", 0.0, 1e9),
-    ParamSpec("disturbance.step.value", [0.0, 0.0], "step torque [right, left] [N m]", -1e3, 1e3, length=2),
-    ParamSpec("disturbance.sinusoid.amplitude", [0.0, 0.0], "sinusoid amplitude [right, left] [N m]",
+PLANT_SPECS = prefixed('robot', ROBOT_SPECS) + (
+    ParamSpec('integration_rate_hz', 500.0, 'RK4 rate of the plant integrator [Hz]', 10.0, 1e5),
+    ParamSpec('lockstep', True, 'own simulated time: publish state, wait for the command, step'),
+    ParamSpec('control_period_s', 0.01, 'lockstep: simulated time advanced per command [s]', 1e-4, 1.0),
+    ParamSpec('lockstep_timeout_s', 2.0, 'lockstep: longest wall-clock wait for a command [s]', 1e-3, 60.0),
+    ParamSpec('publish_rate_hz', 100.0, 'real-time mode: odom/joint_states rate [Hz]', 1.0, 1e4),
+    ParamSpec('command_timeout_s', 0.1, 'apply zero torque when the last command is older [s]', 1e-3, 60.0),
+    ParamSpec('max_effort', 40.0, 'actuator limit: commands are clamped to +-max_effort [N m]', 1e-3, 1e4),
+    ParamSpec('initial_pose', [0.0, -2.0, 0.0], 'initial pose of M [x m, y m, psi rad]', -1e6, 1e6, length=3),
+    ParamSpec('odom_frame', ODOM_FRAME, 'frame of the odometry pose'),
+    ParamSpec('base_frame', BASE_FRAME, 'child frame of the odometry'),
+    ParamSpec('wheel_joints', ','.join(WHEEL_JOINTS),
+              'joint names, right then left, comma separated'),
+    ParamSpec('payload.mass', 0.0, 'extra body mass carried at G, plant only [kg]', 0.0, 1e4),
+    ParamSpec('payload.inertia', 0.0, 'extra body inertia at G, plant only [kg m^2]', 0.0, 1e4),
+    ParamSpec('slip.ratio', [0.0, 0.0], 'uniform slip ratio [right, left]', 0.0, 1.0, length=2),
+    ParamSpec('slip.lateral_gain', 0.0, 'uniform lateral skid eta_dot = -c chi omega [s]', 0.0, 10.0),
+    ParamSpec('slip.patch.enabled', False, 'a rectangular slippery floor patch'),
+    ParamSpec('slip.patch.x', [-1.0, 1.0], 'patch x extent [min, max] [m]', -1e6, 1e6, length=2),
+    ParamSpec('slip.patch.y', [-1.0, 1.0], 'patch y extent [min, max] [m]', -1e6, 1e6, length=2),
+    ParamSpec('slip.patch.edge_width', 0.05, 'logistic edge width [m]', 1e-4, 100.0),
+    ParamSpec('slip.patch.ratio', 0.3, 'extra slip ratio inside the patch', 0.0, 1.0),
+    ParamSpec('slip.patch.lateral_gain', 0.0, 'extra lateral skid gain inside the patch [s]', 0.0, 10.0),
+    ParamSpec('slip.patch.active_from_s', -1.0e9, 'patch slippery from this time [s]', -1e9, 1e9),
+    ParamSpec('slip.patch.active_until_s', 1.0e9, 'patch slippery until this time [s]', -1e9, 1e9),
+    ParamSpec('slip.patch.time_ramp_s', 0.1, 'logistic ramp of the time window [s]', 1e-4, 1e3),
+    ParamSpec('slip.exogenous.delta_amplitude', [0.0, 0.0],
+              'sinusoidal longitudinal slip velocity [right, left] [m/s]', -10.0, 10.0, length=2),
+    ParamSpec('slip.exogenous.delta_frequency_hz', 0.0, 'its frequency [Hz]', 0.0, 100.0),
+    ParamSpec('slip.exogenous.delta_phase', [0.0, 0.0], 'its phase [right, left] [rad]', -10.0, 10.0, length=2),
+    ParamSpec('slip.exogenous.eta_amplitude', 0.0, 'sinusoidal lateral slip velocity [m/s]', -10.0, 10.0),
+    ParamSpec('slip.exogenous.eta_frequency_hz', 0.0, 'its frequency [Hz]', 0.0, 100.0),
+    ParamSpec('slip.exogenous.eta_phase', 0.0, 'its phase [rad]', -10.0, 10.0),
+    ParamSpec('disturbance.constant', [0.0, 0.0], 'constant torque [right, left] [N m]', -1e3, 1e3, length=2),
+    ParamSpec('disturbance.step.time_s', 0.0, 'step switch-on time [s]', 0.0, 1e9),
+    ParamSpec('disturbance.step.value', [0.0, 0.0], 'step torque [right, left] [N m]', -1e3, 1e3, length=2),
+    ParamSpec('disturbance.sinusoid.amplitude', [0.0, 0.0], 'sinusoid amplitude [right, left] [N m]',
               -1e3, 1e3, length=2),
-    ParamSpec("disturbance.sinusoid.frequency_hz", 0.0, "sinusoid frequency [Hz]", 0.0, 100.0),
-    ParamSpec("disturbance.sinusoid.phase", [0.0, 0.0], "sinusoid phase [right, left] [rad]",
+    ParamSpec('disturbance.sinusoid.frequency_hz', 0.0, 'sinusoid frequency [Hz]', 0.0, 100.0),
+    ParamSpec('disturbance.sinusoid.phase', [0.0, 0.0], 'sinusoid phase [right, left] [rad]',
               -10.0, 10.0, length=2),
-    ParamSpec("disturbance.noise.rms", 0.0, "band-limited noise RMS per wheel [N m]", 0.0, 1e3),
-    ParamSpec("disturbance.noise.bandwidth_hz", 1.0, "highest noise frequency [Hz]", 1e-3, 100.0),
-    ParamSpec("disturbance.noise.components", 16, "sinusoids per wheel in the noise", 1, 1000),
-    ParamSpec("disturbance.noise.seed", 0, "seed of the noise", 0, 2**31 - 1),
+    ParamSpec('disturbance.noise.rms', 0.0, 'band-limited noise RMS per wheel [N m]', 0.0, 1e3),
+    ParamSpec('disturbance.noise.bandwidth_hz', 1.0, 'highest noise frequency [Hz]', 1e-3, 100.0),
+    ParamSpec('disturbance.noise.components', 16, 'sinusoids per wheel in the noise', 1, 1000),
+    ParamSpec('disturbance.noise.seed', 0, 'seed of the noise', 0, 2**31 - 1),
 )
 
 
@@ -105,52 +105,53 @@ class PlantConfig:
 
 def robot_from(v: Mapping[str, Any], prefix: str) -> RobotParams:
     """RobotParams from validated ``prefix.m_G`` ... entries."""
-    return RobotParams(**{s.name: v[f"{prefix}.{s.name}"] for s in ROBOT_SPECS})
+    return RobotParams(**{s.name: v[f'{prefix}.{s.name}'] for s in ROBOT_SPECS})
 
 
 def plant_config(values: Mapping[str, Any]) -> PlantConfig:
-    """Validate the ``plant`` section (dotted keys) and build the plant's parameters.
+    """
+    Validate the ``plant`` section (dotted keys) and build the plant's parameters.
 
     Raises
     ------
     ConfigError
         Naming the offending parameter.
     """
-    v = validate(values, PLANT_SPECS, "plant")
-    joints = tuple(j.strip() for j in v["wheel_joints"].split(","))
+    v = validate(values, PLANT_SPECS, 'plant')
+    joints = tuple(j.strip() for j in v['wheel_joints'].split(','))
     if len(joints) != 2 or not all(joints):
         raise ConfigError("plant.wheel_joints: expected two names 'right,left'")
     try:
-        robot = robot_from(v, "robot").with_payload(v["payload.mass"], v["payload.inertia"])
+        robot = robot_from(v, 'robot').with_payload(v['payload.mass'], v['payload.inertia'])
         slip = SlipParams(
-            ratio_R=v["slip.ratio"][0], ratio_L=v["slip.ratio"][1],
-            patch_enabled=v["slip.patch.enabled"], patch_x=v["slip.patch.x"], patch_y=v["slip.patch.y"],
-            patch_edge_width=v["slip.patch.edge_width"], patch_ratio=v["slip.patch.ratio"],
-            patch_lateral_gain=v["slip.patch.lateral_gain"],
-            patch_active_from_s=v["slip.patch.active_from_s"],
-            patch_active_until_s=v["slip.patch.active_until_s"],
-            patch_time_ramp_s=v["slip.patch.time_ramp_s"], lateral_gain=v["slip.lateral_gain"],
-            exo_delta_amplitude=v["slip.exogenous.delta_amplitude"],
-            exo_delta_frequency_hz=v["slip.exogenous.delta_frequency_hz"],
-            exo_delta_phase=v["slip.exogenous.delta_phase"],
-            exo_eta_amplitude=v["slip.exogenous.eta_amplitude"],
-            exo_eta_frequency_hz=v["slip.exogenous.eta_frequency_hz"],
-            exo_eta_phase=v["slip.exogenous.eta_phase"])
+            ratio_R=v['slip.ratio'][0], ratio_L=v['slip.ratio'][1],
+            patch_enabled=v['slip.patch.enabled'], patch_x=v['slip.patch.x'], patch_y=v['slip.patch.y'],
+            patch_edge_width=v['slip.patch.edge_width'], patch_ratio=v['slip.patch.ratio'],
+            patch_lateral_gain=v['slip.patch.lateral_gain'],
+            patch_active_from_s=v['slip.patch.active_from_s'],
+            patch_active_until_s=v['slip.patch.active_until_s'],
+            patch_time_ramp_s=v['slip.patch.time_ramp_s'], lateral_gain=v['slip.lateral_gain'],
+            exo_delta_amplitude=v['slip.exogenous.delta_amplitude'],
+            exo_delta_frequency_hz=v['slip.exogenous.delta_frequency_hz'],
+            exo_delta_phase=v['slip.exogenous.delta_phase'],
+            exo_eta_amplitude=v['slip.exogenous.eta_amplitude'],
+            exo_eta_frequency_hz=v['slip.exogenous.eta_frequency_hz'],
+            exo_eta_phase=v['slip.exogenous.eta_phase'])
         dist = DisturbanceParams(
-            constant=v["disturbance.constant"], step_time_s=v["disturbance.step.time_s"],
-            step_value=v["disturbance.step.value"], sine_amplitude=v["disturbance.sinusoid.amplitude"],
-            sine_frequency_hz=v["disturbance.sinusoid.frequency_hz"],
-            sine_phase=v["disturbance.sinusoid.phase"], noise_rms=v["disturbance.noise.rms"],
-            noise_bandwidth_hz=v["disturbance.noise.bandwidth_hz"],
-            noise_components=v["disturbance.noise.components"], noise_seed=v["disturbance.noise.seed"])
+            constant=v['disturbance.constant'], step_time_s=v['disturbance.step.time_s'],
+            step_value=v['disturbance.step.value'], sine_amplitude=v['disturbance.sinusoid.amplitude'],
+            sine_frequency_hz=v['disturbance.sinusoid.frequency_hz'],
+            sine_phase=v['disturbance.sinusoid.phase'], noise_rms=v['disturbance.noise.rms'],
+            noise_bandwidth_hz=v['disturbance.noise.bandwidth_hz'],
+            noise_components=v['disturbance.noise.components'], noise_seed=v['disturbance.noise.seed'])
     except ValueError as exc:
         msg = str(exc)
-        raise ConfigError(f"plant.{msg}" if msg.startswith(("slip.", "robot.", "disturbance."))
-                          else f"plant: {msg}") from exc
+        raise ConfigError(f'plant.{msg}' if msg.startswith(('slip.', 'robot.', 'disturbance.'))
+                          else f'plant: {msg}') from exc
     return PlantConfig(
         params=PlantParams(robot=robot, slip=slip, disturbance=dist),
-        integration_rate_hz=v["integration_rate_hz"], lockstep=v["lockstep"],
-        control_period_s=v["control_period_s"], lockstep_timeout_s=v["lockstep_timeout_s"],
-        publish_rate_hz=v["publish_rate_hz"], command_timeout_s=v["command_timeout_s"],
-        max_effort=v["max_effort"], initial_pose=v["initial_pose"], odom_frame=v["odom_frame"],
-        base_frame=v["base_frame"], wheel_joints=joints)
+        integration_rate_hz=v['integration_rate_hz'], lockstep=v['lockstep'],
+        control_period_s=v['control_period_s'], lockstep_timeout_s=v['lockstep_timeout_s'],
+        publish_rate_hz=v['publish_rate_hz'], command_timeout_s=v['command_timeout_s'],
+        max_effort=v['max_effort'], initial_pose=v['initial_pose'], odom_frame=v['odom_frame'],
+        base_frame=v['base_frame'], wheel_joints=joints)

@@ -1,4 +1,5 @@
-"""``plant``: the simulated WMR as a ROS node (DESIGN 2, 8.3).
+"""
+``plant``: the simulated WMR as a ROS node (DESIGN 2, 8.3).
 
 Integrates the model (:class:`wmr_sim.plant.Plant`) and publishes what a robot driver
 publishes: ``odom``, ``joint_states``, plus ``~/ground_truth`` for evaluation, ``/clock`` in
@@ -46,7 +47,7 @@ from wmr_sim.ros.qos import (BEST_EFFORT, EVALUATION, RECORDED, RELIABLE,  # noq
 from wmr_sim.ros.stamps import ns_to_stamp, stamp_to_seconds  # noqa: E402
 from wmr_sim.timebase import seconds_to_ns  # noqa: E402
 
-__all__ = ["PlantNode", "main"]
+__all__ = ['PlantNode', 'main']
 
 HANDSHAKE_PERIOD_S = 0.1     # lockstep: re-send step 0 until the loop is closed
 MAX_REALTIME_STEP_PERIODS = 10  # real-time mode: longest catch-up per tick, in periods
@@ -57,7 +58,7 @@ class PlantNode(Node):
 
     def __init__(self) -> None:
         super().__init__(PLANT_NODE)
-        self.cfg, _ = declare_and_build(self, PLANT_SPECS, "plant", plant_config,
+        self.cfg, _ = declare_and_build(self, PLANT_SPECS, 'plant', plant_config,
                                         read_only=lambda s: True)
         cfg = self.cfg
         self._period = cfg.control_period_s if cfg.lockstep else 1.0 / cfg.publish_rate_hz
@@ -83,7 +84,7 @@ class PlantNode(Node):
         self._js_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, state_qos, **quiet)
         self._gt_pub = self.create_publisher(Float64MultiArray, GROUND_TRUTH_TOPIC, EVALUATION,
                                              **quiet)
-        self._diag = Diagnostics(self, "simulated robot", "wmr_sim")
+        self._diag = Diagnostics(self, 'simulated robot', 'wmr_sim')
         self._fresh = False             # real time: the applied command is a fresh one
         # A lockstep command must never be lost: reliable. Real time: best effort accepts
         # reliable and best-effort commanders alike.
@@ -99,12 +100,12 @@ class PlantNode(Node):
                 HANDSHAKE_PERIOD_S, self._on_startup, clock=self._steady)
             self._waiting_since = time.monotonic()
             self.get_logger().info(
-                f"lockstep: {self._period} s per step, {self.plant.substeps} RK4 substeps; "
+                f'lockstep: {self._period} s per step, {self.plant.substeps} RK4 substeps; '
                 f"waiting for the controller on '{self._cmd_sub.topic_name}'")
         else:
             self._last_tick: Optional[float] = None
             self._timer = self.create_timer(self._period, self._on_tick, clock=self._steady)
-            self.get_logger().info(f"real time: publishing at {cfg.publish_rate_hz} Hz")
+            self.get_logger().info(f'real time: publishing at {cfg.publish_rate_hz} Hz')
         self._clock_guard = guard_time_source(self)     # only with use_sim_time
 
     # -- diagnostics ----------------------------------------------------------------------------
@@ -112,20 +113,20 @@ class PlantNode(Node):
         if not self._diag.due():
             return
         cfg, plant = self.cfg, self.plant
-        level, message = OK, "running"
+        level, message = OK, 'running'
         if plant.halted:
-            level, message = ERROR, "state went non-finite: halted"
+            level, message = ERROR, 'state went non-finite: halted'
         elif cfg.lockstep and plant.k == 0:
-            level, message = WARN, "lockstep: waiting for the controller"
+            level, message = WARN, 'lockstep: waiting for the controller'
         elif not cfg.lockstep and not self._fresh:
-            level, message = WARN, "no fresh command: zero torque"
+            level, message = WARN, 'no fresh command: zero torque'
         self._diag.publish(level, message, {
-            "mode": "lockstep" if cfg.lockstep else "real time", "t": f"{plant.t:.3f}",
-            "steps": plant.k, "rejected_commands": self.rejected,
-            "clamped_commands": self.clamped, "lockstep_timeouts": self.timeouts,
-            "unsolicited_commands": self.unsolicited, "late_commands": self.late,
-            "halted": plant.halted,
-            "tau": f"{plant.tau[0]:.4g}, {plant.tau[1]:.4g}",
+            'mode': 'lockstep' if cfg.lockstep else 'real time', 't': f'{plant.t:.3f}',
+            'steps': plant.k, 'rejected_commands': self.rejected,
+            'clamped_commands': self.clamped, 'lockstep_timeouts': self.timeouts,
+            'unsolicited_commands': self.unsolicited, 'late_commands': self.late,
+            'halted': plant.halted,
+            'tau': f'{plant.tau[0]:.4g}, {plant.tau[1]:.4g}',
         }, self._stamp())
 
     # -- publishing ---------------------------------------------------------------------------
@@ -160,13 +161,13 @@ class PlantNode(Node):
             tau, clamped = rm.command_from_msg(msg, self.cfg.max_effort)
         except rm.Rejected as exc:
             self.rejected += 1
-            self.get_logger().warn(f"rejected command ({self.rejected} so far): {exc}",
+            self.get_logger().warn(f'rejected command ({self.rejected} so far): {exc}',
                                    throttle_duration_sec=1.0)
             return
         if clamped:
             self.clamped += 1
-            self.get_logger().warn(f"command clamped to +-{self.cfg.max_effort} N m "
-                                   f"({self.clamped} so far)", throttle_duration_sec=1.0)
+            self.get_logger().warn(f'command clamped to +-{self.cfg.max_effort} N m '
+                                   f'({self.clamped} so far)', throttle_duration_sec=1.0)
         if not self.cfg.lockstep:
             self._cmd = tau
             self._cmd_time = time.monotonic()
@@ -174,8 +175,8 @@ class PlantNode(Node):
         if not self._awaiting:
             # Arrived while no step was waiting (a duplicate or a late one): not this step's.
             self.unsolicited += 1
-            self.get_logger().warn(f"lockstep: ignored a command that arrived between steps "
-                                   f"({self.unsolicited} so far)", throttle_duration_sec=1.0)
+            self.get_logger().warn(f'lockstep: ignored a command that arrived between steps '
+                                   f'({self.unsolicited} so far)', throttle_duration_sec=1.0)
             return
         answers = rm.command_stamp(msg)
         t = self.plant.t
@@ -183,8 +184,8 @@ class PlantNode(Node):
             # The answer to an earlier step that came after that step timed out: taking it
             # would apply every command from here on one step late.
             self.late += 1
-            self.get_logger().warn(f"lockstep: ignored a late command for t = {answers / 1e9:.3f}"
-                                   f" s while waiting on t = {t:.3f} s ({self.late} so far)",
+            self.get_logger().warn(f'lockstep: ignored a late command for t = {answers / 1e9:.3f}'
+                                   f' s while waiting on t = {t:.3f} s ({self.late} so far)',
                                    throttle_duration_sec=1.0)
             return
         self._cmd = tau
@@ -204,11 +205,11 @@ class PlantNode(Node):
         """Wait for the controller, then (re-)send step 0 until its command arrives."""
         self._maybe_diagnostics()
         if self._cmd_sub.get_publisher_count() < 1 or self._odom_pub.get_subscription_count() < 1:
-            self.get_logger().info("lockstep: waiting for a controller (commands publisher and "
-                                   "odom subscriber)", throttle_duration_sec=5.0)
+            self.get_logger().info('lockstep: waiting for a controller (commands publisher and '
+                                   'odom subscriber)', throttle_duration_sec=5.0)
             return
         if self._awaiting and time.monotonic() - self._waiting_since > 5.0:
-            self.get_logger().info("lockstep: still no command for t = 0 (trajectory running?)",
+            self.get_logger().info('lockstep: still no command for t = 0 (trajectory running?)',
                                    throttle_duration_sec=5.0)
         self._publish_step()
 
@@ -224,9 +225,9 @@ class PlantNode(Node):
         tau = self._cmd if (self._cmd is not None and age <= self.cfg.command_timeout_s
                             + 1e-9) else (0.0, 0.0)
         self.get_logger().warn(
-            f"lockstep: no command for t = {t:.3f} s within {self.cfg.lockstep_timeout_s} s;"
+            f'lockstep: no command for t = {t:.3f} s within {self.cfg.lockstep_timeout_s} s;'
             f" stepping with {'the held command' if tau is self._cmd else 'zero torque'} "
-            f"({self.timeouts} timeouts)", throttle_duration_sec=1.0)
+            f'({self.timeouts} timeouts)', throttle_duration_sec=1.0)
         self._advance(tau)
 
     def _advance(self, tau) -> None:
@@ -238,10 +239,10 @@ class PlantNode(Node):
         if plant.k == 0 and self._startup_timer is not None:
             self.destroy_timer(self._startup_timer)   # not cancel: one entity less to wait on
             self._startup_timer = None
-            self.get_logger().info("lockstep: loop closed, running")
+            self.get_logger().info('lockstep: loop closed, running')
         t0, s0 = plant.t, plant.state
         if not plant.step(tau):
-            self.get_logger().error(f"plant state went non-finite at t = {t0:.3f} s; halted")
+            self.get_logger().error(f'plant state went non-finite at t = {t0:.3f} s; halted')
             return
         self._publish_step()
         self._timeout_timer.reset()
@@ -260,22 +261,22 @@ class PlantNode(Node):
         self._last_tick = now
         cap = MAX_REALTIME_STEP_PERIODS * self._period
         if dt > cap:
-            self.get_logger().warn(f"real time: {dt:.3f} s since the last tick; integrating "
-                                   f"{cap:.3f} s only (the simulation falls behind)",
+            self.get_logger().warn(f'real time: {dt:.3f} s since the last tick; integrating '
+                                   f'{cap:.3f} s only (the simulation falls behind)',
                                    throttle_duration_sec=5.0)
             dt = cap
         fresh = self._cmd is not None and now - self._cmd_time <= self.cfg.command_timeout_s
         self._fresh = fresh
         tau = self._cmd if fresh else (0.0, 0.0)
         if self._cmd is not None and not fresh:
-            self.get_logger().warn(f"no command for {now - self._cmd_time:.2f} s: zero torque",
+            self.get_logger().warn(f'no command for {now - self._cmd_time:.2f} s: zero torque',
                                    throttle_duration_sec=5.0)
         plant = self.plant
         if plant.halted or dt <= 0.0:
             return
         t0 = plant.t
         if not plant.advance(tau, dt):
-            self.get_logger().error(f"plant state went non-finite at t = {t0:.3f} s; halted")
+            self.get_logger().error(f'plant state went non-finite at t = {t0:.3f} s; halted')
             return
         stamp = self._stamp()
         self._publish_state(stamp)
@@ -284,8 +285,8 @@ class PlantNode(Node):
 
 def main(args=None) -> int:
     """Entry point of ``plant``."""
-    return run_node(PlantNode, "plant", args)
+    return run_node(PlantNode, 'plant', args)
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     raise SystemExit(main())

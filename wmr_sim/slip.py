@@ -1,4 +1,5 @@
-"""Wheel-slip models (DESIGN 2.4).
+"""
+Wheel-slip models (DESIGN 2.4).
 
 Slip velocities are models of the floor, not free inputs. Every model returns
 the slip velocities and their time derivatives written as functions that are
@@ -20,14 +21,15 @@ import math
 from dataclasses import dataclass
 from typing import Tuple
 
-__all__ = ["SlipParams", "evaluate_slip", "logistic", "patch_factor", "time_window"]
+__all__ = ['SlipParams', 'evaluate_slip', 'logistic', 'patch_factor', 'time_window']
 
 _TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
 class SlipParams:
-    """Floor model.
+    """
+    Floor model.
 
     Parameters
     ----------
@@ -77,21 +79,21 @@ class SlipParams:
     exo_eta_phase: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("ratio_R", "ratio_L"):
+        for name in ('ratio_R', 'ratio_L'):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
-                raise ValueError(f"slip.{name} must lie in [0, 1], got {value!r}")
+                raise ValueError(f'slip.{name} must lie in [0, 1], got {value!r}')
         if self.patch_enabled:
             if not 0.0 <= self.patch_ratio <= 1.0:
-                raise ValueError(f"slip.patch.ratio must lie in [0, 1], got {self.patch_ratio!r}")
+                raise ValueError(f'slip.patch.ratio must lie in [0, 1], got {self.patch_ratio!r}')
             if max(self.ratio_R, self.ratio_L) + self.patch_ratio > 1.0:
-                raise ValueError("slip.ratio + slip.patch.ratio must not exceed 1 (full slip)")
+                raise ValueError('slip.ratio + slip.patch.ratio must not exceed 1 (full slip)')
             if not self.patch_edge_width > 0.0:
-                raise ValueError("slip.patch.edge_width must be > 0")
+                raise ValueError('slip.patch.edge_width must be > 0')
             if not self.patch_time_ramp_s > 0.0:
-                raise ValueError("slip.patch.time_ramp_s must be > 0")
+                raise ValueError('slip.patch.time_ramp_s must be > 0')
             if not (self.patch_x[0] < self.patch_x[1] and self.patch_y[0] < self.patch_y[1]):
-                raise ValueError("slip.patch.x and slip.patch.y must be [min, max] with min < max")
+                raise ValueError('slip.patch.x and slip.patch.y must be [min, max] with min < max')
 
 
 def logistic(u: float) -> float:
@@ -103,7 +105,8 @@ def logistic(u: float) -> float:
 
 
 def patch_factor(px: float, py: float, p: SlipParams) -> Tuple[float, float, float]:
-    """Smooth indicator of the patch at ``(px, py)`` and its gradient.
+    """
+    Smooth indicator of the patch at ``(px, py)`` and its gradient.
 
     Returns
     -------
@@ -132,7 +135,8 @@ def time_window(t: float, p: SlipParams) -> Tuple[float, float]:
 
 def evaluate_slip(t: float, x: float, y: float, psi: float, w_R: float, w_L: float,
                   r: float, b: float, p: SlipParams) -> Tuple[float, ...]:
-    """Slip velocities and their affine-in-``v_dot`` derivatives.
+    """
+    Slip velocities and their affine-in-``v_dot`` derivatives.
 
     Parameters
     ----------

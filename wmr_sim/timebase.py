@@ -1,11 +1,12 @@
-"""Time as exact integer nanoseconds (DESIGN 8.3): how every node names an instant.
+"""
+Time as exact integer nanoseconds (DESIGN 8.3): how every node names an instant.
 
 The plant stamps step k with ``seconds_to_ns(k * period)``; stamps are compared as these
 integers, never as floats, so a stamp matches exactly or not at all.
 """
 from __future__ import annotations
 
-__all__ = ["NS_PER_S", "MAX_STAMP_NS", "seconds_to_ns"]
+__all__ = ['NS_PER_S', 'MAX_STAMP_NS', 'seconds_to_ns']
 
 NS_PER_S = 1_000_000_000
 

@@ -1,4 +1,5 @@
-"""Benchmarks: the numpy reference as an oracle of the DOB + ADP step, and smoke runs of `bench`.
+"""
+Benchmarks: the numpy reference as an oracle of the DOB + ADP step, and smoke runs of `bench`.
 
 No test asserts on wall-clock time (DESIGN 11: benchmarks print numbers, they are not timed tests).
 """

@@ -1,4 +1,5 @@
-"""The controller node's input handling in-process (no graph, no spinning): the callbacks are
+"""
+The controller node's input handling in-process (no graph, no spinning): the callbacks are
 called directly with messages, so the order of arrival is the test's.
 
 - real time: one step per odom sample (a tick without a new one re-sends the last command),
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 import pytest
 
-pytest.importorskip("rclpy", reason="rclpy not importable")
+pytest.importorskip('rclpy', reason='rclpy not importable')
 
 pytestmark = pytest.mark.integration   # rclpy nodes (in-process)
 
@@ -24,9 +25,9 @@ def make_controller_node():
     started = []
 
     def make(*overrides):
-        args = ["controller", "--ros-args"]
+        args = ['controller', '--ros-args']
         for o in overrides:
-            args += ["-p", o]
+            args += ['-p', o]
         rclpy.init(args=args)
         started.append(True)
         from wmr_adp_control.ros.controller_node import ControllerNode
@@ -54,7 +55,7 @@ def _inputs(ns, x=0.0, ref_x=0.0):
 
 def test_real_time_steps_once_per_state_sample_and_applies_the_stamp_rule(make_controller_node):
     # state_timeout_s 1.5 s: the steps below stay fresh however slowly this process runs.
-    node = make_controller_node("lockstep:=false", "use_sim_time:=false", "state_timeout_s:=1.5")
+    node = make_controller_node('lockstep:=false', 'use_sim_time:=false', 'state_timeout_s:=1.5')
     try:
         now = node.get_clock().now().nanoseconds
         odom, js, ref = _inputs(now - S // 100)
@@ -75,25 +76,25 @@ def test_real_time_steps_once_per_state_sample_and_applies_the_stamp_rule(make_c
         back, _, _ = _inputs(now - 2 * S, x=10.0)
         ahead, _, _ = _inputs(node.get_clock().now().nanoseconds + 3 * S, x=10.0)
         node._on_odom(back), node._on_odom(ahead)
-        assert node.rejected["odom"] == 2 and node.realtime.latest["odom"][0] == now
+        assert node.rejected['odom'] == 2 and node.realtime.latest['odom'][0] == now
         _, js_back, ref_back = _inputs(now - 2 * S)
         node._on_joint_states(js_back), node._on_reference(ref_back)
-        assert node.rejected["joint_states"] == 1 and node.rejected["reference"] == 1
+        assert node.rejected['joint_states'] == 1 and node.rejected['reference'] == 1
         # Frame rule.
         wrong, _, _ = _inputs(now, x=10.0)
-        wrong.header.frame_id = "map"
+        wrong.header.frame_id = 'map'
         node._on_odom(wrong)
-        assert node.rejected["odom"] == 3
+        assert node.rejected['odom'] == 3
         _, _, ref_map = _inputs(now)
-        ref_map.header.frame_id = "map"
+        ref_map.header.frame_id = 'map'
         node._on_reference(ref_map)
-        assert node.rejected["reference"] == 2
+        assert node.rejected['reference'] == 2
     finally:
         node.destroy_node()
 
 
 def test_lockstep_restart_keeps_the_new_runs_early_inputs(make_controller_node):
-    node = make_controller_node("lockstep:=true", "use_sim_time:=false")
+    node = make_controller_node('lockstep:=true', 'use_sim_time:=false')
     try:
         P = S // 100
         for k in range(5):                       # the old run: steps at 0 .. 0.04 s
@@ -110,7 +111,7 @@ def test_lockstep_restart_keeps_the_new_runs_early_inputs(make_controller_node):
         assert node.steps == 5
         node._on_odom(odom0)
         assert node.restarts == 1 and node.steps == 6        # answered at once
-        assert 5 * P not in node.lockstep.buffers["reference"] and P in node.lockstep.buffers["reference"]   # old leftover gone, new kept
+        assert 5 * P not in node.lockstep.buffers['reference'] and P in node.lockstep.buffers['reference']   # old leftover gone, new kept
         odom1, js1, _ = _inputs(P)
         node._on_joint_states(js1), node._on_odom(odom1)
         assert node.steps == 7
@@ -125,8 +126,8 @@ def test_lockstep_restart_keeps_the_new_runs_early_inputs(make_controller_node):
         for o, j, r in (_inputs(0), _inputs(P)):
             fresh.step(stamps.stamp_to_ns(o.header.stamp) * 1e-9,
                        ad.measurement_from(rm.pose_twist_from_odometry(o),
-                                           rm.wheels_from_joint_state(j, ("right_wheel_joint",
-                                                                          "left_wheel_joint"))),
+                                           rm.wheels_from_joint_state(j, ('right_wheel_joint',
+                                                                          'left_wheel_joint'))),
                        ad.reference_from_msg(r))
         assert list(fresh.critic.W) == list(node.ctrl.critic.W)
     finally:

@@ -1,4 +1,5 @@
-"""The installed `demo`: validation, a short lockstep run whose report equals simulate's metrics,
+"""
+The installed `demo`: validation, a short lockstep run whose report equals simulate's metrics,
 and a Ctrl-C that still leaves a complete bag and no process behind."""
 
 import json
@@ -18,9 +19,9 @@ from wmr_adp_control.bag import storage as bag_storage
 
 pytestmark = pytest.mark.integration
 
-KEYS = ("rms_control_point_error_m", "rms_position_error_m", "max_position_error_m",
-        "rms_heading_error_rad", "critic_convergence_time_s", "mean_abs_torque_Nm",
-        "duration_s")
+KEYS = ('rms_control_point_error_m', 'rms_position_error_m', 'max_position_error_m',
+        'rms_heading_error_rad', 'critic_convergence_time_s', 'mean_abs_torque_Nm',
+        'duration_s')
 
 
 @pytest.fixture(autouse=True)
@@ -30,27 +31,27 @@ def own_domain(private_ros_domain):
 
 @pytest.fixture
 def demo_exe(installed_exe):
-    return installed_exe("demo")
+    return installed_exe('demo')
 
 
 def _nodes_installed(install_prefix):
-    return install_prefix / "lib" / "wmr_adp_control"
+    return install_prefix / 'lib' / 'wmr_adp_control'
 
 
 def test_invalid_configuration_exits_2_naming_the_parameter(demo_exe, tmp_path):
-    r = subprocess.run([demo_exe, "--runs", str(tmp_path / "runs"), "--set",
-                        "controller.lookahead=-1.0"], capture_output=True, text=True,
+    r = subprocess.run([demo_exe, '--runs', str(tmp_path / 'runs'), '--set',
+                        'controller.lookahead=-1.0'], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 2, r.stderr
-    assert "lookahead" in r.stderr
-    r = subprocess.run([demo_exe, "--runs", str(tmp_path / "runs"), "--config",
-                        str(tmp_path / "missing.yaml")], capture_output=True, text=True,
+    assert 'lookahead' in r.stderr
+    r = subprocess.run([demo_exe, '--runs', str(tmp_path / 'runs'), '--config',
+                        str(tmp_path / 'missing.yaml')], capture_output=True, text=True,
                        timeout=120)
-    assert r.returncode == 2 and "missing.yaml" in r.stderr
-    r = subprocess.run([demo_exe, "--runs", str(tmp_path / "runs"), "--set", "nosuch.key=1"],
+    assert r.returncode == 2 and 'missing.yaml' in r.stderr
+    r = subprocess.run([demo_exe, '--runs', str(tmp_path / 'runs'), '--set', 'nosuch.key=1'],
                        capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2 and "nosuch" in r.stderr
-    assert not (tmp_path / "runs").exists()
+    assert r.returncode == 2 and 'nosuch' in r.stderr
+    assert not (tmp_path / 'runs').exists()
 
 
 def _simulate_metrics(config):
@@ -61,55 +62,55 @@ def _simulate_metrics(config):
 
     sc = load_scenario(str(config))
     out = run_closed_loop(sc)
-    col = {n: out["log"][:, i] for i, n in enumerate(LOG_FIELDS)}
-    return compute_metrics(col["t"], np.hypot(col["x1_1"], col["x1_2"]), col["position_error"],
-                           col["heading_error"],
-                           np.column_stack([col["tau_R"], col["tau_L"]]), out["weights"],
+    col = {n: out['log'][:, i] for i, n in enumerate(LOG_FIELDS)}
+    return compute_metrics(col['t'], np.hypot(col['x1_1'], col['x1_2']), col['position_error'],
+                           col['heading_error'],
+                           np.column_stack([col['tau_R'], col['tau_L']]), out['weights'],
                            sc.simulation.eval_window_s, sc.simulation.convergence_tolerance)
 
 
 def test_lockstep_demo_report_equals_simulate(demo_exe, install_prefix, tmp_path):
     _nodes_installed(install_prefix)
-    runs = tmp_path / "runs"
+    runs = tmp_path / 'runs'
     t0 = time.monotonic()
-    r = subprocess.run([demo_exe, "--runs", str(runs), "--name", "short", "--duration", "6",
-                        "--quiet"], capture_output=True, text=True, timeout=400)
+    r = subprocess.run([demo_exe, '--runs', str(runs), '--name', 'short', '--duration', '6',
+                        '--quiet'], capture_output=True, text=True, timeout=400)
     wall = time.monotonic() - t0
     assert r.returncode == 0, r.stdout + r.stderr
-    run = runs / "short"
-    cfg = yaml.safe_load((run / "config.yaml").read_text())
-    assert cfg["simulation"]["ros__parameters"]["duration_s"] == 6.0
-    assert cfg["simulation"]["ros__parameters"]["eval_window_s"] == [3.0, 6.0]
-    assert bag_storage.bag_is_complete(run / "bag")
-    for name in ("recorder", "plant", "controller", "trajectory"):
-        assert (run / "logs" / f"{name}.log").is_file()
-    report = run / "report"
-    assert (report / "summary.md").is_file()
-    assert (report / "fig3_path.png").is_file() and (report / "fig8_critic_weights.png").is_file()
-    got = json.loads((report / "metrics.json").read_text())
-    want = _simulate_metrics(run / "config.yaml")
+    run = runs / 'short'
+    cfg = yaml.safe_load((run / 'config.yaml').read_text())
+    assert cfg['simulation']['ros__parameters']['duration_s'] == 6.0
+    assert cfg['simulation']['ros__parameters']['eval_window_s'] == [3.0, 6.0]
+    assert bag_storage.bag_is_complete(run / 'bag')
+    for name in ('recorder', 'plant', 'controller', 'trajectory'):
+        assert (run / 'logs' / f'{name}.log').is_file()
+    report = run / 'report'
+    assert (report / 'summary.md').is_file()
+    assert (report / 'fig3_path.png').is_file() and (report / 'fig8_critic_weights.png').is_file()
+    got = json.loads((report / 'metrics.json').read_text())
+    want = _simulate_metrics(run / 'config.yaml')
     for k in KEYS:
         assert math.isclose(got[k], want[k], rel_tol=0.01, abs_tol=1e-9), (k, got[k], want[k])
-    np.testing.assert_allclose(got["critic_weights_final"], want["critic_weights_final"],
+    np.testing.assert_allclose(got['critic_weights_final'], want['critic_weights_final'],
                                rtol=0.01, atol=1e-6)
-    assert got["eval_window_s"] == want["eval_window_s"]
-    assert got["samples_in_window"] == want["samples_in_window"]
-    print(f"demo of 6 s simulated: {wall:.1f} s wall")
+    assert got['eval_window_s'] == want['eval_window_s']
+    assert got['samples_in_window'] == want['samples_in_window']
+    print(f'demo of 6 s simulated: {wall:.1f} s wall')
 
 
 def test_ctrl_c_stops_the_graph_and_finalises_the_bag(demo_exe, install_prefix, tmp_path):
     _nodes_installed(install_prefix)
-    runs = tmp_path / "runs"
-    p = subprocess.Popen([demo_exe, "--runs", str(runs), "--name", "cc", "--duration", "300"],
+    runs = tmp_path / 'runs'
+    p = subprocess.Popen([demo_exe, '--runs', str(runs), '--name', 'cc', '--duration', '300'],
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(p.stdout.readline, "")),
+    reader = threading.Thread(target=lambda: lines.extend(iter(p.stdout.readline, '')),
                               daemon=True)
     reader.start()
     try:
         end = time.monotonic() + 180
-        while time.monotonic() < end and not any("up and running" in x for x in lines):
-            assert p.poll() is None, "".join(lines)
+        while time.monotonic() < end and not any('up and running' in x for x in lines):
+            assert p.poll() is None, ''.join(lines)
             time.sleep(0.1)
         time.sleep(3.0)
         p.send_signal(signal.SIGINT)
@@ -119,33 +120,33 @@ def test_ctrl_c_stops_the_graph_and_finalises_the_bag(demo_exe, install_prefix, 
         if p.poll() is None:
             p.kill()
             p.wait()
-    out = "".join(lines)
+    out = ''.join(lines)
     assert p.returncode == 130, out
-    bag = runs / "cc" / "bag"
+    bag = runs / 'cc' / 'bag'
     assert bag_storage.bag_is_complete(bag), out
     b = bag_reader.read_bag(bag)
-    assert b.counts["/controller/tracking_error"] > 10
+    assert b.counts['/controller/tracking_error'] > 10
     # Every child was stopped (none needed escalation) and nothing is left running.
-    assert "needed SIG" not in out, out
-    ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
-    assert str(runs / "cc") not in ps
-    assert (runs / "cc" / "report" / "metrics.json").is_file(), out
+    assert 'needed SIG' not in out, out
+    ps = subprocess.run(['ps', '-eo', 'args'], capture_output=True, text=True).stdout
+    assert str(runs / 'cc') not in ps
+    assert (runs / 'cc' / 'report' / 'metrics.json').is_file(), out
 
 
 def test_realtime_demo_records_and_reports(demo_exe, install_prefix, tmp_path):
     _nodes_installed(install_prefix)
-    runs = tmp_path / "runs"
-    r = subprocess.run([demo_exe, "--runs", str(runs), "--name", "rt", "--duration", "4",
-                        "--realtime", "--set", "trajectory.speed=1", "--quiet"],
+    runs = tmp_path / 'runs'
+    r = subprocess.run([demo_exe, '--runs', str(runs), '--name', 'rt', '--duration', '4',
+                        '--realtime', '--set', 'trajectory.speed=1', '--quiet'],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
-    run = runs / "rt"
-    cfg = yaml.safe_load((run / "config.yaml").read_text())
-    assert cfg["plant"]["ros__parameters"]["lockstep"] is False
-    assert cfg["controller"]["ros__parameters"]["use_sim_time"] is False
-    assert cfg["trajectory"]["ros__parameters"]["speed"] == 1.0      # typed as the double
-    b = bag_reader.read_bag(run / "bag")
-    assert b.counts["/odom"] > 100 and "/clock" not in b.counts     # no /clock in real time
+    run = runs / 'rt'
+    cfg = yaml.safe_load((run / 'config.yaml').read_text())
+    assert cfg['plant']['ros__parameters']['lockstep'] is False
+    assert cfg['controller']['ros__parameters']['use_sim_time'] is False
+    assert cfg['trajectory']['ros__parameters']['speed'] == 1.0      # typed as the double
+    b = bag_reader.read_bag(run / 'bag')
+    assert b.counts['/odom'] > 100 and '/clock' not in b.counts     # no /clock in real time
     # Real time on a loaded 2-core machine is not deterministic: only ask for a report.
-    got = json.loads((run / "report" / "metrics.json").read_text())
-    assert got["samples_in_window"] > 0 and got["duration_s"] > 1.0
+    got = json.loads((run / 'report' / 'metrics.json').read_text())
+    assert got['samples_in_window'] > 0 and got['duration_s'] > 1.0

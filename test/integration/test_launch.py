@@ -5,24 +5,24 @@ import pytest
 
 
 def test_launch_file_describes_the_graph(source_root):
-    pytest.importorskip("launch_ros", reason="launch_ros is not importable (PyPI route has no "
-                                             "ros2 launch); start the executables directly")
+    pytest.importorskip('launch_ros', reason='launch_ros is not importable (PyPI route has no '
+                                             'ros2 launch); start the executables directly')
     from launch import LaunchDescription
     from launch.actions import DeclareLaunchArgument
     from launch_ros.actions import Node
 
-    spec = importlib.util.spec_from_file_location("sim_launch",
-                                                  source_root / "launch" / "sim.launch.py")
+    spec = importlib.util.spec_from_file_location('sim_launch',
+                                                  source_root / 'launch' / 'sim.launch.py')
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     ld = module.generate_launch_description()
     assert isinstance(ld, LaunchDescription)
     args = [e for e in ld.entities if isinstance(e, DeclareLaunchArgument)]
-    assert [a.name for a in args] == ["params_file"]
+    assert [a.name for a in args] == ['params_file']
     nodes = [e for e in ld.entities if isinstance(e, Node)]
-    assert sorted(n.node_executable for n in nodes) == ["controller", "plant", "trajectory"]
-    assert all(n.node_package == "wmr_adp_control" for n in nodes)
+    assert sorted(n.node_executable for n in nodes) == ['controller', 'plant', 'trajectory']
+    assert all(n.node_package == 'wmr_adp_control' for n in nodes)
 
 
 def test_launch_file_is_valid_python(source_root):
-    compile((source_root / "launch" / "sim.launch.py").read_text(), "sim.launch.py", "exec")
+    compile((source_root / 'launch' / 'sim.launch.py').read_text(), 'sim.launch.py', 'exec')

@@ -1,4 +1,5 @@
-"""Lost, late and stopped robot state in real time (issue 6 item 2; DESIGN 8).
+"""
+Lost, late and stopped robot state in real time (issue 6 item 2; DESIGN 8).
 
 The plant, trajectory and controller run in real time as separate processes; between the
 plant and the controller sits ``state_relay.py``, which drops 20 % of the odom and joint_states
@@ -27,7 +28,7 @@ from nodes_harness import Proc, params as _params
 
 pytestmark = pytest.mark.integration
 
-RELAY = pathlib.Path(__file__).resolve().parents[1] / "support" / "state_relay.py"
+RELAY = pathlib.Path(__file__).resolve().parents[1] / 'support' / 'state_relay.py'
 DROP = 0.2              # fraction of state messages lost
 DELAY_S = 0.02          # latency added to every forwarded state message [s]
 SEED = 7
@@ -36,41 +37,42 @@ WINDOW_S = (8.0, RUN_S)  # tracking compared after the start-up transient [s]
 PAUSE_TICKS = 100       # the state stops for this many control ticks (1 s at 100 Hz)
 RECOVER_S = 10.0        # time after the state returned by which tracking is back [s]
 START_TIMEOUT = 30.0
-WALL = ["-p", "use_sim_time:=false"]
-RELAYED = ["-r", "odom:=relayed/odom", "-r", "joint_states:=relayed/joint_states"]
+WALL = ['-p', 'use_sim_time:=false']
+RELAYED = ['-r', 'odom:=relayed/odom', '-r', 'joint_states:=relayed/joint_states']
 
 
 def _control_point_error(row) -> float:
     from wmr_adp_control.interfaces import TRACKING_ERROR_FIELDS
-    i = TRACKING_ERROR_FIELDS.index("x1_1")
+    i = TRACKING_ERROR_FIELDS.index('x1_1')
     return math.hypot(row[i], row[i + 1])
 
 
 def _run(launcher, probe, config_file, relay: bool):
-    """Start a real-time graph (through the relay or not); return its processes and the
+    """
+    Start a real-time graph (through the relay or not); return its processes and the
     probe's recordings once the controller has run RUN_S seconds."""
     from std_msgs.msg import Bool, Float64MultiArray
 
-    te, te_sub = probe.subscribe(Float64MultiArray, "/controller/tracking_error",
+    te, te_sub = probe.subscribe(Float64MultiArray, '/controller/tracking_error',
                                  lambda m: list(m.data))
-    cmds, _ = probe.subscribe(Float64MultiArray, "/wheel_effort_controller/commands",
+    cmds, _ = probe.subscribe(Float64MultiArray, '/wheel_effort_controller/commands',
                               lambda m: list(m.data))
-    procs = {"plant": launcher.start("plant", *_params(config_file), "-p", "lockstep:=false"),
-             "trajectory": launcher.start("trajectory", *_params(config_file), *WALL)}
+    procs = {'plant': launcher.start('plant', *_params(config_file), '-p', 'lockstep:=false'),
+             'trajectory': launcher.start('trajectory', *_params(config_file), *WALL)}
     gate = None
     if relay:
-        procs["relay"] = Proc(pathlib.Path(sys.executable),
-                              [str(RELAY), "--drop", str(DROP), "--delay", str(DELAY_S),
-                               "--seed", str(SEED)], launcher.logdir, "relay", launcher.domain)
-        launcher.procs.append(procs["relay"])
+        procs['relay'] = Proc(pathlib.Path(sys.executable),
+                              [str(RELAY), '--drop', str(DROP), '--delay', str(DELAY_S),
+                               '--seed', str(SEED)], launcher.logdir, 'relay', launcher.domain)
+        launcher.procs.append(procs['relay'])
         from wmr_sim.ros.qos import LATCHED
-        gate = probe.node.create_publisher(Bool, "/relay/pass", LATCHED)
-    procs["controller"] = launcher.start(
-        "controller", *_params(config_file), "-p", "lockstep:=false", *WALL,
+        gate = probe.node.create_publisher(Bool, '/relay/pass', LATCHED)
+    procs['controller'] = launcher.start(
+        'controller', *_params(config_file), '-p', 'lockstep:=false', *WALL,
         *(RELAYED if relay else ()))
     assert probe.spin_until(lambda: len(te) > 0 and te[-1][1][0] - te[0][1][0] >= RUN_S,
                             RUN_S * 4 + START_TIMEOUT), \
-        "\n".join(p.output()[-1500:] for p in procs.values())
+        '\n'.join(p.output()[-1500:] for p in procs.values())
     return procs, te, cmds, gate
 
 
@@ -81,7 +83,8 @@ def _dump(path: pathlib.Path, te, cmds) -> None:
 
 
 def _starved_steps(te, timeout_s: float, window=None) -> int:
-    """Steps (in ``window`` s after the first, if given) that came more than ``timeout_s``
+    """
+    Steps (in ``window`` s after the first, if given) that came more than ``timeout_s``
     after the previous one: the machine did not run the graph in real time (20 % loss alone
     makes a gap of 10 periods a 1e-7 event)."""
     t = np.array([r[0] for _, r in te])
@@ -103,7 +106,7 @@ def _relay_counts(text: str) -> dict:
     """``{topic: (received, forwarded, dropped, paused)}`` from the relay's exit lines."""
     out = {}
     for line in text.splitlines():
-        if line.startswith("relay: "):
+        if line.startswith('relay: '):
             w = line.split()
             out[w[1]] = tuple(int(w[i]) for i in (3, 5, 7, 9))
     return out
@@ -121,31 +124,31 @@ def test_tracking_with_lost_and_late_state_and_when_the_state_stops(launcher, pr
     limit = cfg.params.torque_limit
 
     procs, te, cmds, _ = _run(launcher, probe, config_file, relay=False)
-    _dump(launcher.logdir / "nominal.npz", te, cmds)
+    _dump(launcher.logdir / 'nominal.npz', te, cmds)
     starved = _starved_steps(te, cfg.state_timeout_s, WINDOW_S)
     rms_nominal = _rms_in_window(te)
     peak_nominal = max(abs(v) for _, c in cmds for v in c)
     for p in procs.values():
         assert p.stop(signal.SIGINT) == 0, p.output()[-2000:]
     if starved:
-        pytest.skip(f"the machine did not run the graph in real time: {starved} controller "
-                    f"steps more than {cfg.state_timeout_s} s apart in the nominal run "
-                    f"(RMS {rms_nominal * 1e3:.1f} mm); a real-time comparison means nothing")
+        pytest.skip(f'the machine did not run the graph in real time: {starved} controller '
+                    f'steps more than {cfg.state_timeout_s} s apart in the nominal run '
+                    f'(RMS {rms_nominal * 1e3:.1f} mm); a real-time comparison means nothing')
 
     # 1. 20 % of the state lost, the rest 20 ms late: tracking within 3x nominal RMS + 1 mm.
     # Measured (2026-12, real time on 2 loaded cores): nominal 1.8 mm, lossy 3.5 mm.
     procs, te, cmds, gate = _run(launcher, probe, config_file, relay=True)
-    _dump(launcher.logdir / "lossy.npz", te, cmds)
+    _dump(launcher.logdir / 'lossy.npz', te, cmds)
     rms_lossy = _rms_in_window(te)
     starved = _starved_steps(te, cfg.state_timeout_s, WINDOW_S)
     if starved:
-        pytest.skip(f"the machine did not run the graph in real time: {starved} controller "
-                    f"steps more than {cfg.state_timeout_s} s apart in the lossy run "
-                    f"(RMS {rms_lossy * 1e3:.1f} mm)")
-    record_property("rms_nominal_m", rms_nominal)
-    record_property("rms_lost_and_late_m", rms_lossy)
-    print(f"\nRMS control-point error {WINDOW_S} s: nominal {rms_nominal * 1e3:.2f} mm, "
-          f"{DROP:.0%} lost + {DELAY_S * 1e3:.0f} ms late {rms_lossy * 1e3:.2f} mm")
+        pytest.skip(f'the machine did not run the graph in real time: {starved} controller '
+                    f'steps more than {cfg.state_timeout_s} s apart in the lossy run '
+                    f'(RMS {rms_lossy * 1e3:.1f} mm)')
+    record_property('rms_nominal_m', rms_nominal)
+    record_property('rms_lost_and_late_m', rms_lossy)
+    print(f'\nRMS control-point error {WINDOW_S} s: nominal {rms_nominal * 1e3:.2f} mm, '
+          f'{DROP:.0%} lost + {DELAY_S * 1e3:.0f} ms late {rms_lossy * 1e3:.2f} mm')
     assert rms_lossy <= 3.0 * rms_nominal + 1e-3
     assert all(math.isfinite(v) and abs(v) <= limit for _, c in cmds for v in c)
 
@@ -156,19 +159,19 @@ def test_tracking_with_lost_and_late_state_and_when_the_state_stops(launcher, pr
     n_cmd = len(cmds)
     gate.publish(Bool(data=False))
     assert probe.spin_until(lambda: sum(c == [0.0, 0.0] for _, c in cmds[n_cmd:]) >= PAUSE_TICKS,
-                            30.0), procs["controller"].output()[-2000:]
+                            30.0), procs['controller'].output()[-2000:]
     stopped = [c for _, c in cmds[n_cmd:]]
     first_zero = stopped.index([0.0, 0.0])
-    assert first_zero > 0, "zero torque before the state stopped"
+    assert first_zero > 0, 'zero torque before the state stopped'
     held = 1
     while held < first_zero and stopped[first_zero - held - 1] == stopped[first_zero - 1]:
         held += 1
-    record_property("ticks_on_last_state", held)
-    print(f"state stopped: {held} ticks on the last state (timeout {cfg.state_timeout_s} s "
-          f"= {cfg.state_timeout_s / period:.0f} periods), then zero torque")
+    record_property('ticks_on_last_state', held)
+    print(f'state stopped: {held} ticks on the last state (timeout {cfg.state_timeout_s} s '
+          f'= {cfg.state_timeout_s / period:.0f} periods), then zero torque')
     assert held <= round(cfg.state_timeout_s / period) + 1
     assert all(c == [0.0, 0.0] for c in stopped[first_zero:])
-    assert f"missing or older than {cfg.state_timeout_s} s" in procs["controller"].stderr()
+    assert f'missing or older than {cfg.state_timeout_s} s' in procs['controller'].stderr()
     last_stamp = te[-1][1][0]
 
     # 3. The state returns: control resumes (observer restarted) with no command at the
@@ -178,33 +181,33 @@ def test_tracking_with_lost_and_late_state_and_when_the_state_stops(launcher, pr
     gate.publish(Bool(data=True))
     assert probe.spin_until(lambda: len(te) > n_te and te[-1][1][0] - last_stamp >= RECOVER_S,
                             RECOVER_S * 4 + START_TIMEOUT)
-    _dump(launcher.logdir / "lossy.npz", te, cmds)
+    _dump(launcher.logdir / 'lossy.npz', te, cmds)
     starved = _starved_steps(te[n_te:], cfg.state_timeout_s)
     if starved:
-        pytest.skip(f"the machine did not run the graph in real time: {starved} controller "
-                    f"steps more than {cfg.state_timeout_s} s apart after the state returned")
+        pytest.skip(f'the machine did not run the graph in real time: {starved} controller '
+                    f'steps more than {cfg.state_timeout_s} s apart after the state returned')
     after = [c for _, c in cmds[n_resume:]]
     peak = max(abs(v) for c in after for v in c)
     resumed = [_control_point_error(r) for _, r in te[n_te:]]
     tail = [_control_point_error(r) for _, r in te[n_te:] if r[0] - last_stamp >= RECOVER_S - 2]
     rms_tail = float(np.sqrt(np.mean(np.square(tail))))
-    record_property("peak_torque_after_resume_Nm", peak)
-    record_property("rms_recovered_m", rms_tail)
-    print(f"resumed: |x1| {resumed[0] * 1e3:.1f} mm at the first step, peak |tau| {peak:.2f} N m "
-          f"(limit {limit}; nominal run peak {peak_nominal:.2f}); RMS |x1| "
-          f"{RECOVER_S - 2:.0f}-{RECOVER_S:.0f} s after: {rms_tail * 1e3:.2f} mm")
+    record_property('peak_torque_after_resume_Nm', peak)
+    record_property('rms_recovered_m', rms_tail)
+    print(f'resumed: |x1| {resumed[0] * 1e3:.1f} mm at the first step, peak |tau| {peak:.2f} N m '
+          f'(limit {limit}; nominal run peak {peak_nominal:.2f}); RMS |x1| '
+          f'{RECOVER_S - 2:.0f}-{RECOVER_S:.0f} s after: {rms_tail * 1e3:.2f} mm')
     assert all(math.isfinite(v) for c in after for v in c)
     assert peak < limit
-    assert "control resumed" in procs["controller"].stderr()
+    assert 'control resumed' in procs['controller'].stderr()
     assert rms_tail <= 3.0 * rms_nominal + 1e-3
 
     for p in procs.values():
         assert p.stop(signal.SIGINT) == 0, p.output()[-2000:]
-    counts = _relay_counts(procs["relay"].output())
-    assert set(counts) == {"odom", "joint_states"}, procs["relay"].output()
+    counts = _relay_counts(procs['relay'].output())
+    assert set(counts) == {'odom', 'joint_states'}, procs['relay'].output()
     for topic, (n, fwd, dropped, paused) in counts.items():
         # the seeded loss is 20 % of what arrived (binomial: 4 sigma)
         assert abs(dropped / n - DROP) <= 4 * math.sqrt(DROP * (1 - DROP) / n), counts
         assert paused >= PAUSE_TICKS * 0.5 and fwd <= n - dropped - paused
     for p in procs.values():
-        assert "Traceback" not in p.stderr(), p.stderr()[-2000:]
+        assert 'Traceback' not in p.stderr(), p.stderr()[-2000:]

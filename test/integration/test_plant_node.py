@@ -1,4 +1,5 @@
-"""The plant node's lockstep command handling in-process (no graph: the callbacks are called
+"""
+The plant node's lockstep command handling in-process (no graph: the callbacks are called
 directly, so the order of arrival is the test's).
 
 A command marked with the stamp of the state it answers is taken only for that state: the
@@ -11,7 +12,7 @@ import time
 
 import pytest
 
-pytest.importorskip("rclpy", reason="rclpy not importable")
+pytest.importorskip('rclpy', reason='rclpy not importable')
 
 pytestmark = pytest.mark.integration   # rclpy nodes (in-process)
 
@@ -22,7 +23,7 @@ NS = 1_000_000_000
 def plant():
     import rclpy
 
-    rclpy.init(args=["plant", "--ros-args", "-p", "lockstep_timeout_s:=0.001"])
+    rclpy.init(args=['plant', '--ros-args', '-p', 'lockstep_timeout_s:=0.001'])
     from wmr_sim.plant_node import PlantNode
 
     node = PlantNode()
@@ -54,6 +55,6 @@ def test_a_late_answer_is_not_taken_for_the_next_step(plant):
     assert plant.plant.k == 4 and plant.late == 2
     huge = _command((6.0, 6.0))
     from std_msgs.msg import MultiArrayDimension
-    huge.layout.dim.append(MultiArrayDimension(label="for_stamp_ns=" + "9" * 400, size=1))
+    huge.layout.dim.append(MultiArrayDimension(label='for_stamp_ns=' + '9' * 400, size=1))
     plant._on_command(huge)                             # unreadable mark: as unmarked
     assert plant.plant.k == 5 and plant.plant.tau == (6.0, 6.0)

@@ -1,4 +1,5 @@
-"""Soak (issue 6, item 7): the installed graph runs 30 minutes of simulated time in lockstep on
+"""
+Soak (issue 6, item 7): the installed graph runs 30 minutes of simulated time in lockstep on
 the combined scenario without growth in memory or in loop time.
 
 Why a soak: the graph tests run 15 s (1 500 steps). A per-step leak (a dict entry that is never
@@ -64,9 +65,9 @@ MiB = 1024 * 1024
 
 # Simulated seconds of the soak (issue 6: 30 minutes). WMR_SOAK_DURATION_S overrides it, e.g.
 # 120 while developing; the windows below scale down for short runs.
-DURATION_S = float(os.environ.get("WMR_SOAK_DURATION_S", "1800"))
-SCENARIO = "circle_combined.yaml"
-NODES = ("plant", "controller", "trajectory")
+DURATION_S = float(os.environ.get('WMR_SOAK_DURATION_S', '1800'))
+SCENARIO = 'circle_combined.yaml'
+NODES = ('plant', 'controller', 'trajectory')
 
 # Wall seconds between samples (RSS, CPU, simulated time): 0.25 s gives >= 3 intervals in the
 # 10 % loop-time windows of a 120 s trial at 8x real time; reading /proc costs ~0.1 ms.
@@ -117,7 +118,8 @@ class Sample:
 
 @dataclass
 class TrackingStream:
-    """Running aggregate of ``controller/tracking_error``: ``|x1|`` per step, nothing else.
+    """
+    Running aggregate of ``controller/tracking_error``: ``|x1|`` per step, nothing else.
 
     A float per step in a preallocated array (NaN where no message came) instead of the
     messages: 180 000 messages as Python lists would cost the test process ~100 MB.
@@ -136,8 +138,8 @@ class TrackingStream:
         from wmr_adp_control.interfaces import TRACKING_ERROR_FIELDS
 
         self.e = np.full(self.n_steps, np.nan)
-        self._i1 = TRACKING_ERROR_FIELDS.index("x1_1")
-        self._i2 = TRACKING_ERROR_FIELDS.index("x1_2")
+        self._i1 = TRACKING_ERROR_FIELDS.index('x1_1')
+        self._i2 = TRACKING_ERROR_FIELDS.index('x1_2')
 
     def __call__(self, msg) -> None:
         d = msg.data
@@ -156,32 +158,33 @@ class TrackingStream:
         self.received += 1
 
 
-RSS_KINDS = ("RssAnon", "RssFile", "RssShmem")
+RSS_KINDS = ('RssAnon', 'RssFile', 'RssShmem')
 
 
 def read_memory(pid: int) -> Dict[str, int]:
-    """VmRSS and its parts (anonymous: heap; file: mapped libraries; shmem: e.g. Fast DDS's
+    """
+    VmRSS and its parts (anonymous: heap; file: mapped libraries; shmem: e.g. Fast DDS's
     shared-memory transport segments) of ``pid`` in bytes, from /proc/<pid>/status: the parts
     tell where a growth is."""
     out = {}
-    with open(f"/proc/{pid}/status", encoding="ascii") as fh:
+    with open(f'/proc/{pid}/status', encoding='ascii') as fh:
         for line in fh:
-            key = line.split(":", 1)[0]
-            if key == "VmRSS" or key in RSS_KINDS:
+            key = line.split(':', 1)[0]
+            if key == 'VmRSS' or key in RSS_KINDS:
                 out[key] = int(line.split()[1]) * 1024
-    if "VmRSS" not in out:
-        raise RuntimeError(f"no VmRSS for pid {pid}")
+    if 'VmRSS' not in out:
+        raise RuntimeError(f'no VmRSS for pid {pid}')
     return out
 
 
-_CLK_TCK = os.sysconf("SC_CLK_TCK")
+_CLK_TCK = os.sysconf('SC_CLK_TCK')
 
 
 def read_cpu(pid: int) -> float:
     """User + system CPU seconds of ``pid`` (/proc/<pid>/stat fields 14 and 15)."""
-    with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+    with open(f'/proc/{pid}/stat', encoding='ascii') as fh:
         text = fh.read()
-    fields = text[text.rindex(")") + 2:].split()   # after "pid (comm) ": field 3 onwards
+    fields = text[text.rindex(')') + 2:].split()   # after "pid (comm) ": field 3 onwards
     return (int(fields[11]) + int(fields[12])) / _CLK_TCK
 
 
@@ -228,13 +231,14 @@ def intervals(samples: Sequence[Sample], rate_hz: float) -> List[Interval]:
 
 def lockstep_counts(plant_stderr: str) -> Tuple[int, int]:
     """(timeouts, ignored commands) as last reported in the plant's throttled warnings."""
-    timeouts = [int(m) for m in re.findall(r"\((\d+) timeouts\)", plant_stderr)]
-    ignored = [int(m) for m in re.findall(r"arrived between steps \((\d+) so far\)", plant_stderr)]
+    timeouts = [int(m) for m in re.findall(r'\((\d+) timeouts\)', plant_stderr)]
+    ignored = [int(m) for m in re.findall(r'arrived between steps \((\d+) so far\)', plant_stderr)]
     return max(timeouts, default=0), max(ignored, default=0)
 
 
 def block_rms(e: np.ndarray, rate_hz: float, mask: np.ndarray) -> List[Tuple[float, float]]:
-    """[(block start s, RMS of e over the steps in mask)] for the BLOCK_S blocks after warm-up
+    """
+    [(block start s, RMS of e over the steps in mask)] for the BLOCK_S blocks after warm-up
     (the first block starts at WARMUP_S)."""
     k = np.arange(e.size)
     t = k / rate_hz
@@ -251,9 +255,9 @@ def block_rms(e: np.ndarray, rate_hz: float, mask: np.ndarray) -> List[Tuple[flo
 
 def _progress(s: Sample, prev: Optional[Sample], t_end: float) -> None:
     rtf = ((s.t_sim - prev.t_sim) / (s.wall - prev.wall)) if prev and s.wall > prev.wall else 0.0
-    rss = " ".join(f"{n} {s.rss[n] / MiB:.1f}" for n in NODES)
-    print(f"soak: t = {s.t_sim:7.1f} / {t_end:.0f} s sim | {rtf:4.1f}x real time | "
-          f"RSS MiB {rss}", file=sys.stderr, flush=True)
+    rss = ' '.join(f'{n} {s.rss[n] / MiB:.1f}' for n in NODES)
+    print(f'soak: t = {s.t_sim:7.1f} / {t_end:.0f} s sim | {rtf:4.1f}x real time | '
+          f'RSS MiB {rss}', file=sys.stderr, flush=True)
 
 
 def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_path,
@@ -266,52 +270,52 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
     from wmr_adp_control.config import load_scenario
     from wmr_adp_control.tools.demo import write_config
 
-    assert DURATION_S > 0, "WMR_SOAK_DURATION_S must be > 0"
-    scenario = install_prefix / "share" / "wmr_adp_control" / "config" / "scenarios" / SCENARIO
+    assert DURATION_S > 0, 'WMR_SOAK_DURATION_S must be > 0'
+    scenario = install_prefix / 'share' / 'wmr_adp_control' / 'config' / 'scenarios' / SCENARIO
     assert scenario.is_file(), scenario
     sc = load_scenario(str(scenario))
     rate = sc.controller.params.rate_hz
-    assert abs(sc.plant.control_period_s * rate - 1.0) < 1e-12, "lockstep needs period = 1/rate"
+    assert abs(sc.plant.control_period_s * rate - 1.0) < 1e-12, 'lockstep needs period = 1/rate'
     n_steps = int(round(DURATION_S * rate))
     t_last = (n_steps - 1) / rate
-    cfg = tmp_path / "soak.yaml"
+    cfg = tmp_path / 'soak.yaml'
     write_config(sc.sections, cfg)
-    params = ["--ros-args", "--params-file", str(cfg)]
+    params = ['--ros-args', '--params-file', str(cfg)]
 
     stream = TrackingStream(rate, n_steps)
     qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                      reliability=ReliabilityPolicy.RELIABLE)
-    te_sub = probe.node.create_subscription(Float64MultiArray, "/controller/tracking_error",
+    te_sub = probe.node.create_subscription(Float64MultiArray, '/controller/tracking_error',
                                             stream, qos)
     diag: Dict[str, str] = {}
 
     def on_diag(msg) -> None:
         # The plant and the trajectory publish /diagnostics too: the controller's only.
         for status in msg.status:
-            if status.name.split(":")[0] == "controller":
+            if status.name.split(':')[0] == 'controller':
                 diag.clear()
                 diag.update({kv.key: kv.value for kv in status.values})
 
-    diag_sub = probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    diag_sub = probe.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
 
     # Start order (Fast DDS may not deliver history to a late reader, eProsima/Fast-DDS#3822):
     # plant and controller first; once the probe has matched every topic it reads, the
     # trajectory, whose first reference closes the loop.
     procs: Dict[str, Proc] = {}
-    procs["plant"] = launcher.start("plant", *params)
-    procs["controller"] = launcher.start("controller", *params)
+    procs['plant'] = launcher.start('plant', *params)
+    procs['controller'] = launcher.start('controller', *params)
     assert probe.spin_until(lambda: te_sub.get_publisher_count() > 0
                             and diag_sub.get_publisher_count() > 0, START_TIMEOUT_S), \
-        procs["controller"].output()[-2000:]
-    procs["trajectory"] = launcher.start("trajectory", *params)
+        procs['controller'].output()[-2000:]
+    procs['trajectory'] = launcher.start('trajectory', *params)
     assert probe.spin_until(lambda: stream.last_t is not None, LOOP_START_TIMEOUT_S), \
-        "the loop did not close:\n" + "\n".join(p.output()[-1500:] for p in procs.values())
+        'the loop did not close:\n' + '\n'.join(p.output()[-1500:] for p in procs.values())
 
     pids = {n: p.pid for n, p in procs.items()}
 
     def sample() -> Sample:
         mem = {n: read_memory(pid) for n, pid in pids.items()}
-        return Sample(time.monotonic(), stream.last_t, {n: m["VmRSS"] for n, m in mem.items()},
+        return Sample(time.monotonic(), stream.last_t, {n: m['VmRSS'] for n, m in mem.items()},
                       {n: {k: m.get(k, 0) for k in RSS_KINDS} for n, m in mem.items()},
                       {n: read_cpu(pid) for n, pid in pids.items()})
 
@@ -319,20 +323,20 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
     wall0 = samples[0].wall
     last_print: Optional[Sample] = None
     stalled_since = samples[0]
-    print(f"\nsoak: {DURATION_S:g} s of {SCENARIO} in lockstep, domain {launcher.domain}, "
-          f"pids {pids}", file=sys.stderr, flush=True)
+    print(f'\nsoak: {DURATION_S:g} s of {SCENARIO} in lockstep, domain {launcher.domain}, '
+          f'pids {pids}', file=sys.stderr, flush=True)
     while stream.last_t < t_last - 1e-9:
         probe.spin_for(SAMPLE_PERIOD_S)
         dead = [n for n, p in procs.items() if not p.alive()]
-        assert not dead, f"{dead} exited at t = {stream.last_t} s:\n" + \
-            "\n".join(procs[n].output()[-3000:] for n in dead)
+        assert not dead, f'{dead} exited at t = {stream.last_t} s:\n' + \
+            '\n'.join(procs[n].output()[-3000:] for n in dead)
         s = sample()
         samples.append(s)
         if s.t_sim > stalled_since.t_sim:
             stalled_since = s
         assert s.wall - stalled_since.wall < STALL_TIMEOUT_S, \
-            f"no progress for {STALL_TIMEOUT_S} s at t = {s.t_sim} s:\n" + \
-            procs["plant"].output()[-2000:]
+            f'no progress for {STALL_TIMEOUT_S} s at t = {s.t_sim} s:\n' + \
+            procs['plant'].output()[-2000:]
         if last_print is None or s.wall - last_print.wall >= PROGRESS_PERIOD_S:
             _progress(s, last_print, DURATION_S)
             last_print = s
@@ -340,49 +344,49 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
     sim_run = samples[-1].t_sim - samples[0].t_sim
     probe.spin_for(1.5)   # the last diagnostics (1 Hz) and any tracking samples still queued
     diag_end = dict(diag)
-    rss_probe = read_memory(os.getpid())["VmRSS"]
+    rss_probe = read_memory(os.getpid())['VmRSS']
 
     # Stop in order: the plant, then the others (each: SIGINT, exit 0, no traceback).
-    rcs = {n: procs[n].stop(signal.SIGINT, 15.0) for n in ("plant", "controller", "trajectory")}
+    rcs = {n: procs[n].stop(signal.SIGINT, 15.0) for n in ('plant', 'controller', 'trajectory')}
     errs = {n: p.stderr() for n, p in procs.items()}
-    timeouts, ignored = lockstep_counts(errs["plant"])
+    timeouts, ignored = lockstep_counts(errs['plant'])
 
     # -- figures ----------------------------------------------------------------------------
-    fig: Dict[str, float] = {"duration_s": DURATION_S, "wall_s": wall_run,
-                             "real_time_factor": sim_run / wall_run,
-                             "samples": len(samples), "lockstep_timeouts": timeouts,
-                             "lockstep_ignored_commands": ignored,
-                             "probe_rss_mib": rss_probe / MiB}
+    fig: Dict[str, float] = {'duration_s': DURATION_S, 'wall_s': wall_run,
+                             'real_time_factor': sim_run / wall_run,
+                             'samples': len(samples), 'lockstep_timeouts': timeouts,
+                             'lockstep_ignored_commands': ignored,
+                             'probe_rss_mib': rss_probe / MiB}
     failures: List[str] = []
 
     post = window(samples, WARMUP_S, DURATION_S)
     base_w = window(samples, WARMUP_S, WARMUP_S + MEM_WINDOW_S)
     end_w = window(samples, DURATION_S - MEM_WINDOW_S, DURATION_S)
     third_w = window(samples, DURATION_S * 2.0 / 3.0, DURATION_S)
-    for name, w in (("post-warm-up", post), ("memory baseline", base_w),
-                    ("memory end", end_w), ("last third", third_w)):
+    for name, w in (('post-warm-up', post), ('memory baseline', base_w),
+                    ('memory end', end_w), ('last third', third_w)):
         assert len(w) >= MIN_WINDOW_SAMPLES, \
-            f"{name} window has {len(w)} samples: run longer (WMR_SOAK_DURATION_S)"
+            f'{name} window has {len(w)} samples: run longer (WMR_SOAK_DURATION_S)'
     for n in NODES:
         base, end, third = (median_rss(base_w, n), median_rss(end_w, n),
                             median_rss(third_w, n))
         slope = rss_slope(post, n)
         spread = max(s.rss[n] for s in post) - min(s.rss[n] for s in post)
-        fig.update({f"rss_{n}_start_mib": samples[0].rss[n] / MiB,
-                    f"rss_{n}_warmup_mib": base / MiB, f"rss_{n}_end_mib": end / MiB,
-                    f"rss_{n}_growth_kib": (end - base) / 1024,
-                    f"rss_{n}_last_third_growth_kib": (third - base) / 1024,
-                    f"rss_{n}_post_warmup_spread_kib": spread / 1024,
-                    f"rss_{n}_slope_b_per_sim_s": slope})
+        fig.update({f'rss_{n}_start_mib': samples[0].rss[n] / MiB,
+                    f'rss_{n}_warmup_mib': base / MiB, f'rss_{n}_end_mib': end / MiB,
+                    f'rss_{n}_growth_kib': (end - base) / 1024,
+                    f'rss_{n}_last_third_growth_kib': (third - base) / 1024,
+                    f'rss_{n}_post_warmup_spread_kib': spread / 1024,
+                    f'rss_{n}_slope_b_per_sim_s': slope})
         for kind in RSS_KINDS:   # where a growth is (reported, not asserted)
             med = [statistics.median(s.kinds[n][kind] for s in w) for w in (base_w, end_w)]
-            fig[f"rss_{n}_{kind[3:].lower()}_growth_kib"] = (med[1] - med[0]) / 1024
+            fig[f'rss_{n}_{kind[3:].lower()}_growth_kib'] = (med[1] - med[0]) / 1024
         if max(end, third) - base > MEM_GROWTH_BOUND_B:
-            failures.append(f"{n}: RSS grew {(max(end, third) - base) / MiB:.2f} MiB after "
-                            f"warm-up (bound {MEM_GROWTH_BOUND_B / MiB:g} MiB)")
+            failures.append(f'{n}: RSS grew {(max(end, third) - base) / MiB:.2f} MiB after '
+                            f'warm-up (bound {MEM_GROWTH_BOUND_B / MiB:g} MiB)')
         if slope > MEM_SLOPE_BOUND_B_PER_S:
-            failures.append(f"{n}: RSS slope {slope:.0f} B per simulated s "
-                            f"(bound {MEM_SLOPE_BOUND_B_PER_S:g})")
+            failures.append(f'{n}: RSS slope {slope:.0f} B per simulated s '
+                            f'(bound {MEM_SLOPE_BOUND_B_PER_S:g})')
 
     iv = intervals(samples, rate)
     span = LOOP_WINDOW_FRACTION * DURATION_S
@@ -394,99 +398,99 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
     loop_last = statistics.median(i.wall_per_step for i in last_iv)
     cpu_first = statistics.median(sum(i.cpu_per_step.values()) for i in first_iv)
     cpu_last = statistics.median(sum(i.cpu_per_step.values()) for i in last_iv)
-    fig.update({"loop_ms_per_step_first": loop_first * 1e3,
-                "loop_ms_per_step_last": loop_last * 1e3,
-                "loop_time_ratio": loop_last / loop_first,
-                "cpu_ms_per_step_first": cpu_first * 1e3, "cpu_ms_per_step_last": cpu_last * 1e3,
-                "cpu_time_ratio": cpu_last / cpu_first,
-                "rtf_first": statistics.median(i.rtf for i in first_iv),
-                "rtf_last": statistics.median(i.rtf for i in last_iv)})
+    fig.update({'loop_ms_per_step_first': loop_first * 1e3,
+                'loop_ms_per_step_last': loop_last * 1e3,
+                'loop_time_ratio': loop_last / loop_first,
+                'cpu_ms_per_step_first': cpu_first * 1e3, 'cpu_ms_per_step_last': cpu_last * 1e3,
+                'cpu_time_ratio': cpu_last / cpu_first,
+                'rtf_first': statistics.median(i.rtf for i in first_iv),
+                'rtf_last': statistics.median(i.rtf for i in last_iv)})
     if loop_last > LOOP_TIME_RATIO_BOUND * loop_first:
-        failures.append(f"loop time grew: median {loop_first * 1e3:.3f} -> {loop_last * 1e3:.3f} "
-                        f"ms per step (bound x{LOOP_TIME_RATIO_BOUND}; CPU per step "
-                        f"{cpu_first * 1e3:.3f} -> {cpu_last * 1e3:.3f} ms, load average "
-                        f"{os.getloadavg()})")
+        failures.append(f'loop time grew: median {loop_first * 1e3:.3f} -> {loop_last * 1e3:.3f} '
+                        f'ms per step (bound x{LOOP_TIME_RATIO_BOUND}; CPU per step '
+                        f'{cpu_first * 1e3:.3f} -> {cpu_last * 1e3:.3f} ms, load average '
+                        f'{os.getloadavg()})')
     # Per node: a cost growing in one node is diluted in the sum (measured with a mutant
     # controller: its CPU per step x1.68, the sum x1.41).
     for n in NODES:
         a = statistics.median(i.cpu_per_step[n] for i in first_iv)
         b = statistics.median(i.cpu_per_step[n] for i in last_iv)
-        fig.update({f"cpu_{n}_ms_per_step_first": a * 1e3, f"cpu_{n}_ms_per_step_last": b * 1e3,
-                    f"cpu_{n}_ratio": b / a})
+        fig.update({f'cpu_{n}_ms_per_step_first': a * 1e3, f'cpu_{n}_ms_per_step_last': b * 1e3,
+                    f'cpu_{n}_ratio': b / a})
         if b > LOOP_TIME_RATIO_BOUND * a:
-            failures.append(f"{n}: CPU time per step grew {a * 1e3:.3f} -> {b * 1e3:.3f} ms "
-                            f"(bound x{LOOP_TIME_RATIO_BOUND})")
+            failures.append(f'{n}: CPU time per step grew {a * 1e3:.3f} -> {b * 1e3:.3f} ms '
+                            f'(bound x{LOOP_TIME_RATIO_BOUND})')
 
     # Tracking against the offline simulator on the steps the probe received (computed after
     # the graph has stopped, so it does not load the machine during the loop-time windows).
     wall_off = time.monotonic()
-    log = run_closed_loop(sc, duration=DURATION_S)["log"]
+    log = run_closed_loop(sc, duration=DURATION_S)['log']
     wall_off = time.monotonic() - wall_off
     f = {name: i for i, name in enumerate(LOG_FIELDS)}
     assert log.shape[0] == n_steps
-    e_off = np.hypot(log[:, f["x1_1"]], log[:, f["x1_2"]])
+    e_off = np.hypot(log[:, f['x1_1']], log[:, f['x1_2']])
     got = ~np.isnan(stream.e)
     missing = int((~got).sum())
     graph_blocks = block_rms(stream.e, rate, got)
     off_blocks = block_rms(e_off, rate, got)
     post_steps = got & (np.arange(n_steps) / rate >= WARMUP_S - 1e-9)
-    fig.update({"tracking_missing_steps": missing, "tracking_duplicates": stream.duplicates,
-                "tracking_out_of_order": stream.out_of_order,
-                "max_abs_x1_post_warmup_mm": float(np.max(stream.e[post_steps])) * 1e3,
-                "max_step_difference_to_offline_m":
+    fig.update({'tracking_missing_steps': missing, 'tracking_duplicates': stream.duplicates,
+                'tracking_out_of_order': stream.out_of_order,
+                'max_abs_x1_post_warmup_mm': float(np.max(stream.e[post_steps])) * 1e3,
+                'max_step_difference_to_offline_m':
                     float(np.max(np.abs(stream.e[got] - e_off[got]))),
-                "offline_wall_s": wall_off})
+                'offline_wall_s': wall_off})
     for (t0, g), (_, o) in zip(graph_blocks, off_blocks):
-        fig[f"rms_x1_block_{t0:g}s_mm"] = g * 1e3
-        fig[f"rms_x1_block_{t0:g}s_offline_mm"] = o * 1e3
+        fig[f'rms_x1_block_{t0:g}s_mm'] = g * 1e3
+        fig[f'rms_x1_block_{t0:g}s_offline_mm'] = o * 1e3
         if abs(g - o) > OFFLINE_RTOL * o:
-            failures.append(f"block from {t0:g} s: RMS |x1| {g * 1e3:.4f} mm, offline "
-                            f"{o * 1e3:.4f} mm (rtol {OFFLINE_RTOL})")
+            failures.append(f'block from {t0:g} s: RMS |x1| {g * 1e3:.4f} mm, offline '
+                            f'{o * 1e3:.4f} mm (rtol {OFFLINE_RTOL})')
     first_rms, last_rms = graph_blocks[0][1], graph_blocks[-1][1]
-    fig["rms_x1_last_over_first_block"] = last_rms / first_rms
+    fig['rms_x1_last_over_first_block'] = last_rms / first_rms
     if last_rms > TRACKING_BLOCK_RATIO_BOUND * first_rms:
-        failures.append(f"tracking got worse: last block RMS {last_rms * 1e3:.4f} mm vs first "
-                        f"{first_rms * 1e3:.4f} mm (bound x{TRACKING_BLOCK_RATIO_BOUND})")
-    for key in ("steps", "zero_torque_steps", "stale_events", "nonfinite_internal",
-                "rejected_nonfinite_input", "rejected_odom", "rejected_joint_states",
-                "rejected_reference", "critic_unsafe_events", "saturated_steps"):
+        failures.append(f'tracking got worse: last block RMS {last_rms * 1e3:.4f} mm vs first '
+                        f'{first_rms * 1e3:.4f} mm (bound x{TRACKING_BLOCK_RATIO_BOUND})')
+    for key in ('steps', 'zero_torque_steps', 'stale_events', 'nonfinite_internal',
+                'rejected_nonfinite_input', 'rejected_odom', 'rejected_joint_states',
+                'rejected_reference', 'critic_unsafe_events', 'saturated_steps'):
         if key in diag_end:
-            fig[f"diag_{key}"] = float(diag_end[key])
+            fig[f'diag_{key}'] = float(diag_end[key])
 
     # -- report -----------------------------------------------------------------------------
-    out = pathlib.Path(os.environ.get("WMR_SOAK_OUT") or tmp_path)
+    out = pathlib.Path(os.environ.get('WMR_SOAK_OUT') or tmp_path)
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "soak_samples.csv", "w", newline="") as fh:
+    with open(out / 'soak_samples.csv', 'w', newline='') as fh:
         wr = csv.writer(fh)
-        wr.writerow(["wall_s", "t_sim_s"] + [f"rss_{n}_B" for n in NODES]
-                    + [f"{k}_{n}_B" for n in NODES for k in RSS_KINDS]
-                    + [f"cpu_{n}_s" for n in NODES])
+        wr.writerow(['wall_s', 't_sim_s'] + [f'rss_{n}_B' for n in NODES]
+                    + [f'{k}_{n}_B' for n in NODES for k in RSS_KINDS]
+                    + [f'cpu_{n}_s' for n in NODES])
         for s in samples:
-            wr.writerow([f"{s.wall - wall0:.3f}", f"{s.t_sim:.2f}"]
+            wr.writerow([f'{s.wall - wall0:.3f}', f'{s.t_sim:.2f}']
                         + [s.rss[n] for n in NODES]
                         + [s.kinds[n][k] for n in NODES for k in RSS_KINDS]
-                        + [f"{s.cpu[n]:.2f}" for n in NODES])
-    (out / "soak_figures.json").write_text(json.dumps(fig, indent=1) + "\n")
+                        + [f'{s.cpu[n]:.2f}' for n in NODES])
+    (out / 'soak_figures.json').write_text(json.dumps(fig, indent=1) + '\n')
     for n, err in errs.items():
-        (out / f"{n}.log").write_text(procs[n].output())
-    print(f"\nsoak figures ({DURATION_S:g} s simulated; samples, figures and node logs in "
-          f"{out}):")
+        (out / f'{n}.log').write_text(procs[n].output())
+    print(f'\nsoak figures ({DURATION_S:g} s simulated; samples, figures and node logs in '
+          f'{out}):')
     for k, v in fig.items():
         record_property(k, v)
-        print(f"  {k}: {v:.6g}" if isinstance(v, float) else f"  {k}: {v}")
+        print(f'  {k}: {v:.6g}' if isinstance(v, float) else f'  {k}: {v}')
 
     # -- oracles ----------------------------------------------------------------------------
     assert stream.last_t >= t_last - 1e-9
-    assert rcs == {n: 0 for n in rcs}, f"exit codes {rcs}"
+    assert rcs == {n: 0 for n in rcs}, f'exit codes {rcs}'
     for n, err in errs.items():
-        assert "Traceback" not in err, f"{n} stderr:\n{err[-3000:]}"
-    assert timeouts <= MAX_LOCKSTEP_TIMEOUTS, errs["plant"][-3000:]
-    assert missing <= 0.01 * n_steps, f"tracking_error missing at {missing} of {n_steps} steps"
+        assert 'Traceback' not in err, f'{n} stderr:\n{err[-3000:]}'
+    assert timeouts <= MAX_LOCKSTEP_TIMEOUTS, errs['plant'][-3000:]
+    assert missing <= 0.01 * n_steps, f'tracking_error missing at {missing} of {n_steps} steps'
     assert stream.duplicates == 0 and stream.out_of_order == 0, \
         (stream.duplicates, stream.out_of_order)
-    assert diag_end, "no /diagnostics from the controller"
-    for key in ("zero_torque_steps", "nonfinite_internal", "rejected_nonfinite_input",
-                "rejected_odom", "rejected_joint_states", "rejected_reference"):
-        assert diag_end[key] == "0", (key, diag_end)
-    assert int(diag_end["steps"]) >= n_steps, diag_end["steps"]
-    assert not failures, "\n".join(failures)
+    assert diag_end, 'no /diagnostics from the controller'
+    for key in ('zero_torque_steps', 'nonfinite_internal', 'rejected_nonfinite_input',
+                'rejected_odom', 'rejected_joint_states', 'rejected_reference'):
+        assert diag_end[key] == '0', (key, diag_end)
+    assert int(diag_end['steps']) >= n_steps, diag_end['steps']
+    assert not failures, '\n'.join(failures)

@@ -1,4 +1,5 @@
-"""A stand-in for the plant/trajectory/controller graph, for recorder and report tests.
+"""
+A stand-in for the plant/trajectory/controller graph, for recorder and report tests.
 
 It runs the offline closed loop (the same algorithm objects as wmr_adp_control.closed_loop) and
 publishes every control step what the real nodes publish (DESIGN 8, interfaces.py), on the
@@ -65,22 +66,23 @@ def quat(yaw: float):
 
 # Publisher key -> (topic name relative to the namespace, message class).
 TOPICS = {
-    "clock": ("/clock", Clock),
-    "odom": ("odom", Odometry),
-    "joint_states": ("joint_states", JointState),
-    "reference": ("reference", MultiDOFJointTrajectory),
-    "reference_path": ("reference_path", Path),
-    "commands": ("wheel_effort_controller/commands", Float64MultiArray),
-    "weights": ("controller/critic_weights", Float64MultiArray),
-    "dhat": ("controller/disturbance_estimate", Float64MultiArray),
-    "err": ("controller/tracking_error", Float64MultiArray),
-    "diag": ("/diagnostics", DiagnosticArray),
-    "gt": ("plant/ground_truth", Float64MultiArray),
+    'clock': ('/clock', Clock),
+    'odom': ('odom', Odometry),
+    'joint_states': ('joint_states', JointState),
+    'reference': ('reference', MultiDOFJointTrajectory),
+    'reference_path': ('reference_path', Path),
+    'commands': ('wheel_effort_controller/commands', Float64MultiArray),
+    'weights': ('controller/critic_weights', Float64MultiArray),
+    'dhat': ('controller/disturbance_estimate', Float64MultiArray),
+    'err': ('controller/tracking_error', Float64MultiArray),
+    'diag': ('/diagnostics', DiagnosticArray),
+    'gt': ('plant/ground_truth', Float64MultiArray),
 }
 
 
 def build_frames(sc, duration: float, ground_truth: bool = True):
-    """Run the closed loop; return ``(path, frames, log)``.
+    """
+    Run the closed loop; return ``(path, frames, log)``.
 
     ``path`` is the reference_path message; ``frames[k]`` the ``[(key, message), ...]`` of
     control step k (keys of TOPICS); ``log`` the closed-loop series (numpy arrays) with 't',
@@ -93,11 +95,11 @@ def build_frames(sc, duration: float, ground_truth: bool = True):
     tp = sc.trajectory.params
 
     path = Path()
-    path.header.frame_id = "odom"
+    path.header.frame_id = 'odom'
     for i in range(200):
         r = reference(i * 0.3, tp)
         ps = PoseStamped()
-        ps.header.frame_id = "odom"
+        ps.header.frame_id = 'odom'
         ps.header.stamp = stamp(i * 0.3)
         ps.pose.position.x, ps.pose.position.y = r.x, r.y
         (ps.pose.orientation.x, ps.pose.orientation.y, ps.pose.orientation.z,
@@ -105,33 +107,33 @@ def build_frames(sc, duration: float, ground_truth: bool = True):
         path.poses.append(ps)
 
     frames = []  # per step: [(publisher key, message), ...], published after the computation
-    log = {k: np.empty(steps) for k in ("t", "cpe", "pe", "he", "tau_R", "tau_L", "d1", "d2",
-                                        "dh1", "dh2")}
+    log = {k: np.empty(steps) for k in ('t', 'cpe', 'pe', 'he', 'tau_R', 'tau_L', 'd1', 'd2',
+                                        'dh1', 'dh2')}
     W = np.empty((steps, 10))
     for step in closed_loop_steps(sc, ctrl, duration):
         k, t, state, ref, tau, ev = step.k, step.t, step.state, step.ref, step.tau, step.ev
         st_ = stamp(t)
-        out = [("clock", Clock(clock=st_))]
+        out = [('clock', Clock(clock=st_))]
         frames.append(out)
 
         od = Odometry()
-        od.header.stamp, od.header.frame_id, od.child_frame_id = st_, "odom", "base_link"
+        od.header.stamp, od.header.frame_id, od.child_frame_id = st_, 'odom', 'base_link'
         od.pose.pose.position.x, od.pose.pose.position.y = state[0], state[1]
         (od.pose.pose.orientation.x, od.pose.pose.orientation.y, od.pose.pose.orientation.z,
          od.pose.pose.orientation.w) = quat(state[2])
         meas = step.meas      # the twist the plant reports at t (under the torque then held)
         od.twist.twist.linear.x, od.twist.twist.linear.y = meas.chi, meas.eta_dot
         od.twist.twist.angular.z = meas.omega
-        out.append(("odom", od))
+        out.append(('odom', od))
         js = JointState()
         js.header.stamp = st_
-        js.name = ["right_wheel_joint", "left_wheel_joint"]
+        js.name = ['right_wheel_joint', 'left_wheel_joint']
         js.position, js.velocity, js.effort = ([state[3], state[4]], [state[5], state[6]],
                                                list(step.tau_prev))
-        out.append(("joint_states", js))
+        out.append(('joint_states', js))
 
         tr = MultiDOFJointTrajectory()
-        tr.header.stamp, tr.header.frame_id, tr.joint_names = st_, "odom", ["base_link"]
+        tr.header.stamp, tr.header.frame_id, tr.joint_names = st_, 'odom', ['base_link']
         pt = MultiDOFJointTrajectoryPoint()
         tf = Transform()
         tf.translation.x, tf.translation.y = ref.x, ref.y
@@ -141,71 +143,71 @@ def build_frames(sc, duration: float, ground_truth: bool = True):
         acc.linear.x, acc.linear.y, acc.angular.z = ref.ax, ref.ay, ref.alpha
         pt.transforms, pt.velocities, pt.accelerations = [tf], [vel], [acc]
         tr.points = [pt]
-        out.append(("reference", tr))
+        out.append(('reference', tr))
 
         s = ctrl.status
         x = s.x
         pe = math.hypot(ref.x - state[0], ref.y - state[1])
         he = wrap_angle(ref.theta - state[2])
-        out.append(("commands", labelled(robot_itf.COMMAND_FIELDS, tau)))
-        out.append(("weights", labelled(itf.CRITIC_WEIGHT_FIELDS, ctrl.critic.W)))
-        out.append(("dhat", labelled(itf.DISTURBANCE_FIELDS, (t, s.d_hat[0], s.d_hat[1]))))
-        out.append(("err", labelled(itf.TRACKING_ERROR_FIELDS,
+        out.append(('commands', labelled(robot_itf.COMMAND_FIELDS, tau)))
+        out.append(('weights', labelled(itf.CRITIC_WEIGHT_FIELDS, ctrl.critic.W)))
+        out.append(('dhat', labelled(itf.DISTURBANCE_FIELDS, (t, s.d_hat[0], s.d_hat[1]))))
+        out.append(('err', labelled(itf.TRACKING_ERROR_FIELDS,
                                     (t, x[0], x[1], x[2], x[3], s.e1, s.e2, pe, he))))
         if ground_truth:
-            out.append(("gt", labelled(robot_itf.GROUND_TRUTH_FIELDS, (
+            out.append(('gt', labelled(robot_itf.GROUND_TRUTH_FIELDS, (
                 t, state[0], state[1], state[2], state[5], state[6], ev.delta_dot_R,
                 ev.delta_dot_L, ev.eta_dot, ev.tau_d_R, ev.tau_d_L, tau[0], tau[1], ev.chi,
                 ev.omega, ev.chi_dot, ev.eta_ddot, ev.omega_dot))))
         if k % int(round(1.0 / dt)) == 0:
             da = DiagnosticArray()
             da.header.stamp = st_
-            da.status = [DiagnosticStatus(level=DiagnosticStatus.OK, name="controller",
-                                          message="ok", values=[KeyValue(key="steps",
+            da.status = [DiagnosticStatus(level=DiagnosticStatus.OK, name='controller',
+                                          message='ok', values=[KeyValue(key='steps',
                                                                          value=str(k))])]
-            out.append(("diag", da))
+            out.append(('diag', da))
 
-        log["t"][k], log["cpe"][k], log["pe"][k], log["he"][k] = t, math.hypot(x[0], x[1]), pe, he
-        log["tau_R"][k], log["tau_L"][k] = tau
-        log["d1"][k], log["d2"][k] = step.d_true
-        log["dh1"][k], log["dh2"][k] = s.d_hat
+        log['t'][k], log['cpe'][k], log['pe'][k], log['he'][k] = t, math.hypot(x[0], x[1]), pe, he
+        log['tau_R'][k], log['tau_L'][k] = tau
+        log['d1'][k], log['d2'][k] = step.d_true
+        log['dh1'][k], log['dh2'][k] = s.d_hat
         W[k] = ctrl.critic.W
 
-    log["W"] = W
+    log['W'] = W
     return path, frames, log
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--config", default="config/wmr.yaml")
-    ap.add_argument("--duration", type=float, default=5.0)
-    ap.add_argument("--rate", type=float, default=0.0, help="steps per wall second (0: max)")
-    ap.add_argument("--namespace", default="")
-    ap.add_argument("--log", default="")
-    ap.add_argument("--wait-subscribers", type=float, default=10.0,
-                    help="wait this long for a subscriber on every topic before starting")
-    ap.add_argument("--no-ground-truth", action="store_true")
-    ap.add_argument("--go-file", default="",
-                    help="wait for this file to exist before publishing (the test creates it "
-                    "when the recorder has matched every publisher: a reader ignores a writer "
-                    "it has not matched yet)")
+    ap.add_argument('--config', default='config/wmr.yaml')
+    ap.add_argument('--duration', type=float, default=5.0)
+    ap.add_argument('--rate', type=float, default=0.0, help='steps per wall second (0: max)')
+    ap.add_argument('--namespace', default='')
+    ap.add_argument('--log', default='')
+    ap.add_argument('--wait-subscribers', type=float, default=10.0,
+                    help='wait this long for a subscriber on every topic before starting')
+    ap.add_argument('--no-ground-truth', action='store_true')
+    ap.add_argument('--go-file', default='',
+                    help='wait for this file to exist before publishing (the test creates it '
+                    'when the recorder has matched every publisher: a reader ignores a writer '
+                    'it has not matched yet)')
     a = ap.parse_args()
 
     sc = load_scenario(a.config)
     path, frames, log = build_frames(sc, a.duration, not a.no_ground_truth)
     rclpy.init()
-    node = rclpy.create_node("fake_graph", namespace=a.namespace or None)
+    node = rclpy.create_node('fake_graph', namespace=a.namespace or None)
     latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    pub = {key: node.create_publisher(cls, name, latched if key == "reference_path" else 100)
-           for key, (name, cls) in TOPICS.items() if key != "gt" or not a.no_ground_truth}
-    pub["reference_path"].publish(path)
+    pub = {key: node.create_publisher(cls, name, latched if key == 'reference_path' else 100)
+           for key, (name, cls) in TOPICS.items() if key != 'gt' or not a.no_ground_truth}
+    pub['reference_path'].publish(path)
     deadline = time.monotonic() + a.wait_subscribers
     while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pub.values()):
         time.sleep(0.05)
-    print("READY", flush=True)
+    print('READY', flush=True)
     while a.go_file and not os.path.exists(a.go_file):
         time.sleep(0.02)
-    print("STARTED", flush=True)
+    print('STARTED', flush=True)
     wall0 = time.perf_counter()
     for k, out in enumerate(frames):
         for key, msg in out:
@@ -217,12 +219,12 @@ def main() -> int:
     wall = time.perf_counter() - wall0
     if a.log:
         np.savez(a.log, **log)
-    print(f"DONE {len(frames)} {wall:.3f}", flush=True)
+    print(f'DONE {len(frames)} {wall:.3f}', flush=True)
     time.sleep(0.5)  # let reliable delivery finish before the publishers go away
     node.destroy_node()
     rclpy.try_shutdown()
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -1,4 +1,5 @@
-"""The import rules of the two packages (DESIGN 1), checked from the code's own imports.
+"""
+The import rules of the two packages (DESIGN 1), checked from the code's own imports.
 
 Every module of ``wmr_sim`` and ``wmr_adp_control`` belongs to one layer (the longest matching
 prefix of :data:`LAYERS`); a module may import the modules of the layers its own layer lists,
@@ -89,7 +90,8 @@ def _imports(tree: ast.AST, module: str, is_package: bool) -> List[Tuple[str, bo
 
 
 def import_graph(root: pathlib.Path, packages: Iterable[str] = PACKAGES):
-    """``(edges, external, local_in_function)``.
+    """
+    ``(edges, external, local_in_function)``.
 
     ``edges[m]``: the package modules ``m`` imports; ``external[m]``: the top-level names of
     other distributions it imports; ``local_in_function``: ``(m, imported, line)`` of package

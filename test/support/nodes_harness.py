@@ -1,4 +1,5 @@
-"""Helpers of the node integration tests: installed executables as processes, and a probe node.
+"""
+Helpers of the node integration tests: installed executables as processes, and a probe node.
 
 Executables are the installed ones (``<prefix>/lib/wmr_adp_control/<exe>``, the prefix found
 through the ament index as ``ros2 run`` does). Every process is ended in teardown (SIGINT,
@@ -15,7 +16,7 @@ from typing import Callable, Dict, List, Optional
 
 from wmr_adp_control.tools.processes import Process
 
-PACKAGE = "wmr_adp_control"
+PACKAGE = 'wmr_adp_control'
 
 # Other test runs on the machine take ROS domains 1..100 (conftest, Makefile: from a PID).
 # Each graph test takes its own domain from the rest of Fast DDS's valid range, so a
@@ -30,19 +31,20 @@ def private_domain() -> int:
 
 
 class Proc(Process):
-    """One node process (tools.processes.Process) with stdout and stderr in files of their own,
+    """
+    One node process (tools.processes.Process) with stdout and stderr in files of their own,
     unbuffered, uncoloured, in ``domain``."""
 
     def __init__(self, exe: pathlib.Path, args: List[str], logdir: pathlib.Path, name: str,
                  domain: Optional[int] = None):
         env = dict(os.environ)
         if domain is not None:
-            env["ROS_DOMAIN_ID"] = str(domain)
-        env.setdefault("PYTHONUNBUFFERED", "1")
-        env["RCUTILS_COLORIZED_OUTPUT"] = "0"
-        env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"
-        self.out_path = logdir / f"{name}.out"
-        self.err_path = logdir / f"{name}.err"
+            env['ROS_DOMAIN_ID'] = str(domain)
+        env.setdefault('PYTHONUNBUFFERED', '1')
+        env['RCUTILS_COLORIZED_OUTPUT'] = '0'
+        env['RCUTILS_LOGGING_BUFFERED_STREAM'] = '0'
+        self.out_path = logdir / f'{name}.out'
+        self.err_path = logdir / f'{name}.err'
         super().__init__(name, [str(exe)] + list(args), log=self.out_path,
                          err_log=self.err_path, env=env)
 
@@ -55,7 +57,7 @@ class Launcher:
     """Starts installed executables; ``close()`` ends whatever is still running."""
 
     def __init__(self, prefix: pathlib.Path, logdir: pathlib.Path, domain: Optional[int] = None):
-        self.lib = prefix / "lib" / PACKAGE
+        self.lib = prefix / 'lib' / PACKAGE
         self.logdir = logdir
         self.domain = domain
         self.procs: List[Proc] = []
@@ -81,7 +83,7 @@ class Launcher:
 class Probe:
     """A test-side rclpy node with its own context and executor."""
 
-    def __init__(self, name: str = "wmr_test_probe", domain: Optional[int] = None):
+    def __init__(self, name: str = 'wmr_test_probe', domain: Optional[int] = None):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
@@ -94,7 +96,8 @@ class Probe:
 
     def subscribe(self, msg_type, topic: str, convert: Callable = lambda m: m, depth: int = 10000,
                   reliable: bool = True, transient_local: bool = False):
-        """``(list, subscription)``: every message (converted) with its arrival time.
+        """
+        ``(list, subscription)``: every message (converted) with its arrival time.
 
         ``transient_local``: also the publisher's history from before the match (the
         evaluation streams keep 1000 samples for late joiners).
@@ -126,9 +129,9 @@ class Probe:
         """Call a service (bounded); returns the response or raises AssertionError."""
         client = self.node.create_client(srv_type, name)
         try:
-            assert self.spin_until(client.service_is_ready, timeout), f"service {name} not ready"
+            assert self.spin_until(client.service_is_ready, timeout), f'service {name} not ready'
             future = client.call_async(request)
-            assert self.spin_until(future.done, timeout), f"service {name} did not answer"
+            assert self.spin_until(future.done, timeout), f'service {name} did not answer'
             return future.result()
         finally:
             self.node.destroy_client(client)
@@ -140,7 +143,7 @@ class Probe:
 
         req = SetParameters.Request()
         req.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
-        return self.call(SetParameters, f"{node_name}/set_parameters", req).results
+        return self.call(SetParameters, f'{node_name}/set_parameters', req).results
 
     def get_parameters(self, node_name: str, names: List[str]) -> list:
         from rcl_interfaces.srv import GetParameters
@@ -148,7 +151,7 @@ class Probe:
 
         req = GetParameters.Request()
         req.names = list(names)
-        res = self.call(GetParameters, f"{node_name}/get_parameters", req)
+        res = self.call(GetParameters, f'{node_name}/get_parameters', req)
         return [parameter_value_to_python(v) for v in res.values]
 
     def close(self) -> None:
@@ -163,7 +166,7 @@ class Probe:
 
 def params(cfg) -> List[str]:
     """``--ros-args --params-file cfg``."""
-    return ["--ros-args", "--params-file", str(cfg)]
+    return ['--ros-args', '--params-file', str(cfg)]
 
 
 def data(msg) -> list:
@@ -175,4 +178,4 @@ def no_traceback(*procs: Proc) -> None:
     """Assert that no process printed a Python traceback."""
     for p in procs:
         err = p.stderr()
-        assert "Traceback" not in err, f"{p.name} stderr:\n{err[-3000:]}"
+        assert 'Traceback' not in err, f'{p.name} stderr:\n{err[-3000:]}'

@@ -1,4 +1,5 @@
-"""Independent oracles shared by several test files: the critic's quadratic basis in numpy.
+"""
+Independent oracles shared by several test files: the critic's quadratic basis in numpy.
 
 Written from DESIGN 5.1 (basis order X0X0, X0X1, X0X2, X0X3, X1X1, ... X3X3;
 ``V = W^T Phi(x) = x^T P x``), not from the code under test.

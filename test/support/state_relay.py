@@ -1,4 +1,5 @@
-"""A lossy, late link for the robot state, as a ROS node in its own process (test helper).
+"""
+A lossy, late link for the robot state, as a ROS node in its own process (test helper).
 
 Forwards ``odom`` and ``joint_states`` to ``relayed/odom`` and ``relayed/joint_states``
 (start the controller with ``-r odom:=relayed/odom -r joint_states:=relayed/joint_states``):
@@ -43,7 +44,7 @@ LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
 
 class StateRelay(Node):
     def __init__(self, drop: float, delay: float, seed: int) -> None:
-        super().__init__("state_relay")
+        super().__init__('state_relay')
         self.drop = drop
         self.delay = delay
         self.passing = True
@@ -51,22 +52,22 @@ class StateRelay(Node):
         self._queue: collections.deque = collections.deque()   # (due, topic, pub, msg)
         self._cv = threading.Condition()
         self._stop = False
-        for k, (topic, msg_type) in enumerate((("odom", Odometry),
-                                               ("joint_states", JointState))):
-            pub = self.create_publisher(msg_type, f"relayed/{topic}", STATE_QOS)
+        for k, (topic, msg_type) in enumerate((('odom', Odometry),
+                                               ('joint_states', JointState))):
+            pub = self.create_publisher(msg_type, f'relayed/{topic}', STATE_QOS)
             rng = random.Random(seed * 1000 + k)
             self.counts[topic] = [0, 0, 0, 0]    # received, forwarded, dropped, paused
             self.create_subscription(msg_type, topic,
                                      lambda m, t=topic, p=pub, r=rng: self._on_msg(t, p, r, m),
                                      STATE_QOS)
-        self.create_subscription(Bool, "relay/pass", self._on_pass, LATCHED)
+        self.create_subscription(Bool, 'relay/pass', self._on_pass, LATCHED)
         self._thread = threading.Thread(target=self._sender, daemon=True)
         self._thread.start()
-        self.get_logger().info(f"relaying state: drop {drop}, delay {delay} s, seed {seed}")
+        self.get_logger().info(f'relaying state: drop {drop}, delay {delay} s, seed {seed}')
 
     def _on_pass(self, msg: Bool) -> None:
         self.passing = bool(msg.data)
-        self.get_logger().info("forwarding" if self.passing else "paused: forwarding nothing")
+        self.get_logger().info('forwarding' if self.passing else 'paused: forwarding nothing')
 
     def _on_msg(self, topic: str, pub, rng: random.Random, msg) -> None:
         c = self.counts[topic]
@@ -105,15 +106,15 @@ class StateRelay(Node):
             self._cv.notify()
         self._thread.join(timeout=2.0)
         for topic, (n, fwd, dropped, paused) in self.counts.items():
-            print(f"relay: {topic} received {n} forwarded {fwd} dropped {dropped} "
-                  f"paused {paused}", flush=True)
+            print(f'relay: {topic} received {n} forwarded {fwd} dropped {dropped} '
+                  f'paused {paused}', flush=True)
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--drop", type=float, default=0.0)
-    parser.add_argument("--delay", type=float, default=0.0)
-    parser.add_argument("--seed", type=int, default=0)
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument('--drop', type=float, default=0.0)
+    parser.add_argument('--delay', type=float, default=0.0)
+    parser.add_argument('--seed', type=int, default=0)
     args, ros_args = parser.parse_known_args()
     rclpy.init(args=[sys.argv[0]] + ros_args)
     node = StateRelay(args.drop, args.delay, args.seed)
@@ -128,5 +129,5 @@ def main() -> int:
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     raise SystemExit(main())

@@ -1,4 +1,5 @@
-"""ros_common.guard_time_source: an invalid /clock message no longer kills a sim-time node.
+"""
+ros_common.guard_time_source: an invalid /clock message no longer kills a sim-time node.
 
 rclpy's TimeSource raises ValueError on a negative /clock time inside the executor, which
 ended the node (found by the live garbage test, test_faults_integration). In-process, no
@@ -8,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-pytest.importorskip("rclpy", reason="rclpy not importable")
+pytest.importorskip('rclpy', reason='rclpy not importable')
 
 from builtin_interfaces.msg import Time  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
@@ -23,15 +24,15 @@ def node():
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
-    n = rclpy.create_node("clock_guard_test", context=ctx, parameter_overrides=[
-        Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+    n = rclpy.create_node('clock_guard_test', context=ctx, parameter_overrides=[
+        Parameter('use_sim_time', Parameter.Type.BOOL, True)])
     yield n
     n.destroy_node()
     rclpy.try_shutdown(context=ctx)
 
 
 def _clock_subs(node):
-    return [s for s in node.subscriptions if s.topic_name == "/clock"]
+    return [s for s in node.subscriptions if s.topic_name == '/clock']
 
 
 def test_rclpy_time_source_raises_on_a_negative_clock(node):
@@ -70,7 +71,7 @@ def test_no_sim_time_nothing_to_guard():
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     try:
-        n = rclpy.create_node("clock_guard_wall", context=ctx)
+        n = rclpy.create_node('clock_guard_wall', context=ctx)
         assert guard_time_source(n).guarded == 0 and not _clock_subs(n)
         n.destroy_node()
     finally:

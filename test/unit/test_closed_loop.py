@@ -1,4 +1,5 @@
-"""Closed-loop oracles on the default scenario (config/wmr.yaml: circle through a slippery,
+"""
+Closed-loop oracles on the default scenario (config/wmr.yaml: circle through a slippery,
 skidding patch under a sinusoidal wheel-torque disturbance), DESIGN 10.
 
 Over the evaluation window [60, 120] s of the 120 s run:

@@ -1,4 +1,5 @@
-"""Oracles for the scenario configuration (DESIGN 8: one ROS-style YAML per scenario).
+"""
+Oracles for the scenario configuration (DESIGN 8: one ROS-style YAML per scenario).
 
 config/wmr.yaml loads into the documented defaults; every invalid configuration raises
 ConfigError whose message names the offending parameter; `--set section.key=value`
@@ -117,7 +118,7 @@ def write(tmp_path, text, name='scenario.yaml'):
 @pytest.mark.parametrize('text, match', [
     ('controller:\n  ros__parameters:\n    lookahead: [0.2\n', 'malformed YAML'),
     ('controller:\n  ros__parameters:\n\tlookahead: 0.2\n', 'malformed YAML'),
-    ('- just\n- a list\n', "expected sections"),
+    ('- just\n- a list\n', 'expected sections'),
     ('controller:\n  lookahead: 0.2\n', "section 'controller' must contain 'ros__parameters:'"),
     ('controller:\n  ros__parameters: {lookahead: 0.2}\n  extra: 1\n', 'besides ros__parameters'),
     ('planner:\n  ros__parameters: {a: 1}\n', 'unknown section'),
@@ -135,14 +136,14 @@ def test_missing_file(tmp_path):
 
 
 def test_ros_builtin_keys_and_partial_files(tmp_path):
-    path = write(tmp_path, """
+    path = write(tmp_path, '''
         controller:
           ros__parameters:
             use_sim_time: true
             lookahead: 0.3
             critic:
               R: [2.0, 0.0, 0.0, 2.0]
-        """)
+        ''')
     sc = load_scenario(path)
     assert sc.controller.params.tracking.lookahead == 0.3
     assert sc.controller.params.critic.R == (2.0, 0.0, 0.0, 2.0)

@@ -1,4 +1,5 @@
-"""Oracles for the composite DOB + ADP controller (DESIGN 6).
+"""
+Oracles for the composite DOB + ADP controller (DESIGN 6).
 
 * the torque never leaves +-torque_limit, whatever the state, and saturation is reported;
 * a non-finite measurement, reference or time gives zero torque and is counted in
@@ -276,9 +277,10 @@ def _drive(ctrl, rng, t0, n):
     return out
 
 
-@pytest.mark.parametrize("method", ["dob_adp", "adp", "dob_pd", "fl_pd", "pid", "backstepping"])
+@pytest.mark.parametrize('method', ['dob_adp', 'adp', 'dob_pd', 'fl_pd', 'pid', 'backstepping'])
 def test_restart_is_a_fresh_controller_with_the_weights_learned_so_far(method):
-    """After restart() the controller behaves bit for bit as one built with its current
+    """
+    After restart() the controller behaves bit for bit as one built with its current
     weights as initial weights: observer, integrators, the critic's learning state (stored-
     state cycle, rate scale after unsafe events) and the safety check's phase start afresh."""
     import dataclasses
@@ -296,7 +298,7 @@ def test_restart_is_a_fresh_controller_with_the_weights_learned_so_far(method):
             cp, critic=dataclasses.replace(cp.critic, initial_weights=W)))
     else:
         fresh = make_controller(cp)
-        with pytest.raises(ValueError, match="no critic"):
+        with pytest.raises(ValueError, match='no critic'):
             used.restart([0.0] * 10)
     used.restart()
     assert (used.status.steps, used.status.unsafe_events) == counters    # counters carry on
@@ -317,5 +319,5 @@ def test_restart_with_weights_sets_them_and_the_fallback():
     ctrl.restart(W)
     assert tuple(ctrl.critic.W) == W and tuple(ctrl._safe_weights) == W
     with pytest.raises(ValueError):
-        ctrl.restart([float("nan")] * 10)
+        ctrl.restart([float('nan')] * 10)
     assert tuple(ctrl.critic.W) == W      # a refused restart changes nothing

@@ -1,4 +1,5 @@
-"""Oracles for the fixed-step RK4 integrator with zero-order-hold torque (DESIGN 2.4).
+"""
+Oracles for the fixed-step RK4 integrator with zero-order-hold torque (DESIGN 2.4).
 
 * one step on x' = a x equals the degree-4 Taylor polynomial of exp(a dt) (the RK4 stability
   polynomial), and the quadrature x' = t^3 is exact (Simpson weights, stage times);
@@ -33,7 +34,8 @@ def test_one_step_on_a_linear_ode_is_the_rk4_polynomial(z):
 
 
 def test_quadrature_of_a_cubic_is_exact():
-    """x' = t^3 + tau: RK4 reduces to Simpson's rule, exact for cubics, with the stage times
+    """
+    x' = t^3 + tau: RK4 reduces to Simpson's rule, exact for cubics, with the stage times
     t, t + dt/2, t + dt/2, t + dt."""
     def f(t, x, tau, p):
         return (t ** 3 + tau[0], 2.0 * t)
@@ -76,7 +78,8 @@ def test_integrate_equals_repeated_steps_at_the_right_times():
 
 
 def test_rk4_converges_at_fourth_order_on_the_slipping_plant():
-    """Error at T = 2 s against a 1600-step run: halving the step divides it by ~16.
+    """
+    Error at T = 2 s against a 1600-step run: halving the step divides it by ~16.
 
     Measured ratios 15.9-16.0 for n = 25 ... 200 steps; the bound [12, 20] leaves room for
     the reference error (1e-14) and higher-order terms, and fails for any order-3 scheme (8).
@@ -120,7 +123,8 @@ def _energy_error(substeps, T=10.0, period=0.02):
 
 
 def test_energy_gained_equals_work_done_along_an_rk4_run():
-    """|Delta E - W| over 10 s: measured 1.4e-7, 8.6e-9, 5.4e-10 J for h = 20, 10, 5 ms with
+    """
+    |Delta E - W| over 10 s: measured 1.4e-7, 8.6e-9, 5.4e-10 J for h = 20, 10, 5 ms with
     Delta E = 28 J. Asserted: below 1e-8 of the energy change at h = 5 ms, and shrinking ~16x
     per halving of h (in [12, 20])."""
     errors = []

@@ -1,4 +1,5 @@
-"""The layout's rules (DESIGN 1), from the code's own imports: one-way layers, no cycles, no
+"""
+The layout's rules (DESIGN 1), from the code's own imports: one-way layers, no cycles, no
 imports hidden in function bodies, modules of one role (at most 450 lines), and a simulator
 that stands without the controller package."""
 import os
@@ -73,7 +74,8 @@ def test_the_checker_finds_each_kind_of_violation(tmp_path):
 
 
 def test_the_simulator_stands_without_the_controller_package(tmp_path):
-    """wmr_sim copied alone: its modules, the plant node included, import, and none of them
+    """
+    wmr_sim copied alone: its modules, the plant node included, import, and none of them
     reaches for wmr_adp_control (which is not on the path)."""
     shutil.copytree(ROOT / 'wmr_sim', tmp_path / 'wmr_sim',
                     ignore=shutil.ignore_patterns('__pycache__'))

@@ -1,4 +1,5 @@
-"""Oracles for the slip-aware plant dynamics (DESIGN 2.1-2.3).
+"""
+Oracles for the slip-aware plant dynamics (DESIGN 2.1-2.3).
 
 Every expected value is derived independently of ``wmr_sim.model``:
 
@@ -79,7 +80,8 @@ def fd_along_motion(fun, t, state, state_dot, h=H_FD):
 
 
 def twist_rates(t, state, tau, p):
-    """(chi_dot, eta_ddot, omega_dot) by finite differences of body_twist along the motion
+    """
+    (chi_dot, eta_ddot, omega_dot) by finite differences of body_twist along the motion
     (t, state) -> (t +- h, state +- h state_dot) under the torque tau."""
     sd = derivative(t, state, tau, p)
     return fd_along_motion(lambda tt, ss: body_twist(tt, ss, p), t, state, sd)
@@ -237,7 +239,8 @@ def test_reported_body_accelerations_match_finite_differences(slip_name, robot):
 
 @pytest.mark.parametrize('slip_name', list(SLIPS))
 def test_design_form_of_the_dynamics(slip_name):
-    """Mbar v_dot + Q delta_ddot + G eta_ddot + h + tau_d = tau, with the slip accelerations by
+    """
+    Mbar v_dot + Q delta_ddot + G eta_ddot + h + tau_d = tau, with the slip accelerations by
     finite differences and every matrix written from DESIGN 2.3."""
     rb = RobotParams()
     r, b = rb.r, rb.b

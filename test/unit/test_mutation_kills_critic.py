@@ -1,4 +1,5 @@
-"""Mutation-testing gaps of wmr_adp_control.critic closed by oracles from DESIGN 5.
+"""
+Mutation-testing gaps of wmr_adp_control.critic closed by oracles from DESIGN 5.
 
 test_critic.py checks the weight law only at the steady-tracking operating point, where the
 x-system has a special structure: K = -kappa Mbar^-1 B kappa^-1 has a zero diagonal and the

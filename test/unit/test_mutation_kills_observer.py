@@ -1,4 +1,5 @@
-"""Mutation-testing gaps of wmr_adp_control.observer closed by oracles from DESIGN 4.
+"""
+Mutation-testing gaps of wmr_adp_control.observer closed by oracles from DESIGN 4.
 
 DESIGN 4 defines the observer state by ``d_hat = sigma + zeta(x)`` with ``zeta(x) = l_d x2``;
 the module keeps ``sigma`` for inspection, but no test read it. Here ``sigma = d_hat - l_d x2``

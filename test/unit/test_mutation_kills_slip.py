@@ -1,4 +1,5 @@
-"""Mutation-testing gaps of wmr_sim.slip closed by oracles from DESIGN 2.4.
+"""
+Mutation-testing gaps of wmr_sim.slip closed by oracles from DESIGN 2.4.
 
 The exogenous longitudinal slip is a sinusoid per wheel, ``delta_dot_i = A_i sin(2 pi f t +
 phi_i)``, with its analytic time derivative. The existing tests only use profiles with f > 0

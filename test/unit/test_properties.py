@@ -1,4 +1,5 @@
-"""Property-based tests (issue 6.1): the message adapters and a controller step never let a
+"""
+Property-based tests (issue 6.1): the message adapters and a controller step never let a
 non-finite or out-of-limit value through, whatever arrives. 13 000 generated inputs in all,
 derandomised so CI sees the same cases every run."""
 import math
@@ -60,7 +61,7 @@ def test_odometry_adapter(v):
     assert _finite(out) and -math.pi - 1e-12 <= out[2] <= math.pi + 1e-12
 
 
-NAMES = st.sampled_from(["right_wheel_joint", "left_wheel_joint", "caster", ""])
+NAMES = st.sampled_from(['right_wheel_joint', 'left_wheel_joint', 'caster', ''])
 
 
 @_settings(2000)
@@ -68,15 +69,15 @@ NAMES = st.sampled_from(["right_wheel_joint", "left_wheel_joint", "caster", ""])
 def test_joint_state_adapter(names, velocities):
     msg = JointState(name=list(names), velocity=list(velocities))
     try:
-        w = rm.wheels_from_joint_state(msg, ("right_wheel_joint", "left_wheel_joint"))
+        w = rm.wheels_from_joint_state(msg, ('right_wheel_joint', 'left_wheel_joint'))
     except rm.Rejected:
         return
-    assert names.count("right_wheel_joint") == 1 and names.count("left_wheel_joint") == 1
+    assert names.count('right_wheel_joint') == 1 and names.count('left_wheel_joint') == 1
     assert _finite(w)
 
 
 @_settings(2000)
-@given(st.lists(HUGE, min_size=12, max_size=12), st.sampled_from([["base_link"], ["x"], []]),
+@given(st.lists(HUGE, min_size=12, max_size=12), st.sampled_from([['base_link'], ['x'], []]),
        st.booleans())
 def test_reference_adapter(v, joints, with_point):
     msg = MultiDOFJointTrajectory(joint_names=joints)
@@ -91,7 +92,7 @@ def test_reference_adapter(v, joints, with_point):
         ref = ad.reference_from_msg(msg)
     except rm.Rejected:
         return
-    assert joints == ["base_link"] and with_point and _finite(ref)
+    assert joints == ['base_link'] and with_point and _finite(ref)
 
 
 CONTROLLERS = {m: make_controller(ControllerParams(method=m, torque_limit=15.0)) for m in METHODS}

@@ -29,7 +29,8 @@ def test_nominal_learning_raises_no_event(source_root):
 
 
 def test_learning_rate_100x_too_large_stays_bounded_and_is_reported(source_root):
-    """alpha 100x the default: the value-iteration step diverges within a check period; the
+    """
+    alpha 100x the default: the value-iteration step diverges within a check period; the
     supervisor restores the last safe weights and halves the rates until learning is stable.
     Measured: 8 events, rate scale 1/256, transient max 0.55 m, then tracking as nominal."""
     ctrl, cp_err = _run(source_root, 100.0, 0.1)

@@ -1,4 +1,5 @@
-"""Oracles for the slip and disturbance models (DESIGN 2.4).
+"""
+Oracles for the slip and disturbance models (DESIGN 2.4).
 
 * disturbance: constant, step at its time, sinusoid (closed form), seeded band-limited noise
   (reproducible, seed-dependent, RMS and band as configured);
@@ -84,7 +85,8 @@ def test_noise_same_seed_same_profile_and_different_seed_differs():
 
 @pytest.mark.parametrize('seed, bw, n', [(0, 1.0, 16), (1, 1.0, 16), (2, 5.0, 64), (3, 0.5, 8)])
 def test_noise_rms_and_band(seed, bw, n):
-    """RMS over a long window close to the configured one; no power above the bandwidth.
+    """
+    RMS over a long window close to the configured one; no power above the bandwidth.
 
     A sum of n sinusoids of equal amplitude rms sqrt(2/n) has RMS ``rms`` when the window is
     long against the beat periods; over 1000 s the seeds here come within 6 % (measured
@@ -139,7 +141,8 @@ def ref_window(t, p):
 
 
 def ref_ratios(t, x, y, psi, p):
-    """Slip ratios of the right and left wheel: patch evaluated at the contact points,
+    """
+    Slip ratios of the right and left wheel: patch evaluated at the contact points,
     the right wheel at -b along the body y axis (REP-103)."""
     c, s = math.cos(psi), math.sin(psi)
     win = ref_window(t, p) if p.patch_enabled else 0.0
@@ -228,7 +231,8 @@ def test_patch_ratio_inside_and_outside(psi):
 
 
 def test_patch_uses_the_wheel_contact_points():
-    """Right wheel at -b along the body y axis (REP-103): with M at y = -1 - b heading +x, the
+    """
+    Right wheel at -b along the body y axis (REP-103): with M at y = -1 - b heading +x, the
     right contact point is 2b outside the y = -1 edge, the left one exactly on it."""
     p = SlipParams(**dict(PATCH, patch_edge_width=0.01))
     wR = wL = 2.0
@@ -327,7 +331,8 @@ SLIPS = {
 
 @pytest.mark.parametrize('name', list(SLIPS))
 def test_affine_slip_derivatives_match_finite_differences(name):
-    """delta_ddot_i = A_i w_dot_i + b_i and eta_ddot = a_R w_dot_R + a_L w_dot_L + c_eta along any
+    """
+    delta_ddot_i = A_i w_dot_i + b_i and eta_ddot = a_R w_dot_R + a_L w_dot_L + c_eta along any
     motion: the pose moves with the slip kinematics, the wheel accelerations are arbitrary."""
     p = SLIPS[name]
     plant = PlantParams(slip=p)

@@ -1,4 +1,5 @@
-"""Oracles for the tracking formulation (DESIGN 3).
+"""
+Oracles for the tracking formulation (DESIGN 3).
 
 * e, x1 from the geometry (H(psi) (T - M), H(psi) (T - P));
 * the e_dot formula (measured twist, slip included) against the finite difference of e along
@@ -118,7 +119,8 @@ def _slipping_run(plant, traj, tau=(1.0, 0.6), T=3.0, dt=1e-3):
 
 
 def test_error_rate_formula_matches_finite_differences_along_a_slipping_run():
-    """e_dot from the measured twist (lateral skid, exogenous slip, patch) equals the central
+    """
+    e_dot from the measured twist (lateral skid, exogenous slip, patch) equals the central
     difference of e along an RK4 run (dt = 1 ms: truncation ~dt^2 |e'''| / 6; measured 2.0e-7,
     bound 2e-6). The lateral slip velocity reaches 0.074 m/s here, so dropping it fails."""
     plant = PlantParams(slip=SLIP, disturbance=DIST)
@@ -234,7 +236,8 @@ SCENARIOS = {
 
 
 def _random_pose(rng, traj, tp):
-    """A random instant t in [0.5, 20] s of ``traj``, a look-ahead error e (e1 in [0.1, 0.5] m,
+    """
+    A random instant t in [0.5, 20] s of ``traj``, a look-ahead error e (e1 in [0.1, 0.5] m,
     e2 in [-0.3, 0.3] m) and heading within 0.5 rad of the reference's: ``(t, ref, e, psi, px,
     py)`` with (px, py) the position of M that gives e."""
     t = rng.uniform(0.5, 20.0)
@@ -247,7 +250,8 @@ def _random_pose(rng, traj, tp):
 
 @pytest.mark.parametrize('name', list(SCENARIOS))
 def test_lumped_disturbance_is_what_the_nominal_model_misses(name):
-    """d = x2_dot - (K (x2 - lambda x1) + N tau) with x2_dot by finite differences along the
+    """
+    d = x2_dot - (K (x2 - lambda x1) + N tau) with x2_dot by finite differences along the
     true motion (t +- h, state +- h state_dot, reference at t +- h)."""
     plant, tp = SCENARIOS[name]
     rng = np.random.default_rng(4)
@@ -275,7 +279,8 @@ def test_lumped_disturbance_is_what_the_nominal_model_misses(name):
 
 
 def test_lumped_disturbance_closed_form_without_slip():
-    """No slip, no tau_d, exact nominal model: e_dot = kappa v + xi1 with xi1 = H T_dot and
+    """
+    No slip, no tau_d, exact nominal model: e_dot = kappa v + xi1 with xi1 = H T_dot and
     Mbar v_dot + B v = tau give d = kappa_dot v + xi1_dot - K xi1 + lambda e_dot."""
     rb = RobotParams()
     plant = PlantParams(robot=rb)

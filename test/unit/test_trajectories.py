@@ -1,4 +1,5 @@
-"""Oracles for the reference trajectories (desired motion of M, DESIGN 3).
+"""
+Oracles for the reference trajectories (desired motion of M, DESIGN 3).
 
 Velocities, accelerations, heading rate and heading acceleration against central finite
 differences of the reported position / velocity / heading; the heading is the path tangent;

@@ -1,4 +1,5 @@
-"""Receive time -> simulated time for a recorder following ``/clock`` (DESIGN 8.2).
+"""
+Receive time -> simulated time for a recorder following ``/clock`` (DESIGN 8.2).
 
 With ``use_sim_time`` a message is stamped with the ``/clock`` value current when the
 middleware received it. The ``/clock`` messages are kept with their reception stamps, and a
@@ -11,7 +12,7 @@ from __future__ import annotations
 import bisect
 from typing import Any, Callable, List, Tuple
 
-__all__ = ["HOLD_NS", "ClockMap"]
+__all__ = ['HOLD_NS', 'ClockMap']
 
 # How long a message waits for the /clock messages received before it [ns].
 HOLD_NS = 50_000_000
@@ -38,7 +39,8 @@ class ClockMap:
         self.latest_sim = sim_ns
 
     def sim_time(self, received_ns: int) -> int:
-        """The simulated time current at reception time ``received_ns`` (0: unknown, then the
+        """
+        The simulated time current at reception time ``received_ns`` (0: unknown, then the
         latest ``/clock``; 0 before the first ``/clock``)."""
         if received_ns and self._recv:
             i = bisect.bisect_right(self._recv, received_ns) - 1
@@ -51,7 +53,8 @@ class ClockMap:
 
     def release(self, now_ns: int, write: Callable[[Any, int, Any], None],
                 everything: bool = False) -> int:
-        """``write(item, sim_ns, payload)`` for each queued message received at least
+        """
+        ``write(item, sim_ns, payload)`` for each queued message received at least
         :data:`HOLD_NS` before ``now_ns`` (all of them with ``everything``), in order."""
         pending = self.pending
         if everything:

@@ -10,7 +10,7 @@ from rosbags.highlevel import AnyReader
 from wmr_adp_control.bag.recovery import recover_bag
 from wmr_adp_control.bag.storage import PathLike, bag_dir, bag_is_complete, jazzy_typestore
 
-__all__ = ["Bag", "read_bag"]
+__all__ = ['Bag', 'read_bag']
 
 
 @dataclass
@@ -24,18 +24,20 @@ class Bag:
     counts: Dict[str, int] = field(default_factory=dict)
 
     def find(self, suffix: str) -> Optional[str]:
-        """The recorded topic whose name ends with ``suffix`` (a namespace may precede it).
+        """
+        The recorded topic whose name ends with ``suffix`` (a namespace may precede it).
 
         ``suffix`` is matched on whole name components; the shortest match wins.
         """
-        suffix = suffix.strip("/")
-        hits = [t for t in self.topics if t.strip("/") == suffix or t.endswith("/" + suffix)]
+        suffix = suffix.strip('/')
+        hits = [t for t in self.topics if t.strip('/') == suffix or t.endswith('/' + suffix)]
         return min(hits, key=len) if hits else None
 
 
 def read_bag(path: PathLike, topics: Optional[Iterable[str]] = None,
              recover: bool = True) -> Bag:
-    """Read and deserialize a rosbag2 (sqlite3 or mcap, any writer).
+    """
+    Read and deserialize a rosbag2 (sqlite3 or mcap, any writer).
 
     Parameters
     ----------
@@ -48,8 +50,8 @@ def read_bag(path: PathLike, topics: Optional[Iterable[str]] = None,
     recovered = False
     if not bag_is_complete(path):
         if not recover:
-            raise FileNotFoundError(f"{path}: metadata.yaml missing (incomplete bag); "
-                                    "read it with recover=True")
+            raise FileNotFoundError(f'{path}: metadata.yaml missing (incomplete bag); '
+                                    'read it with recover=True')
         recover_bag(path)
         recovered = True
     wanted = None if topics is None else set(topics)

@@ -1,4 +1,5 @@
-"""What every part of the bag package shares: the storages, the metadata version, the Jazzy
+"""
+What every part of the bag package shares: the storages, the metadata version, the Jazzy
 typestore, and where a bag directory keeps its file (DESIGN 9)."""
 from __future__ import annotations
 
@@ -8,10 +9,10 @@ from typing import Tuple, Union
 
 from rosbags.typesys import Stores, get_typestore
 
-__all__ = ["STORAGES", "METADATA_VERSION", "PathLike", "jazzy_typestore", "storage_file",
-           "bag_is_complete", "bag_dir"]
+__all__ = ['STORAGES', 'METADATA_VERSION', 'PathLike', 'jazzy_typestore', 'storage_file',
+           'bag_is_complete', 'bag_dir']
 
-STORAGES = ("sqlite3", "mcap")
+STORAGES = ('sqlite3', 'mcap')
 METADATA_VERSION = 9
 
 PathLike = Union[str, os.PathLike]
@@ -30,16 +31,16 @@ def jazzy_typestore():
 def storage_file(path: PathLike) -> Tuple[str, Path]:
     """``(storage_id, file)`` of the bag directory ``path`` (first .db3 or .mcap in it)."""
     path = Path(path)
-    for ext, sid in ((".db3", "sqlite3"), (".mcap", "mcap")):
-        files = sorted(path.glob(f"*{ext}"))
+    for ext, sid in (('.db3', 'sqlite3'), ('.mcap', 'mcap')):
+        files = sorted(path.glob(f'*{ext}'))
         if files:
             return sid, files[0]
-    raise FileNotFoundError(f"{path}: no .db3 or .mcap file in the bag directory")
+    raise FileNotFoundError(f'{path}: no .db3 or .mcap file in the bag directory')
 
 
 def bag_is_complete(path: PathLike) -> bool:
     """True when the bag directory has its metadata.yaml."""
-    return (Path(path) / "metadata.yaml").is_file()
+    return (Path(path) / 'metadata.yaml').is_file()
 
 
 def bag_dir(path: PathLike) -> Path:
@@ -48,5 +49,5 @@ def bag_dir(path: PathLike) -> Path:
     if path.is_file():
         path = path.parent
     if not path.is_dir():
-        raise FileNotFoundError(f"{path}: no such bag directory")
+        raise FileNotFoundError(f'{path}: no such bag directory')
     return path

@@ -1,4 +1,5 @@
-"""Writing a rosbag2 (metadata version 9, sqlite3 or mcap) with crash-safe flushes.
+"""
+Writing a rosbag2 (metadata version 9, sqlite3 or mcap) with crash-safe flushes.
 
 :class:`BagWriter` produces what ``ros2 bag info`` / ``ros2 bag play`` on Jazzy accept: the
 Jazzy type names, message definitions and RIHS01 type hashes, and the publishers' offered QoS
@@ -26,7 +27,7 @@ from rosbags.typesys import get_types_from_msg
 
 from wmr_adp_control.bag.storage import METADATA_VERSION, STORAGES, PathLike, jazzy_typestore
 
-__all__ = ["BagWriter", "qos_from_fields"]
+__all__ = ['BagWriter', 'qos_from_fields']
 
 _INFINITE_NS = 2**63 - 1
 
@@ -42,7 +43,8 @@ def qos_from_fields(history: int, depth: int, reliability: int, durability: int,
                     deadline_ns: int = _INFINITE_NS, lifespan_ns: int = _INFINITE_NS,
                     liveliness: int = 1, liveliness_lease_duration_ns: int = _INFINITE_NS,
                     avoid_ros_namespace_conventions: bool = False) -> Qos:
-    """A rosbags ``Qos`` from the integer policy values of rmw (= rclpy's enum values).
+    """
+    A rosbags ``Qos`` from the integer policy values of rmw (= rclpy's enum values).
 
     Durations in nanoseconds; infinite (rmw's ``RMW_DURATION_INFINITE``) is written as
     ``sec: 9223372036, nsec: 854775807`` like rosbag2 does.
@@ -69,12 +71,12 @@ def _ensure_type(typestore, msgtype: str, _seen: Optional[set] = None) -> None:
     if msgtype in _seen:
         return
     _seen.add(msgtype)
-    pkg, _, name = msgtype.split("/")
+    pkg, _, name = msgtype.split('/')
     try:
-        text = (Path(get_package_share_directory(pkg)) / "msg" / f"{name}.msg").read_text()
+        text = (Path(get_package_share_directory(pkg)) / 'msg' / f'{name}.msg').read_text()
     except Exception as exc:  # noqa: BLE001 - any lookup failure means: type unknown
-        raise KeyError(f"message type {msgtype!r} is neither in the Jazzy typestore nor "
-                       f"installed ({exc})") from None
+        raise KeyError(f'message type {msgtype!r} is neither in the Jazzy typestore nor '
+                       f'installed ({exc})') from None
     types = get_types_from_msg(text, msgtype)
     typestore.register(types)
     for fields in types.values():
@@ -86,7 +88,7 @@ def _ensure_type(typestore, msgtype: str, _seen: Optional[set] = None) -> None:
 def _nested_names(desc) -> Iterable[str]:
     # rosbags field descriptors: (Nodetype.NAME, 'pkg/msg/T') or (Nodetype.ARRAY/SEQUENCE, (sub, n))
     kind, rest = desc
-    if isinstance(rest, str) and rest.count("/") == 2:
+    if isinstance(rest, str) and rest.count('/') == 2:
         yield rest
     elif isinstance(rest, tuple) and rest:
         yield from _nested_names(rest[0])
@@ -99,7 +101,8 @@ class _Topic:
 
 
 class BagWriter:
-    """A rosbag2 (version 9) being written, with periodic :meth:`flush` for crash safety.
+    """
+    A rosbag2 (version 9) being written, with periodic :meth:`flush` for crash safety.
 
     Parameters
     ----------
@@ -107,19 +110,19 @@ class BagWriter:
     storage : ``'sqlite3'`` or ``'mcap'``.
     """
 
-    def __init__(self, path: PathLike, storage: str = "sqlite3") -> None:
+    def __init__(self, path: PathLike, storage: str = 'sqlite3') -> None:
         if storage not in STORAGES:
             raise ValueError(f"storage must be one of {', '.join(STORAGES)}, got {storage!r}")
         self.path = Path(path)
         self.storage = storage
         self.typestore = jazzy_typestore()
-        plugin = StoragePlugin.SQLITE3 if storage == "sqlite3" else StoragePlugin.MCAP
+        plugin = StoragePlugin.SQLITE3 if storage == 'sqlite3' else StoragePlugin.MCAP
         self._writer = Writer(self.path, version=METADATA_VERSION, storage_plugin=plugin)
         self._writer.open()
-        if storage == "sqlite3":
+        if storage == 'sqlite3':
             conn = self._writer.storage.conn
-            conn.execute("PRAGMA journal_mode=WAL")
-            conn.execute("PRAGMA synchronous=NORMAL")
+            conn.execute('PRAGMA journal_mode=WAL')
+            conn.execute('PRAGMA synchronous=NORMAL')
         self._topics: Dict[str, _Topic] = {}
         self._unflushed = 0
         self.closed = False
@@ -128,17 +131,18 @@ class BagWriter:
 
     def add_topic(self, topic: str, msgtype: str, offered_qos: Sequence[Qos] = (),
                   rihs01: Optional[str] = None) -> None:
-        """Register a topic. ``rihs01`` (the publisher's type hash) is checked against the
+        """
+        Register a topic. ``rihs01`` (the publisher's type hash) is checked against the
         typestore's; a mismatch raises ValueError (the definition would not fit the data)."""
         if topic in self._topics:
-            raise ValueError(f"topic {topic!r} already added")
+            raise ValueError(f'topic {topic!r} already added')
         _ensure_type(self.typestore, msgtype)
         own = self.typestore.hash_rihs01(msgtype)
         if rihs01 and rihs01 != own:
-            raise ValueError(f"{topic}: publisher type hash {rihs01} of {msgtype} differs from "
+            raise ValueError(f'{topic}: publisher type hash {rihs01} of {msgtype} differs from '
                              f"the Jazzy definition's {own}")
         conn = self._writer.add_connection(topic, msgtype, typestore=self.typestore,
-                                           serialization_format="cdr",
+                                           serialization_format='cdr',
                                            offered_qos_profiles=list(offered_qos))
         self._topics[topic] = _Topic(conn)
 
@@ -166,7 +170,7 @@ class BagWriter:
             return 0
         n, self._unflushed = self._unflushed, 0
         st = self._writer.storage
-        if self.storage == "sqlite3":
+        if self.storage == 'sqlite3':
             st.conn.commit()
         else:
             if st.chunk.msgs:
@@ -179,14 +183,14 @@ class BagWriter:
         if self.closed:
             return
         self.closed = True
-        if self.storage == "sqlite3":
+        if self.storage == 'sqlite3':
             conn = self._writer.storage.conn
             conn.commit()
             # Back to a self-contained database file (no -wal/-shm), as rosbag2 leaves it.
-            conn.execute("PRAGMA journal_mode=DELETE")
+            conn.execute('PRAGMA journal_mode=DELETE')
         self._writer.close()
 
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> 'BagWriter':
         return self
 
     def __exit__(self, *exc) -> None:

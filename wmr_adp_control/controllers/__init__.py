@@ -1,4 +1,5 @@
-"""Tracking controllers (DESIGN 6, 7): one interface, the DOB + ADP law, the baselines, a factory.
+"""
+Tracking controllers (DESIGN 6, 7): one interface, the DOB + ADP law, the baselines, a factory.
 
 - :mod:`.interface`: :class:`~.interface.TrackingController` (the Protocol every method
   implements), :class:`~.interface.Measurement`, :class:`~.interface.ControllerStatus`;

@@ -1,4 +1,5 @@
-"""Baseline tracking controllers for comparison (DESIGN 7).
+"""
+Baseline tracking controllers for comparison (DESIGN 7).
 
 Each implements :class:`~wmr_adp_control.controllers.interface.TrackingController`:
 ``step(t, meas, ref) -> (tau_R, tau_L)`` with saturation and the non-finite guard, and a
@@ -23,7 +24,7 @@ from wmr_adp_control.tracking import model_terms, tracking_state
 from wmr_adp_control.trajectories import Reference
 from wmr_sim.geometry import wrap_angle
 
-__all__ = ["PidController", "BacksteppingController", "FeedbackLinearisingPD"]
+__all__ = ['PidController', 'BacksteppingController', 'FeedbackLinearisingPD']
 
 
 class _Base:
@@ -45,16 +46,17 @@ class _Base:
         self._integral[:] = [0.0, 0.0]
 
     def restart(self, weights: Optional[Sequence[float]] = None) -> None:
-        """Begin a new run (time restarts): as a freshly built controller. No critic, so
+        """
+        Begin a new run (time restarts): as a freshly built controller. No critic, so
         ``weights`` must be None."""
         if weights is not None:
-            raise ValueError(f"controller.method {self.params.method} has no critic weights")
+            raise ValueError(f'controller.method {self.params.method} has no critic weights')
         self.reset()
 
     def set_params(self, params: ControllerParams) -> None:
         """Apply new gains at run time (integrators and estimates kept)."""
         if params.method != self.params.method:
-            raise ValueError("controller.method cannot change at run time")
+            raise ValueError('controller.method cannot change at run time')
         self.params = params
         self.gains = params.baseline
         self.dt = 1.0 / params.rate_hz

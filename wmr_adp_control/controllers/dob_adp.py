@@ -1,4 +1,5 @@
-"""Composite DOB + single-critic ADP tracking controller (DESIGN 6) and its ablations.
+"""
+Composite DOB + single-critic ADP tracking controller (DESIGN 6) and its ablations.
 
 ``tau = u_op - N^-1 d_hat`` (+ probing), saturated; ``use_observer=False`` is the ADP-only
 ablation, ``oracle=True`` replaces ``d_hat`` by the true lumped disturbance (offline only).
@@ -18,7 +19,7 @@ from wmr_adp_control.tracking import model_terms, tracking_state
 from wmr_adp_control.trajectories import Reference
 from wmr_sim.geometry import wrap_angle
 
-__all__ = ["DobAdpController", "probing_torque"]
+__all__ = ['DobAdpController', 'probing_torque']
 
 
 def probing_torque(t: float, p: ProbingParams) -> Tuple[float, float]:
@@ -49,7 +50,8 @@ def _finite(values: Sequence[float]) -> bool:
 
 
 class DobAdpController:
-    """tau = u_op - N^-1 d_hat (+ probing), saturated (DESIGN 6).
+    """
+    tau = u_op - N^-1 d_hat (+ probing), saturated (DESIGN 6).
 
     ``use_observer`` False gives the ADP-without-DOB ablation; ``oracle`` gives the
     known-d oracle (the caller sets ``true_disturbance`` before each step). Implements
@@ -75,7 +77,8 @@ class DobAdpController:
         self.observer.reset()
 
     def restart(self, weights: Optional[Sequence[float]] = None) -> None:
-        """Begin a new run (time restarts): afterwards the controller behaves exactly as one
+        """
+        Begin a new run (time restarts): afterwards the controller behaves exactly as one
         just built with ``weights`` (default: its current weights) as the initial weights.
 
         The observer, the critic's learning state (stored-state cycle, rate scale), the
@@ -96,7 +99,8 @@ class DobAdpController:
     UNSAFE_MARGIN = 0.5
 
     def _supervise(self, A, N) -> None:
-        """Lyapunov check (DESIGN 5) of the critic.
+        """
+        Lyapunov check (DESIGN 5) of the critic.
 
         Unsafe: the greedy policy destabilises the nominal model at the current operating
         point (more than no control would), or the weights sit on the projection bound. Then the last safe weights are
@@ -121,7 +125,7 @@ class DobAdpController:
     def set_params(self, params: ControllerParams) -> None:
         """Apply new gains at run time, keeping the learned weights and the observer state."""
         if params.method != self.params.method:
-            raise ValueError("controller.method cannot change at run time")
+            raise ValueError('controller.method cannot change at run time')
         weights = list(self.critic.W)
         rate_scale = self.critic.rate_scale
         self.params = params
@@ -135,7 +139,8 @@ class DobAdpController:
         self.observer.lam = params.tracking.lam
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:
-        """Torques ``(tau_R, tau_L)`` [N m] for the measurement and reference at ``t`` [s].
+        """
+        Torques ``(tau_R, tau_L)`` [N m] for the measurement and reference at ``t`` [s].
 
         ``t`` is the time of the measurement: the observer differences states over the real
         interval between them (late or lost states), not over the nominal period.

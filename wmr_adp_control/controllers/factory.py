@@ -9,22 +9,23 @@ from wmr_adp_control.controllers.dob_adp import DobAdpController
 from wmr_adp_control.controllers.interface import TrackingController
 from wmr_adp_control.controllers.params import METHODS, ControllerParams
 
-__all__ = ["make_controller"]
+__all__ = ['make_controller']
 
 _BUILDERS: Dict[str, Callable[[ControllerParams], TrackingController]] = {
-    "dob_adp": DobAdpController,
-    "adp": lambda p: DobAdpController(p, use_observer=False),
-    "oracle": lambda p: DobAdpController(p, use_observer=False, oracle=True),
-    "dob_pd": lambda p: FeedbackLinearisingPD(p, use_observer=True),
-    "fl_pd": FeedbackLinearisingPD,
-    "pid": PidController,
-    "backstepping": BacksteppingController,
+    'dob_adp': DobAdpController,
+    'adp': lambda p: DobAdpController(p, use_observer=False),
+    'oracle': lambda p: DobAdpController(p, use_observer=False, oracle=True),
+    'dob_pd': lambda p: FeedbackLinearisingPD(p, use_observer=True),
+    'fl_pd': FeedbackLinearisingPD,
+    'pid': PidController,
+    'backstepping': BacksteppingController,
 }
-assert tuple(_BUILDERS) == METHODS, "every method name has exactly one builder"
+assert tuple(_BUILDERS) == METHODS, 'every method name has exactly one builder'
 
 
 def make_controller(params: ControllerParams) -> TrackingController:
-    """The controller for ``params.method``.
+    """
+    The controller for ``params.method``.
 
     ``oracle`` is DOB + ADP with the observer replaced by the true lumped disturbance, which
     the caller supplies in ``true_disturbance`` before each step (offline only).

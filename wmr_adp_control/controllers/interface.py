@@ -1,4 +1,5 @@
-"""The interface of every tracking method (DESIGN 7): what nodes, the offline loop and the
+"""
+The interface of every tracking method (DESIGN 7): what nodes, the offline loop and the
 benchmarks rely on, and nothing else."""
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from wmr_adp_control.controllers.params import ControllerParams
 from wmr_adp_control.critic import Critic
 from wmr_adp_control.trajectories import Reference
 
-__all__ = ["Measurement", "ControllerStatus", "TrackingController"]
+__all__ = ['Measurement', 'ControllerStatus', 'TrackingController']
 
 
 class Measurement(NamedTuple):
@@ -27,9 +28,9 @@ class Measurement(NamedTuple):
 class ControllerStatus:
     """What the last step saw and did (for diagnostics and logs); updated in place."""
 
-    __slots__ = ("x", "d_hat", "u_op", "tau", "saturated", "e1_clamped", "rejected",
-                 "nonfinite", "steps", "e1", "e2", "heading_error", "unsafe_events",
-                 "closed_loop_margin")
+    __slots__ = ('x', 'd_hat', 'u_op', 'tau', 'saturated', 'e1_clamped', 'rejected',
+                 'nonfinite', 'steps', 'e1', 'e2', 'heading_error', 'unsafe_events',
+                 'closed_loop_margin')
 
     def __init__(self) -> None:
         self.x = (0.0, 0.0, 0.0, 0.0)
@@ -50,7 +51,8 @@ class ControllerStatus:
 
 @runtime_checkable
 class TrackingController(Protocol):
-    """A tracking method: wheel torques from a measurement of M and the reference.
+    """
+    A tracking method: wheel torques from a measurement of M and the reference.
 
     Attributes
     ----------
@@ -74,7 +76,8 @@ class TrackingController(Protocol):
     true_disturbance: Tuple[float, float]
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:
-        """Torques ``(tau_R, tau_L)`` [N m] for the measurement and reference at ``t`` [s].
+        """
+        Torques ``(tau_R, tau_L)`` [N m] for the measurement and reference at ``t`` [s].
 
         Never non-finite, never beyond ``params.torque_limit``: a non-finite input or
         internal value gives zero torque and is counted in ``status``.
@@ -84,10 +87,12 @@ class TrackingController(Protocol):
         """Forget the estimates that a data gap invalidates (observer, integrators)."""
 
     def restart(self, weights: Optional[Sequence[float]] = None) -> None:
-        """Begin a new run (time restarts): behave as a controller just built with
+        """
+        Begin a new run (time restarts): behave as a controller just built with
         ``weights`` (default: the current ones) as the initial critic weights. Methods
         without a critic take no weights (ValueError)."""
 
     def set_params(self, params: ControllerParams) -> None:
-        """Apply new gains at run time, keeping what was learned (ValueError if
+        """
+        Apply new gains at run time, keeping what was learned (ValueError if
         ``params.method`` differs)."""

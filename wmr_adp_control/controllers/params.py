@@ -7,20 +7,21 @@ from typing import Tuple
 from wmr_adp_control.critic import CriticParams
 from wmr_adp_control.tracking import TrackingParams
 
-__all__ = ["METHODS", "CRITIC_METHODS", "OFFLINE_ONLY_METHODS", "ProbingParams",
-           "BaselineGains", "ControllerParams"]
+__all__ = ['METHODS', 'CRITIC_METHODS', 'OFFLINE_ONLY_METHODS', 'ProbingParams',
+           'BaselineGains', 'ControllerParams']
 
 # Every method make_controller builds (DESIGN 7).
-METHODS = ("dob_adp", "adp", "oracle", "dob_pd", "fl_pd", "pid", "backstepping")
+METHODS = ('dob_adp', 'adp', 'oracle', 'dob_pd', 'fl_pd', 'pid', 'backstepping')
 # The methods with a critic (learned weights, W*).
-CRITIC_METHODS = ("dob_adp", "adp", "oracle")
+CRITIC_METHODS = ('dob_adp', 'adp', 'oracle')
 # The methods that need what only a simulator knows (the true lumped disturbance).
-OFFLINE_ONLY_METHODS = ("oracle",)
+OFFLINE_ONLY_METHODS = ('oracle',)
 
 
 @dataclass(frozen=True)
 class ProbingParams:
-    """Persistent-excitation signal added to the torque during learning.
+    """
+    Persistent-excitation signal added to the torque during learning.
 
     ``tau_p(t) = amplitude * exp(-t/decay_s) * sum_k sin(2 pi f_k t + k)`` for ``t < until_s``
     on both wheels with different phases.
@@ -34,7 +35,8 @@ class ProbingParams:
 
 @dataclass(frozen=True)
 class BaselineGains:
-    """Gains of the baselines (SI units).
+    """
+    Gains of the baselines (SI units).
 
     pid_kp, pid_ki, pid_kd : (longitudinal, lateral) gains from control-point error [m] to torque [N m].
     bs_kx, bs_ky, bs_ktheta : Kanayama gains [1/s, 1/m^2, 1/m].
@@ -56,7 +58,8 @@ class BaselineGains:
 
 @dataclass(frozen=True)
 class ControllerParams:
-    """Parameters shared by the tracking controllers.
+    """
+    Parameters shared by the tracking controllers.
 
     Parameters
     ----------
@@ -78,7 +81,7 @@ class ControllerParams:
         Period of the critic's Lyapunov check (0 disables it).
     """
 
-    method: str = "dob_adp"
+    method: str = 'dob_adp'
     rate_hz: float = 100.0
     torque_limit: float = 20.0
     tracking: TrackingParams = field(default_factory=TrackingParams)
@@ -92,10 +95,10 @@ class ControllerParams:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"controller.method must be one of {', '.join(METHODS)}, "
-                             f"got {self.method!r}")
+                             f'got {self.method!r}')
         if not self.rate_hz > 0.0:
-            raise ValueError("controller.rate_hz must be > 0")
+            raise ValueError('controller.rate_hz must be > 0')
         if not self.torque_limit > 0.0:
-            raise ValueError(f"controller.torque_limit must be > 0, got {self.torque_limit!r}")
+            raise ValueError(f'controller.torque_limit must be > 0, got {self.torque_limit!r}')
         if not self.observer_gain > 0.0:
-            raise ValueError("controller.observer.gain must be > 0")
+            raise ValueError('controller.observer.gain must be > 0')

@@ -1,4 +1,5 @@
-"""The controller's messages <-> the pure algorithm types (DESIGN 8.1, 8.5).
+"""
+The controller's messages <-> the pure algorithm types (DESIGN 8.1, 8.5).
 
 The robot's messages (odometry, joint states, commands, ground truth) are converted by
 :mod:`wmr_sim.ros.messages`; this module adds the reference, the path and the controller's
@@ -24,8 +25,8 @@ from wmr_sim.interfaces import ODOM_FRAME
 from wmr_sim.ros.messages import (Rejected, check_magnitudes, labelled_array, quaternion_to_yaw,
                                   yaw_to_quaternion)
 
-__all__ = ["measurement_from", "reference_msg", "reference_from_msg", "path_msg",
-           "tracking_error_msg", "disturbance_msg", "critic_weights_msg"]
+__all__ = ['measurement_from', 'reference_msg', 'reference_from_msg', 'path_msg',
+           'tracking_error_msg', 'disturbance_msg', 'critic_weights_msg']
 
 
 def measurement_from(pose_twist: Sequence[float], wheels: Sequence[float]) -> Measurement:
@@ -38,7 +39,8 @@ def measurement_from(pose_twist: Sequence[float], wheels: Sequence[float]) -> Me
 
 def reference_msg(stamp: Time, ref: Reference, frame_id: str = ODOM_FRAME,
                   out: Optional[MultiDOFJointTrajectory] = None) -> MultiDOFJointTrajectory:
-    """One point: desired pose of M, its velocity and acceleration, time_from_start 0.
+    """
+    One point: desired pose of M, its velocity and acceleration, time_from_start 0.
 
     ``out``: a previous result to refill in place (hot path).
     """
@@ -73,7 +75,8 @@ def reference_msg(stamp: Time, ref: Reference, frame_id: str = ODOM_FRAME,
 
 def reference_from_msg(msg: MultiDOFJointTrajectory, frame_id: Optional[str] = None
                        ) -> Reference:
-    """The reference in the first point (accelerations default to zero when absent).
+    """
+    The reference in the first point (accelerations default to zero when absent).
 
     ``frame_id``: the frame the message must name (not checked if None).
 
@@ -87,14 +90,14 @@ def reference_from_msg(msg: MultiDOFJointTrajectory, frame_id: Optional[str] = N
         raise Rejected(f"reference frame_id '{msg.header.frame_id}', expected '{frame_id}'")
     if list(msg.joint_names) != [REFERENCE_JOINT]:
         raise Rejected(f"reference joint_names must be ['{REFERENCE_JOINT}'], "
-                       f"got {list(msg.joint_names)}")
+                       f'got {list(msg.joint_names)}')
     if not msg.points:
-        raise Rejected("reference has no point")
+        raise Rejected('reference has no point')
     pt = msg.points[0]
     if not pt.transforms:
-        raise Rejected("reference point has no transform")
+        raise Rejected('reference point has no transform')
     if not pt.velocities:
-        raise Rejected("reference point has no velocity")
+        raise Rejected('reference point has no velocity')
     tf, vel = pt.transforms[0], pt.velocities[0]
     if pt.accelerations:
         acc = pt.accelerations[0]
@@ -103,7 +106,7 @@ def reference_from_msg(msg: MultiDOFJointTrajectory, frame_id: Optional[str] = N
         ax = ay = alpha = 0.0
     vals = (tf.translation.x, tf.translation.y, vel.linear.x, vel.linear.y, vel.angular.z,
             ax, ay, alpha)
-    check_magnitudes(vals, "reference")
+    check_magnitudes(vals, 'reference')
     theta = quaternion_to_yaw(tf.rotation)
     return Reference(tf.translation.x, tf.translation.y, theta, vel.linear.x, vel.linear.y,
                      vel.angular.z, ax, ay, alpha)

@@ -1,4 +1,5 @@
-"""``controller``: the tracking controller as a ROS node (DESIGN 6, 8.3, 8.4).
+"""
+``controller``: the tracking controller as a ROS node (DESIGN 6, 8.3, 8.4).
 
 Subscribes ``odom``, ``joint_states`` and ``reference``; publishes the wheel effort command,
 ``~/critic_weights``, ``~/disturbance_estimate``, ``~/tracking_error`` and ``/diagnostics``.
@@ -65,10 +66,10 @@ from wmr_sim.ros.qos import (BEST_EFFORT, EVALUATION, RECORDED, RELIABLE,  # noq
                              quiet_publisher, subscription_events)
 from wmr_sim.ros.stamps import stamp_to_ns  # noqa: E402
 
-__all__ = ["ControllerNode", "main", "FIXED_AT_START"]
+__all__ = ['ControllerNode', 'main', 'FIXED_AT_START']
 
 # Parameters that cannot change while the node runs.
-FIXED_AT_START = ("method", "rate_hz", "lockstep", "weights_file")
+FIXED_AT_START = ('method', 'rate_hz', 'lockstep', 'weights_file')
 HOUSEKEEPING_S = 0.05       # wall period of the watchdog / diagnostics / checkpoint timer
 
 
@@ -77,12 +78,12 @@ class ControllerNode(Node):
 
     def __init__(self) -> None:
         super().__init__(CONTROLLER_NODE)
-        self.cfg, self._values = declare_and_build(self, CONTROLLER_SPECS, "controller",
+        self.cfg, self._values = declare_and_build(self, CONTROLLER_SPECS, 'controller',
                                                    controller_config)
         cfg = self.cfg
         if cfg.params.method in OFFLINE_ONLY_METHODS:
             raise ConfigError(f"controller.method: '{cfg.params.method}' needs the true "
-                              "disturbance, which only the offline simulator knows (simulate)")
+                              'disturbance, which only the offline simulator knows (simulate)')
         self.ctrl = make_controller(cfg.params)
         self._loaded_from: Optional[str] = None
         self._load_weights()
@@ -91,14 +92,14 @@ class ControllerNode(Node):
 
         # counters (diagnostics)
         self.steps = 0
-        self.rejected = {"odom": 0, "joint_states": 0, "reference": 0}
+        self.rejected = {'odom': 0, 'joint_states': 0, 'reference': 0}
         self.saturated = 0
         self.e1_clamped = 0
         self.stale_events = 0
         self.stale_steps = 0
         self._plant_gone = False
         self._stale = False
-        self._stale_reason = ""
+        self._stale_reason = ''
         self._steps_at_save = 0
         self._last_t = 0.0
         self._last_odom_wall: Optional[float] = None
@@ -114,7 +115,7 @@ class ControllerNode(Node):
                                             **quiet)
         self._e_pub = self.create_publisher(Float64MultiArray, TRACKING_ERROR_TOPIC, EVALUATION,
                                             **quiet)
-        self._diag = Diagnostics(self, "tracking controller", "wmr_adp_control")
+        self._diag = Diagnostics(self, 'tracking controller', 'wmr_adp_control')
         # Real time: best effort takes reliable and best-effort drivers alike. Lockstep:
         # reliable, lossless input is part of determinism (the plant is ours and reliable).
         qos = RELIABLE if cfg.lockstep else BEST_EFFORT
@@ -137,9 +138,9 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._clock_guard = guard_time_source(self)     # sim time: a negative /clock is dropped
         self.get_logger().info(
-            f"{cfg.params.method} at {cfg.params.rate_hz} Hz, "
+            f'{cfg.params.method} at {cfg.params.rate_hz} Hz, '
             f"{'lockstep' if cfg.lockstep else 'real time'}"
-            + (f", weights from {self._loaded_from}" if self._loaded_from else ""))
+            + (f', weights from {self._loaded_from}' if self._loaded_from else ''))
 
     @property
     def restarts(self) -> int:
@@ -158,16 +159,16 @@ class ControllerNode(Node):
             return
         directory = os.path.dirname(os.path.abspath(path))
         if not os.path.isdir(directory):
-            raise ConfigError(f"controller.weights_file: directory {directory} does not exist")
+            raise ConfigError(f'controller.weights_file: directory {directory} does not exist')
         if not os.path.exists(path):
             return
         try:
             weights, _ = load_weights(path)
         except WeightsFileError as exc:
-            raise ConfigError(f"controller.weights_file: {exc}") from exc
+            raise ConfigError(f'controller.weights_file: {exc}') from exc
         if self.ctrl.critic is None:
-            raise ConfigError(f"controller.weights_file: method {self.cfg.params.method} "
-                              "has no critic to load weights into")
+            raise ConfigError(f'controller.weights_file: method {self.cfg.params.method} '
+                              'has no critic to load weights into')
         self.ctrl.restart(weights)     # as if configured with these initial weights
         self._loaded_from = path
 
@@ -178,11 +179,11 @@ class ControllerNode(Node):
         if not path or critic is None:
             return False
         save_weights(path, critic.W, {
-            "method": self.cfg.params.method, "node": self.get_fully_qualified_name(),
-            "controller_steps": self.steps, "critic_updates": critic.updates,
-            "time_s": self._last_t,
-            "saved_at": datetime.datetime.now(datetime.timezone.utc).isoformat(),
-            "loaded_from": self._loaded_from})
+            'method': self.cfg.params.method, 'node': self.get_fully_qualified_name(),
+            'controller_steps': self.steps, 'critic_updates': critic.updates,
+            'time_s': self._last_t,
+            'saved_at': datetime.datetime.now(datetime.timezone.utc).isoformat(),
+            'loaded_from': self._loaded_from})
         self._steps_at_save = self.steps
         return True
 
@@ -190,9 +191,9 @@ class ControllerNode(Node):
         now = time.monotonic()
         if (self.steps == 0 and now - self._created > 5.0 and not self.cfg.lockstep
                 and self.get_clock().now().nanoseconds == 0):
-            self.get_logger().warn("real-time mode, but the node clock stands at 0 (sim time "
-                                   "without a running /clock): run with use_sim_time:=false, or "
-                                   "with lockstep:=true next to a lockstep plant",
+            self.get_logger().warn('real-time mode, but the node clock stands at 0 (sim time '
+                                   'without a running /clock): run with use_sim_time:=false, or '
+                                   'with lockstep:=true next to a lockstep plant',
                                    throttle_duration_sec=10.0)
         if self.cfg.lockstep:
             self._lockstep_watchdog()
@@ -208,14 +209,14 @@ class ControllerNode(Node):
         try:
             self.save_weights()
         except (OSError, WeightsFileError) as exc:
-            self.get_logger().error(f"cannot save weights to {self.cfg.weights_file}: {exc}",
+            self.get_logger().error(f'cannot save weights to {self.cfg.weights_file}: {exc}',
                                     throttle_duration_sec=10.0)
 
     def close(self) -> None:
         """Shutdown hook (run_node): final weights checkpoint."""
         if self.cfg.weights_file and (self.steps > 0 or self._loaded_from):
             if self.save_weights():
-                self.get_logger().info(f"saved critic weights to {self.cfg.weights_file}")
+                self.get_logger().info(f'saved critic weights to {self.cfg.weights_file}')
 
     # -- runtime parameters ---------------------------------------------------------------------
     def _on_set_parameters(self, parameters) -> SetParametersResult:
@@ -226,7 +227,7 @@ class ControllerNode(Node):
             if new[name] != self._values[name]:
                 return SetParametersResult(
                     successful=False,
-                    reason=f"controller.{name} cannot change at run time (restart the node)")
+                    reason=f'controller.{name} cannot change at run time (restart the node)')
         try:
             cfg = controller_config(new)
             self.ctrl.set_params(cfg.params)
@@ -238,25 +239,25 @@ class ControllerNode(Node):
         self.realtime.set_timeout(cfg.state_timeout_s)
         if cfg.weights_save_period_s != old.weights_save_period_s:
             self._next_save = time.monotonic() + cfg.weights_save_period_s
-        self.get_logger().info("parameters updated: " + ", ".join(
-            f"{p.name}={p.value}" for p in parameters))
+        self.get_logger().info('parameters updated: ' + ', '.join(
+            f'{p.name}={p.value}' for p in parameters))
         return SetParametersResult(successful=True)
 
     # -- input ----------------------------------------------------------------------------------
     def _reject(self, topic: str, reason) -> None:
         self.rejected[topic] += 1
-        self.get_logger().warn(f"rejected {topic} message ({self.rejected[topic]} so far): "
-                               f"{reason}", throttle_duration_sec=1.0)
+        self.get_logger().warn(f'rejected {topic} message ({self.rejected[topic]} so far): '
+                               f'{reason}', throttle_duration_sec=1.0)
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._on_input("odom", msg, rm.pose_twist_from_odometry, self.cfg.odom_frame,
+        self._on_input('odom', msg, rm.pose_twist_from_odometry, self.cfg.odom_frame,
                        self.cfg.base_frame)
 
     def _on_joint_states(self, msg: JointState) -> None:
-        self._on_input("joint_states", msg, rm.wheels_from_joint_state, WHEEL_JOINTS)
+        self._on_input('joint_states', msg, rm.wheels_from_joint_state, WHEEL_JOINTS)
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
-        self._on_input("reference", msg, ad.reference_from_msg, self.cfg.odom_frame)
+        self._on_input('reference', msg, ad.reference_from_msg, self.cfg.odom_frame)
 
     def _on_input(self, topic: str, msg, convert, *args) -> None:
         """Parse (or reject and count) one input, then hand it to the input matching."""
@@ -271,7 +272,7 @@ class ControllerNode(Node):
             if reason is not None:
                 self._reject(topic, reason)
             return
-        if topic == "odom":
+        if topic == 'odom':
             self._last_odom_wall = time.monotonic()
             self._plant_gone = False
         for event in self.lockstep.add(topic, ns, value):
@@ -283,15 +284,16 @@ class ControllerNode(Node):
         elif isinstance(event, Zero):
             self._zero(event.reason, event.stamp_ns)
         elif isinstance(event, Restart):
-            self.get_logger().info(f"state time went back to {event.stamp_ns * 1e-9:.3f} s: "
-                                   f"restarting ({self.restarts} restarts)",
+            self.get_logger().info(f'state time went back to {event.stamp_ns * 1e-9:.3f} s: '
+                                   f'restarting ({self.restarts} restarts)',
                                    throttle_duration_sec=1.0)
             self.ctrl.restart()
         elif isinstance(event, Hold):
             self._cmd_pub.publish(self._cmd_msg)
 
     def _lockstep_watchdog(self) -> None:
-        """Plant gone: no odom publisher and no odom for state_timeout_s of wall time. One
+        """
+        Plant gone: no odom publisher and no odom for state_timeout_s of wall time. One
         zero command per loss: a lockstep plant takes the first command after each state as
         that step's, so repeating it could answer a restarted plant's first step."""
         if (self._last_odom_wall is None or self._plant_gone
@@ -299,19 +301,21 @@ class ControllerNode(Node):
             return
         if time.monotonic() - self._last_odom_wall > self.cfg.state_timeout_s:
             self._plant_gone = True
-            self._zero("no odom publisher (plant gone)")
+            self._zero('no odom publisher (plant gone)')
 
     def _on_control_timer(self) -> None:
         self._apply(self.realtime.tick(self.get_clock().now().nanoseconds))
 
     # -- output ---------------------------------------------------------------------------------
     def _answers(self, stamp_ns: int) -> Optional[int]:
-        """The stamp a lockstep command carries (the plant refuses late ones); none in real
+        """
+        The stamp a lockstep command carries (the plant refuses late ones); none in real
         time, where commands are not tied to a state."""
         return stamp_ns if self.cfg.lockstep else None
 
     def _zero(self, reason: str, stamp_ns: int = -1) -> None:
-        """Publish zero torque; in lockstep ``stamp_ns`` is the step answered. The default,
+        """
+        Publish zero torque; in lockstep ``stamp_ns`` is the step answered. The default,
         -1, answers no step: the plant-gone command must not be taken by a restarted plant
         for its step 0."""
         if not self._stale:
@@ -321,13 +325,13 @@ class ControllerNode(Node):
         self.stale_steps += 1
         self._cmd_msg = rm.command_msg((0.0, 0.0), self._cmd_msg, self._answers(stamp_ns))
         self._cmd_pub.publish(self._cmd_msg)
-        self.get_logger().warn(f"zero torque: {reason}", throttle_duration_sec=1.0)
+        self.get_logger().warn(f'zero torque: {reason}', throttle_duration_sec=1.0)
 
     def _step(self, step: Step) -> None:
         if self._stale:
             self._stale = False
             self.ctrl.reset()     # observer restarts from the new data: no spike
-            self.get_logger().info("state and reference back: control resumed")
+            self.get_logger().info('state and reference back: control resumed')
         meas = ad.measurement_from(step.odom, step.wheels)
         ref = step.ref
         tau = self.ctrl.step(step.t, meas, ref)
@@ -352,36 +356,36 @@ class ControllerNode(Node):
         st = self.ctrl.status
         critic = self.ctrl.critic
         wnorm = math.sqrt(sum(w * w for w in critic.W)) if critic else 0.0
-        level, message = OK, "tracking"
+        level, message = OK, 'tracking'
         if st.nonfinite:
-            level, message = ERROR, "non-finite values in the controller"
+            level, message = ERROR, 'non-finite values in the controller'
         elif self._stale:
-            level, message = WARN, f"zero torque: {self._stale_reason}"
+            level, message = WARN, f'zero torque: {self._stale_reason}'
         elif self.steps == 0:
-            level, message = WARN, "waiting for state and reference"
+            level, message = WARN, 'waiting for state and reference'
         self._diag.publish(level, message, {
-            "mode": "lockstep" if self.cfg.lockstep else "real time",
-            "method": self.cfg.params.method, "steps": self.steps,
-            "rejected_odom": self.rejected["odom"],
-            "rejected_joint_states": self.rejected["joint_states"],
-            "rejected_reference": self.rejected["reference"],
-            "rejected_nonfinite_input": st.rejected, "nonfinite_internal": st.nonfinite,
-            "saturated_steps": self.saturated, "e1_clamped_steps": self.e1_clamped,
-            "stale_events": self.stale_events, "zero_torque_steps": self.stale_steps,
-            "rejected_clock": self._clock_guard.rejected, "restarts": self.restarts,
-            "held_ticks": self.held_ticks,
-            "critic_unsafe_events": st.unsafe_events,
-            "weight_norm": f"{wnorm:.6g}",
-            "hjb_residual": f"{critic.last_residual:.6g}" if critic else "n/a",
-            "tau": f"{st.tau[0]:.4g}, {st.tau[1]:.4g}",
-            "d_hat": f"{st.d_hat[0]:.4g}, {st.d_hat[1]:.4g}",
+            'mode': 'lockstep' if self.cfg.lockstep else 'real time',
+            'method': self.cfg.params.method, 'steps': self.steps,
+            'rejected_odom': self.rejected['odom'],
+            'rejected_joint_states': self.rejected['joint_states'],
+            'rejected_reference': self.rejected['reference'],
+            'rejected_nonfinite_input': st.rejected, 'nonfinite_internal': st.nonfinite,
+            'saturated_steps': self.saturated, 'e1_clamped_steps': self.e1_clamped,
+            'stale_events': self.stale_events, 'zero_torque_steps': self.stale_steps,
+            'rejected_clock': self._clock_guard.rejected, 'restarts': self.restarts,
+            'held_ticks': self.held_ticks,
+            'critic_unsafe_events': st.unsafe_events,
+            'weight_norm': f'{wnorm:.6g}',
+            'hjb_residual': f'{critic.last_residual:.6g}' if critic else 'n/a',
+            'tau': f'{st.tau[0]:.4g}, {st.tau[1]:.4g}',
+            'd_hat': f'{st.d_hat[0]:.4g}, {st.d_hat[1]:.4g}',
         }, self.get_clock().now().to_msg())
 
 
 def main(args=None) -> int:
     """Entry point of ``controller``."""
-    return run_node(ControllerNode, "controller", args)
+    return run_node(ControllerNode, 'controller', args)
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     raise SystemExit(main())

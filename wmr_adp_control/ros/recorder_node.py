@@ -1,4 +1,5 @@
-"""``recorder``: a rosbag2 writer node (sqlite3 or mcap, metadata version 9) in pure Python.
+"""
+``recorder``: a rosbag2 writer node (sqlite3 or mcap, metadata version 9) in pure Python.
 
 It stands in for ``ros2 bag record`` on installs without rosbag2 (the PyPI route).
 
@@ -52,36 +53,36 @@ from wmr_sim.interfaces import CLOCK_TOPIC
 from wmr_sim.paramspec import ConfigError, ParamSpec
 from wmr_sim.ros.params import declare_specs
 
-__all__ = ["Recorder", "main", "subscription_qos"]
+__all__ = ['Recorder', 'main', 'subscription_qos']
 
-CLOCK_TYPE = TOPICS[CLOCK_TOPIC.lstrip("/")]
+CLOCK_TYPE = TOPICS[CLOCK_TOPIC.lstrip('/')]
 
 RECORDER_SPECS = (
-    ParamSpec("topics", list(DEFAULT_RECORD_TOPICS),
+    ParamSpec('topics', list(DEFAULT_RECORD_TOPICS),
               "topics to record (relative names resolve in the recorder's namespace)"),
-    ParamSpec("output", "", "bag directory to create (must not exist); '' = "
-              "rosbag2_<date>-<time> in the working directory"),
-    ParamSpec("storage", "sqlite3", "storage plugin", choices=STORAGES),
-    ParamSpec("flush_period_s", 1.0,
-              "wall-clock period of the flush to disk [s]: what a SIGKILL can lose", 0.01, 3600.0),
-    ParamSpec("discovery_period_s", 0.2,
-              "wall-clock period of the graph poll for late topics and publishers [s]",
+    ParamSpec('output', '', "bag directory to create (must not exist); '' = "
+              'rosbag2_<date>-<time> in the working directory'),
+    ParamSpec('storage', 'sqlite3', 'storage plugin', choices=STORAGES),
+    ParamSpec('flush_period_s', 1.0,
+              'wall-clock period of the flush to disk [s]: what a SIGKILL can lose', 0.01, 3600.0),
+    ParamSpec('discovery_period_s', 0.2,
+              'wall-clock period of the graph poll for late topics and publishers [s]',
               0.01, 60.0),
-    ParamSpec("queue_depth", 2000,
-              "subscription history depth per topic (messages buffered while the writer is busy)",
+    ParamSpec('queue_depth', 2000,
+              'subscription history depth per topic (messages buffered while the writer is busy)',
               1, 1000000),
 )
 
 
 def _clock_ns(data: bytes) -> int:
     """Time of a serialized rosgraph_msgs/Clock (CDR: 4-byte encapsulation, int32, uint32)."""
-    sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
+    sec, nsec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
     return sec * 1_000_000_000 + nsec
 
 
 def _message_class(msgtype: str):
-    pkg, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    pkg, kind, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
 
 
 def subscription_qos(infos, depth: int) -> QoSProfile:
@@ -105,8 +106,8 @@ def _offered(info):
 class _Topic:
     """One topic: subscription, registration in the bag, drop accounting."""
 
-    __slots__ = ("name", "msgtype", "record", "sub", "qos", "publishers", "matched", "last_seq",
-                 "gaps", "is_clock")
+    __slots__ = ('name', 'msgtype', 'record', 'sub', 'qos', 'publishers', 'matched', 'last_seq',
+                 'gaps', 'is_clock')
 
     def __init__(self, name: str, msgtype: Optional[str], record: bool, is_clock: bool) -> None:
         self.name = name
@@ -126,21 +127,21 @@ class Recorder(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(RECORDER_NODE, start_parameter_services=False, **kwargs)
-        p = declare_specs(self, RECORDER_SPECS, "recorder", read_only=lambda s: True)
-        self.storage_id: str = p["storage"]
-        self.output: str = p["output"] or datetime.datetime.now().strftime(
-            "rosbag2_%Y_%m_%d-%H_%M_%S")
-        self.depth: int = p["queue_depth"]
-        self.flush_period = p["flush_period_s"]
-        self.discovery_period = p["discovery_period_s"]
-        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        p = declare_specs(self, RECORDER_SPECS, 'recorder', read_only=lambda s: True)
+        self.storage_id: str = p['storage']
+        self.output: str = p['output'] or datetime.datetime.now().strftime(
+            'rosbag2_%Y_%m_%d-%H_%M_%S')
+        self.depth: int = p['queue_depth']
+        self.flush_period = p['flush_period_s']
+        self.discovery_period = p['discovery_period_s']
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._clock_topic = self.resolve_topic_name(CLOCK_TOPIC)
         try:
             self.writer = BagWriter(self.output, self.storage_id)
         except Exception as exc:  # noqa: BLE001 - report any failure to open as a parameter error
-            raise ConfigError(f"recorder.output: cannot create bag {self.output!r}: {exc}") from exc
+            raise ConfigError(f'recorder.output: cannot create bag {self.output!r}: {exc}') from exc
         self.topics: Dict[str, _Topic] = {}
-        for t in p["topics"]:
+        for t in p['topics']:
             name = self.resolve_topic_name(t)
             if name not in self.topics:
                 self.topics[name] = _Topic(name, self._known_type(name), True,
@@ -159,9 +160,9 @@ class Recorder(Node):
         self._next_discovery = now
         self._discover()
         self.get_logger().info(
-            f"recording {sum(t.record for t in self.topics.values())} topics to {self.output} "
-            f"({self.storage_id}), flush every {self.flush_period} s"
-            + (", stamps in simulated time (/clock)" if self._sim_time else ""))
+            f'recording {sum(t.record for t in self.topics.values())} topics to {self.output} '
+            f'({self.storage_id}), flush every {self.flush_period} s'
+            + (', stamps in simulated time (/clock)' if self._sim_time else ''))
 
     # -- parameters ------------------------------------------------------------------------
 
@@ -169,9 +170,9 @@ class Recorder(Node):
 
     @staticmethod
     def _known_type(name: str) -> Optional[str]:
-        rel = name.strip("/")
+        rel = name.strip('/')
         for topic, msgtype in TOPICS.items():
-            if rel == topic or rel.endswith("/" + topic):
+            if rel == topic or rel.endswith('/' + topic):
                 return msgtype
         return None
 
@@ -183,15 +184,15 @@ class Recorder(Node):
                 # Logged once per topic: the demo starts the last node once the others' topics
                 # are all matched, so that nothing they publish is missed.
                 ts.matched = True
-                self.get_logger().info(f"matched a publisher on {ts.name}")
+                self.get_logger().info(f'matched a publisher on {ts.name}')
             if ts.msgtype is None:
                 graph = dict(self.get_topic_names_and_types()) if graph is None else graph
                 types = graph.get(ts.name)
                 if not types:
                     continue
                 if len(types) > 1:
-                    self.get_logger().warn(f"{ts.name} has several types {types}; "
-                                           f"recording {types[0]}")
+                    self.get_logger().warn(f'{ts.name} has several types {types}; '
+                                           f'recording {types[0]}')
                 ts.msgtype = types[0]
             infos = [i for i in self.get_publishers_info_by_topic(ts.name)
                      if i.topic_type == ts.msgtype]
@@ -213,7 +214,7 @@ class Recorder(Node):
                 self._subscribe(ts, qos)
 
     def _drop(self, ts: _Topic, why: str) -> None:
-        self.get_logger().error(f"not recording {ts.name} ({ts.msgtype}): {why}")
+        self.get_logger().error(f'not recording {ts.name} ({ts.msgtype}): {why}')
         if ts.sub is not None:
             self.destroy_subscription(ts.sub)
         del self.topics[ts.name]
@@ -222,7 +223,8 @@ class Recorder(Node):
         self._wait_set = None
 
     def _register(self, ts: _Topic, infos=None) -> bool:
-        """Add the topic to the bag with the publishers' offered QoS (at the latest on its first
+        """
+        Add the topic to the bag with the publishers' offered QoS (at the latest on its first
         message)."""
         if infos is None:
             infos = [i for i in self.get_publishers_info_by_topic(ts.name)
@@ -233,14 +235,14 @@ class Recorder(Node):
         except Exception as exc:  # noqa: BLE001 - a topic we cannot record is skipped
             self._drop(ts, str(exc))
             return False
-        self.get_logger().info(f"recording {ts.name} [{ts.msgtype}]")
+        self.get_logger().info(f'recording {ts.name} [{ts.msgtype}]')
         return True
 
     def _subscribe(self, ts: _Topic, qos: QoSProfile) -> None:
         try:
             cls = _message_class(ts.msgtype)
         except Exception as exc:  # noqa: BLE001 - message package not installed
-            self._drop(ts, f"cannot import the message type ({exc})")
+            self._drop(ts, f'cannot import the message type ({exc})')
             return
         old = ts.sub
         if old is not None:
@@ -253,12 +255,13 @@ class Recorder(Node):
             self.destroy_subscription(old)
             self.get_logger().info(
                 f"{ts.name}: subscription adapted to the publishers' QoS "
-                f"({qos.reliability.name.lower()}, {qos.durability.name.lower()})")
+                f'({qos.reliability.name.lower()}, {qos.durability.name.lower()})')
 
     # -- the wait loop -----------------------------------------------------------------------
 
     def spin_once(self, timeout_s: float = 0.1) -> int:
-        """Wait up to ``timeout_s`` for messages, record all that are queued, run the flush and
+        """
+        Wait up to ``timeout_s`` for messages, record all that are queued, run the flush and
         discovery timers. Returns the number of messages recorded."""
         now = time.monotonic()
         timeout = max(0.0, min(timeout_s, self._next_flush - now, self._next_discovery - now,
@@ -272,7 +275,7 @@ class Recorder(Node):
         for ts in self._wait_subs:
             ws.add_subscription(ts.sub.handle)
         ws.wait(int(timeout * 1e9))
-        ready = ws.get_ready_entities("subscription")
+        ready = ws.get_ready_entities('subscription')
         n = 0
         if ready:
             n += self._pump_clock()            # /clock first: the stamps of the others need it
@@ -288,7 +291,7 @@ class Recorder(Node):
             self._next_flush = now + self.flush_period
             self.writer.flush()
             # Debug level: tests read it to know what a SIGKILL cannot lose.
-            self.get_logger().debug(f"flushed: {self.writer.message_count} messages on disk")
+            self.get_logger().debug(f'flushed: {self.writer.message_count} messages on disk')
         if now >= self._next_discovery:
             self._next_discovery = now + self.discovery_period
             self._discover()
@@ -309,14 +312,14 @@ class Recorder(Node):
             if self._sim_time:
                 hold = self._clock_map.hold
                 while got is not None:
-                    hold(ts, got[1].get("received_timestamp", 0), got)
+                    hold(ts, got[1].get('received_timestamp', 0), got)
                     n += 1
                     got = take(mt, True)
             else:
                 write, name, now = self.writer.write, ts.name, self.get_clock().now
                 while got is not None:
                     data, info = got
-                    write(name, info.get("received_timestamp", 0) or now().nanoseconds, data)
+                    write(name, info.get('received_timestamp', 0) or now().nanoseconds, data)
                     self._sequence(ts, info)
                     n += 1
                     got = take(mt, True)
@@ -347,7 +350,7 @@ class Recorder(Node):
             while got is not None:
                 data, info = got
                 sim = _clock_ns(data)
-                recv = info.get("received_timestamp", 0)
+                recv = info.get('received_timestamp', 0)
                 self._clock_map.add_clock(recv, sim)
                 if ts.record and (self.writer.has_topic(ts.name) or self._register(ts)):
                     self.writer.write(ts.name, sim if self._sim_time else
@@ -365,7 +368,7 @@ class Recorder(Node):
         # (only meaningful with a single publisher on the topic).
         if ts.publishers != 1:
             return
-        seq = info.get("publication_sequence_number", 0)
+        seq = info.get('publication_sequence_number', 0)
         if seq and ts.last_seq and seq > ts.last_seq + 1:
             ts.gaps += seq - ts.last_seq - 1
         if seq:
@@ -397,10 +400,10 @@ class Recorder(Node):
         missing = sorted(t for t, s in self.topics.items()
                          if s.record and not self.writer.has_topic(t))
         self.get_logger().info(
-            f"closed {self.output}: {self.writer.message_count} messages "
+            f'closed {self.output}: {self.writer.message_count} messages '
             f"({', '.join(f'{k} {v}' for k, v in counts.items()) or 'none'}); "
-            f"dropped by the middleware: {self.gaps} (publisher sequence gaps)"
-            + (f"; never published: {', '.join(missing)}" if missing else ""))
+            f'dropped by the middleware: {self.gaps} (publisher sequence gaps)'
+            + (f"; never published: {', '.join(missing)}" if missing else ''))
 
 
 def _no_callback(_msg) -> None:  # pragma: no cover - never called
@@ -428,7 +431,7 @@ def main(args: Optional[List[str]] = None) -> int:
         try:
             node = Recorder()
         except ConfigError as exc:
-            print(f"recorder: invalid parameter {exc}", file=sys.stderr)
+            print(f'recorder: invalid parameter {exc}', file=sys.stderr)
             return 2
         while not _stop_requests:
             node.spin_once(0.1)
@@ -437,7 +440,7 @@ def main(args: Optional[List[str]] = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # noqa: BLE001 - the bag must still be closed
-        print(f"recorder: {type(exc).__name__}: {exc}", file=sys.stderr)
+        print(f'recorder: {type(exc).__name__}: {exc}', file=sys.stderr)
         rc = 1
     finally:
         if node is not None:
@@ -449,5 +452,5 @@ def main(args: Optional[List[str]] = None) -> int:
     return rc
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -1,4 +1,5 @@
-"""``trajectory``: publishes the desired motion of M (DESIGN 3, 8).
+"""
+``trajectory``: publishes the desired motion of M (DESIGN 3, 8).
 
 ``reference`` (trajectory_msgs/MultiDOFJointTrajectory, one point stamped with
 its time) from ``trajectories.reference(t, params)``, and ``reference_path``
@@ -51,7 +52,7 @@ from wmr_sim.ros.qos import (LATCHED, RECORDED, RELIABLE, quiet_publisher,  # no
 from wmr_sim.ros.stamps import clock_problem, ns_to_stamp, stamp_to_ns  # noqa: E402
 from wmr_sim.timebase import MAX_STAMP_NS, seconds_to_ns  # noqa: E402
 
-__all__ = ["TrajectoryNode", "main"]
+__all__ = ['TrajectoryNode', 'main']
 
 
 class TrajectoryNode(Node):
@@ -59,7 +60,7 @@ class TrajectoryNode(Node):
 
     def __init__(self) -> None:
         super().__init__(TRAJECTORY_NODE)
-        self.cfg, _ = declare_and_build(self, TRAJECTORY_SPECS, "trajectory", trajectory_config,
+        self.cfg, _ = declare_and_build(self, TRAJECTORY_SPECS, 'trajectory', trajectory_config,
                                         read_only=lambda s: True)
         cfg = self.cfg
         self._params = cfg.params
@@ -72,13 +73,13 @@ class TrajectoryNode(Node):
         self.rejected_clock = 0
         self.off_grid = 0
         self._msg = None     # refilled in place
-        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
         # Following /clock (lockstep): a deep history for recorders, as the plant's topics.
         self._pub = self.create_publisher(MultiDOFJointTrajectory, REFERENCE_TOPIC,
                                           RECORDED if self._sim_time else RELIABLE,
                                           **quiet_publisher())
         self._path_pub = self.create_publisher(Path, REFERENCE_PATH_TOPIC, LATCHED)
-        self._diag = Diagnostics(self, "reference", "wmr_adp_control")
+        self._diag = Diagnostics(self, 'reference', 'wmr_adp_control')
         if self._sim_time:
             # Reliable and ordered: in lockstep a lost clock tick would cost the step.
             self._clock_sub = self.create_subscription(ClockMsg, CLOCK_TOPIC, self._on_clock,
@@ -90,7 +91,7 @@ class TrajectoryNode(Node):
         # _on_clock counts and reports the invalid ones.
         self._clock_guard = guard_time_source(self, quiet=True)
         self.get_logger().info(
-            f"{cfg.params.kind} at {cfg.params.speed} m/s, {cfg.rate_hz} Hz, "
+            f'{cfg.params.kind} at {cfg.params.speed} m/s, {cfg.rate_hz} Hz, '
             f"{'following /clock' if self._sim_time else 'wall clock'}")
 
     def _publish_path(self) -> None:
@@ -110,10 +111,10 @@ class TrajectoryNode(Node):
             return
         self._diag.publish(
             OK if self.published else WARN,
-            "publishing" if self.published else "waiting for /clock",
-            {"mode": "following /clock" if self._sim_time else "wall clock",
-             "published": self.published, "restarts": self.restarts,
-             "rejected_clock": self.rejected_clock, "off_grid_clock": self.off_grid},
+            'publishing' if self.published else 'waiting for /clock',
+            {'mode': 'following /clock' if self._sim_time else 'wall clock',
+             'published': self.published, 'restarts': self.restarts,
+             'rejected_clock': self.rejected_clock, 'off_grid_clock': self.off_grid},
             self.get_clock().now().to_msg())
 
     def _on_clock(self, msg: ClockMsg) -> None:
@@ -121,18 +122,18 @@ class TrajectoryNode(Node):
         ns = stamp_to_ns(msg.clock)
         reason = clock_problem(msg.clock)
         if reason is None and ns + self._period_ns > MAX_STAMP_NS:
-            reason = (f"instant {ns * 1e-9:.3f} s: the next reference instant cannot be "
-                      "stamped (int32 seconds)")
+            reason = (f'instant {ns * 1e-9:.3f} s: the next reference instant cannot be '
+                      'stamped (int32 seconds)')
         if reason is not None:
             self.rejected_clock += 1
-            self.get_logger().warn(f"ignored a /clock message ({self.rejected_clock} so far): "
-                                   f"{reason}", throttle_duration_sec=1.0)
+            self.get_logger().warn(f'ignored a /clock message ({self.rejected_clock} so far): '
+                                   f'{reason}', throttle_duration_sec=1.0)
             return
         ahead = self._ahead_ns
         if ahead is not None and ns < ahead - 2 * self._period_ns:
             self.restarts += 1
-            self.get_logger().info(f"/clock went back to {ns * 1e-9:.3f} s: restarting "
-                                   f"({self.restarts} restarts)", throttle_duration_sec=1.0)
+            self.get_logger().info(f'/clock went back to {ns * 1e-9:.3f} s: restarting '
+                                   f'({self.restarts} restarts)', throttle_duration_sec=1.0)
             ahead = None
         if ahead is None or ns == self._current_ns:
             # First instant, or the same instant re-sent: (re-)send it and the next one.
@@ -154,7 +155,7 @@ class TrajectoryNode(Node):
     def _off_grid(self, ns: int) -> None:
         self.off_grid += 1
         self.get_logger().warn(
-            f"/clock instant {ns * 1e-9:.6f} s is off the {self.cfg.rate_hz} Hz reference grid "
+            f'/clock instant {ns * 1e-9:.6f} s is off the {self.cfg.rate_hz} Hz reference grid '
             "(in lockstep set rate_hz = 1 / the plant's control_period_s)",
             throttle_duration_sec=10.0)
 
@@ -171,8 +172,8 @@ class TrajectoryNode(Node):
 
 def main(args=None) -> int:
     """Entry point of ``trajectory``."""
-    return run_node(TrajectoryNode, "trajectory", args)
+    return run_node(TrajectoryNode, 'trajectory', args)
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     raise SystemExit(main())

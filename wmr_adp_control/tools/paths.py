@@ -8,42 +8,44 @@ from typing import List
 
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
-__all__ = ["PACKAGE", "config_dir", "default_config", "scenario_dir", "scenario_files"]
+__all__ = ['PACKAGE', 'config_dir', 'default_config', 'scenario_dir', 'scenario_files']
 
-PACKAGE = "wmr_adp_control"
+PACKAGE = 'wmr_adp_control'
 
 _SOURCE_CONFIG = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)),
-                                               "..", "..", "config"))
+                                               '..', '..', 'config'))
 
 
 def config_dir() -> str:
-    """``config/`` of the source tree when running from it, else the install's
+    """
+    ``config/`` of the source tree when running from it, else the install's
     ``share/wmr_adp_control/config`` (the source layout if neither is found)."""
     if os.path.isdir(_SOURCE_CONFIG):
         return _SOURCE_CONFIG
     try:
-        return os.path.join(get_package_share_directory(PACKAGE), "config")
+        return os.path.join(get_package_share_directory(PACKAGE), 'config')
     except (PackageNotFoundError, ValueError, OSError):
         return _SOURCE_CONFIG
 
 
 def default_config() -> str:
     """The default scenario, ``config/wmr.yaml``."""
-    return os.path.join(config_dir(), "wmr.yaml")
+    return os.path.join(config_dir(), 'wmr.yaml')
 
 
 def scenario_dir() -> str:
     """``config/scenarios``."""
-    return os.path.join(config_dir(), "scenarios")
+    return os.path.join(config_dir(), 'scenarios')
 
 
 def scenario_files(pattern: str) -> List[str]:
-    """Scenario files matching ``pattern``: a path glob, or a glob on the names in
+    """
+    Scenario files matching ``pattern``: a path glob, or a glob on the names in
     ``scenarios/`` (with or without ``.yaml``)."""
-    if os.sep in pattern or pattern.startswith("."):
+    if os.sep in pattern or pattern.startswith('.'):
         files = glob.glob(pattern)
     else:
-        files = [f for f in glob.glob(os.path.join(scenario_dir(), "*.yaml"))
+        files = [f for f in glob.glob(os.path.join(scenario_dir(), '*.yaml'))
                  if fnmatch.fnmatch(os.path.basename(f), pattern)
                  or fnmatch.fnmatch(os.path.splitext(os.path.basename(f))[0], pattern)]
     return sorted(files)

@@ -1,4 +1,5 @@
-"""Child processes of the tools and the tests: start, watch, stop in order (DESIGN 9).
+"""
+Child processes of the tools and the tests: start, watch, stop in order (DESIGN 9).
 
 Each child runs in its own session (a terminal Ctrl-C reaches the parent only, which stops the
 children in order) and gets SIGTERM when the parent dies (util-linux ``setpriv --pdeathsig``
@@ -16,7 +17,7 @@ import subprocess
 import time
 from typing import Callable, Dict, List, Optional, Sequence, Union
 
-__all__ = ["Process", "stop_all", "STOP_SIGNALS"]
+__all__ = ['Process', 'stop_all', 'STOP_SIGNALS']
 
 PathLike = Union[str, os.PathLike]
 
@@ -25,14 +26,15 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
 
 
 def _with_parent_death_signal(cmd: List[str]) -> List[str]:
-    setpriv = shutil.which("setpriv")
+    setpriv = shutil.which('setpriv')
     if setpriv:
-        return [setpriv, "--pdeathsig", "TERM", "--"] + cmd
+        return [setpriv, '--pdeathsig', 'TERM', '--'] + cmd
     return cmd
 
 
 class Process:
-    """One child process.
+    """
+    One child process.
 
     Parameters
     ----------
@@ -59,8 +61,8 @@ class Process:
         self.log = pathlib.Path(log) if log is not None else None
         self.err_log = pathlib.Path(err_log) if err_log is not None else None
         self.escalated: Optional[str] = None     # the signal stop_all needed beyond SIGINT
-        out = open(self.log, "wb") if self.log is not None else None
-        err = open(self.err_log, "wb") if self.err_log is not None else None
+        out = open(self.log, 'wb') if self.log is not None else None
+        err = open(self.err_log, 'wb') if self.err_log is not None else None
         try:
             self.popen = subprocess.Popen(
                 _with_parent_death_signal(self.cmd), stdin=subprocess.DEVNULL,
@@ -103,7 +105,8 @@ class Process:
             return None
 
     def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> Optional[int]:
-        """Send ``sig`` and wait; SIGKILL after ``timeout``. Returns the exit code of the
+        """
+        Send ``sig`` and wait; SIGKILL after ``timeout``. Returns the exit code of the
         first signal's exit, None if it took the SIGKILL."""
         self.send(sig)
         rc = self.wait(timeout)
@@ -115,7 +118,7 @@ class Process:
     def communicate(self, timeout: float) -> str:
         """Piped stdout until the child exits (bounded)."""
         out, _ = self.popen.communicate(timeout=timeout)
-        return out or ""
+        return out or ''
 
     def output(self) -> str:
         """The log's text so far (stdout, and stderr if it shares the file)."""
@@ -127,21 +130,22 @@ class Process:
 
     def tail(self, n: int = 15) -> str:
         """The last ``n`` lines of the output, indented."""
-        return "\n".join("    " + x for x in self.output().splitlines()[-n:])
+        return '\n'.join('    ' + x for x in self.output().splitlines()[-n:])
 
 
 def _read(path: Optional[pathlib.Path]) -> str:
     if path is None:
-        return ""
+        return ''
     try:
-        return path.read_text(encoding="utf-8", errors="replace")
+        return path.read_text(encoding='utf-8', errors='replace')
     except OSError:
-        return ""
+        return ''
 
 
 def stop_all(processes: Sequence[Process], waits: Sequence[float] = (10.0, 5.0, 5.0),
              hurry: Callable[[], bool] = lambda: False) -> None:
-    """SIGINT, wait; SIGTERM, wait; SIGKILL, wait: all of ``processes`` in parallel.
+    """
+    SIGINT, wait; SIGTERM, wait; SIGKILL, wait: all of ``processes`` in parallel.
 
     ``waits`` bound each wait [s]; while ``hurry()`` is true the SIGINT and SIGTERM waits are
     cut to 1 s. A process that needed more than SIGINT has the signal's name in ``escalated``.

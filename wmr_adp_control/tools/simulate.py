@@ -1,4 +1,5 @@
-"""``simulate``: the offline closed loop (DESIGN 9).
+"""
+``simulate``: the offline closed loop (DESIGN 9).
 
     simulate --config FILE [--set section.key=value ...] [--duration S] --out DIR
 
@@ -26,93 +27,93 @@ from wmr_adp_control.tools.paths import default_config
 from wmr_adp_control.tracking import model_terms
 from wmr_sim.paramspec import ConfigError
 
-__all__ = ["main", "log_metrics"]
+__all__ = ['main', 'log_metrics']
 
 
 def log_metrics(sc: Scenario, out: Dict[str, np.ndarray]) -> Dict[str, Any]:
     """DESIGN 9 metrics of a run log, plus the distance of the weights to the local W*."""
-    log = out["log"]
+    log = out['log']
     col = {name: log[:, i] for i, name in enumerate(LOG_FIELDS)}
-    t = col["t"]
+    t = col['t']
     window = sc.simulation.eval_window_s
     metrics = compute_metrics(
-        t, np.hypot(col["x1_1"], col["x1_2"]), col["position_error"], col["heading_error"],
-        np.column_stack([col["tau_R"], col["tau_L"]]), out["weights"], window,
+        t, np.hypot(col['x1_1'], col['x1_2']), col['position_error'], col['heading_error'],
+        np.column_stack([col['tau_R'], col['tau_L']]), out['weights'], window,
         sc.simulation.convergence_tolerance)
     sel = (t >= window[0]) & (t <= window[1])
     cp = sc.controller.params
     if sel.any():
-        mt = model_terms(float(np.mean(col["e1"][sel])), float(np.mean(col["e2"][sel])),
-                         float(np.mean(col["omega"][sel])), cp.tracking)
+        mt = model_terms(float(np.mean(col['e1'][sel])), float(np.mean(col['e2'][sel])),
+                         float(np.mean(col['omega'][sel])), cp.tracking)
         wstar = np.array(local_riccati_weights(mt.N, mt.K, cp.tracking.lam, cp.critic.Q, cp.critic.R))
-        W = out["weights"]
+        W = out['weights']
         err = np.linalg.norm(W - wstar, axis=1) / np.linalg.norm(wstar)
         within = np.nonzero(err > 0.05)[0]
-        metrics["critic_local_wstar"] = [float(w) for w in wstar]
-        metrics["critic_wstar_relative_error_final"] = float(err[-1])
-        metrics["critic_time_to_5pct_of_wstar_s"] = (
+        metrics['critic_local_wstar'] = [float(w) for w in wstar]
+        metrics['critic_wstar_relative_error_final'] = float(err[-1])
+        metrics['critic_time_to_5pct_of_wstar_s'] = (
             None if err[-1] > 0.05 else float(t[within[-1] + 1]) if len(within) else float(t[0]))
-    metrics["method"] = cp.method
-    metrics["rms_d_hat_error"] = float(np.sqrt(np.mean(
-        (col["d_hat_1"][sel] - col["d_true_1"][sel]) ** 2
-        + (col["d_hat_2"][sel] - col["d_true_2"][sel]) ** 2))) if sel.any() else None
+    metrics['method'] = cp.method
+    metrics['rms_d_hat_error'] = float(np.sqrt(np.mean(
+        (col['d_hat_1'][sel] - col['d_true_1'][sel]) ** 2
+        + (col['d_hat_2'][sel] - col['d_true_2'][sel]) ** 2))) if sel.any() else None
     return metrics
 
 
 def _progress(duration: float):
     tty = sys.stderr.isatty()
-    state = {"last": -1}
+    state = {'last': -1}
 
     def show(t: float, wall: float) -> None:
         pct = int(100 * t / duration) if duration > 0 else 100
-        if not tty and pct // 10 == state["last"] // 10:
+        if not tty and pct // 10 == state['last'] // 10:
             return
-        state["last"] = pct
-        rtf = t / wall if wall > 0 else float("inf")
-        end = "\r" if tty else "\n"
-        print(f"simulate: {t:7.1f} / {duration:.1f} s simulated ({pct:3d} %), {rtf:6.1f}x real time",
+        state['last'] = pct
+        rtf = t / wall if wall > 0 else float('inf')
+        end = '\r' if tty else '\n'
+        print(f'simulate: {t:7.1f} / {duration:.1f} s simulated ({pct:3d} %), {rtf:6.1f}x real time',
               end=end, file=sys.stderr, flush=True)
 
     return show
 
 
 def main(argv: Optional[List[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="simulate", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--config", default=None, help="scenario YAML (default: config/wmr.yaml)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="SECTION.KEY=VALUE", help="override a parameter (repeatable)")
-    parser.add_argument("--duration", type=float, default=None, help="simulated seconds")
-    parser.add_argument("--out", required=True, help="output directory")
-    parser.add_argument("--quiet", action="store_true", help="no progress display")
+    parser = argparse.ArgumentParser(prog='simulate', description=__doc__.strip().split('\n\n')[0])
+    parser.add_argument('--config', default=None, help='scenario YAML (default: config/wmr.yaml)')
+    parser.add_argument('--set', dest='overrides', action='append', default=[],
+                        metavar='SECTION.KEY=VALUE', help='override a parameter (repeatable)')
+    parser.add_argument('--duration', type=float, default=None, help='simulated seconds')
+    parser.add_argument('--out', required=True, help='output directory')
+    parser.add_argument('--quiet', action='store_true', help='no progress display')
     args = parser.parse_args(argv)
     path = args.config or default_config()
     try:
         sc = load_scenario(path, args.overrides)
         if args.duration is not None and not args.duration > 0:
-            raise ConfigError("--duration must be > 0")
+            raise ConfigError('--duration must be > 0')
     except ConfigError as exc:
-        print(f"simulate: invalid configuration: {exc}", file=sys.stderr)
+        print(f'simulate: invalid configuration: {exc}', file=sys.stderr)
         return 2
     duration = sc.simulation.duration_s if args.duration is None else args.duration
     os.makedirs(args.out, exist_ok=True)
     try:
         out = run_closed_loop(sc, duration, progress=None if args.quiet else _progress(duration))
     except KeyboardInterrupt:
-        print("\nsimulate: interrupted; nothing written", file=sys.stderr)
+        print('\nsimulate: interrupted; nothing written', file=sys.stderr)
         return 130
     if not args.quiet:
         print(file=sys.stderr)
     metrics = log_metrics(sc, out)
-    metrics["config"] = os.path.abspath(path)
-    np.savez_compressed(os.path.join(args.out, "log.npz"), **out)
-    with open(os.path.join(args.out, "config.yaml"), "w", encoding="utf-8") as fh:
-        yaml.safe_dump({name: {"ros__parameters": values} for name, values in sc.sections.items()}, fh,
+    metrics['config'] = os.path.abspath(path)
+    np.savez_compressed(os.path.join(args.out, 'log.npz'), **out)
+    with open(os.path.join(args.out, 'config.yaml'), 'w', encoding='utf-8') as fh:
+        yaml.safe_dump({name: {'ros__parameters': values} for name, values in sc.sections.items()}, fh,
                        sort_keys=False)
-    with open(os.path.join(args.out, "metrics.json"), "w", encoding="utf-8") as fh:
+    with open(os.path.join(args.out, 'metrics.json'), 'w', encoding='utf-8') as fh:
         json.dump(metrics, fh, indent=2)
     print(json.dumps({k: v for k, v in metrics.items() if not isinstance(v, list)}, indent=2))
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

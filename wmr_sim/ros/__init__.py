@@ -1,4 +1,5 @@
-"""ROS 2 helpers shared by every node of both packages (DESIGN 1, 8).
+"""
+ROS 2 helpers shared by every node of both packages (DESIGN 1, 8).
 
 QoS profiles, message conversions of the robot interface, stamps, parameter declaration from
 the ParamSpec tables, the ``/clock`` guard, diagnostics and the node runner. These modules

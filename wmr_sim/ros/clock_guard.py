@@ -8,11 +8,12 @@ from rclpy.time_source import TimeSource
 from wmr_sim.interfaces import CLOCK_TOPIC
 from wmr_sim.ros.stamps import clock_problem
 
-__all__ = ["ClockGuard", "guard_time_source"]
+__all__ = ['ClockGuard', 'guard_time_source']
 
 
 class ClockGuard:
-    """Filters the ``/clock`` messages that reach rclpy's time source of one node.
+    """
+    Filters the ``/clock`` messages that reach rclpy's time source of one node.
 
     rclpy's TimeSource raises (and the executor with it: the node dies) on a negative
     ``/clock`` time; this drops such messages (:func:`wmr_sim.ros.stamps.clock_problem`).
@@ -36,20 +37,21 @@ class ClockGuard:
             if not self.quiet:
                 self.rejected += 1
                 self.node.get_logger().warn(
-                    f"ignored a /clock message ({self.rejected} so far): {reason}",
+                    f'ignored a /clock message ({self.rejected} so far): {reason}',
                     throttle_duration_sec=1.0)
         guarded.wmr_clock_guard = True
         return guarded
 
 
 def guard_time_source(node, quiet: bool = False) -> ClockGuard:
-    """Wrap the callback of the node's sim-time ``/clock`` subscription (rclpy's TimeSource,
+    """
+    Wrap the callback of the node's sim-time ``/clock`` subscription (rclpy's TimeSource,
     present with ``use_sim_time``) in a :class:`ClockGuard`. Call after the node is built."""
     guard = ClockGuard(node, quiet)
     for sub in node.subscriptions:
         cb = sub.callback
-        if (sub.topic_name == CLOCK_TOPIC and isinstance(getattr(cb, "__self__", None), TimeSource)
-                and not getattr(cb, "wmr_clock_guard", False)):
+        if (sub.topic_name == CLOCK_TOPIC and isinstance(getattr(cb, '__self__', None), TimeSource)
+                and not getattr(cb, 'wmr_clock_guard', False)):
             sub.callback = guard.wrap(cb)
             guard.guarded += 1
     return guard

@@ -9,7 +9,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from wmr_sim.interfaces import DIAGNOSTICS_TOPIC
 from wmr_sim.ros.qos import RELIABLE, quiet_publisher
 
-__all__ = ["OK", "WARN", "ERROR", "PERIOD_S", "Diagnostics"]
+__all__ = ['OK', 'WARN', 'ERROR', 'PERIOD_S', 'Diagnostics']
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -19,7 +19,8 @@ PERIOD_S = 1.0
 
 
 class Diagnostics:
-    """Publishes one DiagnosticStatus of ``node`` at most every ``period_s`` of wall time.
+    """
+    Publishes one DiagnosticStatus of ``node`` at most every ``period_s`` of wall time.
 
     The nodes call :meth:`due` from callbacks they run anyway (in lockstep every timer is one
     more entity in the executor's wait set, which costs time per message) and, when it is
@@ -29,7 +30,7 @@ class Diagnostics:
     def __init__(self, node, name: str, hardware_id: str, period_s: float = PERIOD_S) -> None:
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, RELIABLE,
                                           **quiet_publisher())
-        self.name = f"{node.get_name()}: {name}"
+        self.name = f'{node.get_name()}: {name}'
         self.hardware_id = hardware_id
         self.period_s = period_s
         self._next = time.monotonic() + period_s

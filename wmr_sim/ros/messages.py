@@ -1,4 +1,5 @@
-"""Messages of the robot's ROS interface <-> plain numbers (DESIGN 8.1, 8.5).
+"""
+Messages of the robot's ROS interface <-> plain numbers (DESIGN 8.1, 8.5).
 
 Both sides of the robot interface use these: the plant node writes odometry, joint states
 and ground truth and reads commands; the controller reads odometry and joint states and
@@ -27,11 +28,11 @@ from wmr_sim.interfaces import (BASE_FRAME, COMMAND_FIELDS, COMMAND_STAMP_LABEL,
                                 layout_label)
 from wmr_sim.timebase import MAX_STAMP_NS
 
-__all__ = ["Rejected", "MAX_MAGNITUDE", "check_magnitudes", "yaw_to_quaternion",
-           "quaternion_to_yaw", "labelled_array", "array_fields", "array_as_dict",
-           "command_msg", "command_from_msg", "command_stamp", "odometry_msg",
-           "pose_twist_from_odometry", "joint_state_msg", "wheels_from_joint_state",
-           "ground_truth_values", "ground_truth_msg"]
+__all__ = ['Rejected', 'MAX_MAGNITUDE', 'check_magnitudes', 'yaw_to_quaternion',
+           'quaternion_to_yaw', 'labelled_array', 'array_fields', 'array_as_dict',
+           'command_msg', 'command_from_msg', 'command_stamp', 'odometry_msg',
+           'pose_twist_from_odometry', 'joint_state_msg', 'wheels_from_joint_state',
+           'ground_truth_values', 'ground_truth_msg']
 
 # Largest magnitude accepted for any value read from odom, joint_states or reference
 # (positions [m], speeds [m/s, rad/s], accelerations): 1000 km, far beyond a wheeled robot.
@@ -47,11 +48,11 @@ def check_magnitudes(values: Iterable[float], what: str) -> None:
     """Raise :class:`Rejected` unless every value is finite and at most MAX_MAGNITUDE."""
     for v in values:
         if not math.isfinite(v):
-            raise Rejected(f"{what} is not finite")
+            raise Rejected(f'{what} is not finite')
     for v in values:
         if abs(v) > MAX_MAGNITUDE:
-            raise Rejected(f"{what} has a value of magnitude {abs(v):.3g} "
-                           f"(above {MAX_MAGNITUDE:g})")
+            raise Rejected(f'{what} has a value of magnitude {abs(v):.3g} '
+                           f'(above {MAX_MAGNITUDE:g})')
 
 
 
@@ -64,7 +65,8 @@ def yaw_to_quaternion(yaw: float) -> Quaternion:
 
 
 def quaternion_to_yaw(q) -> float:
-    """Yaw [rad] in (-pi, pi] of any (not necessarily unit) quaternion.
+    """
+    Yaw [rad] in (-pi, pi] of any (not necessarily unit) quaternion.
 
     Raises
     ------
@@ -73,15 +75,15 @@ def quaternion_to_yaw(q) -> float:
     """
     x, y, z, w = q.x, q.y, q.z, q.w
     if not all(math.isfinite(v) for v in (x, y, z, w)):
-        raise Rejected("orientation quaternion is not finite")
+        raise Rejected('orientation quaternion is not finite')
     # Scale by the largest component first: squares of huge components overflow to inf.
     m = max(abs(x), abs(y), abs(z), abs(w))
     if m == 0.0:
-        raise Rejected("orientation quaternion has zero norm")
+        raise Rejected('orientation quaternion has zero norm')
     x, y, z, w = x / m, y / m, z / m, w / m
     n2 = x * x + y * y + z * z + w * w
     if m * m * n2 < 1e-12:
-        raise Rejected("orientation quaternion has zero norm")
+        raise Rejected('orientation quaternion has zero norm')
     return math.atan2(2.0 * (w * z + x * y), n2 - 2.0 * (y * y + z * z))
 
 
@@ -89,14 +91,15 @@ def quaternion_to_yaw(q) -> float:
 
 def labelled_array(fields: Sequence[str], values: Iterable[float],
                    out: Optional[Float64MultiArray] = None) -> Float64MultiArray:
-    """One dimension whose label lists ``fields`` (interfaces.layout_label).
+    """
+    One dimension whose label lists ``fields`` (interfaces.layout_label).
 
     ``out``: a message made by this function for the same fields, refilled in place
     (saves the construction on hot paths; publish copies the data).
     """
     data = [float(v) for v in values]
     if len(data) != len(fields):
-        raise ValueError(f"{len(data)} values for {len(fields)} fields")
+        raise ValueError(f'{len(data)} values for {len(fields)} fields')
     if out is not None:
         out.data = data
         return out
@@ -115,7 +118,8 @@ def array_fields(msg: Float64MultiArray) -> Tuple[str, ...]:
 
 
 def array_as_dict(msg: Float64MultiArray) -> Dict[str, float]:
-    """``{field: value}`` of a labelled array.
+    """
+    ``{field: value}`` of a labelled array.
 
     Raises
     ------
@@ -125,9 +129,9 @@ def array_as_dict(msg: Float64MultiArray) -> Dict[str, float]:
     fields = array_fields(msg)
     data = list(msg.data)
     if not fields:
-        raise Rejected("array has no layout label")
+        raise Rejected('array has no layout label')
     if len(fields) != len(data):
-        raise Rejected(f"label lists {len(fields)} fields, data has {len(data)} values")
+        raise Rejected(f'label lists {len(fields)} fields, data has {len(data)} values')
     return dict(zip(fields, data))
 
 
@@ -135,7 +139,8 @@ def array_as_dict(msg: Float64MultiArray) -> Dict[str, float]:
 
 def command_msg(tau: Sequence[float], out: Optional[Float64MultiArray] = None,
                 stamp_ns: Optional[int] = None) -> Float64MultiArray:
-    """The command of a JointGroupEffortController: ``[tau_R, tau_L]`` [N m], labelled;
+    """
+    The command of a JointGroupEffortController: ``[tau_R, tau_L]`` [N m], labelled;
     with ``stamp_ns``, also the stamp of the state it answers (lockstep)."""
     msg = labelled_array(COMMAND_FIELDS, tau, out)
     dims = msg.layout.dim
@@ -143,15 +148,16 @@ def command_msg(tau: Sequence[float], out: Optional[Float64MultiArray] = None,
         if len(dims) > 1:
             del dims[1:]
     elif len(dims) > 1:
-        dims[1].label = f"{COMMAND_STAMP_LABEL}{stamp_ns}"
+        dims[1].label = f'{COMMAND_STAMP_LABEL}{stamp_ns}'
     else:
-        dims.append(MultiArrayDimension(label=f"{COMMAND_STAMP_LABEL}{stamp_ns}", size=1,
+        dims.append(MultiArrayDimension(label=f'{COMMAND_STAMP_LABEL}{stamp_ns}', size=1,
                                         stride=1))
     return msg
 
 
 def command_stamp(msg: Float64MultiArray) -> Optional[int]:
-    """The stamp [ns] of the state a command answers, or None (no mark, or one that is not
+    """
+    The stamp [ns] of the state a command answers, or None (no mark, or one that is not
     an integer of at most MAX_STAMP_NS in magnitude). A negative mark answers no step."""
     dims = msg.layout.dim
     if len(dims) < 2 or not dims[1].label.startswith(COMMAND_STAMP_LABEL):
@@ -168,7 +174,8 @@ def command_stamp(msg: Float64MultiArray) -> Optional[int]:
 
 def command_from_msg(msg: Float64MultiArray, max_effort: Optional[float] = None
                      ) -> Tuple[Tuple[float, float], bool]:
-    """``((tau_R, tau_L), clamped)`` from a command, clamped to ``+-max_effort``.
+    """
+    ``((tau_R, tau_L), clamped)`` from a command, clamped to ``+-max_effort``.
 
     The layout is not required (ros2_control commanders send bare data).
 
@@ -179,10 +186,10 @@ def command_from_msg(msg: Float64MultiArray, max_effort: Optional[float] = None
     """
     data = msg.data
     if len(data) != 2:
-        raise Rejected(f"expected 2 efforts [right, left], got {len(data)}")
+        raise Rejected(f'expected 2 efforts [right, left], got {len(data)}')
     tr, tl = float(data[0]), float(data[1])
     if not (math.isfinite(tr) and math.isfinite(tl)):
-        raise Rejected(f"non-finite effort [{tr}, {tl}]")
+        raise Rejected(f'non-finite effort [{tr}, {tl}]')
     clamped = False
     if max_effort is not None:
         lim = max_effort
@@ -198,7 +205,8 @@ def command_from_msg(msg: Float64MultiArray, max_effort: Optional[float] = None
 def odometry_msg(stamp: Time, x: float, y: float, psi: float, chi: float, eta_dot: float,
                  omega: float, frame_id: str = ODOM_FRAME, child_frame_id: str = BASE_FRAME,
                  out: Optional[Odometry] = None) -> Odometry:
-    """Pose of M in ``frame_id``; twist in ``child_frame_id`` (x = chi, y = eta_dot, z = omega).
+    """
+    Pose of M in ``frame_id``; twist in ``child_frame_id`` (x = chi, y = eta_dot, z = omega).
 
     ``out``: a previous result to refill in place (hot path).
     """
@@ -224,7 +232,8 @@ def odometry_msg(stamp: Time, x: float, y: float, psi: float, chi: float, eta_do
 def pose_twist_from_odometry(msg: Odometry, frame_id: Optional[str] = None,
                              child_frame_id: Optional[str] = None
                              ) -> Tuple[float, float, float, float, float, float]:
-    """``(x, y, psi, chi, eta_dot, omega)`` of M.
+    """
+    ``(x, y, psi, chi, eta_dot, omega)`` of M.
 
     ``frame_id`` / ``child_frame_id``: the frames the message must name (not checked if None).
 
@@ -242,7 +251,7 @@ def pose_twist_from_odometry(msg: Odometry, frame_id: Optional[str] = None,
     p = msg.pose.pose.position
     tw = msg.twist.twist
     vals = (p.x, p.y, tw.linear.x, tw.linear.y, tw.angular.z)
-    check_magnitudes(vals, "odometry pose or twist")
+    check_magnitudes(vals, 'odometry pose or twist')
     psi = quaternion_to_yaw(msg.pose.pose.orientation)
     return p.x, p.y, psi, tw.linear.x, tw.linear.y, tw.angular.z
 
@@ -264,7 +273,8 @@ def joint_state_msg(stamp: Time, names: Sequence[str], position: Sequence[float]
 
 
 def wheels_from_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[float, float]:
-    """Wheel speeds ``(w_R, w_L)`` [rad/s] of the joints ``names`` (right, left), any order.
+    """
+    Wheel speeds ``(w_R, w_L)`` [rad/s] of the joints ``names`` (right, left), any order.
 
     Raises
     ------
@@ -275,19 +285,19 @@ def wheels_from_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[floa
     listed = list(msg.name)
     vel = msg.velocity
     if len(vel) != len(listed):
-        raise Rejected(f"joint_states has {len(listed)} names but {len(vel)} velocities")
+        raise Rejected(f'joint_states has {len(listed)} names but {len(vel)} velocities')
     out = []
     for n in names:
         count = listed.count(n)
         if count != 1:
             raise Rejected(f"joint '{n}' {'missing from' if count == 0 else 'repeated in'} "
-                           f"joint_states (names {listed})")
+                           f'joint_states (names {listed})')
         v = float(vel[listed.index(n)])
         if not math.isfinite(v):
             raise Rejected(f"velocity of '{n}' is not finite")
         if abs(v) > MAX_MAGNITUDE:
             raise Rejected(f"velocity of '{n}' has magnitude {abs(v):.3g} "
-                           f"(above {MAX_MAGNITUDE:g})")
+                           f'(above {MAX_MAGNITUDE:g})')
         out.append(v)
     return out[0], out[1]
 

@@ -1,4 +1,5 @@
-"""Start-up and shutdown policy of every node of the package (DESIGN 8.6).
+"""
+Start-up and shutdown policy of every node of the package (DESIGN 8.6).
 
 :func:`run_node` is each executable's ``main``: a refused configuration exits with code 2 and a
 fatal message naming the parameter; SIGINT / SIGTERM end the node with exit code 0 and no
@@ -15,7 +16,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from wmr_sim.paramspec import ConfigError, load_ros_yaml
 from wmr_sim.ros import signals
 
-__all__ = ["EXIT_CONFIG", "SPIN_TIMEOUT_S", "explain_init_failure", "run_node"]
+__all__ = ['EXIT_CONFIG', 'SPIN_TIMEOUT_S', 'explain_init_failure', 'run_node']
 
 # Exit code of a node that refused its configuration.
 EXIT_CONFIG = 2
@@ -26,7 +27,7 @@ SPIN_TIMEOUT_S = 0.25
 def _params_files(argv: Sequence[str]) -> List[str]:
     files = []
     for i, a in enumerate(argv):
-        if a == "--params-file" and i + 1 < len(argv):
+        if a == '--params-file' and i + 1 < len(argv):
             files.append(argv[i + 1])
     return files
 
@@ -35,10 +36,10 @@ def _mixed_list(sections: Mapping[str, Mapping[str, Any]]) -> Optional[str]:
     for sec, values in sections.items():
         for key, v in values.items():
             if isinstance(v, list) and len({type(e).__name__ for e in v}) > 1:
-                return (f"{sec}.{key}: a list must not mix types (write all numbers as floats, "
-                        f"e.g. 1.0), got {v!r}")
+                return (f'{sec}.{key}: a list must not mix types (write all numbers as floats, '
+                        f'e.g. 1.0), got {v!r}')
             if isinstance(v, list) and not v:
-                return f"{sec}.{key}: empty lists cannot be typed by the ROS parameter parser"
+                return f'{sec}.{key}: empty lists cannot be typed by the ROS parameter parser'
     return None
 
 
@@ -49,15 +50,16 @@ def explain_init_failure(exc: Exception, argv: Sequence[str]) -> str:
         try:
             sections = load_ros_yaml(path)
         except ConfigError as cexc:
-            return f"{cexc} (rcl: {text})"
+            return f'{cexc} (rcl: {text})'
         mixed = _mixed_list(sections)
         if mixed:
-            return f"{path}: {mixed} (rcl: {text})"
+            return f'{path}: {mixed} (rcl: {text})'
     return text
 
 
 def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] = None) -> int:
-    """Init rclpy, build the node, spin until SIGINT/SIGTERM; return the exit code.
+    """
+    Init rclpy, build the node, spin until SIGINT/SIGTERM; return the exit code.
 
     0 on a signal or external shutdown (no traceback), 2 when the configuration is
     refused (fatal message naming the parameter), 1 on an unexpected error.
@@ -71,7 +73,7 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
     try:
         rclpy.init(args=argv)
     except Exception as exc:  # rclpy raises RCLError (not exported) on a bad params file
-        print(f"[FATAL] [{name}]: cannot start: {explain_init_failure(exc, argv)}",
+        print(f'[FATAL] [{name}]: cannot start: {explain_init_failure(exc, argv)}',
               file=sys.stderr, flush=True)
         return EXIT_CONFIG
     node = None
@@ -89,7 +91,7 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
         while rclpy.ok() and not signals.SIGNALLED:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     except ConfigError as exc:
-        rclpy.logging.get_logger(name).fatal(f"invalid configuration: {exc}")
+        rclpy.logging.get_logger(name).fatal(f'invalid configuration: {exc}')
         rc = EXIT_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
         rc = 0
@@ -100,12 +102,12 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
         rc = 0
     finally:
         if node is not None:
-            close = getattr(node, "close", None)
+            close = getattr(node, 'close', None)
             if close is not None:
                 try:
                     close()
                 except Exception as exc:  # shutdown must not hide behind a traceback
-                    rclpy.logging.get_logger(name).error(f"error while closing: {exc}")
+                    rclpy.logging.get_logger(name).error(f'error while closing: {exc}')
                     rc = rc or 1
             try:
                 node.destroy_node()

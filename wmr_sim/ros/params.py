@@ -1,4 +1,5 @@
-"""ROS parameters from the ParamSpec tables (DESIGN 8), shared by the three nodes.
+"""
+ROS parameters from the ParamSpec tables (DESIGN 8), shared by the three nodes.
 
 Every spec is declared with a ParameterDescriptor (description, FloatingPointRange
 or IntegerRange where the spec has bounds, the range text as
@@ -23,11 +24,11 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
 
 from wmr_sim.paramspec import ROS_BUILTIN_KEYS, ConfigError, ParamSpec
 
-__all__ = ["descriptor", "ros_default", "plain_value", "parameter_overrides", "unknown_keys",
-           "declare_specs", "declare_and_build", "values_with"]
+__all__ = ['descriptor', 'ros_default', 'plain_value', 'parameter_overrides', 'unknown_keys',
+           'declare_specs', 'declare_and_build', 'values_with']
 
 # Parameter name prefixes rclpy / rcl own besides ROS_BUILTIN_KEYS.
-ROS_BUILTIN_PREFIXES = ("qos_overrides.",)
+ROS_BUILTIN_PREFIXES = ('qos_overrides.',)
 
 _BIG = sys.float_info.max
 
@@ -37,16 +38,16 @@ def descriptor(spec: ParamSpec, read_only: bool = False) -> ParameterDescriptor:
     d = ParameterDescriptor(description=spec.description, read_only=read_only)
     kind = spec.kind
     constraints = spec.range_text()
-    if kind in ("float", "float_list"):
+    if kind in ('float', 'float_list'):
         # Dynamic typing: an integer in the YAML is a valid float; the spec checks the type.
         d.dynamic_typing = True
         if spec.lo is not None or spec.hi is not None:
             d.floating_point_range = [FloatingPointRange(
                 from_value=float(spec.lo) if spec.lo is not None else -_BIG,
                 to_value=float(spec.hi) if spec.hi is not None else _BIG, step=0.0)]
-        if kind == "float_list":
-            constraints = ("each element " + constraints) if constraints else ""
-    elif kind == "int" and (spec.lo is not None or spec.hi is not None):
+        if kind == 'float_list':
+            constraints = ('each element ' + constraints) if constraints else ''
+    elif kind == 'int' and (spec.lo is not None or spec.hi is not None):
         d.integer_range = [IntegerRange(
             from_value=int(spec.lo) if spec.lo is not None else -2**63,
             to_value=int(spec.hi) if spec.hi is not None else 2**63 - 1, step=0)]
@@ -56,9 +57,9 @@ def descriptor(spec: ParamSpec, read_only: bool = False) -> ParameterDescriptor:
 
 def ros_default(spec: ParamSpec) -> Any:
     """The default as a ROS parameter value (float lists as lists of floats)."""
-    if spec.kind == "float_list":
+    if spec.kind == 'float_list':
         return [float(v) for v in spec.default]
-    if spec.kind == "float":
+    if spec.kind == 'float':
         return float(spec.default)
     return spec.default
 
@@ -67,18 +68,19 @@ def plain_value(value: Any) -> Any:
     """A parameter value as plain Python (arrays -> lists)."""
     if isinstance(value, (array.array, tuple)):
         return list(value)
-    if hasattr(value, "tolist"):  # numpy arrays from some rclpy paths
+    if hasattr(value, 'tolist'):  # numpy arrays from some rclpy paths
         return value.tolist()
     return value
 
 
 def parameter_overrides(node) -> Dict[str, Any]:
-    """``{name: value}`` given to this node by params files and ``-p`` arguments.
+    """
+    ``{name: value}`` given to this node by params files and ``-p`` arguments.
 
     rclpy keeps them in ``Node._parameter_overrides`` (there is no public accessor);
     without it the unknown-key check is skipped.
     """
-    overrides = getattr(node, "_parameter_overrides", None) or {}
+    overrides = getattr(node, '_parameter_overrides', None) or {}
     return {name: plain_value(p.value) for name, p in overrides.items()}
 
 
@@ -93,7 +95,8 @@ def unknown_keys(names: Sequence[str], specs: Sequence[ParamSpec]) -> List[str]:
 
 def declare_specs(node, specs: Sequence[ParamSpec], section: str,
                   read_only: Callable[[ParamSpec], bool] = lambda s: False) -> Dict[str, Any]:
-    """Declare every spec on ``node`` and return ``{name: value}`` (overrides applied).
+    """
+    Declare every spec on ``node`` and return ``{name: value}`` (overrides applied).
 
     Raises
     ------
@@ -104,7 +107,7 @@ def declare_specs(node, specs: Sequence[ParamSpec], section: str,
     overrides = parameter_overrides(node)
     unknown = unknown_keys(list(overrides), specs)
     if unknown:
-        raise ConfigError("; ".join(f"{section}.{k}: unknown parameter" for k in unknown))
+        raise ConfigError('; '.join(f'{section}.{k}: unknown parameter' for k in unknown))
     for spec in specs:
         if spec.name in overrides:
             spec.check(overrides[spec.name], section)   # our message before rclpy's
@@ -112,14 +115,15 @@ def declare_specs(node, specs: Sequence[ParamSpec], section: str,
             node.declare_parameter(spec.name, ros_default(spec), descriptor(spec, read_only(spec)))
         except (InvalidParameterTypeException, InvalidParameterValueException,
                 ParameterException, TypeError, ValueError) as exc:
-            raise ConfigError(f"{section}.{spec.name}: {exc}") from exc
+            raise ConfigError(f'{section}.{spec.name}: {exc}') from exc
     return {spec.name: plain_value(node.get_parameter(spec.name).value) for spec in specs}
 
 
 def declare_and_build(node, specs: Sequence[ParamSpec], section: str,
                       builder: Callable[[Mapping[str, Any]], Any],
                       read_only: Callable[[ParamSpec], bool] = lambda s: False):
-    """Declare the specs, read the values and run ``builder`` on them.
+    """
+    Declare the specs, read the values and run ``builder`` on them.
 
     Returns ``(config, values)``. Raises :class:`ConfigError` (parameter named).
     """
@@ -129,7 +133,7 @@ def declare_and_build(node, specs: Sequence[ParamSpec], section: str,
     except ConfigError:
         raise
     except ValueError as exc:   # builders wrap theirs; keep the contract regardless
-        raise ConfigError(f"{section}: {exc}") from exc
+        raise ConfigError(f'{section}: {exc}') from exc
 
 
 def values_with(current: Mapping[str, Any], parameters, specs: Sequence[ParamSpec]

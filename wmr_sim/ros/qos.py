@@ -4,8 +4,8 @@ from __future__ import annotations
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["RELIABLE", "BEST_EFFORT", "RECORDED", "EVALUATION", "LATCHED", "quiet_publisher",
-           "subscription_events"]
+__all__ = ['RELIABLE', 'BEST_EFFORT', 'RECORDED', 'EVALUATION', 'LATCHED', 'quiet_publisher',
+           'subscription_events']
 
 RELIABLE = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
@@ -31,17 +31,19 @@ LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
 
 
 def quiet_publisher() -> dict:
-    """``create_publisher`` kwargs without rclpy's default QoS-event handler.
+    """
+    ``create_publisher`` kwargs without rclpy's default QoS-event handler.
 
     Every event handler is one more waitable that the executor rebuilds into its wait set
     for every message; the subscribing side reports incompatible QoS.
     """
-    return {"event_callbacks": PublisherEventCallbacks(use_default_callbacks=False)}
+    return {'event_callbacks': PublisherEventCallbacks(use_default_callbacks=False)}
 
 
 def subscription_events(lockstep: bool) -> dict:
-    """``create_subscription`` kwargs: rclpy's incompatible-QoS warning in real time (useful
+    """
+    ``create_subscription`` kwargs: rclpy's incompatible-QoS warning in real time (useful
     with a real robot), none in lockstep, where per-message executor cost is the speed."""
     if lockstep:
-        return {"event_callbacks": SubscriptionEventCallbacks(use_default_callbacks=False)}
+        return {'event_callbacks': SubscriptionEventCallbacks(use_default_callbacks=False)}
     return {}

@@ -1,4 +1,5 @@
-"""SIGINT / SIGTERM before rclpy is up: record them instead of dying with a traceback.
+"""
+SIGINT / SIGTERM before rclpy is up: record them instead of dying with a traceback.
 
 The node modules call :func:`install` before their slow imports (rclpy, messages, numpy).
 A signal that arrives then, or before ``rclpy.init`` installs its own handlers, is
@@ -12,7 +13,7 @@ from __future__ import annotations
 import signal
 from typing import List
 
-__all__ = ["SIGNALLED", "install"]
+__all__ = ['SIGNALLED', 'install']
 
 SIGNALLED: List[int] = []
 

@@ -1,4 +1,5 @@
-"""builtin_interfaces/Time <-> integer nanoseconds (:mod:`wmr_sim.timebase`), and the
+"""
+builtin_interfaces/Time <-> integer nanoseconds (:mod:`wmr_sim.timebase`), and the
 ``/clock`` rule (DESIGN 8.4)."""
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from builtin_interfaces.msg import Time
 
 from wmr_sim.timebase import NS_PER_S
 
-__all__ = ["ns_to_stamp", "stamp_to_ns", "stamp_to_seconds", "clock_problem"]
+__all__ = ['ns_to_stamp', 'stamp_to_ns', 'stamp_to_seconds', 'clock_problem']
 
 
 def ns_to_stamp(ns: int) -> Time:
@@ -28,13 +29,14 @@ def stamp_to_seconds(stamp) -> float:
 
 
 def clock_problem(stamp) -> Optional[str]:
-    """Why a ``/clock`` time cannot be used (None when it can) (DESIGN 8.4).
+    """
+    Why a ``/clock`` time cannot be used (None when it can) (DESIGN 8.4).
 
     Negative (rclpy's time source raises on it, which ends the node), or ``nanosec`` not
     below 1e9 (not a normalised time).
     """
     if stamp.sec < 0:
-        return f"negative time {stamp.sec} s"
+        return f'negative time {stamp.sec} s'
     if stamp.nanosec >= NS_PER_S:
-        return f"nanosec {stamp.nanosec} is not below 1e9"
+        return f'nanosec {stamp.nanosec} is not below 1e9'
     return None
