@@ -23,6 +23,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from wmr_sim.geometry import yaw_of_quaternion
 from wmr_sim.interfaces import (BASE_FRAME, COMMAND_FIELDS, COMMAND_STAMP_LABEL,
                                 GROUND_TRUTH_FIELDS, ODOM_FRAME, fields_from_label,
                                 layout_label)
@@ -81,10 +82,9 @@ def quaternion_to_yaw(q) -> float:
     if m == 0.0:
         raise Rejected('orientation quaternion has zero norm')
     x, y, z, w = x / m, y / m, z / m, w / m
-    n2 = x * x + y * y + z * z + w * w
-    if m * m * n2 < 1e-12:
+    if m * m * (x * x + y * y + z * z + w * w) < 1e-12:
         raise Rejected('orientation quaternion has zero norm')
-    return math.atan2(2.0 * (w * z + x * y), n2 - 2.0 * (y * y + z * z))
+    return yaw_of_quaternion(x, y, z, w)
 
 
 # -- labelled Float64MultiArray ----------------------------------------------------------
