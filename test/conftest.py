@@ -28,13 +28,16 @@ def pytest_configure(config):
         'markers', 'integration: runs ROS nodes or installed executables (needs a build)')
     config.addinivalue_line(
         'markers', 'soak: long-running test, deselected by default; run with `make soak`')
+    for name in ('linter', 'flake8', 'pep257'):
+        config.addinivalue_line('markers', f'{name}: a ROS lint test (test/lint)')
 
 
 def pytest_collection_modifyitems(config, items):
     """
     A soak runs only when asked for by name (`-m soak`, as `make soak` does): pytest.ini's
     `-m "not soak"` is replaced by any later `-m`, and `-m integration` would otherwise start
-    a 15-minute soak."""
+    a 15-minute soak.
+    """
     if 'soak' in (config.getoption('markexpr', '') or ''):
         return
     skip = pytest.mark.skip(reason='soak test: run with `make soak` (pytest -m soak)')
@@ -82,7 +85,8 @@ def install_prefix():
 def installed_exe(install_prefix):
     """
     ``installed_exe(name)``: the path of an installed executable (where ``ros2 run``
-    looks); a test fails when it is missing."""
+    looks); a test fails when it is missing.
+    """
     def path(name):
         exe = install_prefix / 'lib' / PACKAGE_NAME / name
         if not exe.is_file():
@@ -96,7 +100,8 @@ def private_ros_domain(monkeypatch):
     """
     A ROS domain of its own for one test's processes (1..100, where Fast DDS ports stay
     below the ephemeral range; not the run's): left-overs of other tests or other graphs on
-    this host are far less likely to cross-talk."""
+    this host are far less likely to cross-talk.
+    """
     import random
 
     run = os.environ.get('ROS_DOMAIN_ID', '')

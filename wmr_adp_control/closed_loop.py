@@ -58,7 +58,8 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
     The closed loop as a sequence of steps (the one loop of ``run_closed_loop`` and of
     the test graph publisher). The plant integrates to ``t + dt`` when the next step is
     asked for; the sequence ends early, with a message on stderr, when the plant state
-    goes non-finite."""
+    goes non-finite.
+    """
     duration = sc.simulation.duration_s if duration is None else duration
     cp = sc.controller.params
     plant = sc.plant.params

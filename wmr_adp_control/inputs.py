@@ -132,7 +132,8 @@ class LockstepInputs:
         A new run begins: the old run's leftovers are dropped, everything stamped after
         its last step (what was stamped up to it was pruned when stepping). Inputs of the new
         run that came before this state (stamped earlier) are kept, so the restart does not
-        depend on the order of arrival."""
+        depend on the order of arrival.
+        """
         self.restarts += 1
         last = self.last_step_ns
         for buf in self.buffers.values():
@@ -147,7 +148,8 @@ class LockstepInputs:
         Sim-time age at stamp ``ns`` of the newest ``topic`` input; 0 while none came in
         this run. An input never received is waited for, not answered with zero torque:
         zero-torque answers would let the plant run ahead uncontrolled while, say, a
-        restarted controller still discovers the trajectory."""
+        restarted controller still discovers the trajectory.
+        """
         newest = self._newest[topic]
         return max(0, ns - newest) if newest is not None else 0
 
@@ -211,7 +213,8 @@ class RealtimeInputs:
     def offer(self, topic: str, ns: int, value: Any, now_ns: int) -> Optional[str]:
         """
         ``value`` of ``topic`` stamped ``ns`` becomes the latest unless the stamp rule
-        refuses it; returns the reason (None when taken)."""
+        refuses it; returns the reason (None when taken).
+        """
         latest = self.latest[topic]
         reason = stamp_problem(ns, None if latest is None else latest[0], now_ns,
                                self.timeout_ns)

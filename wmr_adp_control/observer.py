@@ -69,9 +69,11 @@ class DisturbanceObserver:
 
     def estimate(self, x: Sequence[float], t: Optional[float] = None) -> Tuple[float, float]:
         """
-        ``d_hat`` for the new state ``x = [x1; x2]`` measured at ``t`` [s]; zero on first
-        use. Without ``t`` (or without a time given to :meth:`propagate`) the interval is
-        the ``dt`` given to :meth:`propagate`."""
+        ``d_hat`` for the new state ``x = [x1; x2]`` measured at ``t`` [s]; zero on first use.
+
+        Without ``t`` (or without a time given to :meth:`propagate`) the interval is the ``dt``
+        given to :meth:`propagate`.
+        """
         d = self.d_hat
         if not self.initialised:
             d[0] = d[1] = 0.0
@@ -102,7 +104,8 @@ class DisturbanceObserver:
                   t: Optional[float] = None) -> None:
         """
         Record ``x`` (measured at ``t`` [s], if known), K, N and the applied ``tau`` held
-        until the next state, nominally ``dt`` [s] later."""
+        until the next state, nominally ``dt`` [s] later.
+        """
         if not dt > 0.0:
             raise ValueError('observer step dt must be > 0')
         x1a, x1b, x2a, x2b = x

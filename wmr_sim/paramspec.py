@@ -202,6 +202,7 @@ def spec_names(specs: Iterable[ParamSpec]) -> Tuple[str, ...]:
 def prefixed(prefix: str, specs: Iterable[ParamSpec]) -> Tuple[ParamSpec, ...]:
     """
     ``specs`` with their names under ``prefix.`` (the robot table as ``robot.*`` and
-    ``nominal.*``)."""
+    ``nominal.*``).
+    """
     return tuple(ParamSpec(f'{prefix}.{s.name}', s.default, s.description, s.lo, s.hi,
                            s.choices, s.length) for s in specs)

@@ -60,7 +60,8 @@ class Plant:
     def advance(self, tau: Sequence[float], dt: float) -> bool:
         """
         Real time: integrate ``dt`` [s] with ``tau`` held (substeps of at most
-        ``1 / integration_rate_hz``); returns False and halts on a non-finite state."""
+        ``1 / integration_rate_hz``); returns False and halts on a non-finite state.
+        """
         state = integrate(self.t, self.state, tau, dt, self.cfg.substeps(dt), self.params)
         if not self._accept(state, tau):
             return False

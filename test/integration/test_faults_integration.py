@@ -51,7 +51,8 @@ def _latest_diag(diags, node, **match):
 def _pump(probe, seconds, rate_hz, publish_next):
     """
     Call ``publish_next(i)`` at about ``rate_hz`` for ``seconds`` while spinning the probe;
-    returns the number of calls."""
+    returns the number of calls.
+    """
     period = 1.0 / rate_hz
     i = 0
     start = time.monotonic()
@@ -74,9 +75,11 @@ def _count(text, needle):
 
 def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
     """
-    Real-time graph (wall clock) plus a sim-time trajectory node for /clock. The probe
-    publishes malformed messages at the running nodes at 50 Hz per topic: 4 s at the
-    controller's inputs and /clock, then 3 s of commands at the plant."""
+    Real-time graph (wall clock) plus a sim-time trajectory node for /clock.
+
+    The probe publishes malformed messages at the running nodes at 50 Hz per topic: 4 s at the
+    controller's inputs and /clock, then 3 s of commands at the plant.
+    """
     import copy
 
     from builtin_interfaces.msg import Time
@@ -421,7 +424,8 @@ def _start_lockstep_graph(launcher, probe, config_file, weights_file, lockstep_t
     step live: Fast DDS may not deliver transient-local history to a reader matched late,
     eProsima/Fast-DDS#3822; the loop cannot close before the first reference).
     ``lockstep_timeout_s``: short to step on quickly without a controller; a run compared with
-    the offline simulator step for step wants it long (a timeout steps with a held command)."""
+    the offline simulator step for step wants it long (a timeout steps with a held command).
+    """
     from std_msgs.msg import Float64MultiArray
 
     streams = {}
@@ -452,7 +456,8 @@ def test_controller_killed_mid_run_reloads_its_weights_and_tracks_again(launcher
     """
     kill -9 of the running controller: the weights file holds the last checkpoint; a new
     controller loads it, its first step learns on from exactly those weights, and the loop
-    tracks again. The plant meanwhile holds the last command, then zero torque."""
+    tracks again. The plant meanwhile holds the last command, then zero torque.
+    """
     from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
     from wmr_adp_control.config import load_scenario
     from wmr_adp_control.controllers.factory import make_controller
@@ -570,7 +575,8 @@ def test_plant_restarted_mid_run_the_graph_restarts_with_it(launcher, probe, con
     The running plant killed (SIGKILL) or stopped (SIGTERM) and a new one started: time
     restarts at 0 at the initial pose (/clock goes back); the trajectory and the controller
     restart with it, the controller keeping its learned weights. From there the graph equals
-    the offline simulator started with those weights, step for step."""
+    the offline simulator started with those weights, step for step.
+    """
     from rosgraph_msgs.msg import Clock
 
     from wmr_adp_control.ros import adapters as ad

@@ -50,7 +50,8 @@ def _control_point_error(row) -> float:
 def _run(launcher, probe, config_file, relay: bool):
     """
     Start a real-time graph (through the relay or not); return its processes and the
-    probe's recordings once the controller has run RUN_S seconds."""
+    probe's recordings once the controller has run RUN_S seconds.
+    """
     from std_msgs.msg import Bool, Float64MultiArray
 
     te, te_sub = probe.subscribe(Float64MultiArray, '/controller/tracking_error',
@@ -86,7 +87,8 @@ def _starved_steps(te, timeout_s: float, window=None) -> int:
     """
     Steps (in ``window`` s after the first, if given) that came more than ``timeout_s``
     after the previous one: the machine did not run the graph in real time (20 % loss alone
-    makes a gap of 10 periods a 1e-7 event)."""
+    makes a gap of 10 periods a 1e-7 event).
+    """
     t = np.array([r[0] for _, r in te])
     late = np.diff(t) > timeout_s
     if window is not None:

@@ -119,7 +119,8 @@ def test_plant_applies_zero_torque_when_the_controller_stops(launcher, probe, co
     """
     Lockstep: after the controller is stopped the plant holds the last command for
     command_timeout_s of sim time (steps bounded by lockstep_timeout_s), then zero torque.
-    Also: the controller checkpoints its weights periodically and on SIGTERM."""
+    Also: the controller checkpoints its weights periodically and on SIGTERM.
+    """
     from std_msgs.msg import Float64MultiArray
 
     from wmr_adp_control.weights_io import load_weights
@@ -184,7 +185,8 @@ def test_real_time_mode_and_controller_zero_torque_when_the_plant_stops(launcher
                                                                         config_file):
     """
     Real time (wall clock, no /clock): the graph runs; stopping the plant makes the
-    controller publish zero torque after state_timeout_s."""
+    controller publish zero torque after state_timeout_s.
+    """
     from nav_msgs.msg import Odometry
     from std_msgs.msg import Float64MultiArray
 

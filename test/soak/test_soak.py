@@ -165,7 +165,8 @@ def read_memory(pid: int) -> Dict[str, int]:
     """
     VmRSS and its parts (anonymous: heap; file: mapped libraries; shmem: e.g. Fast DDS's
     shared-memory transport segments) of ``pid`` in bytes, from /proc/<pid>/status: the parts
-    tell where a growth is."""
+    tell where a growth is.
+    """
     out = {}
     with open(f'/proc/{pid}/status', encoding='ascii') as fh:
         for line in fh:
@@ -239,7 +240,8 @@ def lockstep_counts(plant_stderr: str) -> Tuple[int, int]:
 def block_rms(e: np.ndarray, rate_hz: float, mask: np.ndarray) -> List[Tuple[float, float]]:
     """
     [(block start s, RMS of e over the steps in mask)] for the BLOCK_S blocks after warm-up
-    (the first block starts at WARMUP_S)."""
+    (the first block starts at WARMUP_S).
+    """
     k = np.arange(e.size)
     t = k / rate_hz
     out = []

@@ -168,7 +168,8 @@ def test_sigkill_leaves_a_bag_recovered_up_to_the_last_flush(tmp_path, storage, 
 def test_recover_mcap_cut_mid_chunk(tmp_path):
     """
     A chunk torn by the kill (partial write) is dropped, the complete ones kept, and the
-    messages come back in time order even if they were written out of order."""
+    messages come back in time order even if they were written out of order.
+    """
     ts = bag_storage.jazzy_typestore()
     path = tmp_path / 'bag'
     w = bag_writer.BagWriter(path, 'mcap')

@@ -38,7 +38,8 @@ def test_every_method_saturates_and_guards(method):
 def test_pid_longitudinal_error_gives_common_torque():
     """
     Target point straight ahead of the control point, all at rest: x1 = (dx, 0), x1_dot = 0,
-    so the first step is kp dx + ki dt dx on both wheels (DESIGN 7: PID on the control-point error)."""
+    so the first step is kp dx + ki dt dx on both wheels (DESIGN 7: PID on the control-point error).
+    """
     p = _params('pid')
     g, dx = p.baseline, 0.05
     tau = make_controller(p).step(0.0, Measurement(0, 0, 0, 0, 0, 0, 0, 0), STILL._replace(x=dx))
@@ -109,12 +110,14 @@ def short_runs(source_root):
 def test_baselines_track_the_nominal_circle(short_runs, method):
     """
     Each baseline is a working tracker: control-point RMS over [20, 30] s below 2 cm
-    (measured: at most 1 mm on the nominal circle)."""
+    (measured: at most 1 mm on the nominal circle).
+    """
     assert short_runs['circle_nominal', method] < 0.02
 
 
 def test_the_observer_helps_the_pd_where_theory_says(short_runs):
     """
     Under the combined slip, payload and torque disturbance the matched d is what the DOB
-    removes: DOB + PD must beat the same PD without it (measured 0.71 mm against 33 mm)."""
+    removes: DOB + PD must beat the same PD without it (measured 0.71 mm against 33 mm).
+    """
     assert short_runs['circle_combined', 'dob_pd'] < 0.2 * short_runs['circle_combined', 'fl_pd']

@@ -282,7 +282,8 @@ def test_restart_is_a_fresh_controller_with_the_weights_learned_so_far(method):
     """
     After restart() the controller behaves bit for bit as one built with its current
     weights as initial weights: observer, integrators, the critic's learning state (stored-
-    state cycle, rate scale after unsafe events) and the safety check's phase start afresh."""
+    state cycle, rate scale after unsafe events) and the safety check's phase start afresh.
+    """
     import dataclasses
 
     from wmr_adp_control.controllers.factory import make_controller

@@ -47,7 +47,8 @@ def lti(omega, tp=TP):
 def system(name):
     """
     (N as a 4-tuple, A, B): the frozen tracking model, or a generic system (every entry of A
-    and N non-zero, so that no term of the critic's algebra multiplies a structural zero)."""
+    and N non-zero, so that no term of the critic's algebra multiplies a structural zero).
+    """
     if name == 'random':
         rng = np.random.default_rng(42)
         A = rng.normal(size=(4, 4))
@@ -202,7 +203,8 @@ def test_one_step_of_the_gradient_law(name):
 def test_concurrent_term_with_every_sample_is_the_riccati_flow(name):
     """
     Visiting all stored states, the least-squares fit of Phi^T W_dot = e_c gives exactly
-    P_dot = alpha_cl (A^T P + P A + Q - P B R^-1 B^T P)."""
+    P_dot = alpha_cl (A^T P + P A + Q - P B R^-1 B^T P).
+    """
     rng = np.random.default_rng(6)
     N, A, B = system(name)
     for _ in range(5):
@@ -234,7 +236,8 @@ X0 = np.array([0.05, -0.03, 0.02, 0.01])
 def simulate(omega, cp, T, probe=None, dt=0.01, x0=X0):
     """
     Critic in the loop of the exactly integrated LTI x-system (ZOH torque); returns the
-    relative weight error every second and the final state."""
+    relative weight error every second and the final state.
+    """
     mt, A, B = lti(omega)
     Ws = w_star(omega)
     M = np.zeros((6, 6))
@@ -261,7 +264,8 @@ def test_concurrent_law_converges_to_riccati_from_zero_without_probing(omega):
     """
     Default concurrent critic (alpha_cl = 4, 2 of 32 stored states per step, alpha_c = 20,
     alpha_s = 0.5), W(0) = 0, no probing. Measured: below 1 % after 2 s for both omega,
-    7e-9 at 5 s, 1e-15 after 30 s. Asserted: 1 % by 5 s and 1e-6 by 30 s."""
+    7e-9 at 5 s, 1e-15 after 30 s. Asserted: 1 % by 5 s and 1e-6 by 30 s.
+    """
     err, x = simulate(omega, params(), 30.0)
     assert err[0] == pytest.approx(1.0)
     assert err[5] < 0.01
@@ -272,8 +276,10 @@ def test_concurrent_law_converges_to_riccati_from_zero_without_probing(omega):
 @pytest.mark.parametrize('omega', [0.0, 0.25])
 def test_gradient_law_without_probing_does_not_learn(omega):
     """
-    Same run with the paper's law alone: one trajectory that settles excites too few
-    directions. Measured relative error 0.99998 after 30 s; asserted > 0.9."""
+    Same run with the paper's law alone: one trajectory that settles excites too few directions.
+
+    Measured relative error 0.99998 after 30 s; asserted > 0.9.
+    """
     err, _ = simulate(omega, params(update_law='gradient'), 30.0)
     assert err[-1] > 0.9
 
@@ -281,10 +287,13 @@ def test_gradient_law_without_probing_does_not_learn(omega):
 @pytest.mark.parametrize('omega', [0.0, 0.25])
 def test_gradient_law_with_probing_reduces_the_error(omega):
     """
-    Eq. 25 from W* perturbed by +-30 % (seeded signs), alpha_c = 200, probing 1 N m (sum of
-    five sinusoids, controllers.probing_torque). Measured relative error 0.30 -> 0.084 (90 s)
-    -> 0.031-0.032 (200 s) for both omega; asserted below half the initial error at 200 s and
-    decreasing over every 50 s."""
+    Eq.
+
+    25 from W* perturbed by +-30 % (seeded signs), alpha_c = 200, probing 1 N m (sum of five
+    sinusoids, controllers.probing_torque). Measured relative error 0.30 -> 0.084 (90 s) ->
+    0.031-0.032 (200 s) for both omega; asserted below half the initial error at 200 s and
+    decreasing over every 50 s.
+    """
     rng = np.random.default_rng(7)
     signs = rng.choice([-1.0, 1.0], 10)
     W0 = w_star(omega) * (1 + 0.3 * signs)

@@ -36,7 +36,8 @@ def test_one_step_on_a_linear_ode_is_the_rk4_polynomial(z):
 def test_quadrature_of_a_cubic_is_exact():
     """
     x' = t^3 + tau: RK4 reduces to Simpson's rule, exact for cubics, with the stage times
-    t, t + dt/2, t + dt/2, t + dt."""
+    t, t + dt/2, t + dt/2, t + dt.
+    """
     def f(t, x, tau, p):
         return (t ** 3 + tau[0], 2.0 * t)
 
@@ -126,7 +127,8 @@ def test_energy_gained_equals_work_done_along_an_rk4_run():
     """
     |Delta E - W| over 10 s: measured 1.4e-7, 8.6e-9, 5.4e-10 J for h = 20, 10, 5 ms with
     Delta E = 28 J. Asserted: below 1e-8 of the energy change at h = 5 ms, and shrinking ~16x
-    per halving of h (in [12, 20])."""
+    per halving of h (in [12, 20]).
+    """
     errors = []
     for sub in (1, 2, 4):
         err, gained = _energy_error(sub)

@@ -1,7 +1,8 @@
 """
 The layout's rules (DESIGN 1), from the code's own imports: one-way layers, no cycles, no
 imports hidden in function bodies, modules of one role (at most 450 lines), and a simulator
-that stands without the controller package."""
+that stands without the controller package.
+"""
 import os
 import pathlib
 import shutil
@@ -76,7 +77,8 @@ def test_the_checker_finds_each_kind_of_violation(tmp_path):
 def test_the_simulator_stands_without_the_controller_package(tmp_path):
     """
     wmr_sim copied alone: its modules, the plant node included, import, and none of them
-    reaches for wmr_adp_control (which is not on the path)."""
+    reaches for wmr_adp_control (which is not on the path).
+    """
     shutil.copytree(ROOT / 'wmr_sim', tmp_path / 'wmr_sim',
                     ignore=shutil.ignore_patterns('__pycache__'))
     names = sorted(m for m in import_rules.modules(ROOT, ['wmr_sim']))

@@ -82,7 +82,8 @@ def fd_along_motion(fun, t, state, state_dot, h=H_FD):
 def twist_rates(t, state, tau, p):
     """
     (chi_dot, eta_ddot, omega_dot) by finite differences of body_twist along the motion
-    (t, state) -> (t +- h, state +- h state_dot) under the torque tau."""
+    (t, state) -> (t +- h, state +- h state_dot) under the torque tau.
+    """
     sd = derivative(t, state, tau, p)
     return fd_along_motion(lambda tt, ss: body_twist(tt, ss, p), t, state, sd)
 
@@ -241,7 +242,8 @@ def test_reported_body_accelerations_match_finite_differences(slip_name, robot):
 def test_design_form_of_the_dynamics(slip_name):
     """
     Mbar v_dot + Q delta_ddot + G eta_ddot + h + tau_d = tau, with the slip accelerations by
-    finite differences and every matrix written from DESIGN 2.3."""
+    finite differences and every matrix written from DESIGN 2.3.
+    """
     rb = RobotParams()
     r, b = rb.r, rb.b
     Mbar = np.array([[0.4825, -0.225], [-0.225, 0.4825]])

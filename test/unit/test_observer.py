@@ -44,7 +44,8 @@ def frozen_model(omega):
 def augmented_model(omega):
     """
     ``(model terms, N, LQR gain F, one-period transition Phi)`` of the augmented system
-    z = [x (4), d (2), c (2), tau (2)]: x' = A x + Bm tau + [0; d], d' = c, c' = 0, tau' = 0."""
+    z = [x (4), d (2), c (2), tau (2)]: x' = A x + Bm tau + [0; d], d' = c, c' = 0, tau' = 0.
+    """
     mt, A, Bm, N = frozen_model(omega)
     F = Bm.T @ solve_continuous_are(A, Bm, np.eye(4), np.eye(2))
     M = np.zeros((10, 10))
@@ -112,7 +113,8 @@ def test_any_positive_gain_is_accepted(gain):
 def test_one_step_is_the_exact_solution_of_the_design_law_for_held_x(ld, dt):
     """
     With x (so x2) held over the step, d_hat = sigma + l_d x2 obeys
-    d_hat' = sigma' = -l_d (d_hat + K x2 - lambda K x1 + N tau) (DESIGN 4), for any l_d dt."""
+    d_hat' = sigma' = -l_d (d_hat + K x2 - lambda K x1 + N tau) (DESIGN 4), for any l_d dt.
+    """
     rng = np.random.default_rng(int(ld))
     lam = 1.3
     for _ in range(5):
@@ -142,7 +144,8 @@ def test_constant_disturbance_time_constant(ld, omega):
     """
     e^-1 time = 1/l_d within one control period (DESIGN 4 / the issue); measured 1/l_d to
     within 1e-7 s for l_d = 5, 20, 50 with the d_hat-form discretisation (195/45/14 ms with
-    the earlier held-x sigma step). Residual after 2 s: measured < 5e-5 of |d|; bound 1 %."""
+    the earlier held-x sigma step). Residual after 2 s: measured < 5e-5 of |d|; bound 1 %.
+    """
     ts, errs = run(ld, omega, 'composite')
     assert abs(efold_time(ts, errs) - 1.0 / ld) <= DT
     assert np.linalg.norm(errs[-1]) < 0.01 * np.linalg.norm(D0)
@@ -151,8 +154,11 @@ def test_constant_disturbance_time_constant(ld, omega):
 @pytest.mark.parametrize('ld', [5.0, 20.0, 50.0])
 def test_ramp_disturbance_steady_lag(ld):
     """
-    d = d0 + c t: steady lag c / l_d (within c dt). Measured lag / (c / l_d) = 1.0002, 1.0033,
-    1.021 for l_d = 5, 20, 50 (the excess is the half-period delay of sampling, c dt / 2 at most)."""
+    d = d0 + c t: steady lag c / l_d (within c dt).
+
+    Measured lag / (c / l_d) = 1.0002, 1.0033, 1.021 for l_d = 5, 20, 50 (the excess is the
+    half-period delay of sampling, c dt / 2 at most).
+    """
     ts, errs = run(ld, 0.25, 'composite', ramp=RAMP, T=3.0)
     lag = errs[-1]
     assert np.all(np.abs(lag - RAMP / ld) <= np.abs(RAMP) * DT)
@@ -163,10 +169,12 @@ def test_ramp_disturbance_steady_lag(ld):
 @pytest.mark.parametrize('ld', [5.0, 50.0])
 def test_constant_disturbance_is_estimated_whatever_the_torque(ld):
     """
-    Torque held at zero, so x2 accelerates under d. DESIGN 4: (d - d_hat)' = -l_d (d - d_hat)
-    for a constant d regardless of the control. Bound 5 % of |d| after 3 s: measured 2.4-2.6 %
-    at l_d = 5 and 25-28 % at l_d = 50 with the earlier held-x sigma step; the d_hat-form
-    discretisation of observer.py gives < 0.01 %."""
+    Torque held at zero, so x2 accelerates under d.
+
+    DESIGN 4: (d - d_hat)' = -l_d (d - d_hat) for a constant d regardless of the control. Bound 5 %
+    of |d| after 3 s: measured 2.4-2.6 % at l_d = 5 and 25-28 % at l_d = 50 with the earlier held-x
+    sigma step; the d_hat-form discretisation of observer.py gives < 0.01 %.
+    """
     ts, errs = run(ld, 0.25, 'zero', T=3.0)
     assert np.all(np.abs(errs[-1]) <= 0.05 * np.abs(D0))
 
@@ -183,7 +191,8 @@ def run_lossy(ld, control, lost, ramp=np.zeros(2), T=3.0, use_times=True):
     As ``run``, but the states of the ticks in ``lost`` never reach the observer: the
     controller holds its last torque over them (controller_node in real time) and the
     next state arrives after two or more periods. ``use_times`` False differences over the
-    nominal period anyway (what the observer did before it took the states' times)."""
+    nominal period anyway (what the observer did before it took the states' times).
+    """
     mt, N, F, Phi = augmented_model(0.25)
     obs = DisturbanceObserver(ld, TP.lam)
     z = np.concatenate([np.zeros(4), D0, ramp, np.zeros(2)])
@@ -213,7 +222,8 @@ def test_lost_states_leave_the_estimate_unbiased(ld, control):
     form stays exact for a constant d (e^-1 time 1/l_d, measured to 1e-7 s; only the
     e^-l_d t transient remains), and a ramp's lag is still c / l_d (within 2 c dt: a lost sample can straddle the
     end). With the torque held at zero (x accelerating), differencing over the nominal period
-    instead misses d by far: measured 34 % (l_d = 5) and 141 % (l_d = 50) of |d|."""
+    instead misses d by far: measured 34 % (l_d = 5) and 141 % (l_d = 50) of |d|.
+    """
     assert 0.15 < len(LOST) / 300 < 0.25
     ts, errs = run_lossy(ld, control, LOST)
     if control == 'composite':

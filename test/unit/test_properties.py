@@ -1,7 +1,8 @@
 """
 Property-based tests (issue 6.1): the message adapters and a controller step never let a
 non-finite or out-of-limit value through, whatever arrives. 13 000 generated inputs in all,
-derandomised so CI sees the same cases every run."""
+derandomised so CI sees the same cases every run.
+"""
 import math
 
 import pytest

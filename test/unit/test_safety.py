@@ -32,7 +32,8 @@ def test_learning_rate_100x_too_large_stays_bounded_and_is_reported(source_root)
     """
     alpha 100x the default: the value-iteration step diverges within a check period; the
     supervisor restores the last safe weights and halves the rates until learning is stable.
-    Measured: 8 events, rate scale 1/256, transient max 0.55 m, then tracking as nominal."""
+    Measured: 8 events, rate scale 1/256, transient max 0.55 m, then tracking as nominal.
+    """
     ctrl, cp_err = _run(source_root, 100.0, 0.1)
     assert ctrl.status.unsafe_events >= 1
     assert ctrl.critic.rate_scale < 1.0

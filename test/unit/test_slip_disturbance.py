@@ -143,7 +143,8 @@ def ref_window(t, p):
 def ref_ratios(t, x, y, psi, p):
     """
     Slip ratios of the right and left wheel: patch evaluated at the contact points,
-    the right wheel at -b along the body y axis (REP-103)."""
+    the right wheel at -b along the body y axis (REP-103).
+    """
     c, s = math.cos(psi), math.sin(psi)
     win = ref_window(t, p) if p.patch_enabled else 0.0
     sR = p.ratio_R + p.patch_ratio * ref_patch(x + B * s, y - B * c, p) * win
@@ -233,7 +234,8 @@ def test_patch_ratio_inside_and_outside(psi):
 def test_patch_uses_the_wheel_contact_points():
     """
     Right wheel at -b along the body y axis (REP-103): with M at y = -1 - b heading +x, the
-    right contact point is 2b outside the y = -1 edge, the left one exactly on it."""
+    right contact point is 2b outside the y = -1 edge, the left one exactly on it.
+    """
     p = SlipParams(**dict(PATCH, patch_edge_width=0.01))
     wR = wL = 2.0
     dd_R, dd_L = slip_at(0.0, 2.0, -1.0 + B, 0.0, wR, wL, p)[:2]
@@ -333,7 +335,8 @@ SLIPS = {
 def test_affine_slip_derivatives_match_finite_differences(name):
     """
     delta_ddot_i = A_i w_dot_i + b_i and eta_ddot = a_R w_dot_R + a_L w_dot_L + c_eta along any
-    motion: the pose moves with the slip kinematics, the wheel accelerations are arbitrary."""
+    motion: the pose moves with the slip kinematics, the wheel accelerations are arbitrary.
+    """
     p = SLIPS[name]
     plant = PlantParams(slip=p)
     rng = np.random.default_rng(len(name))

@@ -122,7 +122,8 @@ def test_error_rate_formula_matches_finite_differences_along_a_slipping_run():
     """
     e_dot from the measured twist (lateral skid, exogenous slip, patch) equals the central
     difference of e along an RK4 run (dt = 1 ms: truncation ~dt^2 |e'''| / 6; measured 2.0e-7,
-    bound 2e-6). The lateral slip velocity reaches 0.074 m/s here, so dropping it fails."""
+    bound 2e-6). The lateral slip velocity reaches 0.074 m/s here, so dropping it fails.
+    """
     plant = PlantParams(slip=SLIP, disturbance=DIST)
     run = _slipping_run(plant, CIRCLE)
     dt = run[1][0] - run[0][0]
@@ -239,7 +240,8 @@ def _random_pose(rng, traj, tp):
     """
     A random instant t in [0.5, 20] s of ``traj``, a look-ahead error e (e1 in [0.1, 0.5] m,
     e2 in [-0.3, 0.3] m) and heading within 0.5 rad of the reference's: ``(t, ref, e, psi, px,
-    py)`` with (px, py) the position of M that gives e."""
+    py)`` with (px, py) the position of M that gives e.
+    """
     t = rng.uniform(0.5, 20.0)
     ref = reference(t, traj)
     e = np.array([rng.uniform(0.1, 0.5), rng.uniform(-0.3, 0.3)])
@@ -252,7 +254,8 @@ def _random_pose(rng, traj, tp):
 def test_lumped_disturbance_is_what_the_nominal_model_misses(name):
     """
     d = x2_dot - (K (x2 - lambda x1) + N tau) with x2_dot by finite differences along the
-    true motion (t +- h, state +- h state_dot, reference at t +- h)."""
+    true motion (t +- h, state +- h state_dot, reference at t +- h).
+    """
     plant, tp = SCENARIOS[name]
     rng = np.random.default_rng(4)
     h = 1e-5
@@ -281,7 +284,8 @@ def test_lumped_disturbance_is_what_the_nominal_model_misses(name):
 def test_lumped_disturbance_closed_form_without_slip():
     """
     No slip, no tau_d, exact nominal model: e_dot = kappa v + xi1 with xi1 = H T_dot and
-    Mbar v_dot + B v = tau give d = kappa_dot v + xi1_dot - K xi1 + lambda e_dot."""
+    Mbar v_dot + B v = tau give d = kappa_dot v + xi1_dot - K xi1 + lambda e_dot.
+    """
     rb = RobotParams()
     plant = PlantParams(robot=rb)
     tp = TRACK

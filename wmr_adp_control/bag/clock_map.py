@@ -41,7 +41,8 @@ class ClockMap:
     def sim_time(self, received_ns: int) -> int:
         """
         The simulated time current at reception time ``received_ns`` (0: unknown, then the
-        latest ``/clock``; 0 before the first ``/clock``)."""
+        latest ``/clock``; 0 before the first ``/clock``).
+        """
         if received_ns and self._recv:
             i = bisect.bisect_right(self._recv, received_ns) - 1
             return self._sim[i] if i >= 0 else 0
@@ -55,7 +56,8 @@ class ClockMap:
                 everything: bool = False) -> int:
         """
         ``write(item, sim_ns, payload)`` for each queued message received at least
-        :data:`HOLD_NS` before ``now_ns`` (all of them with ``everything``), in order."""
+        :data:`HOLD_NS` before ``now_ns`` (all of them with ``everything``), in order.
+        """
         pending = self.pending
         if everything:
             cut = len(pending)

@@ -137,7 +137,8 @@ def _type_hash(msgtype: str, encoding: str, msgdef: str) -> str:
 def _recover_mcap(path: Path, fpath: Path) -> bool:
     """
     Rewrite a killed writer's MCAP as a complete bag (messages in time order, indexed,
-    metadata.yaml). Returns False when the file already has its footer (nothing to do)."""
+    metadata.yaml). Returns False when the file already has its footer (nothing to do).
+    """
     data = fpath.read_bytes()
     if len(data) >= 8 + 37 and data.endswith(_MCAP_MAGIC) and data[-37] == 0x02:
         return False

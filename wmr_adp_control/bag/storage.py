@@ -1,6 +1,7 @@
 """
 What every part of the bag package shares: the storages, the metadata version, the Jazzy
-typestore, and where a bag directory keeps its file (DESIGN 9)."""
+typestore, and where a bag directory keeps its file (DESIGN 9).
+"""
 from __future__ import annotations
 
 import os

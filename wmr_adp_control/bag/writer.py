@@ -132,8 +132,11 @@ class BagWriter:
     def add_topic(self, topic: str, msgtype: str, offered_qos: Sequence[Qos] = (),
                   rihs01: Optional[str] = None) -> None:
         """
-        Register a topic. ``rihs01`` (the publisher's type hash) is checked against the
-        typestore's; a mismatch raises ValueError (the definition would not fit the data)."""
+        Register a topic.
+
+        ``rihs01`` (the publisher's type hash) is checked against the typestore's; a mismatch
+        raises ValueError (the definition would not fit the data).
+        """
         if topic in self._topics:
             raise ValueError(f'topic {topic!r} already added')
         _ensure_type(self.typestore, msgtype)

@@ -47,8 +47,10 @@ class _Base:
 
     def restart(self, weights: Optional[Sequence[float]] = None) -> None:
         """
-        Begin a new run (time restarts): as a freshly built controller. No critic, so
-        ``weights`` must be None."""
+        Begin a new run (time restarts): as a freshly built controller.
+
+        No critic, so ``weights`` must be None.
+        """
         if weights is not None:
             raise ValueError(f'controller.method {self.params.method} has no critic weights')
         self.reset()

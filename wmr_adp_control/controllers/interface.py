@@ -1,6 +1,7 @@
 """
 The interface of every tracking method (DESIGN 7): what nodes, the offline loop and the
-benchmarks rely on, and nothing else."""
+benchmarks rely on, and nothing else.
+"""
 from __future__ import annotations
 
 from typing import NamedTuple, Optional, Protocol, Sequence, Tuple, runtime_checkable
@@ -90,9 +91,11 @@ class TrackingController(Protocol):
         """
         Begin a new run (time restarts): behave as a controller just built with
         ``weights`` (default: the current ones) as the initial critic weights. Methods
-        without a critic take no weights (ValueError)."""
+        without a critic take no weights (ValueError).
+        """
 
     def set_params(self, params: ControllerParams) -> None:
         """
         Apply new gains at run time, keeping what was learned (ValueError if
-        ``params.method`` differs)."""
+        ``params.method`` differs).
+        """

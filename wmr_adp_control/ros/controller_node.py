@@ -293,9 +293,11 @@ class ControllerNode(Node):
 
     def _lockstep_watchdog(self) -> None:
         """
-        Plant gone: no odom publisher and no odom for state_timeout_s of wall time. One
-        zero command per loss: a lockstep plant takes the first command after each state as
-        that step's, so repeating it could answer a restarted plant's first step."""
+        Plant gone: no odom publisher and no odom for state_timeout_s of wall time.
+
+        One zero command per loss: a lockstep plant takes the first command after each state as
+        that step's, so repeating it could answer a restarted plant's first step.
+        """
         if (self._last_odom_wall is None or self._plant_gone
                 or self._odom_sub.get_publisher_count() > 0):
             return
@@ -310,14 +312,17 @@ class ControllerNode(Node):
     def _answers(self, stamp_ns: int) -> Optional[int]:
         """
         The stamp a lockstep command carries (the plant refuses late ones); none in real
-        time, where commands are not tied to a state."""
+        time, where commands are not tied to a state.
+        """
         return stamp_ns if self.cfg.lockstep else None
 
     def _zero(self, reason: str, stamp_ns: int = -1) -> None:
         """
-        Publish zero torque; in lockstep ``stamp_ns`` is the step answered. The default,
-        -1, answers no step: the plant-gone command must not be taken by a restarted plant
-        for its step 0."""
+        Publish zero torque; in lockstep ``stamp_ns`` is the step answered.
+
+        The default, -1, answers no step: the plant-gone command must not be taken by a restarted
+        plant for its step 0.
+        """
         if not self._stale:
             self._stale = True
             self.stale_events += 1

@@ -225,7 +225,8 @@ class Recorder(Node):
     def _register(self, ts: _Topic, infos=None) -> bool:
         """
         Add the topic to the bag with the publishers' offered QoS (at the latest on its first
-        message)."""
+        message).
+        """
         if infos is None:
             infos = [i for i in self.get_publishers_info_by_topic(ts.name)
                      if i.topic_type == ts.msgtype]
@@ -262,7 +263,8 @@ class Recorder(Node):
     def spin_once(self, timeout_s: float = 0.1) -> int:
         """
         Wait up to ``timeout_s`` for messages, record all that are queued, run the flush and
-        discovery timers. Returns the number of messages recorded."""
+        discovery timers. Returns the number of messages recorded.
+        """
         now = time.monotonic()
         timeout = max(0.0, min(timeout_s, self._next_flush - now, self._next_discovery - now,
                                0.02 if self._clock_map.pending else timeout_s))

@@ -19,7 +19,8 @@ _SOURCE_CONFIG = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(_
 def config_dir() -> str:
     """
     ``config/`` of the source tree when running from it, else the install's
-    ``share/wmr_adp_control/config`` (the source layout if neither is found)."""
+    ``share/wmr_adp_control/config`` (the source layout if neither is found).
+    """
     if os.path.isdir(_SOURCE_CONFIG):
         return _SOURCE_CONFIG
     try:
@@ -41,7 +42,8 @@ def scenario_dir() -> str:
 def scenario_files(pattern: str) -> List[str]:
     """
     Scenario files matching ``pattern``: a path glob, or a glob on the names in
-    ``scenarios/`` (with or without ``.yaml``)."""
+    ``scenarios/`` (with or without ``.yaml``).
+    """
     if os.sep in pattern or pattern.startswith('.'):
         files = glob.glob(pattern)
     else:

@@ -46,7 +46,8 @@ class ClockGuard:
 def guard_time_source(node, quiet: bool = False) -> ClockGuard:
     """
     Wrap the callback of the node's sim-time ``/clock`` subscription (rclpy's TimeSource,
-    present with ``use_sim_time``) in a :class:`ClockGuard`. Call after the node is built."""
+    present with ``use_sim_time``) in a :class:`ClockGuard`. Call after the node is built.
+    """
     guard = ClockGuard(node, quiet)
     for sub in node.subscriptions:
         cb = sub.callback

@@ -141,7 +141,8 @@ def command_msg(tau: Sequence[float], out: Optional[Float64MultiArray] = None,
                 stamp_ns: Optional[int] = None) -> Float64MultiArray:
     """
     The command of a JointGroupEffortController: ``[tau_R, tau_L]`` [N m], labelled;
-    with ``stamp_ns``, also the stamp of the state it answers (lockstep)."""
+    with ``stamp_ns``, also the stamp of the state it answers (lockstep).
+    """
     msg = labelled_array(COMMAND_FIELDS, tau, out)
     dims = msg.layout.dim
     if stamp_ns is None:
@@ -158,7 +159,8 @@ def command_msg(tau: Sequence[float], out: Optional[Float64MultiArray] = None,
 def command_stamp(msg: Float64MultiArray) -> Optional[int]:
     """
     The stamp [ns] of the state a command answers, or None (no mark, or one that is not
-    an integer of at most MAX_STAMP_NS in magnitude). A negative mark answers no step."""
+    an integer of at most MAX_STAMP_NS in magnitude). A negative mark answers no step.
+    """
     dims = msg.layout.dim
     if len(dims) < 2 or not dims[1].label.startswith(COMMAND_STAMP_LABEL):
         return None

@@ -43,7 +43,8 @@ def quiet_publisher() -> dict:
 def subscription_events(lockstep: bool) -> dict:
     """
     ``create_subscription`` kwargs: rclpy's incompatible-QoS warning in real time (useful
-    with a real robot), none in lockstep, where per-message executor cost is the speed."""
+    with a real robot), none in lockstep, where per-message executor cost is the speed.
+    """
     if lockstep:
         return {'event_callbacks': SubscriptionEventCallbacks(use_default_callbacks=False)}
     return {}

@@ -1,6 +1,7 @@
 """
 builtin_interfaces/Time <-> integer nanoseconds (:mod:`wmr_sim.timebase`), and the
-``/clock`` rule (DESIGN 8.4)."""
+``/clock`` rule (DESIGN 8.4).
+"""
 from __future__ import annotations
 
 from typing import Optional
