@@ -34,8 +34,9 @@ LOG_FIELDS = ('t', 'x', 'y', 'psi', 'ref_x', 'ref_y', 'ref_theta', 'x1_1', 'x1_2
 
 
 def measure(t: float, state, ev) -> Measurement:
-    """What a fused odometry and the wheel encoders report for the plant state."""
-    return Measurement(state[0], state[1], state[2], ev.chi, ev.eta_dot, ev.omega, state[5], state[6])
+    """Return what a fused odometry and the wheel encoders report for the plant state."""
+    return Measurement(state[0], state[1], state[2], ev.chi, ev.eta_dot, ev.omega, state[5],
+                       state[6])
 
 
 class LoopStep(NamedTuple):
@@ -55,10 +56,10 @@ class LoopStep(NamedTuple):
 def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
                       duration: Optional[float] = None) -> Iterator[LoopStep]:
     """
-    The closed loop as a sequence of steps (the one loop of ``run_closed_loop`` and of
-    the test graph publisher). The plant integrates to ``t + dt`` when the next step is
-    asked for; the sequence ends early, with a message on stderr, when the plant state
-    goes non-finite.
+    Yield the closed loop's steps: the one loop of ``run_closed_loop`` and of test graphs.
+
+    The plant integrates to ``t + dt`` when the next step is asked for; the sequence ends
+    early, with a message on stderr, when the plant state goes non-finite.
     """
     duration = sc.simulation.duration_s if duration is None else duration
     cp = sc.controller.params
@@ -100,6 +101,7 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
     Parameters
     ----------
     sc : Scenario
+        The validated scenario.
     duration : float, optional
         Simulated seconds (default ``sc.simulation.duration_s``).
     progress : callable, optional
@@ -111,6 +113,7 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
     -------
     dict
         ``'log'`` (n x len(LOG_FIELDS)), ``'weights'`` (n x 10), ``'fields'``.
+
     """
     duration = sc.simulation.duration_s if duration is None else duration
     ctrl = make_controller(sc.controller.params) if controller is None else controller

@@ -1,6 +1,7 @@
 """
-Parameter tables of the trajectory and controller nodes and of the offline run,
-and the loader of a scenario file (DESIGN 8: one ROS-style YAML per scenario).
+Parameter tables of the trajectory and controller nodes and of the offline run (DESIGN 8.6).
+
+Also the loader of a scenario file: one ROS-style YAML per scenario.
 """
 from __future__ import annotations
 
@@ -34,7 +35,8 @@ MAX_VALUE_ITERATION_STEP = 0.8
 
 TRAJECTORY_SPECS = (
     ParamSpec('type', 'circle', 'reference path', choices=('circle', 'figure_eight', 'line_turn')),
-    ParamSpec('speed', 0.5, 'path speed after the ramp [m/s] (figure_eight: at the crossing)', 1e-3, 10.0),
+    ParamSpec('speed', 0.5, 'path speed after the ramp [m/s] (figure_eight: at the crossing)',
+              1e-3, 10.0),
     ParamSpec('ramp_time_s', 2.0, 'smooth start from rest [s]', 0.0, 1e3),
     ParamSpec('rate_hz', 100.0, "publish rate of 'reference' [Hz]", 1.0, 1e4),
     ParamSpec('frame_id', ODOM_FRAME, 'frame of the reference'),
@@ -42,7 +44,8 @@ TRAJECTORY_SPECS = (
     ParamSpec('path.samples', 600, "poses in 'reference_path'", 2, 100000),
     ParamSpec('circle.center', [0.0, 0.0], 'circle centre [m]', -1e6, 1e6, length=2),
     ParamSpec('circle.radius', 2.0, 'circle radius [m]', 1e-3, 1e6),
-    ParamSpec('circle.start_angle', -math.pi / 2.0, 'polar angle of the start point [rad]', -10.0, 10.0),
+    ParamSpec('circle.start_angle', -math.pi / 2.0, 'polar angle of the start point [rad]',
+              -10.0, 10.0),
     ParamSpec('figure_eight.center', [0.0, 0.0], 'figure-eight centre [m]', -1e6, 1e6, length=2),
     ParamSpec('figure_eight.half_length', 2.0, 'half length along x [m]', 1e-3, 1e6),
     ParamSpec('figure_eight.half_width', 1.5, 'lobe size along y [m]', 1e-3, 1e6),
@@ -50,7 +53,8 @@ TRAJECTORY_SPECS = (
     ParamSpec('line_turn.heading', 0.0, 'initial heading [rad]', -10.0, 10.0),
     ParamSpec('line_turn.first_length', 3.0, 'length of the first straight [m]', 0.0, 1e6),
     ParamSpec('line_turn.turn_radius', 1.0, 'radius of the turn [m]', 1e-3, 1e6),
-    ParamSpec('line_turn.turn_angle', math.pi / 2.0, 'signed turn angle (left > 0) [rad]', -10.0, 10.0),
+    ParamSpec('line_turn.turn_angle', math.pi / 2.0, 'signed turn angle (left > 0) [rad]',
+              -10.0, 10.0),
 )
 
 _IDENTITY4 = [1.0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 1.0]
@@ -62,35 +66,43 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
     ParamSpec('lookahead', 0.2, 'L: control point ahead of M [m]', 1e-3, 10.0),
     ParamSpec('lambda', 1.0, 'lambda of x2 = e_dot + lambda x1 [1/s]', 1e-3, 1e3),
     ParamSpec('e1_min', 0.05, 'lower clamp of e1 in kappa [m] (<= lookahead)', 1e-4, 10.0),
-    ParamSpec('state_timeout_s', 0.1, 'zero torque when state or reference is older [s]', 1e-3, 60.0),
+    ParamSpec('state_timeout_s', 0.1, 'zero torque when state or reference is older [s]',
+              1e-3, 60.0),
     ParamSpec('lockstep', True, 'step on each state message whose reference has the same stamp'),
     ParamSpec('odom_frame', ODOM_FRAME, 'frame the odometry pose and the reference must name'),
     ParamSpec('base_frame', BASE_FRAME, 'child frame the odometry must name'),
-    ParamSpec('weights_file', '', "critic weights file (load at start, save periodically); '' = none"),
+    ParamSpec('weights_file', '',
+              "critic weights file (load at start, save periodically); '' = none"),
     ParamSpec('weights_save_period_s', 5.0, 'period of the weight checkpoints [s]', 0.01, 1e5),
     ParamSpec('observer.gain', 50.0, 'DOB gain l_d [1/s]; time constant 1/l_d', 1e-3, 1e4),
     ParamSpec('critic.Q', [40.0, 0, 0, 0, 0, 40.0, 0, 0, 0, 0, 4.0, 0, 0, 0, 0, 4.0],
               'state cost Q (4x4 row-major, SPD)', -1e6, 1e6, length=16),
-    ParamSpec('critic.R', [1.0, 0.0, 0.0, 1.0], 'control cost R (2x2 row-major, SPD)', -1e6, 1e6, length=4),
+    ParamSpec('critic.R', [1.0, 0.0, 0.0, 1.0], 'control cost R (2x2 row-major, SPD)',
+              -1e6, 1e6, length=4),
     ParamSpec('critic.alpha_c', 20.0, 'critic learning rate', 0.0, 1e6),
     ParamSpec('critic.alpha_s', 0.5, 'gain of the stabilising term', 0.0, 1e6),
     ParamSpec('critic.update_law', 'concurrent', 'weight law', choices=('gradient', 'concurrent')),
-    ParamSpec('critic.initial_weights', [0.0] * 10, 'initial critic weights (basis order of DESIGN 5)',
+    ParamSpec('critic.initial_weights',
+              [0.0] * 10, 'initial critic weights (basis order of DESIGN 5)',
               -1e6, 1e6, length=10),
     ParamSpec('critic.weight_bound', 1.0e4, 'projection radius of ||W||', 1e-6, 1e9),
     ParamSpec('critic.learn', True, 'adapt the critic weights'),
     ParamSpec('critic.safety_check_period_s', 0.1,
-              'period of the Lyapunov check that restores the last safe weights (0 = off) [s]', 0.0, 1e3),
+              'period of the Lyapunov check that restores the last safe weights (0 = off) [s]',
+              0.0, 1e3),
     ParamSpec('critic.concurrent.samples', 32, 'stored extrapolation states', 1, 100000),
     ParamSpec('critic.concurrent.samples_per_step', 2, 'stored states visited per step', 1, 1000),
     ParamSpec('critic.concurrent.sample_scale', [0.1, 0.1, 0.1, 0.1],
               'half-widths of the sampling box [x1 m, x1 m, x2 m/s, x2 m/s]', 1e-9, 1e6, length=4),
     ParamSpec('critic.concurrent.alpha', 4.0, 'rate of the value-iteration term [1/s]', 0.0, 1e6),
     ParamSpec('critic.concurrent.seed', 1, 'seed of the stored states', 0, 2**31 - 1),
-    ParamSpec('baseline.pid.kp', [60.0, 60.0], 'PID: proportional gains [longitudinal, lateral] [N m/m]',
+    ParamSpec('baseline.pid.kp',
+              [60.0, 60.0], 'PID: proportional gains [longitudinal, lateral] [N m/m]',
               0.0, 1e6, length=2),
-    ParamSpec('baseline.pid.ki', [10.0, 10.0], 'PID: integral gains [N m/(m s)]', 0.0, 1e6, length=2),
-    ParamSpec('baseline.pid.kd', [20.0, 20.0], 'PID: derivative gains [N m s/m]', 0.0, 1e6, length=2),
+    ParamSpec('baseline.pid.ki', [10.0, 10.0], 'PID: integral gains [N m/(m s)]',
+              0.0, 1e6, length=2),
+    ParamSpec('baseline.pid.kd', [20.0, 20.0], 'PID: derivative gains [N m s/m]',
+              0.0, 1e6, length=2),
     ParamSpec('baseline.backstepping.kx', 2.0, 'Kanayama k_x [1/s]', 0.0, 1e3),
     ParamSpec('baseline.backstepping.ky', 8.0, 'Kanayama k_y [1/m^2]', 0.0, 1e3),
     ParamSpec('baseline.backstepping.ktheta', 4.0, 'Kanayama k_theta [1/m]', 0.0, 1e3),
@@ -105,8 +117,10 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
 
 SIMULATION_SPECS = (
     ParamSpec('duration_s', 120.0, 'simulated time of a run [s]', 0.01, 1e6),
-    ParamSpec('eval_window_s', [60.0, 120.0], 'metrics window [start, end] [s]', 0.0, 1e6, length=2),
-    ParamSpec('convergence_tolerance', 0.05, 'relative band that defines critic convergence', 1e-6, 1.0),
+    ParamSpec('eval_window_s', [60.0, 120.0], 'metrics window [start, end] [s]',
+              0.0, 1e6, length=2),
+    ParamSpec('convergence_tolerance', 0.05, 'relative band that defines critic convergence',
+              1e-6, 1.0),
 )
 
 
@@ -172,7 +186,8 @@ def trajectory_config(values: Mapping[str, Any]) -> TrajectoryConfig:
                                  first_length=v['line_turn.first_length'],
                                  turn_radius=v['line_turn.turn_radius'],
                                  turn_angle=v['line_turn.turn_angle'])))
-    return TrajectoryConfig(params, v['rate_hz'], v['frame_id'], v['path.duration_s'], v['path.samples'])
+    return TrajectoryConfig(params, v['rate_hz'], v['frame_id'], v['path.duration_s'],
+                            v['path.samples'])
 
 
 def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
@@ -186,26 +201,31 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
             f'(samples_per_step*rate_hz) = {vi_step:.3g} exceeds {MAX_VALUE_ITERATION_STEP} '
             '(the Euler step of the Riccati flow diverges); lower alpha or raise samples_per_step')
     if v['e1_min'] > v['lookahead']:
-        raise ConfigError(f"controller.e1_min: {v['e1_min']} must not exceed lookahead {v['lookahead']}")
+        raise ConfigError(f"controller.e1_min: {v['e1_min']} must not exceed lookahead "
+                          f"{v['lookahead']}")
 
     def build() -> ControllerParams:
         critic = CriticParams(
-            Q=v['critic.Q'], R=v['critic.R'], alpha_c=v['critic.alpha_c'], alpha_s=v['critic.alpha_s'],
+            Q=v['critic.Q'], R=v['critic.R'], alpha_c=v['critic.alpha_c'],
+            alpha_s=v['critic.alpha_s'],
             update_law=v['critic.update_law'], initial_weights=v['critic.initial_weights'],
             weight_bound=v['critic.weight_bound'], samples=v['critic.concurrent.samples'],
             samples_per_step=v['critic.concurrent.samples_per_step'],
-            sample_scale=v['critic.concurrent.sample_scale'], alpha_cl=v['critic.concurrent.alpha'],
+            sample_scale=v['critic.concurrent.sample_scale'],
+            alpha_cl=v['critic.concurrent.alpha'],
             seed=v['critic.concurrent.seed'])
         tracking = TrackingParams(lookahead=v['lookahead'], lam=v['lambda'], e1_min=v['e1_min'],
                                   nominal=robot_from(v, 'nominal'))
         return ControllerParams(
-            method=v['method'], rate_hz=v['rate_hz'], torque_limit=v['torque_limit'], tracking=tracking,
+            method=v['method'], rate_hz=v['rate_hz'], torque_limit=v['torque_limit'],
+            tracking=tracking,
             observer_gain=v['observer.gain'], critic=critic,
             probing=ProbingParams(amplitude=v['probing.amplitude'], until_s=v['probing.until_s'],
                                   decay_s=v['probing.decay_s']),
             learn=v['critic.learn'], safety_check_period_s=v['critic.safety_check_period_s'],
             baseline=BaselineGains(
-                pid_kp=v['baseline.pid.kp'], pid_ki=v['baseline.pid.ki'], pid_kd=v['baseline.pid.kd'],
+                pid_kp=v['baseline.pid.kp'], pid_ki=v['baseline.pid.ki'],
+                pid_kd=v['baseline.pid.kd'],
                 bs_kx=v['baseline.backstepping.kx'], bs_ky=v['baseline.backstepping.ky'],
                 bs_ktheta=v['baseline.backstepping.ktheta'],
                 wheel_kp=v['baseline.backstepping.wheel_kp'],
@@ -234,7 +254,8 @@ def apply_overrides(sections: Dict[str, Dict[str, Any]], overrides: Sequence[str
         if not sep or not dot or not name:
             raise ConfigError(f'--set {item!r}: expected section.key=value')
         if section not in SECTIONS:
-            raise ConfigError(f"--set {item!r}: unknown section {section!r} (one of {', '.join(SECTIONS)})")
+            raise ConfigError(f'--set {item!r}: unknown section {section!r} '
+                              f"(one of {', '.join(SECTIONS)})")
         try:
             value = parse_yaml_value(text)
         except YAMLError as exc:
@@ -250,11 +271,13 @@ def load_scenario(path: Optional[str], overrides: Sequence[str] = ()) -> Scenari
     ------
     ConfigError
         With a message that names the offending parameter.
+
     """
     sections: Dict[str, Dict[str, Any]] = load_ros_yaml(path) if path else {}
     unknown = set(sections) - set(SECTIONS)
     if unknown:
-        raise ConfigError(f"{path}: unknown section(s) {sorted(unknown)}; expected {', '.join(SECTIONS)}")
+        raise ConfigError(f'{path}: unknown section(s) {sorted(unknown)}; '
+                          f"expected {', '.join(SECTIONS)}")
     sections = {k: dict(v) for k, v in sections.items()}
     apply_overrides(sections, overrides)
     return Scenario(

@@ -71,6 +71,7 @@ class CriticParams:
         ``alpha_cl * dt`` well below 1 / |2 lambda_min| of the closed loop).
     seed : int
         Seed of the stored states.
+
     """
 
     Q: Tuple[float, ...] = (40.0, 0, 0, 0, 0, 40.0, 0, 0, 0, 0, 4.0, 0, 0, 0, 0, 4.0)
@@ -143,7 +144,9 @@ def local_riccati_weights(N: Sequence[float], K: Sequence[float], lam: float,
     """W* of DESIGN 5: the Riccati weights of the tracking model frozen at K, N."""
     A = np.asarray(tracking_drift(K, lam)).reshape(4, 4)
     B = np.vstack([np.zeros((2, 2)), np.asarray(N, float).reshape(2, 2)])
-    return riccati_weights(A, B, np.asarray(Q, float).reshape(4, 4), np.asarray(R, float).reshape(2, 2))
+    return riccati_weights(A, B, np.asarray(Q, float).reshape(4, 4), np.asarray(R,
+                                                                                float).reshape(2,
+                                                                                               2))
 
 
 class Critic:
@@ -177,12 +180,12 @@ class Critic:
 
     @staticmethod
     def _least_squares_directions(samples) -> Tuple[Tuple[float, ...], ...]:
-        """``Gamma Phi(x_j)`` for each stored state, ``Gamma = (sum_j Phi_j Phi_j^T)^-1`` (once)."""
+        """Return ``Gamma Phi(x_j)`` per stored state, ``Gamma = (sum_j Phi_j Phi_j^T)^-1``."""
         phi = np.array([[x[i] * x[j] for i, j in PAIRS] for x in samples])
         gram = phi.T @ phi
         if np.linalg.matrix_rank(gram) < len(PAIRS):
-            raise ValueError('controller.critic.concurrent.samples: the stored states do not span the '
-                             'quadratic basis; use at least 10 samples')
+            raise ValueError('controller.critic.concurrent.samples: the stored states do not span '
+                             'the quadratic basis; use at least 10 samples')
         directions = phi @ np.linalg.inv(gram)      # row j = (Gamma Phi_j)^T, Gamma symmetric
         return tuple(tuple(float(v) for v in row) for row in directions)
 
@@ -211,7 +214,8 @@ class Critic:
             j = (j + 1) % n
         self._next_sample = j
 
-    def closed_loop_margin(self, A: Sequence[float], N: Sequence[float]) -> Tuple[float, float, float]:
+    def closed_loop_margin(self, A: Sequence[float], N: Sequence[float]) -> Tuple[float, float,
+                                                                                  float]:
         """
         Lyapunov check of the current weights at the current operating point.
 
@@ -233,7 +237,7 @@ class Critic:
 
     # -- closed-form pieces ------------------------------------------------------------------
     def grad_value(self, x: Sequence[float]) -> Tuple[float, float, float, float]:
-        """grad V_hat(x) = grad(Phi)^T W (4-tuple)."""
+        """Return grad V_hat(x) = grad(Phi)^T W (4-tuple)."""
         W = self.W
         x0, x1, x2, x3 = x
         return (2.0 * W[0] * x0 + W[1] * x1 + W[2] * x2 + W[3] * x3,
@@ -307,10 +311,13 @@ class Critic:
             Row-major input matrix of the x2 equation.
         dt : float
             Step [s].
+        learn : bool
+            Whether the weights take the step (else only the control is computed).
 
         Returns
         -------
         (u1, u2) : the control ``u_op`` of the weights before the update [N m].
+
         """
         p = self.params
         if not learn:

@@ -94,6 +94,7 @@ class LockstepInputs:
         ``state_timeout_s`` [s].
     depth : int
         Messages kept per input while waiting for a match.
+
     """
 
     def __init__(self, timeout_s: float, depth: int = DEPTH) -> None:
@@ -129,10 +130,11 @@ class LockstepInputs:
 
     def _restart(self) -> None:
         """
-        A new run begins: the old run's leftovers are dropped, everything stamped after
-        its last step (what was stamped up to it was pruned when stepping). Inputs of the new
-        run that came before this state (stamped earlier) are kept, so the restart does not
-        depend on the order of arrival.
+        Begin a new run: drop the old run's leftovers.
+
+        The leftovers are everything stamped after its last step (what was stamped up to it
+        was pruned when stepping). Inputs of the new run that came before this state (stamped
+        earlier) are kept, so the restart does not depend on the order of arrival.
         """
         self.restarts += 1
         last = self.last_step_ns
@@ -145,9 +147,10 @@ class LockstepInputs:
 
     def _age_ns(self, topic: str, ns: int) -> int:
         """
-        Sim-time age at stamp ``ns`` of the newest ``topic`` input; 0 while none came in
-        this run. An input never received is waited for, not answered with zero torque:
-        zero-torque answers would let the plant run ahead uncontrolled while, say, a
+        Return the sim-time age at stamp ``ns`` of the newest ``topic`` input.
+
+        0 while none came in this run: an input never received is waited for, not answered
+        with zero torque, which would let the plant run ahead uncontrolled while, say, a
         restarted controller still discovers the trajectory.
         """
         newest = self._newest[topic]
@@ -187,18 +190,18 @@ class LockstepInputs:
 
 class RealtimeInputs:
     """
-    The latest accepted sample of each input and the decision at each control tick
-    (DESIGN 8.4).
+    The latest accepted sample of each input, and the decision at each tick (DESIGN 8.4).
 
     Parameters
     ----------
     timeout_s : float
         ``state_timeout_s`` [s]: older inputs (by their stamps, on the node clock) are stale.
+
     """
 
     def __init__(self, timeout_s: float) -> None:
         self.set_timeout(timeout_s)
-        self.latest: Dict[str, Optional[Tuple[int, Any]]] = {k: None for k in TOPICS}
+        self.latest: Dict[str, Optional[Tuple[int, Any]]] = dict.fromkeys(TOPICS)
         self._start_ns: Optional[int] = None     # stamp of the first state stepped
         self._stepped_ns: Optional[int] = None   # odom stamp of the last step
         self._held = 0                           # ticks since the last step
@@ -212,8 +215,9 @@ class RealtimeInputs:
 
     def offer(self, topic: str, ns: int, value: Any, now_ns: int) -> Optional[str]:
         """
-        ``value`` of ``topic`` stamped ``ns`` becomes the latest unless the stamp rule
-        refuses it; returns the reason (None when taken).
+        Take ``value`` of ``topic`` stamped ``ns`` as the latest, unless the stamp rule refuses.
+
+        Returns the reason of a refusal (None when taken).
         """
         latest = self.latest[topic]
         reason = stamp_problem(ns, None if latest is None else latest[0], now_ns,
@@ -224,7 +228,7 @@ class RealtimeInputs:
 
     def tick(self, now_ns: int) -> Event:
         """
-        The decision at a control tick at node time ``now_ns``.
+        Decide a control tick at node time ``now_ns``.
 
         :class:`Zero` while an input is missing or older than ``timeout_s``;
         :class:`Hold` when no new state came since the last step (stepping again on the same

@@ -1,7 +1,7 @@
 """Run metrics of DESIGN 9, computed the same way from a simulate log or a bag."""
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Sequence, Tuple
+from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
 
@@ -33,13 +33,29 @@ def compute_metrics(t: np.ndarray, control_point_error: np.ndarray, position_err
                     weights_t: Optional[np.ndarray] = None,
                     extra: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
     """
-    Metrics over the evaluation window ``[start, end]``.
+    Compute the metrics over the evaluation window ``[start, end]``.
 
     Parameters
     ----------
-    t : (n,) times [s]; control_point_error, position_error : (n,) [m];
-    heading_error : (n,) [rad]; tau : (n, 2) [N m]; weights : (m, 10) critic weights at
-    ``weights_t`` (default ``t``).
+    t : (n,) array
+        Times of the samples [s].
+    control_point_error, position_error : (n,) arrays
+        ``|x1|`` and ``|p_d - M|`` [m].
+    heading_error : (n,) array
+        Wrapped heading error [rad].
+    tau : (n, 2) array
+        Wheel torques [N m].
+    weights : (m, 10) array
+        Critic weights at ``weights_t``.
+    eval_window : (start, end)
+        The evaluation window [s].
+    tol : float
+        Relative band of the critic's convergence time.
+    weights_t : (m,) array, optional
+        Times of the weights (default ``t``).
+    extra : mapping, optional
+        Entries added to the result as they are.
+
     """
     lo, hi = float(eval_window[0]), float(eval_window[1])
     sel = (t >= lo - 1e-9) & (t <= hi + 1e-9)

@@ -49,6 +49,7 @@ class DisturbanceObserver:
         Observer gain ``l_d`` > 0 [1/s]; the estimation time constant is ``1/l_d``.
     lam : float
         lambda of the error coordinates [1/s].
+
     """
 
     def __init__(self, gain: float, lam: float) -> None:
@@ -103,8 +104,10 @@ class DisturbanceObserver:
     def propagate(self, x: Sequence[float], K: Mat2, N: Mat2, tau: Sequence[float], dt: float,
                   t: Optional[float] = None) -> None:
         """
-        Record ``x`` (measured at ``t`` [s], if known), K, N and the applied ``tau`` held
-        until the next state, nominally ``dt`` [s] later.
+        Record the state, the model and the torque held until the next state.
+
+        ``x`` was measured at ``t`` [s] (if known); K, N are the model there and ``tau`` the
+        applied torque, held until the next state, nominally ``dt`` [s] later.
         """
         if not dt > 0.0:
             raise ValueError('observer step dt must be > 0')

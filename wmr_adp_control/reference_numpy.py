@@ -55,6 +55,7 @@ class NumpyDobAdp:
     params : wmr_adp_control.controllers.ControllerParams
         The same parameters the production controller takes (``method`` is ignored:
         always DOB + ADP).
+
     """
 
     def __init__(self, params) -> None:
@@ -74,7 +75,8 @@ class NumpyDobAdp:
         self.ld = params.observer_gain
         self.d_hat_state = np.zeros(2)
         self.initialised = False
-        self.pending = None            # (x2, y = x2 - lambda x1, K, N tau, dt) of the step under way
+        # (x2, y = x2 - lambda x1, K, N tau, dt) of the step under way
+        self.pending = None
         self.rate_scale = 1.0
         self.safe_W = self.W.copy()
         self.check_every = (max(1, int(round(params.safety_check_period_s * params.rate_hz)))

@@ -45,6 +45,7 @@ class TrackingParams:
         when the target is beside or behind the axle.
     nominal : RobotParams
         The controller's model of the robot (may differ from the plant's).
+
     """
 
     lookahead: float = 0.2
@@ -107,7 +108,10 @@ def tracking_state(px: float, py: float, psi: float, chi: float, eta_dot: float,
     chi, eta_dot, omega : float
         Body twist of M (forward, lateral [m/s]; yaw rate [rad/s]).
     ref : Reference
+        The desired motion of M at the same instant.
     p : TrackingParams
+        Look-ahead, lambda and the nominal robot.
+
     """
     L = p.lookahead
     tx, ty, tvx, tvy = target_point(ref, L)
@@ -146,7 +150,8 @@ def model_terms(e1: float, e2: float, omega: float, p: TrackingParams) -> ModelT
     # kappa^-1
     det_k = k11 * k22 - k12 * k21
     ki11, ki12, ki21, ki22 = k22 / det_k, -k12 / det_k, -k21 / det_k, k11 / det_k
-    # K = -beta omega N J kappa^-1, J = [[0, 1], [-1, 0]]: J kappa^-1 = [[ki21, ki22], [-ki11, -ki12]]
+    # K = -beta omega N J kappa^-1, J = [[0, 1], [-1, 0]]: J kappa^-1 = [[ki21, ki22], [-ki11,
+    # -ki12]]
     g = -n.beta * omega
     K = (g * (n11 * ki21 - n12 * ki11), g * (n11 * ki22 - n12 * ki12),
          g * (n21 * ki21 - n22 * ki11), g * (n21 * ki22 - n22 * ki12))
@@ -157,7 +162,7 @@ def lumped_disturbance(px: float, py: float, psi: float, chi: float, eta_dot: fl
                        chi_dot: float, eta_ddot: float, omega_dot: float, tau: Sequence[float],
                        ref: Reference, p: TrackingParams) -> Tuple[float, float]:
     """
-    The true matched disturbance d = x2_dot - (K (x2 - lambda x1) + N tau).
+    Return the true matched disturbance d = x2_dot - (K (x2 - lambda x1) + N tau).
 
     For evaluation only: needs the true accelerations of M (a simulator knows them).
     ``x2_dot = e_ddot + lambda e_dot`` with

@@ -49,7 +49,7 @@ class FigureEightParams:
 
 @dataclass(frozen=True)
 class LineTurnParams:
-    """A straight segment, an arc of ``turn_angle`` and radius ``turn_radius``, a straight segment."""
+    """A straight, an arc of ``turn_angle`` and radius ``turn_radius``, a straight."""
 
     start: Tuple[float, float] = (0.0, 0.0)
     heading: float = 0.0
@@ -72,6 +72,7 @@ class TrajectoryParams:
         the speed at the crossing point.
     ramp_time_s : float
         Duration of the smooth start from rest [s] (0: start at full speed).
+
     """
 
     kind: str = 'circle'
@@ -83,7 +84,8 @@ class TrajectoryParams:
 
     def __post_init__(self) -> None:
         if self.kind not in ('circle', 'figure_eight', 'line_turn'):
-            raise ValueError(f'trajectory.type must be circle, figure_eight or line_turn, got {self.kind!r}')
+            raise ValueError('trajectory.type must be circle, figure_eight or line_turn, '
+                             f'got {self.kind!r}')
         if not self.speed > 0.0:
             raise ValueError('trajectory.speed must be > 0')
         if self.ramp_time_s < 0.0:

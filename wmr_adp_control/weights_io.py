@@ -47,7 +47,7 @@ def _check_weights(weights: Sequence[Any], where: str) -> Tuple[float, ...]:
 
 def weights_document(weights: Sequence[float], metadata: Optional[Mapping[str, Any]] = None
                      ) -> Dict[str, Any]:
-    """The JSON document for ``weights`` (validated)."""
+    """Build the JSON document for ``weights`` (validated)."""
     return {'format': FORMAT, 'version': VERSION, 'basis': list(CRITIC_WEIGHT_FIELDS),
             'weights': list(_check_weights(list(weights), 'weights')),
             'metadata': dict(metadata or {})}
@@ -62,6 +62,7 @@ def save_weights(path: str, weights: Sequence[float],
     ------
     WeightsFileError
         Invalid weights. OSError propagates (disk full, no permission).
+
     """
     text = json.dumps(weights_document(weights, metadata), indent=2, sort_keys=True) + '\n'
     target = os.path.abspath(path)
@@ -100,6 +101,7 @@ def load_weights(path: str) -> Tuple[Tuple[float, ...], Dict[str, Any]]:
     ------
     WeightsFileError
         Unreadable file, malformed JSON, wrong format/version/basis, bad weights.
+
     """
     try:
         with open(path, 'r', encoding='utf-8') as fh:

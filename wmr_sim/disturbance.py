@@ -42,6 +42,7 @@ class DisturbanceParams:
     noise_components : int
         Number of sinusoids per wheel that make up the noise.
     noise_seed : int
+
     """
 
     constant: Tuple[float, float] = (0.0, 0.0)
@@ -61,7 +62,8 @@ class DisturbanceParams:
     def __post_init__(self) -> None:
         if self.noise_rms < 0.0:
             raise ValueError('disturbance.noise.rms must be >= 0')
-        if self.noise_rms > 0.0 and not (self.noise_bandwidth_hz > 0.0 and self.noise_components >= 1):
+        if self.noise_rms > 0.0 and not (self.noise_bandwidth_hz > 0.0
+                                         and self.noise_components >= 1):
             raise ValueError('disturbance.noise needs bandwidth_hz > 0 and components >= 1')
         wheels = ()
         if self.noise_rms > 0.0:

@@ -44,7 +44,7 @@ GROUND_TRUTH_FIELDS = ('t', 'x', 'y', 'psi', 'w_R', 'w_L', 'delta_dot_R', 'delta
 
 
 def layout_label(fields: Tuple[str, ...]) -> str:
-    """The ``layout.dim[0].label`` text of a field list."""
+    """Return the ``layout.dim[0].label`` text of a field list."""
     return ','.join(fields)
 
 
@@ -54,5 +54,5 @@ def fields_from_label(label: str) -> Tuple[str, ...]:
 
 
 def private_topic(node: str, topic: str) -> str:
-    """The name a ``~/`` topic of ``node`` has in the root namespace (``plant/ground_truth``)."""
+    """Return the root-namespace name of ``node``'s ``~/`` topic (``plant/ground_truth``)."""
     return f'{node}/{topic[2:]}' if topic.startswith('~/') else topic

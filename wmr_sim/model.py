@@ -71,10 +71,12 @@ def evaluate(t: float, state: Sequence[float], tau: Sequence[float], p: PlantPar
     tau : sequence of 2 floats
         Wheel torques ``[tau_R, tau_L]`` [N m].
     p : PlantParams
+        The plant's parameters.
 
     Returns
     -------
     PlantEval
+
     """
     rb = p.robot
     r = rb.r
@@ -119,7 +121,8 @@ def evaluate(t: float, state: Sequence[float], tau: Sequence[float], p: PlantPar
         ae_R * wd_R + ae_L * wd_L + ce, tdR, tdL)
 
 
-def derivative(t: float, state: Sequence[float], tau: Sequence[float], p: PlantParams) -> Tuple[float, ...]:
+def derivative(t: float, state: Sequence[float], tau: Sequence[float],
+               p: PlantParams) -> Tuple[float, ...]:
     """State derivative ``f(t, x, u, params)`` (7-tuple), see :func:`evaluate`."""
     return evaluate(t, state, tau, p).state_dot
 

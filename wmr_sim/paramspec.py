@@ -25,17 +25,18 @@ class YamlLoader(yaml.SafeLoader):
 
 YamlLoader.add_implicit_resolver(
     'tag:yaml.org,2002:float',
-    re.compile(r'''^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
     |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
     |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
     |[-+]?\.(?:inf|Inf|INF)
-    |\.(?:nan|NaN|NAN))$''', re.X),
+    |\.(?:nan|NaN|NAN))$""", re.X),
     list('-+0123456789.'))
 
 
 def parse_yaml_value(text: str) -> Any:
     """One YAML scalar or list, parsed like a parameter file value."""
     return yaml.load(text, Loader=YamlLoader)
+
 
 # Parameters every rclpy node owns; allowed in any section and passed through.
 ROS_BUILTIN_KEYS = ('use_sim_time', 'start_type_description_service')
@@ -109,7 +110,8 @@ class ParamSpec:
             if not isinstance(value, str):
                 raise ConfigError(f'{where}: expected a string, got {value!r}')
             if self.choices and value not in self.choices:
-                raise ConfigError(f"{where}: must be one of {', '.join(self.choices)}, got {value!r}")
+                raise ConfigError(f"{where}: must be one of {', '.join(self.choices)}, "
+                                  f'got {value!r}')
             return value
         if kind == 'str_list':
             if not isinstance(value, (list, tuple)) or not value or not all(
@@ -145,7 +147,8 @@ def flatten(tree: Mapping[str, Any], prefix: str = '') -> Dict[str, Any]:
     return flat
 
 
-def validate(values: Mapping[str, Any], specs: Sequence[ParamSpec], section: str) -> Dict[str, Any]:
+def validate(values: Mapping[str, Any], specs: Sequence[ParamSpec], section: str) -> Dict[str,
+                                                                                          Any]:
     """
     Defaults overlaid with ``values``, every key checked against ``specs``.
 
@@ -153,9 +156,11 @@ def validate(values: Mapping[str, Any], specs: Sequence[ParamSpec], section: str
     ------
     ConfigError
         On an unknown key, a wrong type or an out-of-range value (naming the key).
+
     """
     table = {s.name: s for s in specs}
-    out = {s.name: s.check(s.default, section) if s.kind == 'float_list' else s.default for s in specs}
+    out = {s.name: s.check(s.default,
+                           section) if s.kind == 'float_list' else s.default for s in specs}
     for key, value in values.items():
         if key in ROS_BUILTIN_KEYS:
             continue
@@ -189,20 +194,22 @@ def load_ros_yaml(path: str) -> Dict[str, Dict[str, Any]]:
             raise ConfigError(f"{path}: section '{name}' must contain 'ros__parameters:'")
         extra = set(body) - {'ros__parameters'}
         if extra:
-            raise ConfigError(f"{path}: section '{name}' has keys besides ros__parameters: {sorted(extra)}")
+            raise ConfigError(f"{path}: section '{name}' has keys besides ros__parameters: "
+                              f'{sorted(extra)}')
         sections[str(name)] = flatten(body['ros__parameters'])
     return sections
 
 
 def spec_names(specs: Iterable[ParamSpec]) -> Tuple[str, ...]:
-    """The names of ``specs``, in order."""
+    """Return the names of ``specs``, in order."""
     return tuple(s.name for s in specs)
 
 
 def prefixed(prefix: str, specs: Iterable[ParamSpec]) -> Tuple[ParamSpec, ...]:
     """
-    ``specs`` with their names under ``prefix.`` (the robot table as ``robot.*`` and
-    ``nominal.*``).
+    Return ``specs`` with their names under ``prefix.``.
+
+    The robot table serves as ``robot.*`` (the plant) and ``nominal.*`` (the controller).
     """
     return tuple(ParamSpec(f'{prefix}.{s.name}', s.default, s.description, s.lo, s.hi,
                            s.choices, s.length) for s in specs)

@@ -28,6 +28,7 @@ class Plant:
         Dynamics, integration rate and initial pose.
     period : float
         Lockstep control period [s] of :meth:`step`.
+
     """
 
     def __init__(self, cfg: PlantConfig, period: float) -> None:
@@ -42,7 +43,7 @@ class Plant:
         self.halted = False             # the state went non-finite: the plant stops
 
     def evaluate(self) -> PlantEval:
-        """The dynamics at the current state under the last applied torque."""
+        """Evaluate the dynamics at the current state under the last applied torque."""
         return evaluate(self.t, self.state, self.tau, self.params)
 
     def step(self, tau: Sequence[float]) -> bool:
@@ -59,8 +60,10 @@ class Plant:
 
     def advance(self, tau: Sequence[float], dt: float) -> bool:
         """
-        Real time: integrate ``dt`` [s] with ``tau`` held (substeps of at most
-        ``1 / integration_rate_hz``); returns False and halts on a non-finite state.
+        Integrate ``dt`` [s] with ``tau`` held (real time).
+
+        Substeps are at most ``1 / integration_rate_hz`` long. Returns False (and halts,
+        keeping the last finite state) when the state goes non-finite.
         """
         state = integrate(self.t, self.state, tau, dt, self.cfg.substeps(dt), self.params)
         if not self._accept(state, tau):

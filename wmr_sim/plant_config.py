@@ -30,12 +30,17 @@ ROBOT_SPECS = (
 PLANT_SPECS = prefixed('robot', ROBOT_SPECS) + (
     ParamSpec('integration_rate_hz', 500.0, 'RK4 rate of the plant integrator [Hz]', 10.0, 1e5),
     ParamSpec('lockstep', True, 'own simulated time: publish state, wait for the command, step'),
-    ParamSpec('control_period_s', 0.01, 'lockstep: simulated time advanced per command [s]', 1e-4, 1.0),
-    ParamSpec('lockstep_timeout_s', 2.0, 'lockstep: longest wall-clock wait for a command [s]', 1e-3, 60.0),
+    ParamSpec('control_period_s', 0.01, 'lockstep: simulated time advanced per command [s]',
+              1e-4, 1.0),
+    ParamSpec('lockstep_timeout_s', 2.0, 'lockstep: longest wall-clock wait for a command [s]',
+              1e-3, 60.0),
     ParamSpec('publish_rate_hz', 100.0, 'real-time mode: odom/joint_states rate [Hz]', 1.0, 1e4),
-    ParamSpec('command_timeout_s', 0.1, 'apply zero torque when the last command is older [s]', 1e-3, 60.0),
-    ParamSpec('max_effort', 40.0, 'actuator limit: commands are clamped to +-max_effort [N m]', 1e-3, 1e4),
-    ParamSpec('initial_pose', [0.0, -2.0, 0.0], 'initial pose of M [x m, y m, psi rad]', -1e6, 1e6, length=3),
+    ParamSpec('command_timeout_s', 0.1, 'apply zero torque when the last command is older [s]',
+              1e-3, 60.0),
+    ParamSpec('max_effort', 40.0, 'actuator limit: commands are clamped to +-max_effort [N m]',
+              1e-3, 1e4),
+    ParamSpec('initial_pose', [0.0, -2.0, 0.0], 'initial pose of M [x m, y m, psi rad]',
+              -1e6, 1e6, length=3),
     ParamSpec('odom_frame', ODOM_FRAME, 'frame of the odometry pose'),
     ParamSpec('base_frame', BASE_FRAME, 'child frame of the odometry'),
     ParamSpec('wheel_joints', ','.join(WHEEL_JOINTS),
@@ -43,27 +48,34 @@ PLANT_SPECS = prefixed('robot', ROBOT_SPECS) + (
     ParamSpec('payload.mass', 0.0, 'extra body mass carried at G, plant only [kg]', 0.0, 1e4),
     ParamSpec('payload.inertia', 0.0, 'extra body inertia at G, plant only [kg m^2]', 0.0, 1e4),
     ParamSpec('slip.ratio', [0.0, 0.0], 'uniform slip ratio [right, left]', 0.0, 1.0, length=2),
-    ParamSpec('slip.lateral_gain', 0.0, 'uniform lateral skid eta_dot = -c chi omega [s]', 0.0, 10.0),
+    ParamSpec('slip.lateral_gain', 0.0, 'uniform lateral skid eta_dot = -c chi omega [s]',
+              0.0, 10.0),
     ParamSpec('slip.patch.enabled', False, 'a rectangular slippery floor patch'),
     ParamSpec('slip.patch.x', [-1.0, 1.0], 'patch x extent [min, max] [m]', -1e6, 1e6, length=2),
     ParamSpec('slip.patch.y', [-1.0, 1.0], 'patch y extent [min, max] [m]', -1e6, 1e6, length=2),
     ParamSpec('slip.patch.edge_width', 0.05, 'logistic edge width [m]', 1e-4, 100.0),
     ParamSpec('slip.patch.ratio', 0.3, 'extra slip ratio inside the patch', 0.0, 1.0),
-    ParamSpec('slip.patch.lateral_gain', 0.0, 'extra lateral skid gain inside the patch [s]', 0.0, 10.0),
+    ParamSpec('slip.patch.lateral_gain', 0.0, 'extra lateral skid gain inside the patch [s]',
+              0.0, 10.0),
     ParamSpec('slip.patch.active_from_s', -1.0e9, 'patch slippery from this time [s]', -1e9, 1e9),
     ParamSpec('slip.patch.active_until_s', 1.0e9, 'patch slippery until this time [s]', -1e9, 1e9),
     ParamSpec('slip.patch.time_ramp_s', 0.1, 'logistic ramp of the time window [s]', 1e-4, 1e3),
     ParamSpec('slip.exogenous.delta_amplitude', [0.0, 0.0],
               'sinusoidal longitudinal slip velocity [right, left] [m/s]', -10.0, 10.0, length=2),
     ParamSpec('slip.exogenous.delta_frequency_hz', 0.0, 'its frequency [Hz]', 0.0, 100.0),
-    ParamSpec('slip.exogenous.delta_phase', [0.0, 0.0], 'its phase [right, left] [rad]', -10.0, 10.0, length=2),
-    ParamSpec('slip.exogenous.eta_amplitude', 0.0, 'sinusoidal lateral slip velocity [m/s]', -10.0, 10.0),
+    ParamSpec('slip.exogenous.delta_phase', [0.0, 0.0], 'its phase [right, left] [rad]',
+              -10.0, 10.0, length=2),
+    ParamSpec('slip.exogenous.eta_amplitude', 0.0, 'sinusoidal lateral slip velocity [m/s]',
+              -10.0, 10.0),
     ParamSpec('slip.exogenous.eta_frequency_hz', 0.0, 'its frequency [Hz]', 0.0, 100.0),
     ParamSpec('slip.exogenous.eta_phase', 0.0, 'its phase [rad]', -10.0, 10.0),
-    ParamSpec('disturbance.constant', [0.0, 0.0], 'constant torque [right, left] [N m]', -1e3, 1e3, length=2),
+    ParamSpec('disturbance.constant', [0.0, 0.0], 'constant torque [right, left] [N m]',
+              -1e3, 1e3, length=2),
     ParamSpec('disturbance.step.time_s', 0.0, 'step switch-on time [s]', 0.0, 1e9),
-    ParamSpec('disturbance.step.value', [0.0, 0.0], 'step torque [right, left] [N m]', -1e3, 1e3, length=2),
-    ParamSpec('disturbance.sinusoid.amplitude', [0.0, 0.0], 'sinusoid amplitude [right, left] [N m]',
+    ParamSpec('disturbance.step.value', [0.0, 0.0], 'step torque [right, left] [N m]',
+              -1e3, 1e3, length=2),
+    ParamSpec('disturbance.sinusoid.amplitude',
+              [0.0, 0.0], 'sinusoid amplitude [right, left] [N m]',
               -1e3, 1e3, length=2),
     ParamSpec('disturbance.sinusoid.frequency_hz', 0.0, 'sinusoid frequency [Hz]', 0.0, 100.0),
     ParamSpec('disturbance.sinusoid.phase', [0.0, 0.0], 'sinusoid phase [right, left] [rad]',
@@ -104,7 +116,7 @@ class PlantConfig:
 
 
 def robot_from(v: Mapping[str, Any], prefix: str) -> RobotParams:
-    """RobotParams from validated ``prefix.m_G`` ... entries."""
+    """Build the RobotParams of validated ``prefix.m_G`` ... entries."""
     return RobotParams(**{s.name: v[f'{prefix}.{s.name}'] for s in ROBOT_SPECS})
 
 
@@ -116,6 +128,7 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
     ------
     ConfigError
         Naming the offending parameter.
+
     """
     v = validate(values, PLANT_SPECS, 'plant')
     joints = tuple(j.strip() for j in v['wheel_joints'].split(','))
@@ -125,7 +138,8 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
         robot = robot_from(v, 'robot').with_payload(v['payload.mass'], v['payload.inertia'])
         slip = SlipParams(
             ratio_R=v['slip.ratio'][0], ratio_L=v['slip.ratio'][1],
-            patch_enabled=v['slip.patch.enabled'], patch_x=v['slip.patch.x'], patch_y=v['slip.patch.y'],
+            patch_enabled=v['slip.patch.enabled'], patch_x=v['slip.patch.x'],
+            patch_y=v['slip.patch.y'],
             patch_edge_width=v['slip.patch.edge_width'], patch_ratio=v['slip.patch.ratio'],
             patch_lateral_gain=v['slip.patch.lateral_gain'],
             patch_active_from_s=v['slip.patch.active_from_s'],
@@ -139,11 +153,13 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
             exo_eta_phase=v['slip.exogenous.eta_phase'])
         dist = DisturbanceParams(
             constant=v['disturbance.constant'], step_time_s=v['disturbance.step.time_s'],
-            step_value=v['disturbance.step.value'], sine_amplitude=v['disturbance.sinusoid.amplitude'],
+            step_value=v['disturbance.step.value'],
+            sine_amplitude=v['disturbance.sinusoid.amplitude'],
             sine_frequency_hz=v['disturbance.sinusoid.frequency_hz'],
             sine_phase=v['disturbance.sinusoid.phase'], noise_rms=v['disturbance.noise.rms'],
             noise_bandwidth_hz=v['disturbance.noise.bandwidth_hz'],
-            noise_components=v['disturbance.noise.components'], noise_seed=v['disturbance.noise.seed'])
+            noise_components=v['disturbance.noise.components'],
+            noise_seed=v['disturbance.noise.seed'])
     except ValueError as exc:
         msg = str(exc)
         raise ConfigError(f'plant.{msg}' if msg.startswith(('slip.', 'robot.', 'disturbance.'))

@@ -136,7 +136,7 @@ class PlantNode(Node):
         return self.get_clock().now().to_msg()
 
     def _publish_state(self, stamp) -> None:
-        """odom and joint_states of the current state (the twist does not depend on torque)."""
+        """Publish odom and joint_states of the current state (the twist needs no torque)."""
         cfg, plant = self.cfg, self.plant
         s = plant.state
         ev = plant.evaluate()

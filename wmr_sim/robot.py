@@ -34,6 +34,7 @@ class RobotParams:
         Half the axle length [m].
     r : float
         Wheel radius [m].
+
     """
 
     m_G: float = 10.0

@@ -57,6 +57,7 @@ class SlipParams:
     exo_eta_amplitude : float
         Amplitude of the exogenous lateral slip velocity [m/s].
     exo_eta_frequency_hz, exo_eta_phase : float
+
     """
 
     ratio_R: float = 0.0
@@ -112,6 +113,7 @@ def patch_factor(px: float, py: float, p: SlipParams) -> Tuple[float, float, flo
     -------
     (P, dP/dx, dP/dy) : tuple of float
         P in [0, 1]: a product of four logistic edges.
+
     """
     w = p.patch_edge_width
     sxa = logistic((px - p.patch_x[0]) / w)
@@ -149,6 +151,7 @@ def evaluate_slip(t: float, x: float, y: float, psi: float, w_R: float, w_L: flo
     r, b : float
         Wheel radius and half axle [m].
     p : SlipParams
+        The floor model.
 
     Returns
     -------
@@ -156,6 +159,7 @@ def evaluate_slip(t: float, x: float, y: float, psi: float, w_R: float, w_L: flo
         ``(dd_R, dd_L, eta_dot, A_R, A_L, b_R, b_L, a_eta_R, a_eta_L, c_eta)`` with
         ``delta_ddot_i = A_i w_dot_i + b_i`` and
         ``eta_ddot = a_eta_R w_dot_R + a_eta_L w_dot_L + c_eta``. SI units.
+
     """
     c = math.cos(psi)
     s = math.sin(psi)

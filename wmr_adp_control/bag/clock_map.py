@@ -30,7 +30,7 @@ class ClockMap:
         self.pending: List[Tuple[Any, int, Any]] = []   # (item, reception ns, payload)
 
     def add_clock(self, received_ns: int, sim_ns: int) -> None:
-        """A ``/clock`` message with time ``sim_ns`` received at ``received_ns`` (0: unknown)."""
+        """Take a ``/clock`` of time ``sim_ns`` received at ``received_ns`` (0: unknown)."""
         if received_ns and (not self._recv or received_ns >= self._recv[-1]):
             self._recv.append(received_ns)
             self._sim.append(sim_ns)
@@ -40,8 +40,10 @@ class ClockMap:
 
     def sim_time(self, received_ns: int) -> int:
         """
-        The simulated time current at reception time ``received_ns`` (0: unknown, then the
-        latest ``/clock``; 0 before the first ``/clock``).
+        Return the simulated time current at reception time ``received_ns``.
+
+        An unknown reception time (0) gets the latest ``/clock``; a time before the first
+        ``/clock`` gets 0.
         """
         if received_ns and self._recv:
             i = bisect.bisect_right(self._recv, received_ns) - 1
@@ -55,8 +57,10 @@ class ClockMap:
     def release(self, now_ns: int, write: Callable[[Any, int, Any], None],
                 everything: bool = False) -> int:
         """
-        ``write(item, sim_ns, payload)`` for each queued message received at least
-        :data:`HOLD_NS` before ``now_ns`` (all of them with ``everything``), in order.
+        Write the queued messages whose ``/clock`` is known; return how many.
+
+        ``write(item, sim_ns, payload)`` is called in order for each message received at least
+        :data:`HOLD_NS` before ``now_ns`` (for all of them with ``everything``).
         """
         pending = self.pending
         if everything:

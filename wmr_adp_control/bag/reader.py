@@ -25,7 +25,7 @@ class Bag:
 
     def find(self, suffix: str) -> Optional[str]:
         """
-        The recorded topic whose name ends with ``suffix`` (a namespace may precede it).
+        Return the recorded topic whose name ends with ``suffix`` (after any namespace).
 
         ``suffix`` is matched on whole name components; the shortest match wins.
         """
@@ -41,10 +41,14 @@ def read_bag(path: PathLike, topics: Optional[Iterable[str]] = None,
 
     Parameters
     ----------
-    path : bag directory (or a file in it).
-    topics : only these topic names (default all).
-    recover : when metadata.yaml is missing (a recorder that was killed), rebuild the bag with
-        :func:`recover_bag` first instead of failing.
+    path : path
+        The bag directory (or a file in it).
+    topics : iterable of str, optional
+        Only these topic names (default all).
+    recover : bool
+        When metadata.yaml is missing (a recorder that was killed), rebuild the bag with
+        :func:`~wmr_adp_control.bag.recovery.recover_bag` first instead of failing.
+
     """
     path = bag_dir(path)
     recovered = False

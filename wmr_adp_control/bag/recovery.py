@@ -1,6 +1,8 @@
 """
-Completing a bag whose writer was killed (DESIGN 9): no metadata.yaml, sqlite3 rows in the
-write-ahead log, or an mcap without summary and footer.
+Complete a bag whose writer was killed (DESIGN 9).
+
+Such a bag has no metadata.yaml, and its sqlite3 rows are in the write-ahead log or its mcap
+has no summary and footer.
 
 :func:`recover_bag` checkpoints the WAL into the database, or rewrites the mcap from its last
 complete record on, and rebuilds metadata.yaml from what the storage holds. On a ROS install
@@ -61,7 +63,7 @@ def _mcap_str(data, pos: int) -> Tuple[str, int]:
 
 
 def _chunk_records(data, body: int, end: int) -> Optional[bytes]:
-    """The decompressed records of a chunk, or None if the chunk is damaged."""
+    """Return the decompressed records of a chunk, or None if the chunk is damaged."""
     try:
         _start, _stop, usize, crc = struct.unpack_from('<QQQI', data, body)
         comp, pos = _mcap_str(data, body + 28)
@@ -136,8 +138,10 @@ def _type_hash(msgtype: str, encoding: str, msgdef: str) -> str:
 
 def _recover_mcap(path: Path, fpath: Path) -> bool:
     """
-    Rewrite a killed writer's MCAP as a complete bag (messages in time order, indexed,
-    metadata.yaml). Returns False when the file already has its footer (nothing to do).
+    Rewrite a killed writer's MCAP as a complete bag.
+
+    The messages come in time order, indexed, with metadata.yaml. Returns False when the file
+    already has its footer (nothing to do).
     """
     data = fpath.read_bytes()
     if len(data) >= 8 + 37 and data.endswith(_MCAP_MAGIC) and data[-37] == 0x02:

@@ -1,6 +1,8 @@
 """
-What every part of the bag package shares: the storages, the metadata version, the Jazzy
-typestore, and where a bag directory keeps its file (DESIGN 9).
+What every part of the bag package shares (DESIGN 9).
+
+The storages, the metadata version, the Jazzy typestore, and where a bag directory keeps its
+file.
 """
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ _TYPESTORE = None
 
 
 def jazzy_typestore():
-    """The shared ROS 2 Jazzy typestore (message definitions and hashes of the Jazzy msgs)."""
+    """Return the shared ROS 2 Jazzy typestore (the Jazzy message definitions and hashes)."""
     global _TYPESTORE
     if _TYPESTORE is None:
         _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -30,7 +32,7 @@ def jazzy_typestore():
 
 
 def storage_file(path: PathLike) -> Tuple[str, Path]:
-    """``(storage_id, file)`` of the bag directory ``path`` (first .db3 or .mcap in it)."""
+    """Return ``(storage_id, file)`` of the bag directory ``path`` (its first .db3 or .mcap)."""
     path = Path(path)
     for ext, sid in (('.db3', 'sqlite3'), ('.mcap', 'mcap')):
         files = sorted(path.glob(f'*{ext}'))
@@ -40,12 +42,12 @@ def storage_file(path: PathLike) -> Tuple[str, Path]:
 
 
 def bag_is_complete(path: PathLike) -> bool:
-    """True when the bag directory has its metadata.yaml."""
+    """Tell whether the bag directory has its metadata.yaml."""
     return (Path(path) / 'metadata.yaml').is_file()
 
 
 def bag_dir(path: PathLike) -> Path:
-    """The bag directory of ``path`` (a bag directory or a file in it)."""
+    """Return the bag directory of ``path`` (a bag directory or a file in it)."""
     path = Path(path)
     if path.is_file():
         path = path.parent

@@ -44,7 +44,7 @@ def qos_from_fields(history: int, depth: int, reliability: int, durability: int,
                     liveliness: int = 1, liveliness_lease_duration_ns: int = _INFINITE_NS,
                     avoid_ros_namespace_conventions: bool = False) -> Qos:
     """
-    A rosbags ``Qos`` from the integer policy values of rmw (= rclpy's enum values).
+    Build a rosbags ``Qos`` from the integer policy values of rmw (= rclpy's enum values).
 
     Durations in nanoseconds; infinite (rmw's ``RMW_DURATION_INFINITE``) is written as
     ``sec: 9223372036, nsec: 854775807`` like rosbag2 does.
@@ -86,7 +86,8 @@ def _ensure_type(typestore, msgtype: str, _seen: Optional[set] = None) -> None:
 
 
 def _nested_names(desc) -> Iterable[str]:
-    # rosbags field descriptors: (Nodetype.NAME, 'pkg/msg/T') or (Nodetype.ARRAY/SEQUENCE, (sub, n))
+    # rosbags field descriptors: (Nodetype.NAME, 'pkg/msg/T') or (Nodetype.ARRAY/SEQUENCE, (sub,
+    # n))
     kind, rest = desc
     if isinstance(rest, str) and rest.count('/') == 2:
         yield rest
@@ -108,6 +109,7 @@ class BagWriter:
     ----------
     path : directory of the bag (must not exist).
     storage : ``'sqlite3'`` or ``'mcap'``.
+
     """
 
     def __init__(self, path: PathLike, storage: str = 'sqlite3') -> None:

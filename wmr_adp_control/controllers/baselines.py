@@ -74,7 +74,8 @@ class _Base:
             return st.tau
         tp = self.params.tracking
         try:
-            ts = tracking_state(meas.x, meas.y, meas.psi, meas.chi, meas.eta_dot, meas.omega, ref, tp)
+            ts = tracking_state(meas.x, meas.y, meas.psi, meas.chi, meas.eta_dot, meas.omega, ref,
+                                tp)
             tr, tl = self._law(t, meas, ref, ts)
         except (ArithmeticError, ValueError):    # finite but absurd input overflowed
             tr = tl = math.nan

@@ -36,7 +36,7 @@ def probing_torque(t: float, p: ProbingParams) -> Tuple[float, float]:
 
 
 def _check_period_steps(p: ControllerParams) -> int:
-    """Steps between two Lyapunov checks of the critic (0: no check)."""
+    """Return the steps between two Lyapunov checks of the critic (0: no check)."""
     if p.safety_check_period_s > 0.0:
         return max(1, int(round(p.safety_check_period_s * p.rate_hz)))
     return 0
@@ -78,12 +78,12 @@ class DobAdpController:
 
     def restart(self, weights: Optional[Sequence[float]] = None) -> None:
         """
-        Begin a new run (time restarts): afterwards the controller behaves exactly as one
-        just built with ``weights`` (default: its current weights) as the initial weights.
+        Begin a new run (time restarts).
 
-        The observer, the critic's learning state (stored-state cycle, rate scale), the
-        fallback weights of the safety check and its phase start afresh; the counters in
-        ``status`` carry on.
+        Afterwards the controller behaves exactly as one just built with ``weights``
+        (default: its current weights) as the initial weights. The observer, the critic's
+        learning state (stored-state cycle, rate scale), the fallback weights of the safety
+        check and its phase start afresh; the counters in ``status`` carry on.
         """
         W = list(self.critic.W) if weights is None else list(weights)
         critic = Critic(self.params.critic)
@@ -103,8 +103,8 @@ class DobAdpController:
         Lyapunov check (DESIGN 5) of the critic.
 
         Unsafe: the greedy policy destabilises the nominal model at the current operating
-        point (more than no control would), or the weights sit on the projection bound. Then the last safe weights are
-        restored and the learning rates halved (an event counted in
+        point (more than no control would), or the weights sit on the projection bound. Then
+        the last safe weights are restored and the learning rates halved (an event counted in
         ``status.unsafe_events``). Safe: stable with margin and P > 0, so that
         ``V = x^T P x`` is a Lyapunov function of the policy; such weights become the new
         fallback. The transient from zero weights (marginal) is neither.

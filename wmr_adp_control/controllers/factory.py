@@ -25,7 +25,7 @@ assert tuple(_BUILDERS) == METHODS, 'every method name has exactly one builder'
 
 def make_controller(params: ControllerParams) -> TrackingController:
     """
-    The controller for ``params.method``.
+    Build the controller of ``params.method``.
 
     ``oracle`` is DOB + ADP with the observer replaced by the true lumped disturbance, which
     the caller supplies in ``true_disturbance`` before each step (offline only).

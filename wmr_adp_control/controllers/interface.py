@@ -1,6 +1,7 @@
 """
-The interface of every tracking method (DESIGN 7): what nodes, the offline loop and the
-benchmarks rely on, and nothing else.
+The interface of every tracking method (DESIGN 7).
+
+It is what the nodes, the offline loop and the benchmarks rely on, and nothing else.
 """
 from __future__ import annotations
 
@@ -68,6 +69,7 @@ class TrackingController(Protocol):
         sets ``true_disturbance`` before each step.
     true_disturbance : (float, float)
         The true lumped disturbance d [m/s^2] (read only when ``needs_true_disturbance``).
+
     """
 
     params: ControllerParams
@@ -89,13 +91,16 @@ class TrackingController(Protocol):
 
     def restart(self, weights: Optional[Sequence[float]] = None) -> None:
         """
-        Begin a new run (time restarts): behave as a controller just built with
-        ``weights`` (default: the current ones) as the initial critic weights. Methods
-        without a critic take no weights (ValueError).
+        Begin a new run (time restarts).
+
+        Afterwards behave as a controller just built with ``weights`` (default: the current
+        ones) as the initial critic weights. Methods without a critic take no weights
+        (ValueError).
         """
 
     def set_params(self, params: ControllerParams) -> None:
         """
-        Apply new gains at run time, keeping what was learned (ValueError if
-        ``params.method`` differs).
+        Apply new gains at run time, keeping what was learned.
+
+        Raises ValueError if ``params.method`` differs.
         """

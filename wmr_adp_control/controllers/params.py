@@ -38,7 +38,8 @@ class BaselineGains:
     """
     Gains of the baselines (SI units).
 
-    pid_kp, pid_ki, pid_kd : (longitudinal, lateral) gains from control-point error [m] to torque [N m].
+    pid_kp, pid_ki, pid_kd : (longitudinal, lateral) gains, control-point error [m] to torque
+        [N m].
     bs_kx, bs_ky, bs_ktheta : Kanayama gains [1/s, 1/m^2, 1/m].
     wheel_kp, wheel_ki : PI wheel-speed loop [N m s/rad, N m/rad].
     pd_k1, pd_k2 : x2_dot = -k1 x1 - k2 x2 after linearisation [1/s^2, 1/s].
@@ -79,6 +80,7 @@ class ControllerParams:
     baseline : BaselineGains
     safety_check_period_s : float
         Period of the critic's Lyapunov check (0 disables it).
+
     """
 
     method: str = 'dob_adp'

@@ -76,7 +76,7 @@ def reference_msg(stamp: Time, ref: Reference, frame_id: str = ODOM_FRAME,
 def reference_from_msg(msg: MultiDOFJointTrajectory, frame_id: Optional[str] = None
                        ) -> Reference:
     """
-    The reference in the first point (accelerations default to zero when absent).
+    Return the reference in the first point (accelerations default to zero when absent).
 
     ``frame_id``: the frame the message must name (not checked if None).
 
@@ -85,6 +85,7 @@ def reference_from_msg(msg: MultiDOFJointTrajectory, frame_id: Optional[str] = N
     Rejected
         Another frame, joint names other than ``['base_link']``, no point, no transform or
         velocity, non-finite or absurd (above MAX_MAGNITUDE) values.
+
     """
     if frame_id is not None and msg.header.frame_id != frame_id:
         raise Rejected(f"reference frame_id '{msg.header.frame_id}', expected '{frame_id}'")

@@ -144,7 +144,7 @@ class ControllerNode(Node):
 
     @property
     def restarts(self) -> int:
-        """New runs begun (lockstep: the state time went back)."""
+        """Count the new runs begun (lockstep: the state time went back)."""
         return self.lockstep.restarts
 
     @property
@@ -311,8 +311,10 @@ class ControllerNode(Node):
     # -- output ---------------------------------------------------------------------------------
     def _answers(self, stamp_ns: int) -> Optional[int]:
         """
-        The stamp a lockstep command carries (the plant refuses late ones); none in real
-        time, where commands are not tied to a state.
+        Return the stamp a command carries: the state's in lockstep, none in real time.
+
+        The lockstep plant refuses late answers by it; in real time commands are not tied to
+        a state.
         """
         return stamp_ns if self.cfg.lockstep else None
 

@@ -86,7 +86,7 @@ def _message_class(msgtype: str):
 
 
 def subscription_qos(infos, depth: int) -> QoSProfile:
-    """A QoS that every offered QoS in ``infos`` (TopicEndpointInfo) is compatible with."""
+    """Return a QoS that every offered QoS in ``infos`` (TopicEndpointInfo) matches."""
     reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
     latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
     return QoSProfile(
@@ -139,7 +139,8 @@ class Recorder(Node):
         try:
             self.writer = BagWriter(self.output, self.storage_id)
         except Exception as exc:  # noqa: BLE001 - report any failure to open as a parameter error
-            raise ConfigError(f'recorder.output: cannot create bag {self.output!r}: {exc}') from exc
+            raise ConfigError(f'recorder.output: cannot create bag {self.output!r}: '
+                              f'{exc}') from exc
         self.topics: Dict[str, _Topic] = {}
         for t in p['topics']:
             name = self.resolve_topic_name(t)
@@ -224,8 +225,9 @@ class Recorder(Node):
 
     def _register(self, ts: _Topic, infos=None) -> bool:
         """
-        Add the topic to the bag with the publishers' offered QoS (at the latest on its first
-        message).
+        Add the topic to the bag with the publishers' offered QoS.
+
+        At the latest on its first message.
         """
         if infos is None:
             infos = [i for i in self.get_publishers_info_by_topic(ts.name)
@@ -262,8 +264,10 @@ class Recorder(Node):
 
     def spin_once(self, timeout_s: float = 0.1) -> int:
         """
-        Wait up to ``timeout_s`` for messages, record all that are queued, run the flush and
-        discovery timers. Returns the number of messages recorded.
+        Record what comes within ``timeout_s``; return the number of messages recorded.
+
+        Waits up to ``timeout_s`` for messages, records all that are queued and runs the flush
+        and discovery timers.
         """
         now = time.monotonic()
         timeout = max(0.0, min(timeout_s, self._next_flush - now, self._next_discovery - now,

@@ -16,6 +16,7 @@ import os
 import sys
 from typing import Dict, List, Optional
 
+from matplotlib.figure import Figure
 import numpy as np
 
 from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
@@ -43,7 +44,8 @@ def weight_error_curve(sc, out, every: int = 10):
 
 
 def main(argv: Optional[List[str]] = None) -> int:
-    ap = argparse.ArgumentParser(prog='learning_curve', description=__doc__.strip().split('\n\n')[0])
+    ap = argparse.ArgumentParser(prog='learning_curve',
+                                 description=__doc__.strip().split('\n\n')[0])
     ap.add_argument('--config', default=None)
     ap.add_argument('--set', dest='overrides', action='append', default=[])
     ap.add_argument('--duration', type=float, default=60.0)
@@ -60,19 +62,18 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f'learning_curve: {law} law, {args.duration:.0f} s ...', file=sys.stderr, flush=True)
         t, err = weight_error_curve(sc, run_closed_loop(sc, args.duration))
         below = np.nonzero(err > 0.05)[0]
-        reached = None if err[-1] > 0.05 else float(t[below[-1] + 1]) if len(below) else float(t[0])
+        reached = (None if err[-1] > 0.05 else float(t[below[-1] + 1]) if len(below)
+                   else float(t[0]))
         curves[law] = {'t': t.tolist(), 'relative_error': err.tolist(), 'time_to_5pct_s': reached,
                        'final_relative_error': float(err[-1])}
     os.makedirs(args.out, exist_ok=True)
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig = Figure(figsize=(7, 3.6))     # no pyplot: no GUI backend, no global state
+    ax = fig.subplots()
     for law, c in curves.items():
-        label = f'{law}: ' + (f"5 % at {c['time_to_5pct_s']:.1f} s" if c['time_to_5pct_s'] is not None
-                              else f"not within 5 % (final {100 * c['final_relative_error']:.0f} %)")
+        if c['time_to_5pct_s'] is not None:
+            label = f"{law}: 5 % at {c['time_to_5pct_s']:.1f} s"
+        else:
+            label = f"{law}: not within 5 % (final {100 * c['final_relative_error']:.0f} %)"
         ax.semilogy(c['t'], np.maximum(c['relative_error'], 1e-6), label=label)
     ax.axhline(0.05, color='k', ls=':', lw=1, label='5 %')
     ax.set_xlabel('simulated time [s]')
@@ -83,10 +84,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     fig.tight_layout()
     fig.savefig(os.path.join(args.out, 'learning_curve.png'), dpi=120)
     with open(os.path.join(args.out, 'learning_curve.json'), 'w', encoding='utf-8') as fh:
-        json.dump({law: {k: v for k, v in c.items() if k in ('time_to_5pct_s', 'final_relative_error')}
+        json.dump({law: {k: v for k, v in c.items() if k in ('time_to_5pct_s',
+                                                             'final_relative_error')}
                    for law, c in curves.items()}, fh, indent=2)
     for law, c in curves.items():
-        print(f"{law}: time to 5 % of W* = {c['time_to_5pct_s']}, final error = {c['final_relative_error']:.4f}")
+        print(f"{law}: time to 5 % of W* = {c['time_to_5pct_s']}, "
+              f"final error = {c['final_relative_error']:.4f}")
     return 0
 
 

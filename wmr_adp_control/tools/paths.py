@@ -18,6 +18,8 @@ _SOURCE_CONFIG = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(_
 
 def config_dir() -> str:
     """
+    Return the configuration folder.
+
     ``config/`` of the source tree when running from it, else the install's
     ``share/wmr_adp_control/config`` (the source layout if neither is found).
     """
@@ -30,19 +32,21 @@ def config_dir() -> str:
 
 
 def default_config() -> str:
-    """The default scenario, ``config/wmr.yaml``."""
+    """Return the default scenario, ``config/wmr.yaml``."""
     return os.path.join(config_dir(), 'wmr.yaml')
 
 
 def scenario_dir() -> str:
-    """``config/scenarios``."""
+    """Return ``config/scenarios``."""
     return os.path.join(config_dir(), 'scenarios')
 
 
 def scenario_files(pattern: str) -> List[str]:
     """
-    Scenario files matching ``pattern``: a path glob, or a glob on the names in
-    ``scenarios/`` (with or without ``.yaml``).
+    Return the scenario files matching ``pattern``, sorted.
+
+    ``pattern`` is a path glob, or a glob on the names in ``scenarios/`` (with or without
+    ``.yaml``).
     """
     if os.sep in pattern or pattern.startswith('.'):
         files = glob.glob(pattern)

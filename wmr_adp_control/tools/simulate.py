@@ -45,7 +45,8 @@ def log_metrics(sc: Scenario, out: Dict[str, np.ndarray]) -> Dict[str, Any]:
     if sel.any():
         mt = model_terms(float(np.mean(col['e1'][sel])), float(np.mean(col['e2'][sel])),
                          float(np.mean(col['omega'][sel])), cp.tracking)
-        wstar = np.array(local_riccati_weights(mt.N, mt.K, cp.tracking.lam, cp.critic.Q, cp.critic.R))
+        wstar = np.array(local_riccati_weights(mt.N, mt.K, cp.tracking.lam, cp.critic.Q,
+                                               cp.critic.R))
         W = out['weights']
         err = np.linalg.norm(W - wstar, axis=1) / np.linalg.norm(wstar)
         within = np.nonzero(err > 0.05)[0]
@@ -71,8 +72,8 @@ def _progress(duration: float):
         state['last'] = pct
         rtf = t / wall if wall > 0 else float('inf')
         end = '\r' if tty else '\n'
-        print(f'simulate: {t:7.1f} / {duration:.1f} s simulated ({pct:3d} %), {rtf:6.1f}x real time',
-              end=end, file=sys.stderr, flush=True)
+        print(f'simulate: {t:7.1f} / {duration:.1f} s simulated ({pct:3d} %), '
+              f'{rtf:6.1f}x real time', end=end, file=sys.stderr, flush=True)
 
     return show
 
@@ -107,7 +108,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     metrics['config'] = os.path.abspath(path)
     np.savez_compressed(os.path.join(args.out, 'log.npz'), **out)
     with open(os.path.join(args.out, 'config.yaml'), 'w', encoding='utf-8') as fh:
-        yaml.safe_dump({name: {'ros__parameters': values} for name, values in sc.sections.items()}, fh,
+        yaml.safe_dump({name: {'ros__parameters': values} for name, values in sc.sections.items()},
+                       fh,
                        sort_keys=False)
     with open(os.path.join(args.out, 'metrics.json'), 'w', encoding='utf-8') as fh:
         json.dump(metrics, fh, indent=2)

@@ -28,7 +28,7 @@ class ClockGuard:
         self.guarded = 0    # time-source subscriptions wrapped
 
     def wrap(self, callback: Callable) -> Callable:
-        """``callback`` behind the clock rule."""
+        """Return ``callback`` behind the clock rule."""
         def guarded(msg):
             reason = clock_problem(msg.clock)
             if reason is None:
@@ -45,8 +45,10 @@ class ClockGuard:
 
 def guard_time_source(node, quiet: bool = False) -> ClockGuard:
     """
-    Wrap the callback of the node's sim-time ``/clock`` subscription (rclpy's TimeSource,
-    present with ``use_sim_time``) in a :class:`ClockGuard`. Call after the node is built.
+    Put a :class:`ClockGuard` before the node's sim-time ``/clock`` callback.
+
+    That subscription is rclpy's TimeSource's, present with ``use_sim_time``. Call after the
+    node is built.
     """
     guard = ClockGuard(node, quiet)
     for sub in node.subscriptions:

@@ -36,7 +36,7 @@ class Diagnostics:
         self._next = time.monotonic() + period_s
 
     def due(self) -> bool:
-        """True once per period (and then the next period starts)."""
+        """Tell whether a period has passed (then the next one starts)."""
         now = time.monotonic()
         if now < self._next:
             return False

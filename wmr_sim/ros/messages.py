@@ -56,7 +56,6 @@ def check_magnitudes(values: Iterable[float], what: str) -> None:
                            f'(above {MAX_MAGNITUDE:g})')
 
 
-
 # -- orientation ---------------------------------------------------------------------------
 
 def yaw_to_quaternion(yaw: float) -> Quaternion:
@@ -73,6 +72,7 @@ def quaternion_to_yaw(q) -> float:
     ------
     Rejected
         Non-finite or (near) zero quaternion.
+
     """
     x, y, z, w = q.x, q.y, q.z, q.w
     if not all(math.isfinite(v) for v in (x, y, z, w)):
@@ -125,6 +125,7 @@ def array_as_dict(msg: Float64MultiArray) -> Dict[str, float]:
     ------
     Rejected
         No label, or a label that does not match the data length.
+
     """
     fields = array_fields(msg)
     data = list(msg.data)
@@ -140,8 +141,9 @@ def array_as_dict(msg: Float64MultiArray) -> Dict[str, float]:
 def command_msg(tau: Sequence[float], out: Optional[Float64MultiArray] = None,
                 stamp_ns: Optional[int] = None) -> Float64MultiArray:
     """
-    The command of a JointGroupEffortController: ``[tau_R, tau_L]`` [N m], labelled;
-    with ``stamp_ns``, also the stamp of the state it answers (lockstep).
+    Build the command of a JointGroupEffortController: ``[tau_R, tau_L]`` [N m], labelled.
+
+    With ``stamp_ns``, the command also carries the stamp of the state it answers (lockstep).
     """
     msg = labelled_array(COMMAND_FIELDS, tau, out)
     dims = msg.layout.dim
@@ -158,8 +160,10 @@ def command_msg(tau: Sequence[float], out: Optional[Float64MultiArray] = None,
 
 def command_stamp(msg: Float64MultiArray) -> Optional[int]:
     """
-    The stamp [ns] of the state a command answers, or None (no mark, or one that is not
-    an integer of at most MAX_STAMP_NS in magnitude). A negative mark answers no step.
+    Return the stamp [ns] of the state a command answers, or None.
+
+    None: no mark, or one that is not an integer of at most MAX_STAMP_NS in magnitude. A
+    negative mark answers no step.
     """
     dims = msg.layout.dim
     if len(dims) < 2 or not dims[1].label.startswith(COMMAND_STAMP_LABEL):
@@ -185,6 +189,7 @@ def command_from_msg(msg: Float64MultiArray, max_effort: Optional[float] = None
     ------
     Rejected
         Not exactly 2 values, or a non-finite value.
+
     """
     data = msg.data
     if len(data) != 2:
@@ -244,6 +249,7 @@ def pose_twist_from_odometry(msg: Odometry, frame_id: Optional[str] = None,
     Rejected
         Other frames, non-finite or absurd (above MAX_MAGNITUDE) pose or twist, invalid
         quaternion.
+
     """
     if frame_id is not None and msg.header.frame_id != frame_id:
         raise Rejected(f"odometry frame_id '{msg.header.frame_id}', expected '{frame_id}'")
@@ -283,6 +289,7 @@ def wheels_from_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[floa
     Rejected
         A wheel joint missing or duplicated, velocities missing, not finite or above
         MAX_MAGNITUDE (positions and efforts are not read).
+
     """
     listed = list(msg.name)
     vel = msg.velocity

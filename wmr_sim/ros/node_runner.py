@@ -44,7 +44,7 @@ def _mixed_list(sections: Mapping[str, Mapping[str, Any]]) -> Optional[str]:
 
 
 def explain_init_failure(exc: Exception, argv: Sequence[str]) -> str:
-    """A message for a failed ``rclpy.init`` (usually an unparsable params file)."""
+    """Explain a failed ``rclpy.init`` (usually an unparsable params file)."""
     text = str(exc)
     for path in _params_files(argv):
         try:

@@ -34,7 +34,7 @@ _BIG = sys.float_info.max
 
 
 def descriptor(spec: ParamSpec, read_only: bool = False) -> ParameterDescriptor:
-    """ParameterDescriptor of ``spec``: description, range, constraints text, typing."""
+    """Build the ParameterDescriptor of ``spec``: description, range, constraints, typing."""
     d = ParameterDescriptor(description=spec.description, read_only=read_only)
     kind = spec.kind
     constraints = spec.range_text()
@@ -56,7 +56,7 @@ def descriptor(spec: ParamSpec, read_only: bool = False) -> ParameterDescriptor:
 
 
 def ros_default(spec: ParamSpec) -> Any:
-    """The default as a ROS parameter value (float lists as lists of floats)."""
+    """Return the default as a ROS parameter value (float lists as lists of floats)."""
     if spec.kind == 'float_list':
         return [float(v) for v in spec.default]
     if spec.kind == 'float':
@@ -65,7 +65,7 @@ def ros_default(spec: ParamSpec) -> Any:
 
 
 def plain_value(value: Any) -> Any:
-    """A parameter value as plain Python (arrays -> lists)."""
+    """Return a parameter value as plain Python (arrays -> lists)."""
     if isinstance(value, (array.array, tuple)):
         return list(value)
     if hasattr(value, 'tolist'):  # numpy arrays from some rclpy paths
@@ -103,6 +103,7 @@ def declare_specs(node, specs: Sequence[ParamSpec], section: str,
     ConfigError
         An unknown key in the node's parameters, or an override of the wrong type or
         out of range (the message names ``section.name``).
+
     """
     overrides = parameter_overrides(node)
     unknown = unknown_keys(list(overrides), specs)
@@ -138,7 +139,7 @@ def declare_and_build(node, specs: Sequence[ParamSpec], section: str,
 
 def values_with(current: Mapping[str, Any], parameters, specs: Sequence[ParamSpec]
                 ) -> Optional[Dict[str, Any]]:
-    """``current`` overlaid with rclpy Parameters that belong to ``specs`` (None if none do)."""
+    """Overlay ``current`` with the rclpy Parameters that belong to ``specs`` (None if none do)."""
     known = {s.name for s in specs}
     new = dict(current)
     touched = False

@@ -42,8 +42,10 @@ def quiet_publisher() -> dict:
 
 def subscription_events(lockstep: bool) -> dict:
     """
-    ``create_subscription`` kwargs: rclpy's incompatible-QoS warning in real time (useful
-    with a real robot), none in lockstep, where per-message executor cost is the speed.
+    Return ``create_subscription`` kwargs for the mode.
+
+    Real time keeps rclpy's incompatible-QoS warning (useful with a real robot); lockstep has
+    none, since per-message executor cost is the speed there.
     """
     if lockstep:
         return {'event_callbacks': SubscriptionEventCallbacks(use_default_callbacks=False)}

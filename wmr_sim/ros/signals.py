@@ -1,12 +1,12 @@
 """
-SIGINT / SIGTERM before rclpy is up: record them instead of dying with a traceback.
+Record SIGINT / SIGTERM before rclpy is up, instead of dying with a traceback.
 
-The node modules call :func:`install` before their slow imports (rclpy, messages, numpy).
-A signal that arrives then, or before ``rclpy.init`` installs its own handlers, is
-recorded in :data:`SIGNALLED`; ``wmr_sim.ros.node_runner.run_node`` sees it and ends the node with exit
-code 0. After ``rclpy.init`` rclpy's handlers shut the context down and chain to these,
-so Python's default SIGINT handler never raises KeyboardInterrupt in the middle of a
-callback or a message conversion. Standard library only.
+The node modules call :func:`install` before their slow imports (rclpy, messages, numpy). A
+signal that arrives then, or before ``rclpy.init`` installs its own handlers, is recorded in
+:data:`SIGNALLED`; :func:`wmr_sim.ros.node_runner.run_node` sees it and ends the node with exit
+code 0. After ``rclpy.init`` rclpy's handlers shut the context down and chain to these, so
+Python's default SIGINT handler never raises KeyboardInterrupt in the middle of a callback or
+a message conversion. Standard library only.
 """
 from __future__ import annotations
 

@@ -1,6 +1,7 @@
 """
-builtin_interfaces/Time <-> integer nanoseconds (:mod:`wmr_sim.timebase`), and the
-``/clock`` rule (DESIGN 8.4).
+builtin_interfaces/Time <-> integer nanoseconds, and the ``/clock`` rule (DESIGN 8.4).
+
+Integer nanoseconds are the time base of :mod:`wmr_sim.timebase`.
 """
 from __future__ import annotations
 
