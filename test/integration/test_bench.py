@@ -11,9 +11,8 @@ import numpy as np
 import pytest
 
 from wmr_adp_control.controllers.factory import make_controller
-from wmr_adp_control.controllers.interface import Measurement
-from wmr_adp_control.reference_numpy import NumpyDobAdp, basis, basis_jacobian
-from wmr_adp_control.tools import bench
+from wmr_adp_control.reference_numpy import basis, basis_jacobian, NumpyDobAdp
+from wmr_adp_control.tools.bench import cli, common, ros_graph
 
 SCENARIO = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'scenarios',
                         'circle_combined.yaml')
@@ -24,7 +23,7 @@ GRADIENT_START = 'controller.critic.initial_weights=[8, 0, 6, 0, 9, 0, 12, 5, 0,
 
 
 def _close(a, b, tol=1e-12):
-    """|a - b| <= tol * max(1, |b|) elementwise."""
+    """Return the largest elementwise |a - b| / max(1, |b|) (the callers compare it to 1e-12)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     return float(np.max(np.abs(a - b) / np.maximum(1.0, np.abs(b))))
 
@@ -34,13 +33,14 @@ def _close(a, b, tol=1e-12):
 CASES = {
     'concurrent': ['controller.critic.update_law=concurrent'],
     'gradient': ['controller.critic.update_law=gradient', GRADIENT_START],
-    'supervised': ['controller.critic.update_law=concurrent', 'controller.critic.R=[0.1, 0, 0, 0.1]'],
+    'supervised': ['controller.critic.update_law=concurrent',
+                   'controller.critic.R=[0.1, 0, 0, 0.1]'],
 }
 
 
 @pytest.fixture(scope='module', params=sorted(CASES))
 def replay(request):
-    rep = bench.record_replay(SCENARIO, 4.0, CASES[request.param])
+    rep = common.record_replay(SCENARIO, 4.0, CASES[request.param])
     return request.param, rep
 
 
@@ -100,8 +100,8 @@ def test_numpy_reference_guards_like_the_controller(replay):
 
 def test_accuracy_smoke(tmp_path):
     out = tmp_path / 'bench'
-    rc = bench.main(['--out', str(out), 'accuracy', '--scenarios', 'circle_nominal',
-                     '--methods', 'dob_adp', 'pid', '--duration', '3', '--jobs', '2'])
+    rc = cli.main(['--out', str(out), 'accuracy', '--scenarios', 'circle_nominal',
+                   '--methods', 'dob_adp', 'pid', '--duration', '3', '--jobs', '2'])
     assert rc == 0
     data = json.loads((out / 'accuracy.json').read_text())
     assert data['scenarios'] == ['circle_nominal']
@@ -110,8 +110,9 @@ def test_accuracy_smoke(tmp_path):
     for r in data['runs']:
         assert r['completed']
         assert r['eval_window_s'] == [1.5, 3.0]
-        for key in ('rms_control_point_error_m', 'max_control_point_error_m', 'rms_position_error_m',
-                    'max_position_error_m', 'rms_heading_error_rad', 'mean_abs_torque_Nm'):
+        for key in ('rms_control_point_error_m', 'max_control_point_error_m',
+                    'rms_position_error_m', 'max_position_error_m', 'rms_heading_error_rad',
+                    'mean_abs_torque_Nm'):
             assert math.isfinite(r[key]) and r[key] >= 0.0, key
     assert data['ratios_rms_control_point']['circle_nominal']['pid'] > 0.0
     md = (out / 'accuracy.md').read_text()
@@ -121,12 +122,12 @@ def test_accuracy_smoke(tmp_path):
 
 def test_accuracy_rejects_an_unknown_scenario(tmp_path):
     with pytest.raises(SystemExit):
-        bench.main(['--out', str(tmp_path), 'accuracy', '--scenarios', 'no_such_scenario'])
+        cli.main(['--out', str(tmp_path), 'accuracy', '--scenarios', 'no_such_scenario'])
 
 
 def test_compute_smoke(tmp_path):
-    rc = bench.main(['--out', str(tmp_path), 'compute', '--steps', '200', '--replay', '2',
-                     '--warmup', '20', '--rounds', '2'])
+    rc = cli.main(['--out', str(tmp_path), 'compute', '--steps', '200', '--replay', '2',
+                   '--warmup', '20', '--rounds', '2'])
     assert rc == 0
     data = json.loads((tmp_path / 'compute.json').read_text())
     res = data['results_us']
@@ -140,7 +141,8 @@ def test_compute_smoke(tmp_path):
 
 
 def test_sim_smoke(tmp_path):
-    rc = bench.main(['--out', str(tmp_path), 'sim', '--duration', '1', '--rates', '100', '--repeat', '1'])
+    rc = cli.main(['--out', str(tmp_path), 'sim', '--duration', '1', '--rates', '100',
+                   '--repeat', '1'])
     assert rc == 0
     data = json.loads((tmp_path / 'sim.json').read_text())
     assert data['runs'][0]['real_time_factor'] > 0.0
@@ -148,15 +150,15 @@ def test_sim_smoke(tmp_path):
 
 
 def test_percentiles():
-    p = bench.percentiles(list(range(1, 101)))
+    p = common.percentiles(list(range(1, 101)))
     assert (p['p50'], p['p90'], p['p99'], p['max']) == (50, 90, 99, 100)
 
 
 def test_ros_without_nodes_is_a_clean_skip(tmp_path, monkeypatch):
-    monkeypatch.setattr(bench, 'nodes_available', lambda: (False, 'test'))
-    monkeypatch.setattr(bench, 'ping_pong', lambda n, env, timeout_s=30.0: {
+    monkeypatch.setattr(ros_graph, 'nodes_available', lambda: (False, 'test'))
+    monkeypatch.setattr(ros_graph, 'ping_pong', lambda n, env, timeout_s=30.0: {
         'round_trips': n, 'rtt_us': {'p50': 1.0, 'p99': 2.0}, 'round_trips_per_s': 1.0})
-    assert bench.main(['--out', str(tmp_path), 'ros', '--pings', '10']) == 0
+    assert cli.main(['--out', str(tmp_path), 'ros', '--pings', '10']) == 0
     data = json.loads((tmp_path / 'ros.json').read_text())
     assert data['skipped'] == 'nodes not available'
 
@@ -167,7 +169,7 @@ def test_lockstep_statistics_pairs_states_with_the_next_command():
     odom = [(k * 10 * ms, k * 10 * ms + 100_000, 0.01 * k) for k in range(4)]
     cmds = [(2 * ms, 2 * ms + 300_000), (12 * ms, 12 * ms + 500_000), (35 * ms, 35 * ms + 100_000)]
     clock = [(0, 0, 0.0), (30 * ms, 30 * ms, 0.03)]
-    s = bench.lockstep_statistics(odom, cmds, clock, 0.01)
+    s = ros_graph.lockstep_statistics(odom, cmds, clock, 0.01)
     assert s['states_without_command'] == 1          # the state at 20 ms
     assert s['round_trip_us']['p50'] == pytest.approx(2500.0)   # of 2300, 2500, 5100
     assert s['round_trip_us']['max'] == pytest.approx(5100.0)
@@ -181,7 +183,7 @@ def test_realtime_statistics_latency_and_deadline_misses():
     states = [0, 10, 20, 40, 50]                  # one late state (20 -> 40 ms)
     odom = [(t * ms, t * ms, 0.0) for t in states]
     cmds = [((t + 3) * ms, (t + 4) * ms) for t in (0, 10, 20, 30, 40, 50)]
-    s = bench.realtime_statistics(odom, cmds, 0.01)
+    s = ros_graph.realtime_statistics(odom, cmds, 0.01)
     assert s['state_deadline_misses'] == 1
     assert s['command_deadline_misses'] == 0
     # the command at 33 ms answers the state of 20 ms: 14 ms old when it lands
@@ -192,6 +194,6 @@ def test_realtime_statistics_latency_and_deadline_misses():
 @pytest.mark.integration
 def test_ping_pong_between_two_processes():
     pytest.importorskip('rclpy')
-    res = bench.ping_pong(50, bench.ros_environment(), timeout_s=30.0)
+    res = ros_graph.ping_pong(50, ros_graph.ros_environment(), timeout_s=30.0)
     assert res['round_trips'] == 50
     assert res['rtt_us']['p50'] > 0.0

@@ -1,0 +1,188 @@
+"""
+``bench accuracy``: tracking accuracy of every method on every scenario (DESIGN 11).
+
+Offline closed loops (``run_closed_loop``, RK4 plant) in worker processes; metrics from
+:func:`wmr_adp_control.tools.simulate.log_metrics` (errors in m and rad, shown in mm and
+deg). Writes ``accuracy.md`` and ``accuracy.json``: one table per metric, and the ratio of
+``dob_adp``'s RMS control-point error to the other methods' with the targets of the
+combined scenarios.
+"""
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import time
+from typing import Any, Dict, List, Optional, Tuple
+
+from wmr_adp_control.closed_loop import run_closed_loop
+from wmr_adp_control.config import load_scenario
+from wmr_adp_control.controllers.params import METHODS
+from wmr_adp_control.tools.bench.common import (command_line, fmt, machine_info, md_header,
+                                                md_table, Progress, text_table, write_outputs)
+from wmr_adp_control.tools.paths import scenario_dir, scenario_files
+from wmr_adp_control.tools.simulate import log_metrics
+
+__all__ = ['accuracy', 'ACCURACY_METRICS', 'COMBINED']
+
+COMBINED = ('circle_combined', 'eight_combined')
+FLOOR_M = 1e-6   # both errors below 1 um: the ratio compares round-off, not tracking
+
+ACCURACY_METRICS = (
+    # key, title, unit scale, unit
+    ('rms_control_point_error_m', 'RMS control-point error |x1|', 1e3, 'mm'),
+    ('max_control_point_error_m', 'Max control-point error |x1|', 1e3, 'mm'),
+    ('rms_position_error_m', 'RMS position error |p_d - M|', 1e3, 'mm'),
+    ('max_position_error_m', 'Max position error |p_d - M|', 1e3, 'mm'),
+    ('rms_heading_error_rad', 'RMS heading error', 180.0 / math.pi, 'deg'),
+    ('max_heading_error_rad', 'Max heading error', 180.0 / math.pi, 'deg'),
+    ('mean_abs_torque_Nm', 'Mean |torque| (control effort)', 1.0, 'N m'),
+    ('critic_convergence_time_s', 'Critic convergence time (weights within 5 % of final)', 1.0,
+     's'),
+    ('rms_d_hat_error', 'RMS disturbance-estimate error |d_hat - d|', 1.0, 'm/s^2'),
+)
+
+KEPT_KEYS = tuple(k for k, *_ in ACCURACY_METRICS) + (
+    'critic_wstar_relative_error_final', 'critic_time_to_5pct_of_wstar_s', 'eval_window_s',
+    'duration_s', 'samples_in_window', 'critic_weights_final')
+
+
+def _accuracy_job(job: Tuple[str, str, Optional[float]]) -> Dict[str, Any]:
+    """Run one (scenario, method) in a worker process."""
+    path, method, duration = job
+    overrides = [f'controller.method={method}']
+    sc = load_scenario(path, overrides)
+    d = sc.simulation.duration_s if duration is None else duration
+    lo, hi = sc.simulation.eval_window_s
+    if hi > d + 1e-9:   # a shortened run: evaluate its second half
+        overrides.append(f'simulation.eval_window_s=[{d / 2.0!r}, {d!r}]')
+        sc = load_scenario(path, overrides)
+    wall0 = time.perf_counter()
+    out = run_closed_loop(sc, d)
+    wall = time.perf_counter() - wall0
+    m = log_metrics(sc, out)
+    row = {k: m.get(k) for k in KEPT_KEYS}
+    row.update(scenario=os.path.splitext(os.path.basename(path))[0], method=method,
+               simulated_s=d, wall_s=wall, steps=int(len(out['log'])),
+               completed=bool(len(out['log']) == int(round(d * sc.controller.params.rate_hz))))
+    return row
+
+
+def _ratio(a: Optional[float], b: Optional[float]) -> Optional[float]:
+    if a is None or b is None or b == 0.0:
+        return None
+    return float(a) / float(b)
+
+
+def _run_jobs(jobs: List[Tuple[str, str, Optional[float]]], n_jobs: int) -> List[Dict[str, Any]]:
+    """Run ``jobs`` on ``n_jobs`` processes (in this one if 1), with a progress line."""
+    prog = Progress('bench accuracy', len(jobs))
+    results: List[Dict[str, Any]] = []
+    if n_jobs == 1:
+        for k, job in enumerate(jobs, 1):
+            results.append(_accuracy_job(job))
+            prog.update(k, f"{results[-1]['scenario']}/{results[-1]['method']}")
+    else:
+        ctx = mp.get_context('fork' if 'fork' in mp.get_all_start_methods() else 'spawn')
+        with ctx.Pool(n_jobs) as pool:
+            for k, row in enumerate(pool.imap_unordered(_accuracy_job, jobs), 1):
+                results.append(row)
+                prog.update(k, f"{row['scenario']}/{row['method']}")
+    prog.close()
+    return results
+
+
+def accuracy(args, argv=None) -> Dict[str, Any]:
+    """Run ``bench accuracy``; print the tables, write the outputs, return the JSON data."""
+    files = scenario_files(args.scenarios)
+    if not files:
+        raise SystemExit(f'bench accuracy: no scenario matches {args.scenarios!r} in '
+                         f'{scenario_dir()}')
+    methods = list(args.methods or METHODS)
+    jobs = [(f, m, args.duration) for f in files for m in methods]
+    n_jobs = max(1, min(args.jobs or (os.cpu_count() or 1), len(jobs)))
+    info = machine_info()
+    wall0 = time.perf_counter()
+    results = _run_jobs(jobs, n_jobs)
+    wall = time.perf_counter() - wall0
+    scen = [os.path.splitext(os.path.basename(f))[0] for f in files]
+    by = {(r['scenario'], r['method']): r for r in results}
+    rows_sorted = [by[(s, m)] for s in scen for m in methods]
+
+    tables_md, tables_txt = [], []
+    for key, title, scale, unit in ACCURACY_METRICS:
+        header = ['scenario'] + methods
+        rows = [[s] + [fmt(by[(s, m)].get(key), 3, scale) for m in methods] for s in scen]
+        tables_md.append(f'### {title} [{unit}]\n\n' + md_table(header, rows))
+        tables_txt.append(f'{title} [{unit}]\n' + text_table(header, rows))
+
+    ratio_rows, ratios = [], {}
+    if 'dob_adp' in methods:
+        for s in scen:
+            ref = by[(s, 'dob_adp')]['rms_control_point_error_m']
+            entry = {o: _ratio(ref, by[(s, o)]['rms_control_point_error_m'])
+                     for o in ('pid', 'backstepping', 'oracle') if o in methods}
+            floor = {o: max(ref, by[(s, o)]['rms_control_point_error_m']) < FLOOR_M
+                     for o in entry}
+            ratios[s] = entry
+            ratio_rows.append([s + (' *' if s in COMBINED else '')]
+                              + [fmt(entry.get(o), 3) + (' †' if floor.get(o) else '')
+                                 for o in ('pid', 'backstepping', 'oracle')])
+    verdict = _verdict(ratios)
+    incomplete = [f"{r['scenario']}/{r['method']}" for r in rows_sorted if not r['completed']]
+    cmd = command_line(argv)
+    dur_note = ('scenario durations (120 s) and evaluation windows (60-120 s)'
+                if args.duration is None
+                else f'{args.duration:g} s runs (evaluation window: second half unless the '
+                     "scenario's fits)")
+    md = [md_header('Accuracy: method x scenario', cmd, info),
+          f'\nOffline closed loop (`run_closed_loop`, RK4 plant) of every method on every '
+          f'scenario, {dur_note}; metrics from `tools.simulate.log_metrics`. {len(jobs)} runs '
+          f'on {n_jobs} processes, {wall:.0f} s wall.\n']
+    if ratio_rows:
+        md.append("### Ratio of dob_adp's RMS control-point error to other methods'\n\n"
+                  'Target for the combined scenarios (*): <= 0.1 against pid and backstepping; '
+                  'the ratio to the oracle (true d instead of d_hat) is the gap observer lag '
+                  'leaves.\n\n'
+                  + md_table(['scenario', 'dob_adp / pid', 'dob_adp / backstepping',
+                              'dob_adp / oracle'], ratio_rows)
+                  + '\n\n† both errors below 1 um (converged to round-off): the ratio '
+                  'is not meaningful.\n\n' + '\n'.join(f'- {v}' for v in verdict) + '\n')
+    md.extend(t + '\n' for t in tables_md)
+    if incomplete:
+        md.append('Runs stopped early (plant state went non-finite): ' + ', '.join(incomplete)
+                  + '\n')
+    data = {'command': cmd, 'machine': info, 'wall_s': wall, 'processes': n_jobs,
+            'duration_s': args.duration, 'methods': methods, 'scenarios': scen,
+            'runs': rows_sorted, 'ratios_rms_control_point': ratios, 'verdict': verdict,
+            'incomplete': incomplete}
+    md_path, json_path = write_outputs(args.out, 'accuracy', '\n'.join(md), data)
+    print('\n\n'.join(tables_txt[:1] + tables_txt[2:3] + tables_txt[4:5]))
+    if ratio_rows:
+        print("\nRatio of dob_adp's RMS control-point error (* = combined; † = both below 1 um)\n"
+              + text_table(['scenario', '/pid', '/backstepping', '/oracle'], ratio_rows))
+        print('\n'.join(verdict))
+    if incomplete:
+        print('stopped early:', ', '.join(incomplete))
+    print(f'\n{len(jobs)} runs, {wall:.0f} s wall on {n_jobs} processes; wrote {md_path}, '
+          f'{json_path}')
+    return data
+
+
+def _verdict(ratios: Dict[str, Dict[str, Optional[float]]]) -> List[str]:
+    """Return the combined scenarios' ratios against their targets, one line each."""
+    verdict = []
+    for s in COMBINED:
+        e = ratios.get(s)
+        if not e:
+            continue
+        for o in ('pid', 'backstepping'):
+            if e.get(o) is not None:
+                verdict.append(f'{s}: dob_adp / {o} = {e[o]:.3f} '
+                               f"({'meets' if e[o] <= 0.1 else 'misses'} the target <= 0.1, "
+                               f'i.e. {1 / e[o]:.1f}x smaller)' if e[o] > 0
+                               else f'{s}: dob_adp / {o} = 0')
+        if e.get('oracle') is not None:
+            verdict.append(f"{s}: dob_adp / oracle = {e['oracle']:.3f} (the gap observer lag "
+                           'leaves)')
+    return verdict

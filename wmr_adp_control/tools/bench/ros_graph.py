@@ -1,0 +1,317 @@
+"""
+``bench ros``: the installed ROS graph's loop figures next to a bare rclpy ping-pong (DESIGN 11).
+
+Runs the installed plant, trajectory and controller executables twice, in lockstep and in real
+time (free-running 100 Hz timers), with a probe process (:mod:`.probes`) that keeps the
+middleware's publish and reception timestamps of the state and the command. From those:
+lockstep round trip, controller turnaround and step time [us] and the real-time factor; real-
+time command latency [us] and deadline misses (an interval over 1.5 periods). Writes ``ros.md``
+and ``ros.json``; without the nodes it writes a skip record (with the ping-pong if rclpy
+imports). Child processes run in a localhost-only, private ROS domain unless the environment
+sets one.
+"""
+from __future__ import annotations
+
+import bisect
+import importlib.util
+import json
+import os
+import sys
+import tempfile
+import time
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+from ament_index_python.packages import get_package_prefix
+
+from wmr_adp_control.config import load_scenario
+from wmr_adp_control.tools.bench.common import (command_line, fmt, machine_info, md_header,
+                                                md_table, percentiles, text_table,
+                                                write_outputs)
+from wmr_adp_control.tools.paths import default_config
+from wmr_adp_control.tools.processes import Process, stop_all
+
+__all__ = ['ros', 'NODE_MODULES', 'ros_environment', 'nodes_available', 'ping_pong',
+           'lockstep_statistics', 'realtime_statistics']
+
+NODE_MODULES = ('wmr_sim.plant_node', 'wmr_adp_control.ros.trajectory_node',
+                'wmr_adp_control.ros.controller_node')
+# The probes are hidden subcommands of bench (``python -m`` of the package).
+_BENCH = [sys.executable, '-m', 'wmr_adp_control.tools.bench']
+# stop_all's waits [s]: SIGINT and a 5 s grace, then SIGKILL (the SIGTERM step cut to nothing).
+_STOP_WAITS = (5.0, 0.0, 5.0)
+
+
+def ros_environment() -> Dict[str, str]:
+    """Return the environment of ROS processes: localhost discovery, a private domain if unset."""
+    env = dict(os.environ)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    if not env.get('ROS_DOMAIN_ID'):
+        env['ROS_DOMAIN_ID'] = str(os.getpid() % 100 + 101)   # 101..200, not tests' 1..100
+    return env
+
+
+def _rclpy_import_error() -> Optional[str]:
+    """Return why rclpy does not import, None if it does."""
+    try:
+        # Imported here on purpose: whether it imports is the question (this module itself
+        # runs without rclpy; only the probe processes need it).
+        import rclpy  # noqa: F401
+    except ImportError as exc:
+        return str(exc)
+    return None
+
+
+def nodes_available() -> Tuple[bool, str]:
+    """Whether the plant, trajectory and controller nodes exist (importable modules)."""
+    error = _rclpy_import_error()
+    if error is not None:
+        return False, f'rclpy is not importable ({error})'
+    missing = [m for m in NODE_MODULES if importlib.util.find_spec(m) is None]
+    if missing:
+        return False, 'missing ' + ', '.join(missing)
+    return True, ''
+
+
+def ping_pong(count: int, env: Dict[str, str], timeout_s: float = 30.0) -> Dict[str, Any]:
+    """Run a bare rclpy ping-pong between two processes (the echo and the pinger)."""
+    procs: List[Process] = []
+    try:
+        procs.append(Process('bench_pong', _BENCH + ['_pong'], env=env))
+        ping = Process('bench_ping', _BENCH + ['_ping', '--count', str(count),
+                                               '--timeout', str(timeout_s)],
+                       env=env, pipe=True)
+        procs.append(ping)
+        out = ping.communicate(timeout=timeout_s + 120.0)
+    finally:
+        stop_all(procs, waits=_STOP_WAITS)
+    lines = [ln for ln in out.splitlines() if ln.startswith('{')]
+    return json.loads(lines[-1]) if lines else {}
+
+
+def _executables() -> Tuple[Optional[Dict[str, str]], str]:
+    """Return the installed plant, trajectory and controller executables, or why not."""
+    try:
+        prefix = get_package_prefix('wmr_adp_control')
+    except Exception as exc:  # noqa: BLE001 - not installed / no ament index
+        return None, f'wmr_adp_control is not in the ament index ({exc}); run `make build`'
+    exes = {n: os.path.join(prefix, 'lib', 'wmr_adp_control', n)
+            for n in ('plant', 'trajectory', 'controller')}
+    missing = [p for p in exes.values() if not os.access(p, os.X_OK)]
+    if missing:
+        return None, 'not installed: ' + ', '.join(missing)
+    return exes, ''
+
+
+def lockstep_statistics(odom: Sequence[Sequence[float]], cmds: Sequence[Sequence[int]],
+                        clock: Sequence[Sequence[float]], period_s: float) -> Dict[str, Any]:
+    """
+    Compute the lockstep loop figures from the probe's records.
+
+    ``odom``: (source ns, received ns, stamp s); ``cmds``: (source ns, received ns);
+    ``clock``: (source ns, received ns, sim s). Each state is paired with the first command
+    published after it and before the next state. Round trip = state published -> command
+    received (at the probe, a subscriber on the same host like the plant); controller
+    turnaround = state published -> command published. A state without a command before the
+    next one is a step the controller missed.
+    """
+    res: Dict[str, Any] = {'states': len(odom), 'commands': len(cmds)}
+    odom = sorted(odom)
+    cmds = sorted(cmds)
+    src = [c[0] for c in cmds]
+    rtts, turn, missed = [], [], 0
+    for i, o in enumerate(odom):
+        nxt = odom[i + 1][0] if i + 1 < len(odom) else None
+        j = bisect.bisect_left(src, o[0])
+        if j < len(cmds) and (nxt is None or cmds[j][0] < nxt):
+            rtts.append((cmds[j][1] - o[0]) / 1000.0)
+            turn.append((cmds[j][0] - o[0]) / 1000.0)
+        elif nxt is not None:
+            missed += 1
+    res['round_trip_us'] = percentiles(rtts) if rtts else None
+    res['controller_turnaround_us'] = percentiles(turn) if turn else None
+    res['states_without_command'] = missed
+    if len(odom) > 1:
+        res['step_wall_us'] = percentiles([(b[0] - a[0]) / 1000.0
+                                           for a, b in zip(odom, odom[1:])])
+    if len(clock) > 1:
+        clock = sorted(clock)
+        sim = clock[-1][2] - clock[0][2]
+        wall = (clock[-1][0] - clock[0][0]) / 1e9
+        res['simulated_s'], res['wall_s'] = sim, wall
+        res['real_time_factor'] = sim / wall if wall > 0 else None
+    return res
+
+
+def realtime_statistics(odom: Sequence[Sequence[float]], cmds: Sequence[Sequence[int]],
+                        period_s: float, skip_s: float = 0.0) -> Dict[str, Any]:
+    """
+    Compute the real-time loop figures: free-running plant and controller timers.
+
+    The timers run at ``1/period_s``. Command latency = command received - publication of
+    the newest state before the command (the age of the freshest state when the command
+    lands). A deadline miss is an interval between successive publications longer than 1.5
+    periods (states: plant; commands: controller). The first ``skip_s`` seconds after the
+    first state (start-up) are left out.
+    """
+    odom = sorted(odom)
+    cmds = sorted(cmds)
+    if odom and skip_s > 0.0:
+        t0 = odom[0][0] + int(skip_s * 1e9)
+        odom = [o for o in odom if o[0] >= t0]
+        cmds = [c for c in cmds if c[0] >= t0]
+    res: Dict[str, Any] = {'states': len(odom), 'commands': len(cmds), 'period_s': period_s}
+    o_src = [o[0] for o in odom]
+    lat = []
+    for c_src, c_recv in cmds:
+        j = bisect.bisect_right(o_src, c_src) - 1
+        if j >= 0:
+            lat.append((c_recv - o_src[j]) / 1000.0)
+    res['command_latency_us'] = percentiles(lat) if lat else None
+    for name, series in (('state', o_src), ('command', [c[0] for c in cmds])):
+        if len(series) > 1:
+            gaps = [(b - a) / 1e6 for a, b in zip(series, series[1:])]
+            res[f'{name}_interval_ms'] = percentiles(gaps)
+            res[f'{name}_deadline_misses'] = sum(1 for g in gaps if g > 1.5 * period_s * 1e3)
+            res[f'{name}_rate_hz'] = (len(series) - 1) / ((series[-1] - series[0]) / 1e9)
+        else:
+            res[f'{name}_deadline_misses'] = None
+    return res
+
+
+def ros(args, argv=None) -> Dict[str, Any]:
+    """Run ``bench ros``; print the table, write the outputs, return the JSON data."""
+    info = machine_info()
+    env = ros_environment()
+    cmd = command_line(argv)
+    data: Dict[str, Any] = {'command': cmd, 'machine': info,
+                            'ROS_DOMAIN_ID': env['ROS_DOMAIN_ID'],
+                            'ROS_AUTOMATIC_DISCOVERY_RANGE': env['ROS_AUTOMATIC_DISCOVERY_RANGE']}
+    ok, why = nodes_available()
+    exes = None
+    if ok:
+        exes, why = _executables()
+        ok = exes is not None
+    if not ok:
+        print(f'skipped: nodes not available ({why})')
+        data.update(skipped='nodes not available', reason=why)
+        md = [md_header('ROS graph', cmd, info), f'\nskipped: nodes not available ({why})\n']
+        if _rclpy_import_error() is None:   # the middleware baseline is still worth having
+            print(f'bench ros: bare rclpy ping-pong ({args.pings} round trips) ...',
+                  file=sys.stderr, flush=True)
+            pp = ping_pong(args.pings, env)
+            data['ping_pong'] = pp
+            r = pp.get('rtt_us') or {}
+            line = ('bare rclpy ping-pong between two processes: '
+                    f"{pp.get('round_trips', 0)} round trips, "
+                    f"p50 {fmt(r.get('p50'))} us, p99 {fmt(r.get('p99'))} us, "
+                    f"{pp.get('round_trips_per_s') or 0:.0f} round trips/s")
+            print(line)
+            md.append(f'Measured anyway: {line}.\n')
+        write_outputs(args.out, 'ros', '\n'.join(md), data)
+        return data
+    return _ros_graph(args, env, exes, data, info, cmd)
+
+
+def _run_graph(exes: Dict[str, str], config: str, env: Dict[str, str], extra: Sequence[str],
+               duration: float, wall_limit: float, log_dir: str, tag: str,
+               reliable: bool) -> Dict[str, Any]:
+    """Start the probe, then plant, trajectory and controller; return the probe's records."""
+    procs: List[Process] = []
+    try:
+        probe = Process('bench_probe', _BENCH + ['_probe', '--duration', str(duration),
+                                                 '--wall-limit', str(wall_limit)]
+                        + (['--reliable'] if reliable else []), env=env, pipe=True)
+        procs.append(probe)
+        time.sleep(1.0)    # the probe subscribes before the plant publishes step 0
+        for name in ('trajectory', 'controller', 'plant'):
+            procs.append(Process(name, [exes[name], '--ros-args', '--params-file', config,
+                                        *extra],
+                                 log=os.path.join(log_dir, f'{tag}_{name}.log'), env=env))
+        out = probe.communicate(timeout=wall_limit + 60.0)
+    finally:
+        stop_all(procs, waits=_STOP_WAITS)
+    lines = [ln for ln in out.splitlines() if ln.startswith('{')]
+    return json.loads(lines[-1]) if lines else {'odom': [], 'commands': [], 'clock': []}
+
+
+def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
+    """Run the ping-pong, the lockstep and the real-time graph; print and write the report."""
+    config = args.config or default_config()
+    log_dir = tempfile.mkdtemp(prefix='bench_ros_')
+    print(f'bench ros: node logs in {log_dir}', file=sys.stderr, flush=True)
+    period = 1.0 / load_scenario(config).controller.params.rate_hz
+    print(f'bench ros: ping-pong ({args.pings} round trips) ...', file=sys.stderr, flush=True)
+    pp = ping_pong(args.pings, env)
+    print(f'bench ros: lockstep graph, {args.duration:g} simulated s ...', file=sys.stderr,
+          flush=True)
+    rec = _run_graph(exes, config, env, [], args.duration, args.duration * 20 + 60, log_dir,
+                     'lockstep', reliable=True)
+    lock = lockstep_statistics(rec['odom'], rec['commands'], rec['clock'], period)
+    try:   # the plant logs each step it had to take without a command (throttled: a lower bound)
+        with open(os.path.join(log_dir, 'lockstep_plant.log'), encoding='utf-8',
+                  errors='replace') as fh:
+            lock['plant_timeout_warnings'] = sum(1 for ln in fh if 'no command for t' in ln)
+    except OSError:
+        lock['plant_timeout_warnings'] = None
+    print(f'bench ros: real-time graph at 100 Hz, {args.realtime_duration:g} s ...',
+          file=sys.stderr, flush=True)
+    rt_extra = ['-p', 'lockstep:=false', '-p', 'use_sim_time:=false']
+    rec = _run_graph(exes, config, env, rt_extra, args.realtime_duration + 1.0,
+                     args.realtime_duration + 60, log_dir, 'realtime', reliable=False)
+    rt = realtime_statistics(rec['odom'], rec['commands'], period, skip_s=1.0)
+    data.update(config=config, ping_pong=pp, lockstep=lock, realtime=rt)
+
+    def p(d, k):
+        return fmt(d[k]) if d and d.get(k) is not None else '–'
+
+    header = ['measurement', 'p50 [us]', 'p99 [us]', 'other']
+    ppr = pp.get('rtt_us') or {}
+    lr, lt, ls = (lock.get(k) or {}
+                  for k in ('round_trip_us', 'controller_turnaround_us', 'step_wall_us'))
+    rr = rt.get('command_latency_us') or {}
+    rows = [
+        ['bare rclpy ping-pong (2 processes): publish -> echo received', p(ppr, 'p50'),
+         p(ppr, 'p99'),
+         f"{pp.get('round_trips_per_s') or 0:.0f} round trips/s, "
+         f"{pp.get('round_trips', 0)} round trips"],
+        ['lockstep: state published -> command received', p(lr, 'p50'), p(lr, 'p99'),
+         f"{lock.get('states', 0)} states seen; {lock.get('states_without_command', '–')} "
+         'without a command seen by the probe (plant timeout warnings: '
+         f"{lock.get('plant_timeout_warnings', '–')})"],
+        ['lockstep: state published -> command published', p(lt, 'p50'), p(lt, 'p99'),
+         'trajectory hop + controller step + publishes'],
+        ['lockstep: one step (state to next state)', p(ls, 'p50'), p(ls, 'p99'),
+         f"real-time factor {lock.get('real_time_factor') or 0:.2f}x over "
+         f"{lock.get('simulated_s') or 0:.1f} simulated s"],
+        [f'real time {1 / period:g} Hz: command latency (state published -> command received)',
+         p(rr, 'p50'), p(rr, 'p99'),
+         f"deadline misses (interval > 1.5 periods): {rt.get('state_deadline_misses', '–')} of "
+         f"{rt.get('states', 0)} states, {rt.get('command_deadline_misses', '–')} of "
+         f"{rt.get('commands', 0)} commands over {args.realtime_duration:g} s"],
+    ]
+    ratio = (lr.get('p50') / ppr['p50']) if lr.get('p50') and ppr.get('p50') else None
+    verdict = [f"lockstep real-time factor {lock.get('real_time_factor') or 0:.2f}x",
+               f'lockstep round trip p50 / ping-pong p50 = {ratio:.1f}' if ratio
+               else 'no round trips measured',
+               f"real time: {rt.get('state_deadline_misses', '–')} plant and "
+               f"{rt.get('command_deadline_misses', '–')} controller deadline misses; command "
+               f"latency p50 {p(rr, 'p50')} us, p99 {p(rr, 'p99')} us"]
+    md = '\n'.join([md_header('ROS graph', cmd, info),
+                    '\nInstalled plant, trajectory and controller executables with '
+                    f"`{os.path.basename(config)}`, ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
+                    f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}. "
+                    'A probe process subscribes `odom`, the command and `/clock` and keeps the '
+                    "middleware's source (publish) and reception timestamps, so its own "
+                    'callback delays do not enter the figures (on a busy machine it can still '
+                    'miss samples a reliable writer drops from its history before the probe '
+                    'acknowledges them; pairs it did not see are left out). Lockstep run: '
+                    f'{args.duration:g} simulated s; real-time run: plant and controller '
+                    f'timers at {1 / period:g} Hz (`lockstep:=false`, `use_sim_time:=false`), '
+                    'the first second after the first state left out.\n',
+                    md_table(header, rows, 'lrrl'), '', *(f'- {v}' for v in verdict)])
+    data['verdict'] = verdict
+    md_path, json_path = write_outputs(args.out, 'ros', md, data)
+    print(text_table(header, rows))
+    print('\n'.join(verdict))
+    print(f'wrote {md_path}, {json_path}')
+    return data
