@@ -1,9 +1,9 @@
 """
 report on bags written directly (no ROS graph) from the offline closed loop.
 
-test/fake_graph.py builds, per control step, the messages the graph publishes; here they are
-serialized and written with bag_io (stamps = simulated time), so the report must give exactly
-the metrics that compute_metrics gives on the closed-loop log.
+test/support/fake_graph.py builds, per control step, the messages the graph publishes; here
+they are serialized and written with wmr_adp_control.bag.writer (stamps = simulated time), so
+the report must give exactly the metrics that compute_metrics gives on the closed-loop log.
 """
 
 import json
@@ -21,7 +21,10 @@ from wmr_adp_control.bag import reader as bag_reader  # noqa: E402
 from wmr_adp_control.bag import writer as bag_writer
 from wmr_adp_control.config import load_scenario  # noqa: E402
 from wmr_adp_control.metrics import compute_metrics  # noqa: E402
-from wmr_adp_control.tools import report  # noqa: E402
+from wmr_adp_control.tools.report.cli import write_report  # noqa: E402
+from wmr_adp_control.tools.report.data import extract  # noqa: E402
+from wmr_adp_control.tools.report.figures import FIGURES  # noqa: E402
+from wmr_adp_control.tools.report.summary import DESIGN_METRIC_KEYS  # noqa: E402
 
 DURATION = 8.0
 WINDOW = [4.0, 8.0]
@@ -36,7 +39,7 @@ def _config(tmp_path, source_root):
 
 
 def write_bag(path, sc, namespace='', ground_truth=True, drop_commands=()):
-    """A bag of what the graph publishes, from the closed loop; returns the closed-loop log."""
+    """Write a bag of what the graph publishes from the closed loop; return the loop's log."""
     import fake_graph
     from rclpy.serialization import serialize_message
 
@@ -74,7 +77,7 @@ def _log_metrics(log, window):
 
 
 def _same(a, b, rel):
-    for key in report.DESIGN_METRIC_KEYS:
+    for key in DESIGN_METRIC_KEYS:
         x, y = a[key], b[key]
         if isinstance(x, list):
             np.testing.assert_allclose(x, y, rtol=rel, atol=1e-12, err_msg=key)
@@ -87,18 +90,18 @@ def _same(a, b, rel):
 def test_report_writes_figures_metrics_and_summary(scenario_and_bag):
     d, cfg, _sc, log = scenario_and_bag
     out = d / 'out'
-    m = report.write_report(d / 'bag', out)          # config.yaml found next to the bag
-    for name in report.FIGURES:
+    m = write_report(d / 'bag', out)          # config.yaml found next to the bag
+    for name in FIGURES:
         png = out / name
         assert png.is_file(), name
         assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     metrics = json.loads((out / 'metrics.json').read_text())
-    assert set(report.DESIGN_METRIC_KEYS) <= set(metrics)
+    assert set(DESIGN_METRIC_KEYS) <= set(metrics)
     assert metrics['eval_window_s'] == WINDOW
     assert len(metrics['critic_weights_final']) == 10
     assert metrics == json.loads(json.dumps(m))
     summary = (out / 'summary.md').read_text()
-    for name in report.FIGURES:
+    for name in FIGURES:
         assert f']({name})' in summary
     assert '| `rms_control_point_error_m` |' in summary
     assert str(cfg) in summary
@@ -108,13 +111,13 @@ def test_report_writes_figures_metrics_and_summary(scenario_and_bag):
 
 def test_report_metrics_equal_those_of_the_closed_loop_log(scenario_and_bag):
     d, cfg, sc, log = scenario_and_bag
-    m = report.write_report(d / 'bag', d / 'out2', config=str(cfg))
+    m = write_report(d / 'bag', d / 'out2', config=str(cfg))
     _same(m, _log_metrics(log, WINDOW), 1e-12)
 
 
 def test_true_disturbance_from_ground_truth_matches_the_closed_loop(scenario_and_bag):
     d, _cfg, sc, log = scenario_and_bag
-    run = report.extract(bag_reader.read_bag(d / 'bag'), sc)
+    run = extract(bag_reader.read_bag(d / 'bag'), sc)
     np.testing.assert_allclose(run.d_true[:, 0], log['d1'], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(run.d_true[:, 1], log['d2'], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(run.d_hat[:, 0], log['dh1'], atol=1e-12)
@@ -124,8 +127,8 @@ def test_true_disturbance_from_ground_truth_matches_the_closed_loop(scenario_and
 
 def test_until_crops_a_run_that_went_on_longer(scenario_and_bag):
     d, cfg, sc, log = scenario_and_bag
-    m = report.write_report(d / 'bag', d / 'out3', config=str(cfg), eval_window=(2.0, 6.0),
-                            until=6.0)
+    m = write_report(d / 'bag', d / 'out3', config=str(cfg), eval_window=(2.0, 6.0),
+                     until=6.0)
     sel = log['t'] < 6.0 - 1e-9
     cut = {k: v[sel] for k, v in log.items()}
     _same(m, _log_metrics(cut, (2.0, 6.0)), 1e-12)
@@ -136,7 +139,7 @@ def test_namespaced_bag_without_ground_truth(tmp_path, source_root):
     sc = load_scenario(str(cfg))
     log = write_bag(tmp_path / 'bag', sc, namespace='/robot1', ground_truth=False)
     out = tmp_path / 'out'
-    m = report.write_report(tmp_path / 'bag', out, config=str(cfg))
+    m = write_report(tmp_path / 'bag', out, config=str(cfg))
     _same(m, _log_metrics(log, WINDOW), 1e-12)
     summary = (out / 'summary.md').read_text()
     assert 'plant/ground_truth missing' in summary
@@ -147,13 +150,16 @@ def test_namespaced_bag_without_ground_truth(tmp_path, source_root):
 @pytest.mark.parametrize('ground_truth', [True, False])
 def test_commands_missing_some_steps(tmp_path, source_root, ground_truth):
     """
-    Commands not one per control step: the plant's ground truth gives the applied torque
-    exactly; without it the command received last before each instant is held."""
+    Commands not one per control step.
+
+    The plant's ground truth gives the applied torque exactly; without it the command received
+    last before each instant is held.
+    """
     cfg = _config(tmp_path, source_root)
     sc = load_scenario(str(cfg))
     log = write_bag(tmp_path / 'bag', sc, ground_truth=ground_truth,
                     drop_commands={100, 101, 500})
-    run = report.extract(bag_reader.read_bag(tmp_path / 'bag'), sc)
+    run = extract(bag_reader.read_bag(tmp_path / 'bag'), sc)
     tau = np.column_stack([log['tau_R'], log['tau_L']])
     if ground_truth:
         assert any('taken from plant/ground_truth' in n for n in run.notes)
