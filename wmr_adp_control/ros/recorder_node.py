@@ -30,9 +30,7 @@ wall time; after SIGKILL the messages up to the last flush are on disk and
 from __future__ import annotations
 
 import datetime
-import importlib
 import signal
-import struct
 import sys
 import time
 from typing import Callable, Dict, List, Optional
@@ -41,19 +39,21 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from wmr_adp_control.bag.clock_map import ClockMap
 from wmr_adp_control.bag.storage import STORAGES
-from wmr_adp_control.bag.writer import BagWriter, qos_from_fields
+from wmr_adp_control.bag.writer import BagWriter
 from wmr_adp_control.interfaces import (DEFAULT_RECORD_TOPICS, RECORDER_NODE,
                                         REFERENCE_PATH_TOPIC, TOPICS)
+from wmr_adp_control.ros.recorder_topics import (clock_ns_of_cdr, message_class, offered_qos,
+                                                 RecordedTopic, subscription_qos)
 from wmr_sim.interfaces import CLOCK_TOPIC
 from wmr_sim.paramspec import ConfigError, ParamSpec
 from wmr_sim.ros.params import declare_specs
 
-__all__ = ['Recorder', 'main', 'subscription_qos']
+__all__ = ['Recorder', 'RECORDER_SPECS', 'main']
 
 CLOCK_TYPE = TOPICS[CLOCK_TOPIC.lstrip('/')]
 
@@ -72,54 +72,6 @@ RECORDER_SPECS = (
               'subscription history depth per topic (messages buffered while the writer is busy)',
               1, 1000000),
 )
-
-
-def _clock_ns(data: bytes) -> int:
-    """Time of a serialized rosgraph_msgs/Clock (CDR: 4-byte encapsulation, int32, uint32)."""
-    sec, nsec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
-    return sec * 1_000_000_000 + nsec
-
-
-def _message_class(msgtype: str):
-    pkg, kind, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
-
-
-def subscription_qos(infos, depth: int) -> QoSProfile:
-    """Return a QoS that every offered QoS in ``infos`` (TopicEndpointInfo) matches."""
-    reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-    latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-
-
-def _offered(info):
-    q = info.qos_profile
-    return qos_from_fields(int(q.history), int(q.depth), int(q.reliability), int(q.durability),
-                           q.deadline.nanoseconds, q.lifespan.nanoseconds, int(q.liveliness),
-                           q.liveliness_lease_duration.nanoseconds,
-                           q.avoid_ros_namespace_conventions)
-
-
-class _Topic:
-    """One topic: subscription, registration in the bag, drop accounting."""
-
-    __slots__ = ('name', 'msgtype', 'record', 'sub', 'qos', 'publishers', 'matched', 'last_seq',
-                 'gaps', 'is_clock')
-
-    def __init__(self, name: str, msgtype: Optional[str], record: bool, is_clock: bool) -> None:
-        self.name = name
-        self.msgtype = msgtype
-        self.record = record
-        self.is_clock = is_clock
-        self.sub = None
-        self.qos: Optional[QoSProfile] = None
-        self.publishers = 0
-        self.matched = False
-        self.last_seq = 0
-        self.gaps = 0
 
 
 class Recorder(Node):
@@ -141,21 +93,22 @@ class Recorder(Node):
         except Exception as exc:  # noqa: BLE001 - report any failure to open as a parameter error
             raise ConfigError(f'recorder.output: cannot create bag {self.output!r}: '
                               f'{exc}') from exc
-        self.topics: Dict[str, _Topic] = {}
+        self.topics: Dict[str, RecordedTopic] = {}
         for t in p['topics']:
             name = self.resolve_topic_name(t)
             if name not in self.topics:
-                self.topics[name] = _Topic(name, self._known_type(name), True,
-                                           name == self._clock_topic)
+                self.topics[name] = RecordedTopic(name, self._known_type(name), True,
+                                                  name == self._clock_topic)
         if self._sim_time and self._clock_topic not in self.topics:
             # Not recorded, but needed for the stamps in simulated time.
-            self.topics[self._clock_topic] = _Topic(self._clock_topic, CLOCK_TYPE, False, True)
-        self._clock_ts: Optional[_Topic] = self.topics.get(self._clock_topic)
+            self.topics[self._clock_topic] = RecordedTopic(self._clock_topic, CLOCK_TYPE, False,
+                                                           True)
+        self._clock_ts: Optional[RecordedTopic] = self.topics.get(self._clock_topic)
         self._clock_map = ClockMap()           # sim time: /clock samples and unstamped messages
         self.messages = 0
         self._last_activity = time.monotonic()
         self._wait_set = None
-        self._wait_subs: List[_Topic] = []
+        self._wait_subs: List[RecordedTopic] = []
         now = time.monotonic()
         self._next_flush = now + self.flush_period
         self._next_discovery = now
@@ -214,7 +167,7 @@ class Recorder(Node):
                     qos.reliability, qos.durability):
                 self._subscribe(ts, qos)
 
-    def _drop(self, ts: _Topic, why: str) -> None:
+    def _drop(self, ts: RecordedTopic, why: str) -> None:
         self.get_logger().error(f'not recording {ts.name} ({ts.msgtype}): {why}')
         if ts.sub is not None:
             self.destroy_subscription(ts.sub)
@@ -223,7 +176,7 @@ class Recorder(Node):
             self._clock_ts = None
         self._wait_set = None
 
-    def _register(self, ts: _Topic, infos=None) -> bool:
+    def _register(self, ts: RecordedTopic, infos=None) -> bool:
         """
         Add the topic to the bag with the publishers' offered QoS.
 
@@ -233,7 +186,7 @@ class Recorder(Node):
             infos = [i for i in self.get_publishers_info_by_topic(ts.name)
                      if i.topic_type == ts.msgtype]
         try:
-            self.writer.add_topic(ts.name, ts.msgtype, [_offered(i) for i in infos],
+            self.writer.add_topic(ts.name, ts.msgtype, [offered_qos(i) for i in infos],
                                   rihs01=str(infos[0].topic_type_hash) if infos else None)
         except Exception as exc:  # noqa: BLE001 - a topic we cannot record is skipped
             self._drop(ts, str(exc))
@@ -241,9 +194,9 @@ class Recorder(Node):
         self.get_logger().info(f'recording {ts.name} [{ts.msgtype}]')
         return True
 
-    def _subscribe(self, ts: _Topic, qos: QoSProfile) -> None:
+    def _subscribe(self, ts: RecordedTopic, qos: QoSProfile) -> None:
         try:
-            cls = _message_class(ts.msgtype)
+            cls = message_class(ts.msgtype)
         except Exception as exc:  # noqa: BLE001 - message package not installed
             self._drop(ts, f'cannot import the message type ({exc})')
             return
@@ -303,7 +256,7 @@ class Recorder(Node):
             self._discover()
         return n
 
-    def _take_all(self, ts: _Topic) -> int:
+    def _take_all(self, ts: RecordedTopic) -> int:
         if ts.is_clock:
             return self._pump_clock()
         sub = ts.sub
@@ -338,7 +291,7 @@ class Recorder(Node):
         self._pump_clock()
         self._clock_map.release(time.time_ns(), self._write_stamped, everything)
 
-    def _write_stamped(self, ts: _Topic, stamp: int, got) -> None:
+    def _write_stamped(self, ts: RecordedTopic, stamp: int, got) -> None:
         data, info = got
         if ts.name in self.topics:
             self.writer.write(ts.name, stamp, data)
@@ -355,7 +308,7 @@ class Recorder(Node):
             got = take(mt, True)
             while got is not None:
                 data, info = got
-                sim = _clock_ns(data)
+                sim = clock_ns_of_cdr(data)
                 recv = info.get('received_timestamp', 0)
                 self._clock_map.add_clock(recv, sim)
                 if ts.record and (self.writer.has_topic(ts.name) or self._register(ts)):
@@ -369,7 +322,7 @@ class Recorder(Node):
         return n
 
     @staticmethod
-    def _sequence(ts: _Topic, info) -> None:
+    def _sequence(ts: RecordedTopic, info) -> None:
         # Gaps in the publisher's sequence numbers are messages the middleware dropped
         # (only meaningful with a single publisher on the topic).
         if ts.publishers != 1:
