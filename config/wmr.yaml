@@ -13,7 +13,7 @@ plant:
     integration_rate_hz: 500.0   # RK4 rate; torque held (ZOH). 100 Hz already agrees to 2e-10 m here
     lockstep: true               # publish state, wait for that step's command, integrate one period
     control_period_s: 0.01       # simulated time per lockstep step (= 1 / controller rate_hz)
-    lockstep_timeout_s: 2.0      # longest wall-clock wait for a command before stepping with zero torque
+    lockstep_timeout_s: 2.0      # longest wall-clock wait for a command; then the held command, zero torque once it is command_timeout_s old
     publish_rate_hz: 100.0       # real-time mode only
     command_timeout_s: 0.1       # zero torque when the last command is older than this
     max_effort: 40.0             # actuator limit [N m]
@@ -92,7 +92,7 @@ controller:
       b: 0.3
       r: 0.15
     observer:
-      gain: 50.0                 # l_d [1/s]: 20 ms time constant (sigma is propagated exactly)
+      gain: 50.0                 # l_d [1/s]: 20 ms time constant (discretised in d_hat form, DESIGN 4.2)
     critic:
       Q: [40.0, 0.0, 0.0, 0.0,
           0.0, 40.0, 0.0, 0.0,
