@@ -6,22 +6,15 @@ Continuous form, with ``zeta(x) = l_d x2``::
     d_hat     = sigma + l_d x2
     sigma_dot = -l_d (sigma + l_d x2) - l_d (K x2 - lambda K x1 + N tau)
 
-Substituting ``x2_dot = K (x2 - lambda x1) + N tau + d`` gives
-``d_hat_dot = l_d (d - d_hat)``: the estimate is d passed through a first-order lag.
-
-Discretisation. Holding x over the control period in the sigma equation (while
-``zeta = l_d x2`` takes the new sample) biases ``d_hat`` by
-``(l_d dt / (1 - exp(-l_d dt)) - 1) x2_dot`` whenever x moves, 27 % of x2_dot at
-``l_d dt = 0.5``. So the lag is discretised in the ``d_hat`` form instead, exact
-for d constant over the period::
+so that ``d_hat_dot = l_d (d - d_hat)``: the estimate is d through a first-order lag. It is
+discretised in the ``d_hat`` form, exact for d constant over the interval (DESIGN 4.2)::
 
     d_bar_k   = (x2_k+1 - x2_k) / dt - K (y_k + y_k+1) / 2 - N tau_k,   y = x2 - lambda x1
     d_hat_k+1 = exp(-l_d dt) d_hat_k + (1 - exp(-l_d dt)) d_bar_k
 
-(the trapezoid on K y is the only approximation; ``sigma = d_hat - l_d x2`` is the
-same observer's internal state, kept for inspection). ``(d - d_hat)_dot = -l_d (d -
-d_hat) + d_dot`` then holds whatever the control does, so a constant d is
-estimated with time constant 1/l_d and ``|d - d_hat| <= sup|d_dot| / l_d``.
+with ``dt`` the interval between the states' stamps (DESIGN 4.3); ``sigma = d_hat - l_d x2``
+is kept for inspection. A constant d is estimated with time constant 1/l_d and
+``|d - d_hat| <= sup|d_dot| / l_d``.
 """
 from __future__ import annotations
 

@@ -6,10 +6,10 @@ Every quantity of DESIGN 3-6 is an ``np.ndarray`` and every product an ``@``:
 quadratic basis; ``np.linalg.inv`` for Mbar^-1, kappa^-1, N^-1, R^-1 and the
 least-squares Gamma of the concurrent law. It is deliberately *not* optimised:
 
-- it is the test oracle of :class:`wmr_adp_control.controllers.DobAdpController`
-  (``test/test_bench.py``: same torque, weights and d_hat to 1e-12 along a
+- it is the test oracle of :class:`wmr_adp_control.controllers.dob_adp.DobAdpController`
+  (``test/integration/test_bench.py``: same torque, weights and d_hat to 1e-12 along a
   closed-loop replay, for both update laws), because it follows the formulas of
-  DESIGN.md line by line instead of the closed-form scalar algebra of the
+  docs/design.md line by line instead of the closed-form scalar algebra of the
   production modules;
 - it is the baseline of ``bench compute`` (how much the scalar code gains).
 
