@@ -268,7 +268,7 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
 
     from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
     from wmr_adp_control.config import load_scenario
-    from wmr_adp_control.tools.demo import write_config
+    from wmr_adp_control.tools.demo.config_file import write_config
 
     assert DURATION_S > 0, 'WMR_SOAK_DURATION_S must be > 0'
     scenario = install_prefix / 'share' / 'wmr_adp_control' / 'config' / 'scenarios' / SCENARIO
