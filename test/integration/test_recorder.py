@@ -6,11 +6,11 @@ bag; after SIGKILL, bag_io recovers it up to the last flush.
 """
 
 import os
+import pathlib
 import re
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -19,6 +19,7 @@ import yaml
 
 from wmr_adp_control.bag import reader as bag_reader
 from wmr_adp_control.bag import storage as bag_storage
+from wmr_adp_control.tools.processes import Process
 
 pytestmark = pytest.mark.integration
 
@@ -28,54 +29,40 @@ STEP_TOPICS = ('/wheel_effort_controller/commands', '/odom', '/joint_states',
                '/controller/disturbance_estimate', '/controller/tracking_error', '/clock')
 
 
-class Proc:
-    """A child process whose output lines are collected by a thread."""
+class Proc(Process):
+    """A child process (tools.processes.Process) whose output goes to ``log``, read by polling."""
 
-    def __init__(self, cmd, cwd=None):
-        self.p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE,
-                                  stderr=subprocess.STDOUT, text=True, bufsize=1)
-        self.lines = []
-        self._t = threading.Thread(target=self._read, daemon=True)
-        self._t.start()
+    def __init__(self, cmd, log):
+        super().__init__(pathlib.Path(log).stem, cmd, log=log)
 
-    def _read(self):
-        for line in self.p.stdout:
-            self.lines.append(line.rstrip('\n'))
-
-    def wait_for(self, pattern, timeout):
-        rx = re.compile(pattern)
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if any(rx.search(x) for x in self.lines):
-                return True
-            if self.p.poll() is not None:
-                time.sleep(0.2)  # let the reader thread catch up
-                return any(rx.search(x) for x in self.lines)
-            time.sleep(0.05)
-        return False
-
-    def stop(self, sig=signal.SIGINT, timeout=20):
-        if self.p.poll() is None:
-            self.p.send_signal(sig)
-        try:
-            return self.p.wait(timeout=timeout)
-        finally:
-            self._t.join(timeout=5)
-
-    def wait(self, timeout=60):
-        rc = self.p.wait(timeout=timeout)
-        self._t.join(timeout=5)
-        return rc
-
-    def kill(self):
-        if self.p.poll() is None:
-            self.p.kill()
-        self.p.wait(timeout=20)
-        self._t.join(timeout=5)
+    @property
+    def lines(self):
+        """Return the output lines so far (while it runs, the complete ones only)."""
+        running = self.alive()
+        text = self.output()
+        if running and not text.endswith('\n'):
+            text = text.rpartition('\n')[0]
+        return text.splitlines()
 
     @property
     def text(self):
         return '\n'.join(self.lines)
+
+    def wait_for(self, pattern, timeout):
+        """Tell whether a line matches ``pattern`` within ``timeout`` s (or before it exits)."""
+        rx = re.compile(pattern)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            running = self.alive()
+            if any(rx.search(x) for x in self.lines):
+                return True
+            if not running:
+                return False
+            time.sleep(0.05)
+        return False
+
+    def kill(self):
+        self.stop(signal.SIGKILL, timeout=20)
 
 
 @pytest.fixture(autouse=True)
@@ -95,14 +82,14 @@ def start_recorder(exe, out, *params, debug=False, sim_time=True):
         cmd += ['-p', p]
     if debug:
         cmd += ['--log-level', 'recorder:=debug']
-    rec = Proc(cmd)
+    rec = Proc(cmd, out.parent / 'recorder.log')
     assert rec.wait_for(r'recording \d+ topics', 30), rec.text
     return rec
 
 
-def fake_graph(source_root, *args):
+def fake_graph(source_root, log, *args):
     return Proc([sys.executable, os.path.join(SUPPORT, 'fake_graph.py'), '--config',
-                 str(source_root / 'config' / 'wmr.yaml'), *args], cwd=str(source_root))
+                 str(source_root / 'config' / 'wmr.yaml'), *args], log)
 
 
 ALL_TOPICS = STEP_TOPICS + ('/reference_path', '/diagnostics')
@@ -111,7 +98,7 @@ ALL_TOPICS = STEP_TOPICS + ('/reference_path', '/diagnostics')
 def run_graph(source_root, rec, tmp_path, *args):
     """Start the fake graph; let it publish once the recorder matched all its publishers."""
     go = tmp_path / 'go'
-    g = fake_graph(source_root, '--go-file', str(go), *args)
+    g = fake_graph(source_root, tmp_path / 'fake_graph.log', '--go-file', str(go), *args)
     assert g.wait_for(r'^READY', 120), g.text
     for topic in ALL_TOPICS:
         assert rec.wait_for(f'matched a publisher on {topic}$', 30), rec.text
@@ -156,8 +143,8 @@ def test_signal_closes_a_complete_bag_with_every_message(tmp_path, source_root, 
         # 10x real time: 100 steps per simulated second at 1000 steps per wall second.
         g = run_graph(source_root, rec, tmp_path, '--duration', '4', '--rate', '1000')
         assert g.wait_for(r'^DONE', 120), g.text
-        assert g.wait() == 0, g.text
-        assert rec.stop(sig) == 0, rec.text
+        assert g.wait(60) == 0, g.text
+        assert rec.stop(sig, timeout=20) == 0, rec.text
     finally:
         if g is not None:
             g.kill()
@@ -178,7 +165,7 @@ def test_sigkill_leaves_a_bag_recoverable_up_to_the_last_flush(tmp_path, source_
         assert g.wait_for(r'^STARTED', 120), g.text
         time.sleep(2.5)
         assert rec.wait_for(r'flushed: [1-9]\d* messages', 10), rec.text
-        rec.p.send_signal(signal.SIGKILL)
+        rec.send(signal.SIGKILL)
         rec.kill()
     finally:
         if g is not None:
@@ -211,8 +198,8 @@ def test_without_sim_time_messages_carry_their_wall_clock_reception_time(
         t0 = time.time_ns()
         assert g.wait_for(r'^DONE', 120), g.text
         t1 = time.time_ns()
-        assert g.wait() == 0, g.text
-        assert rec.stop(signal.SIGINT) == 0, rec.text
+        assert g.wait(60) == 0, g.text
+        assert rec.stop(signal.SIGINT, timeout=20) == 0, rec.text
     finally:
         if g is not None:
             g.kill()
@@ -240,7 +227,7 @@ def test_stopped_before_any_topic_appeared_leaves_an_empty_complete_bag(tmp_path
     out = tmp_path / 'bag'
     rec = start_recorder(recorder_exe, out, "topics:=['/never_published']")
     time.sleep(0.5)
-    assert rec.stop(signal.SIGINT) == 0, rec.text
+    assert rec.stop(signal.SIGINT, timeout=20) == 0, rec.text
     assert 'never published: /never_published' in rec.text
     bag = bag_reader.read_bag(out)
     assert not bag.recovered and bag.counts == {}
