@@ -1,5 +1,9 @@
-"""Every "DESIGN n" citation in the code, the tests, the config and the README names a section
-of docs/design.md, the project's own design document."""
+"""
+Every "DESIGN n" citation names a section of docs/design.md.
+
+The citations in the code, the tests, the config and the README; docs/design.md is the
+project's own design document.
+"""
 import pathlib
 import re
 

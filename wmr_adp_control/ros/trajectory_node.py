@@ -1,27 +1,15 @@
 """
-``trajectory``: publishes the desired motion of M (DESIGN 3, 8).
+``trajectory``: publishes the desired motion of M (DESIGN 3, 8.3).
 
-``reference`` (trajectory_msgs/MultiDOFJointTrajectory, one point stamped with
-its time) from ``trajectories.reference(t, params)``, and ``reference_path``
-(nav_msgs/Path, transient local) once at start.
-
-Time: with ``use_sim_time`` the node follows ``/clock`` directly (its own
-reliable subscription, no sim-time timer) and ``t`` is sim time (the plant
-starts at t = 0). The references lie on the ``rate_hz`` grid anchored at the
-first clock instant, each stamped with exactly its instant: on clock instant
-t_k the node publishes the reference of t_k (unless already sent) and, one
-period ahead, that of t_k + 1/rate_hz. In lockstep (plant period = 1/rate_hz)
-this gives exactly one reference per control instant, already waiting at the
-controller when the state of that instant arrives, so the trajectory is off the
-loop's critical path. A re-sent clock instant (the plant's start handshake)
-gets its references re-sent. A clock instant more than two periods before the one
-expected is a new run (the plant restarted): the grid restarts there. Invalid
-``/clock`` times are dropped and counted: negative or unnormalised ones (before
-rclpy's time source sees them, wmr_sim.ros.clock_guard) and instants whose next
-grid instant no stamp can hold (beyond int32 seconds). Without sim time a
-wall-clock timer at ``rate_hz`` publishes ``reference(now - start)`` stamped now.
-``/diagnostics`` about once a second of wall time (references published,
-restarts, rejected clock messages).
+``reference`` (trajectory_msgs/MultiDOFJointTrajectory, one point stamped with its time) from
+``trajectories.reference(t, params)``, and ``reference_path`` (nav_msgs/Path, transient local)
+once at start. With ``use_sim_time`` the node follows ``/clock`` directly (its own reliable
+subscription, no sim-time timer) and publishes the instants of
+:class:`wmr_adp_control.reference_grid.ReferenceGrid`: in lockstep exactly one reference per
+control instant, one period ahead. Invalid ``/clock`` times are dropped and counted (negative
+or unnormalised ones before rclpy's time source sees them, :mod:`wmr_sim.ros.clock_guard`).
+Without sim time a wall-clock timer at ``rate_hz`` publishes ``reference(now - start)`` stamped
+now. ``/diagnostics`` about once a second of wall time.
 """
 from __future__ import annotations
 
@@ -40,6 +28,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 from wmr_adp_control.config import TRAJECTORY_SPECS, trajectory_config  # noqa: E402
 from wmr_adp_control.interfaces import (REFERENCE_PATH_TOPIC, REFERENCE_TOPIC,  # noqa: E402
                                         TRAJECTORY_NODE)
+from wmr_adp_control.reference_grid import ReferenceGrid  # noqa: E402
 from wmr_adp_control.ros import adapters as ad  # noqa: E402
 from wmr_adp_control.trajectories import reference  # noqa: E402
 from wmr_sim.interfaces import CLOCK_TOPIC  # noqa: E402
@@ -50,7 +39,7 @@ from wmr_sim.ros.params import declare_and_build  # noqa: E402
 from wmr_sim.ros.qos import (LATCHED, RECORDED, RELIABLE, quiet_publisher,  # noqa: E402
                              subscription_events)
 from wmr_sim.ros.stamps import clock_problem, ns_to_stamp, stamp_to_ns  # noqa: E402
-from wmr_sim.timebase import MAX_STAMP_NS, seconds_to_ns  # noqa: E402
+from wmr_sim.timebase import seconds_to_ns  # noqa: E402
 
 __all__ = ['TrajectoryNode', 'main']
 
@@ -64,9 +53,7 @@ class TrajectoryNode(Node):
                                         read_only=lambda s: True)
         cfg = self.cfg
         self._params = cfg.params
-        self._period_ns = seconds_to_ns(1.0 / cfg.rate_hz)
-        self._current_ns: Optional[int] = None   # last clock instant served
-        self._ahead_ns: Optional[int] = None     # instant published one period ahead
+        self._grid = ReferenceGrid(seconds_to_ns(1.0 / cfg.rate_hz))
         self._start_ns: Optional[int] = None
         self.published = 0
         self.restarts = 0
@@ -119,38 +106,24 @@ class TrajectoryNode(Node):
 
     def _on_clock(self, msg: ClockMsg) -> None:
         self._maybe_diagnostics()
-        ns = stamp_to_ns(msg.clock)
         reason = clock_problem(msg.clock)
-        if reason is None and ns + self._period_ns > MAX_STAMP_NS:
-            reason = (f'instant {ns * 1e-9:.3f} s: the next reference instant cannot be '
-                      'stamped (int32 seconds)')
+        ns = stamp_to_ns(msg.clock)
+        step = self._grid.on_clock(ns) if reason is None else None
+        if step is not None and step.rejected:
+            reason = step.rejected
         if reason is not None:
             self.rejected_clock += 1
             self.get_logger().warn(f'ignored a /clock message ({self.rejected_clock} so far): '
                                    f'{reason}', throttle_duration_sec=1.0)
             return
-        ahead = self._ahead_ns
-        if ahead is not None and ns < ahead - 2 * self._period_ns:
+        if step.restart:
             self.restarts += 1
             self.get_logger().info(f'/clock went back to {ns * 1e-9:.3f} s: restarting '
                                    f'({self.restarts} restarts)', throttle_duration_sec=1.0)
-            ahead = None
-        if ahead is None or ns == self._current_ns:
-            # First instant, or the same instant re-sent: (re-)send it and the next one.
-            self._publish_ns(ns)
-            self._current_ns = ns
-            self._ahead_ns = ns + self._period_ns
-            self._publish_ns(self._ahead_ns)
-        elif ns >= ahead - self._period_ns // 100:
-            # The predicted instant (or later, e.g. after a clock with a coarser step).
-            if ns != ahead:
-                self._off_grid(ns)
-                self._publish_ns(ns)
-            self._current_ns = ns
-            self._ahead_ns = ns + self._period_ns
-            self._publish_ns(self._ahead_ns)
-        else:   # between grid instants: nothing due
+        if step.off_grid:
             self._off_grid(ns)
+        for instant in step.publish:
+            self._publish(instant * 1e-9, ns_to_stamp(instant))
 
     def _off_grid(self, ns: int) -> None:
         self.off_grid += 1
@@ -158,9 +131,6 @@ class TrajectoryNode(Node):
             f'/clock instant {ns * 1e-9:.6f} s is off the {self.cfg.rate_hz} Hz reference grid '
             "(in lockstep set rate_hz = 1 / the plant's control_period_s)",
             throttle_duration_sec=10.0)
-
-    def _publish_ns(self, ns: int) -> None:
-        self._publish(ns * 1e-9, ns_to_stamp(ns))
 
     def _on_timer(self) -> None:
         self._maybe_diagnostics()
