@@ -34,9 +34,10 @@ def pytest_configure(config):
 
 def pytest_collection_modifyitems(config, items):
     """
-    A soak runs only when asked for by name (`-m soak`, as `make soak` does): pytest.ini's
-    `-m "not soak"` is replaced by any later `-m`, and `-m integration` would otherwise start
-    a 15-minute soak.
+    Skip soak tests unless they are asked for by name (`-m soak`, as `make soak` does).
+
+    pytest.ini's `-m "not soak"` is replaced by any later `-m`, and `-m integration` would
+    otherwise start a 15-minute soak.
     """
     if 'soak' in (config.getoption('markexpr', '') or ''):
         return
@@ -60,13 +61,13 @@ def not_available():
 
 @pytest.fixture(scope='session')
 def source_root():
-    """The package's source tree (where package.xml is)."""
+    """Return the package's source tree (where package.xml is)."""
     return SOURCE_ROOT
 
 
 @pytest.fixture(scope='session')
 def install_prefix():
-    """The colcon install prefix of wmr_adp_control, found through the ament index."""
+    """Return the colcon install prefix of wmr_adp_control, found through the ament index."""
     hint = ('build it (`make build`, or `colcon build`) and put the install on the path '
             '(`source install/setup.bash`; `make test` does both)')
     try:
@@ -84,8 +85,10 @@ def install_prefix():
 @pytest.fixture(scope='session')
 def installed_exe(install_prefix):
     """
-    ``installed_exe(name)``: the path of an installed executable (where ``ros2 run``
-    looks); a test fails when it is missing.
+    Return a lookup from an executable's name to its installed path.
+
+    Call it as ``installed_exe(name)``. The path is where ``ros2 run`` looks; a test fails when
+    the executable is missing.
     """
     def path(name):
         exe = install_prefix / 'lib' / PACKAGE_NAME / name
@@ -98,9 +101,11 @@ def installed_exe(install_prefix):
 @pytest.fixture
 def private_ros_domain(monkeypatch):
     """
-    A ROS domain of its own for one test's processes (1..100, where Fast DDS ports stay
-    below the ephemeral range; not the run's): left-overs of other tests or other graphs on
-    this host are far less likely to cross-talk.
+    Give one test's processes a ROS domain of their own.
+
+    The domain is in 1..100, where Fast DDS ports stay below the ephemeral range, and is not
+    the run's: left-overs of other tests or other graphs on this host are far less likely to
+    cross-talk.
     """
     import random
 
@@ -115,7 +120,7 @@ def private_ros_domain(monkeypatch):
 
 @pytest.fixture
 def domain():
-    """This test's own ROS domain (nodes_harness.private_domain)."""
+    """Return this test's own ROS domain, drawn by nodes_harness.private_domain."""
     from nodes_harness import private_domain
 
     return private_domain()
@@ -123,7 +128,7 @@ def domain():
 
 @pytest.fixture
 def launcher(install_prefix, tmp_path, domain):
-    """Starts installed executables in ``domain``; ends what is still running in teardown."""
+    """Start installed executables in ``domain``; end what is still running in teardown."""
     from nodes_harness import Launcher
 
     launcher = Launcher(install_prefix, tmp_path, domain)
@@ -133,7 +138,7 @@ def launcher(install_prefix, tmp_path, domain):
 
 @pytest.fixture
 def probe(not_available, domain):
-    """A test-side rclpy node in ``domain``."""
+    """Yield a test-side rclpy node in ``domain``."""
     try:
         import rclpy  # noqa: F401
         from std_msgs.msg import Float64MultiArray  # noqa: F401
@@ -148,7 +153,7 @@ def probe(not_available, domain):
 
 @pytest.fixture
 def config_file(install_prefix):
-    """The installed default scenario (share/wmr_adp_control/config/wmr.yaml)."""
+    """Return the installed default scenario (share/wmr_adp_control/config/wmr.yaml)."""
     path = install_prefix / 'share' / 'wmr_adp_control' / 'config' / 'wmr.yaml'
     assert path.is_file(), path
     return path

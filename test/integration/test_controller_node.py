@@ -1,6 +1,7 @@
 """
-The controller node's input handling in-process (no graph, no spinning): the callbacks are
-called directly with messages, so the order of arrival is the test's.
+The controller node's input handling, tested in-process (no graph, no spinning).
+
+The callbacks are called directly with messages, so the order of arrival is the test's.
 
 - real time: one step per odom sample (a tick without a new one re-sends the last command),
   the stamp rule (ahead of the clock, going back) and the frame rule;
@@ -111,7 +112,9 @@ def test_lockstep_restart_keeps_the_new_runs_early_inputs(make_controller_node):
         assert node.steps == 5
         node._on_odom(odom0)
         assert node.restarts == 1 and node.steps == 6        # answered at once
-        assert 5 * P not in node.lockstep.buffers['reference'] and P in node.lockstep.buffers['reference']   # old leftover gone, new kept
+        # The old leftover is gone, the new one kept.
+        assert (5 * P not in node.lockstep.buffers['reference']
+                and P in node.lockstep.buffers['reference'])
         odom1, js1, _ = _inputs(P)
         node._on_joint_states(js1), node._on_odom(odom1)
         assert node.steps == 7

@@ -1,6 +1,8 @@
 """
-Faults of the running graph (issue 6: items 1-live, 5-live, 6), with the installed
-executables as separate processes over DDS on localhost (fixtures in conftest.py).
+Faults of the running graph, with the installed executables as separate processes.
+
+Issue 6, items 1-live, 5-live and 6. The processes talk over DDS on localhost (fixtures in
+conftest.py).
 
 - Garbage on every subscribed topic of the running nodes: dropped or clamped by the rules of
   ros_adapters (README, "What each node does on each fault"), counted in /diagnostics, warned
@@ -40,7 +42,7 @@ def _diag(msg):
 
 
 def _latest_diag(diags, node, **match):
-    """The newest status of ``node`` (its name before ':') whose values include ``match``."""
+    """Return the newest status of ``node`` (name before ':') whose values include ``match``."""
     for _, arr in reversed(diags):
         for d in arr:
             if d['name'].split(':')[0] == node and all(d.get(k) == v for k, v in match.items()):
@@ -50,8 +52,9 @@ def _latest_diag(diags, node, **match):
 
 def _pump(probe, seconds, rate_hz, publish_next):
     """
-    Call ``publish_next(i)`` at about ``rate_hz`` for ``seconds`` while spinning the probe;
-    returns the number of calls.
+    Call ``publish_next(i)`` at about ``rate_hz`` for ``seconds`` while spinning the probe.
+
+    Return the number of calls.
     """
     period = 1.0 / rate_hz
     i = 0
@@ -201,8 +204,8 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
     js_kinds = 8
 
     def ref_garbage(k):
-        m = ad.reference_msg(stamps.ns_to_stamp(now_ns()), Reference(10.0, 10.0, 0.0, 0.5, 0.0,
-                                                                 0.0, 0.0, 0.0, 0.0))
+        m = ad.reference_msg(stamps.ns_to_stamp(now_ns()),
+                             Reference(10.0, 10.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0))
         pt = m.points[0]
         if k == 0:
             pt.transforms[0].translation.x = NAN
@@ -420,9 +423,11 @@ def _rms(values):
 
 def _start_lockstep_graph(launcher, probe, config_file, weights_file, lockstep_timeout_s=0.2):
     """
-    Plant and controller first, the trajectory once the probe is matched (so it sees every
-    step live: Fast DDS may not deliver transient-local history to a reader matched late,
-    eProsima/Fast-DDS#3822; the loop cannot close before the first reference).
+    Start the plant and the controller, then the trajectory once the probe is matched.
+
+    The trajectory starts last so that the probe sees every step live: Fast DDS may not deliver
+    transient-local history to a reader matched late (eProsima/Fast-DDS#3822), and the loop
+    cannot close before the first reference.
     ``lockstep_timeout_s``: short to step on quickly without a controller; a run compared with
     the offline simulator step for step wants it long (a timeout steps with a held command).
     """
@@ -454,9 +459,11 @@ def _control_point_errors(rows):
 def test_controller_killed_mid_run_reloads_its_weights_and_tracks_again(launcher, probe,
                                                                         config_file, tmp_path):
     """
-    kill -9 of the running controller: the weights file holds the last checkpoint; a new
-    controller loads it, its first step learns on from exactly those weights, and the loop
-    tracks again. The plant meanwhile holds the last command, then zero torque.
+    After kill -9 of the controller, a new one reloads the last checkpoint and tracks again.
+
+    The weights file holds the last checkpoint; a new controller loads it, its first step
+    learns on from exactly those weights, and the loop tracks again. The plant meanwhile holds
+    the last command, then zero torque.
     """
     from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
     from wmr_adp_control.config import load_scenario
@@ -468,8 +475,8 @@ def test_controller_killed_mid_run_reloads_its_weights_and_tracks_again(launcher
 
     kill_at, after = 10.0, 8.0      # simulated seconds
     weights_file = tmp_path / 'w.json'
-    plant, ctrl, traj, _, ctrl_args, s = _start_lockstep_graph(launcher, probe, config_file,
-                                                              weights_file)
+    plant, ctrl, traj, _, ctrl_args, s = _start_lockstep_graph(
+        launcher, probe, config_file, weights_file)
     gt, te, w = s['gt'], s['te'], s['w']
     assert probe.spin_until(lambda: bool(te) and te[-1][1][0] >= kill_at, 120.0), \
         plant.output()[-2000:] + ctrl.output()[-2000:]
@@ -572,15 +579,15 @@ def test_controller_killed_mid_run_reloads_its_weights_and_tracks_again(launcher
 def test_plant_restarted_mid_run_the_graph_restarts_with_it(launcher, probe, config_file,
                                                             tmp_path, sig):
     """
-    The running plant killed (SIGKILL) or stopped (SIGTERM) and a new one started: time
+    A new plant after the old one is killed or stopped restarts the whole graph with it.
+
+    The running plant is killed (SIGKILL) or stopped (SIGTERM) and a new one started: time
     restarts at 0 at the initial pose (/clock goes back); the trajectory and the controller
     restart with it, the controller keeping its learned weights. From there the graph equals
     the offline simulator started with those weights, step for step.
     """
     from rosgraph_msgs.msg import Clock
 
-    from wmr_adp_control.ros import adapters as ad
-    from wmr_sim.ros import messages as rm
     from wmr_sim.ros import stamps
     from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
     from wmr_adp_control.config import load_scenario

@@ -49,8 +49,9 @@ def _control_point_error(row) -> float:
 
 def _run(launcher, probe, config_file, relay: bool):
     """
-    Start a real-time graph (through the relay or not); return its processes and the
-    probe's recordings once the controller has run RUN_S seconds.
+    Start a real-time graph (through the relay or not) and let the controller run RUN_S seconds.
+
+    Return its processes and the probe's recordings.
     """
     from std_msgs.msg import Bool, Float64MultiArray
 
@@ -78,16 +79,18 @@ def _run(launcher, probe, config_file, relay: bool):
 
 
 def _dump(path: pathlib.Path, te, cmds) -> None:
-    """The recordings, for a look after a failure (arrival time, then the message data)."""
+    """Save the recordings, for a look after a failure (arrival time, then the message data)."""
     np.savez(path, te=np.array([[a, *r] for a, r in te]),
              cmds=np.array([[a, *c] for a, c in cmds]))
 
 
 def _starved_steps(te, timeout_s: float, window=None) -> int:
     """
-    Steps (in ``window`` s after the first, if given) that came more than ``timeout_s``
-    after the previous one: the machine did not run the graph in real time (20 % loss alone
-    makes a gap of 10 periods a 1e-7 event).
+    Count the steps that came more than ``timeout_s`` after the previous one.
+
+    Only steps in ``window`` (s after the first step) count, if given. Such a step means the
+    machine did not run the graph in real time (20 % loss alone makes a gap of 10 periods a
+    1e-7 event).
     """
     t = np.array([r[0] for _, r in te])
     late = np.diff(t) > timeout_s

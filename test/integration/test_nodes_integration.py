@@ -115,11 +115,13 @@ def test_lockstep_graph_reproduces_offline_run(launcher, probe, config_file, rec
 # --- watchdogs ----------------------------------------------------------------------------------
 
 def test_plant_applies_zero_torque_when_the_controller_stops(launcher, probe, config_file,
-                                                              tmp_path):
+                                                             tmp_path):
     """
-    Lockstep: after the controller is stopped the plant holds the last command for
-    command_timeout_s of sim time (steps bounded by lockstep_timeout_s), then zero torque.
-    Also: the controller checkpoints its weights periodically and on SIGTERM.
+    Lockstep: after the controller stops, the plant holds its last command, then zero torque.
+
+    The last command is held for command_timeout_s of sim time (steps bounded by
+    lockstep_timeout_s), then the torque is zero. Also: the controller checkpoints its weights
+    periodically and on SIGTERM.
     """
     from std_msgs.msg import Float64MultiArray
 
@@ -184,8 +186,9 @@ def test_plant_applies_zero_torque_when_the_controller_stops(launcher, probe, co
 def test_real_time_mode_and_controller_zero_torque_when_the_plant_stops(launcher, probe,
                                                                         config_file):
     """
-    Real time (wall clock, no /clock): the graph runs; stopping the plant makes the
-    controller publish zero torque after state_timeout_s.
+    Real time (wall clock, no /clock): the graph runs; without a plant the torque is zero.
+
+    Stopping the plant makes the controller publish zero torque after state_timeout_s.
     """
     from nav_msgs.msg import Odometry
     from std_msgs.msg import Float64MultiArray
@@ -286,15 +289,15 @@ def test_bad_configuration_stops_the_node_naming_the_parameter(launcher, config_
     bad_weights.write_text(json.dumps({'format': 'something else'}))
     cases = {
         'out_of_range': ('plant', _edit(config_file, tmp_path / 'range.yaml',
-                                       [('m_G: 10.0', 'm_G: -1.0')]), [], 'plant.robot.m_G'),
+                                        [('m_G: 10.0', 'm_G: -1.0')]), [], 'plant.robot.m_G'),
         'unknown_key': ('controller', _edit(config_file, tmp_path / 'unknown.yaml',
-                                           [('lambda: 1.0', 'lambda: 1.0\n    lamda: 2.0')]),
+                                            [('lambda: 1.0', 'lambda: 1.0\n    lamda: 2.0')]),
                         [], 'controller.lamda: unknown parameter'),
         'malformed_yaml': ('trajectory', _edit(config_file, tmp_path / 'malformed.yaml',
-                                              [('speed: 0.5', 'speed: [0.5')]), [],
+                                               [('speed: 0.5', 'speed: [0.5')]), [],
                            'malformed.yaml'),
         'inconsistent': ('controller', _edit(config_file, tmp_path / 'e1.yaml',
-                                            [('e1_min: 0.05', 'e1_min: 0.5')]), [],
+                                             [('e1_min: 0.05', 'e1_min: 0.5')]), [],
                          'controller.e1_min'),
         'wrong_type': ('plant', config_file, ['-p', 'max_effort:=high'], 'plant.max_effort'),
         'bad_weights': ('controller', config_file, ['-p', f'weights_file:={bad_weights}'],

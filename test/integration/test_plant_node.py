@@ -1,6 +1,7 @@
 """
-The plant node's lockstep command handling in-process (no graph: the callbacks are called
-directly, so the order of arrival is the test's).
+The plant node's lockstep command handling, tested in-process.
+
+There is no graph: the callbacks are called directly, so the order of arrival is the test's.
 
 A command marked with the stamp of the state it answers is taken only for that state: the
 answer to a step that already timed out must not be applied to the next step (it would shift

@@ -1,6 +1,8 @@
 """
-Soak (issue 6, item 7): the installed graph runs 30 minutes of simulated time in lockstep on
-the combined scenario without growth in memory or in loop time.
+Soak (issue 6, item 7): a 30-minute lockstep run without growth in memory or in loop time.
+
+The installed graph runs 30 minutes of simulated time in lockstep on the combined scenario;
+neither the memory of a node nor the loop time may grow.
 
 Why a soak: the graph tests run 15 s (1 500 steps). A per-step leak (a dict entry that is never
 pruned, a message kept per step, a growing history in rclpy or the DDS layer) or a per-step cost
@@ -163,9 +165,10 @@ RSS_KINDS = ('RssAnon', 'RssFile', 'RssShmem')
 
 def read_memory(pid: int) -> Dict[str, int]:
     """
-    VmRSS and its parts (anonymous: heap; file: mapped libraries; shmem: e.g. Fast DDS's
-    shared-memory transport segments) of ``pid`` in bytes, from /proc/<pid>/status: the parts
-    tell where a growth is.
+    Return the resident set size of ``pid`` and its parts in bytes, from /proc/<pid>/status.
+
+    Keys: VmRSS and its parts (anonymous: heap; file: mapped libraries; shmem: e.g. Fast DDS's
+    shared-memory transport segments); the parts tell where a growth is.
     """
     out = {}
     with open(f'/proc/{pid}/status', encoding='ascii') as fh:
@@ -239,8 +242,9 @@ def lockstep_counts(plant_stderr: str) -> Tuple[int, int]:
 
 def block_rms(e: np.ndarray, rate_hz: float, mask: np.ndarray) -> List[Tuple[float, float]]:
     """
-    [(block start s, RMS of e over the steps in mask)] for the BLOCK_S blocks after warm-up
-    (the first block starts at WARMUP_S).
+    Return the RMS of ``e`` over the steps in ``mask`` for each BLOCK_S block after warm-up.
+
+    As [(block start s, RMS of e over the steps in mask)]; the first block starts at WARMUP_S.
     """
     k = np.arange(e.size)
     t = k / rate_hz
@@ -483,7 +487,7 @@ def test_soak_combined_scenario_lockstep(launcher, probe, install_prefix, tmp_pa
 
     # -- oracles ----------------------------------------------------------------------------
     assert stream.last_t >= t_last - 1e-9
-    assert rcs == {n: 0 for n in rcs}, f'exit codes {rcs}'
+    assert rcs == dict.fromkeys(rcs, 0), f'exit codes {rcs}'
     for n, err in errs.items():
         assert 'Traceback' not in err, f'{n} stderr:\n{err[-3000:]}'
     assert timeouts <= MAX_LOCKSTEP_TIMEOUTS, errs['plant'][-3000:]

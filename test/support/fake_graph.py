@@ -43,7 +43,7 @@ from wmr_sim import interfaces as robot_itf  # noqa: E402
 from wmr_adp_control.closed_loop import closed_loop_steps  # noqa: E402
 from wmr_adp_control.config import load_scenario  # noqa: E402
 from wmr_adp_control.controllers.factory import make_controller  # noqa: E402
-from wmr_sim.geometry import wrap_angle
+from wmr_sim.geometry import wrap_angle  # noqa: E402
 from wmr_adp_control.trajectories import reference  # noqa: E402
 
 
@@ -202,7 +202,8 @@ def main() -> int:
            for key, (name, cls) in TOPICS.items() if key != 'gt' or not a.no_ground_truth}
     pub['reference_path'].publish(path)
     deadline = time.monotonic() + a.wait_subscribers
-    while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pub.values()):
+    while time.monotonic() < deadline and not all(p.get_subscription_count()
+                                                  for p in pub.values()):
         time.sleep(0.05)
     print('READY', flush=True)
     while a.go_file and not os.path.exists(a.go_file):

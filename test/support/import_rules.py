@@ -33,9 +33,9 @@ LAYERS: Dict[str, Tuple[Tuple[str, ...], Tuple[str, ...]]] = {
 
 # Layers that must not import the ROS runtime (rclpy, messages, middleware).
 PURE_LAYERS = ('sim.core', 'ctl.core', 'ctl.io')
-ROS_RUNTIME = ('rclpy', 'rcl_interfaces', 'builtin_interfaces', 'rosgraph_msgs', 'rosidl_runtime_py',
-               'rmw', 'std_msgs', 'geometry_msgs', 'nav_msgs', 'sensor_msgs', 'trajectory_msgs',
-               'diagnostic_msgs', 'lifecycle_msgs')
+ROS_RUNTIME = ('rclpy', 'rcl_interfaces', 'builtin_interfaces', 'rosgraph_msgs',
+               'rosidl_runtime_py', 'rmw', 'std_msgs', 'geometry_msgs', 'nav_msgs', 'sensor_msgs',
+               'trajectory_msgs', 'diagnostic_msgs', 'lifecycle_msgs')
 
 MAX_LINES = 450
 
@@ -52,7 +52,7 @@ def modules(root: pathlib.Path, packages: Iterable[str] = PACKAGES) -> Dict[str,
 
 
 def layer_of(module: str) -> str:
-    """The layer of ``module``: the one with the longest matching prefix."""
+    """Return the layer of ``module``: the one with the longest matching prefix."""
     best, size = '', -1
     for layer, (prefixes, _) in LAYERS.items():
         for p in prefixes:
@@ -64,7 +64,7 @@ def layer_of(module: str) -> str:
 
 
 def _imports(tree: ast.AST, module: str, is_package: bool) -> List[Tuple[str, bool, int]]:
-    """``(imported name, inside a function, line)`` of every import in ``tree``."""
+    """Return ``(imported name, inside a function, line)`` for every import in ``tree``."""
     found = []
 
     def visit(node, in_function):
@@ -122,7 +122,7 @@ def import_graph(root: pathlib.Path, packages: Iterable[str] = PACKAGES):
 
 
 def cycles(edges: Dict[str, Set[str]]) -> List[List[str]]:
-    """The strongly connected components of more than one module (Tarjan), each sorted."""
+    """Return the strongly connected components of more than one module (Tarjan), each sorted."""
     index: Dict[str, int] = {}
     low: Dict[str, int] = {}
     stack: List[str] = []
@@ -182,6 +182,6 @@ def violations(root: pathlib.Path, packages: Iterable[str] = PACKAGES) -> List[s
 
 def long_modules(root: pathlib.Path, packages: Iterable[str] = PACKAGES,
                  limit: int = MAX_LINES) -> List[str]:
-    """``module (n lines)`` for every module longer than ``limit`` lines."""
+    """Return ``module (n lines)`` for every module longer than ``limit`` lines."""
     return [f'{m} ({n} lines)' for m, path in modules(root, packages).items()
             if (n := len(path.read_text(encoding='utf-8').splitlines())) > limit]

@@ -13,7 +13,11 @@ def basis(x):
 
 
 def basis_jacobian(x):
-    """d Phi / dx (10 x 4) by central differences (exact for a quadratic up to round-off)."""
+    """
+    Return the Jacobian d Phi / dx (10 x 4) by central differences.
+
+    Exact for a quadratic up to round-off.
+    """
     x = np.asarray(x, float)
     return np.column_stack([(basis(x + e) - basis(x - e)) / 2.0 for e in np.eye(4)])
 

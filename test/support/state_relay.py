@@ -43,6 +43,7 @@ LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
 
 
 class StateRelay(Node):
+
     def __init__(self, drop: float, delay: float, seed: int) -> None:
         super().__init__('state_relay')
         self.drop = drop
