@@ -65,8 +65,8 @@ def test_written_bag_reads_back_with_jazzy_metadata(tmp_path, storage):
     assert meta['type_description_hash'] == ts.hash_rihs01(CLOCK)
     assert meta['type_description_hash'].startswith('RIHS01_')
     # Jazzy (v9) writes the QoS list as YAML with lower-case policy names.
-    assert [q['durability'] for q in meta['offered_qos_profiles']] == ['transient_local',
-                                                                      'volatile']
+    assert ([q['durability'] for q in meta['offered_qos_profiles']]
+            == ['transient_local', 'volatile'])
     assert meta['offered_qos_profiles'][0]['deadline'] == {'sec': 9223372036,
                                                            'nsec': 854775807}
 
@@ -83,7 +83,7 @@ def test_written_bag_reads_back_with_jazzy_metadata(tmp_path, storage):
 
 def test_bag_find_matches_namespaced_suffixes():
     bag = bag_reader.Bag(path=None, topics={'/r1/odom': 'x', '/r1/controller/tracking_error': 'y',
-                                        '/myodom': 'z'})
+                                            '/myodom': 'z'})
     assert bag.find('odom') == '/r1/odom'
     assert bag.find('controller/tracking_error') == '/r1/controller/tracking_error'
     assert bag.find('tracking_error') == '/r1/controller/tracking_error'
@@ -107,7 +107,7 @@ def test_writer_refuses_existing_directory_and_unknown_storage(tmp_path):
         bag_writer.BagWriter(tmp_path / 'exists')
 
 
-CHILD = textwrap.dedent('''
+CHILD = textwrap.dedent("""
     import os, signal, sys, time
     sys.path.insert(0, {root!r})
     import numpy as np
@@ -127,7 +127,7 @@ CHILD = textwrap.dedent('''
     # 1000 messages written after the last flush; killed before the next one.
     print('READY', flush=True)
     time.sleep(60)
-''')
+""")
 
 
 @pytest.mark.parametrize('storage', bag_storage.STORAGES)
@@ -167,8 +167,9 @@ def test_sigkill_leaves_a_bag_recovered_up_to_the_last_flush(tmp_path, storage, 
 
 def test_recover_mcap_cut_mid_chunk(tmp_path):
     """
-    A chunk torn by the kill (partial write) is dropped, the complete ones kept, and the
-    messages come back in time order even if they were written out of order.
+    Recovery drops a chunk torn by the kill (partial write) and keeps the complete ones.
+
+    The messages come back in time order even if they were written out of order.
     """
     ts = bag_storage.jazzy_typestore()
     path = tmp_path / 'bag'

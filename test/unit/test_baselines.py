@@ -31,14 +31,18 @@ def test_every_method_saturates_and_guards(method):
         assert all(math.isfinite(v) and abs(v) <= 2.0 for v in tau)
     rejected = ctrl.status.rejected
     assert ctrl.step(3.0, Measurement(float('nan'), 0, 0, 0, 0, 0, 0, 0), STILL) == (0.0, 0.0)
-    assert ctrl.step(3.01, Measurement(0, 0, 0, 0, 0, 0, 0, 0), STILL._replace(vx=float('inf'))) == (0.0, 0.0)
+    assert ctrl.step(3.01, Measurement(0, 0, 0, 0, 0, 0, 0, 0),
+                     STILL._replace(vx=float('inf'))) == (0.0, 0.0)
     assert ctrl.status.rejected == rejected + 2
 
 
 def test_pid_longitudinal_error_gives_common_torque():
     """
+    A target straight ahead of the control point gives the same PID torque on both wheels.
+
     Target point straight ahead of the control point, all at rest: x1 = (dx, 0), x1_dot = 0,
-    so the first step is kp dx + ki dt dx on both wheels (DESIGN 7: PID on the control-point error).
+    so the first step is kp dx + ki dt dx on both wheels (DESIGN 7: PID on the control-point
+    error).
     """
     p = _params('pid')
     g, dx = p.baseline, 0.05
@@ -73,7 +77,8 @@ def test_backstepping_wheel_loop_is_pi_on_the_speed_error():
     deficit = 0.7
     meas = Measurement(0.0, 0.0, 0.0, v, 0.0, 0.0, v / n.r - deficit, v / n.r)
     tau = make_controller(p).step(0.0, meas, ref)
-    assert tau == pytest.approx((g.wheel_kp * deficit + g.wheel_ki * deficit / p.rate_hz, 0.0), abs=1e-12)
+    assert tau == pytest.approx((g.wheel_kp * deficit + g.wheel_ki * deficit / p.rate_hz, 0.0),
+                                abs=1e-12)
 
 
 @pytest.mark.parametrize('method', ['fl_pd', 'dob_pd'])
@@ -89,7 +94,8 @@ def test_feedback_linearising_pd_imposes_the_linear_closed_loop(method):
     x = np.array(ts.x)
     K, N = np.array(mt.K).reshape(2, 2), np.array(mt.N).reshape(2, 2)
     y = x[2:] - tp.lam * x[:2]
-    np.testing.assert_allclose(N @ tau, -K @ y - g.pd_k1 * x[:2] - g.pd_k2 * x[2:], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(N @ tau, -K @ y - g.pd_k1 * x[:2] - g.pd_k2 * x[2:],
+                               rtol=1e-10, atol=1e-12)
 
 
 @pytest.fixture(scope='module')
@@ -109,15 +115,19 @@ def short_runs(source_root):
 @pytest.mark.parametrize('method', ['pid', 'backstepping', 'fl_pd', 'dob_pd'])
 def test_baselines_track_the_nominal_circle(short_runs, method):
     """
-    Each baseline is a working tracker: control-point RMS over [20, 30] s below 2 cm
-    (measured: at most 1 mm on the nominal circle).
+    Each baseline is a working tracker: control-point RMS over [20, 30] s below 2 cm.
+
+    Measured: at most 1 mm on the nominal circle.
     """
     assert short_runs['circle_nominal', method] < 0.02
 
 
 def test_the_observer_helps_the_pd_where_theory_says(short_runs):
     """
+    Under the combined disturbance DOB + PD beats the same PD without the observer by 5x.
+
     Under the combined slip, payload and torque disturbance the matched d is what the DOB
-    removes: DOB + PD must beat the same PD without it (measured 0.71 mm against 33 mm).
+    removes: DOB + PD must beat the same PD without it (RMS below 0.2 times; measured 0.71 mm
+    against 33 mm).
     """
     assert short_runs['circle_combined', 'dob_pd'] < 0.2 * short_runs['circle_combined', 'fl_pd']

@@ -1,6 +1,8 @@
 """
-Closed-loop oracles on the default scenario (config/wmr.yaml: circle through a slippery,
-skidding patch under a sinusoidal wheel-torque disturbance), DESIGN 10.
+Closed-loop oracles on the default scenario (DESIGN 10).
+
+The default scenario is config/wmr.yaml: a circle through a slippery, skidding patch under a
+sinusoidal wheel-torque disturbance.
 
 Over the evaluation window [60, 120] s of the 120 s run:
 
@@ -18,8 +20,6 @@ Measured (main at d6f2126 + these tests, 500 Hz plant, 2 cores): dob_adp control
 error RMS 3.0e-3 m/s^2 against |d| RMS 0.10 m/s^2; adp control-point RMS 109 m (the robot is
 lost). ~3.3 s per 120 s run. (Before the DOB fix: 1.50 mm, 3.9 mm, 0.56 %, 2.5e-3.)
 """
-
-import math
 
 import numpy as np
 import pytest
@@ -91,15 +91,16 @@ def test_tracking_error_bounds(default_run):
     log = out['log']
     sel = window(sc, out)
     cp = control_point_error(log)[sel]
-    pos = np.hypot(log[sel, COL['ref_x']] - log[sel, COL['x']], log[sel, COL['ref_y']] - log[sel, COL['y']])
+    pos = np.hypot(log[sel, COL['ref_x']] - log[sel, COL['x']],
+                   log[sel, COL['ref_y']] - log[sel, COL['y']])
     assert pos == pytest.approx(log[sel, COL['position_error']], abs=1e-12)
     assert rms(cp) <= 0.002
     assert rms(pos) <= 0.03
     assert pos.max() <= 0.03
     # metrics.compute_metrics reports the same numbers.
     m = compute_metrics(log[:, COL['t']], control_point_error(log), log[:, COL['position_error']],
-                        log[:, COL['heading_error']], log[:, [COL['tau_R'], COL['tau_L']]], out['weights'],
-                        sc.simulation.eval_window_s)
+                        log[:, COL['heading_error']], log[:, [COL['tau_R'], COL['tau_L']]],
+                        out['weights'], sc.simulation.eval_window_s)
     assert m['rms_control_point_error_m'] == pytest.approx(rms(cp), rel=1e-12)
     assert m['rms_position_error_m'] == pytest.approx(rms(pos), rel=1e-12)
     assert m['max_position_error_m'] == pytest.approx(pos.max(), rel=1e-12)
@@ -149,5 +150,6 @@ def test_runs_are_bit_identical(config_path):
     assert a['log'].tobytes() == b['log'].tobytes()
     assert a['weights'].tobytes() == b['weights'].tobytes()
     c = run_closed_loop(load_scenario(config_path, ['plant.disturbance.noise.rms=0.3',
-                                                    'plant.disturbance.noise.seed=18']), duration=8.0)
+                                                    'plant.disturbance.noise.seed=18']),
+                        duration=8.0)
     assert not np.array_equal(a['log'], c['log'])            # the seed matters

@@ -24,7 +24,8 @@ def default_yaml(source_root):
 def test_default_scenario_loads(default_yaml):
     sc = load_scenario(default_yaml)
     rb = sc.plant.params.robot
-    assert (rb.m_G, rb.m_W, rb.I_G, rb.I_W, rb.I_D, rb.a, rb.b, rb.r) == (10.0, 2.0, 4.0, 0.1, 0.05, 0.2, 0.3, 0.15)
+    assert ((rb.m_G, rb.m_W, rb.I_G, rb.I_W, rb.I_D, rb.a, rb.b, rb.r)
+            == (10.0, 2.0, 4.0, 0.1, 0.05, 0.2, 0.3, 0.15))
     assert sc.plant.integration_rate_hz == 500.0 and sc.plant.initial_pose == (0.0, -2.1, 0.0)
     assert sc.plant.initial_state() == (0.0, -2.1, 0.0, 0.0, 0.0, 0.0, 0.0)
     assert sc.plant.substeps(0.01) == 5
@@ -38,7 +39,8 @@ def test_default_scenario_loads(default_yaml):
     assert (tr.kind, tr.speed, tr.circle.radius) == ('circle', 0.5, 2.0)
     assert tr.circle.start_angle == pytest.approx(-math.pi / 2)
     cp = sc.controller.params
-    assert (cp.method, cp.rate_hz, cp.torque_limit, cp.observer_gain) == ('dob_adp', 100.0, 20.0, 50.0)
+    assert ((cp.method, cp.rate_hz, cp.torque_limit, cp.observer_gain)
+            == ('dob_adp', 100.0, 20.0, 50.0))
     assert (cp.tracking.lookahead, cp.tracking.lam, cp.tracking.e1_min) == (0.2, 1.0, 0.05)
     assert cp.tracking.nominal == rb
     assert cp.critic.Q == (40.0, 0, 0, 0, 0, 40.0, 0, 0, 0, 0, 4.0, 0, 0, 0, 0, 4.0)
@@ -76,7 +78,8 @@ def test_no_file_gives_the_defaults():
     ('controller.lookahead=abc', r'controller\.lookahead: expected a number'),
     ('controller.lookahead=true', r'controller\.lookahead: expected a number'),
     ('plant.slip.patch.enabled=1', r'plant\.slip\.patch\.enabled: expected true or false'),
-    ('plant.disturbance.noise.components=2.5', r'plant\.disturbance\.noise\.components: expected an integer'),
+    ('plant.disturbance.noise.components=2.5',
+     r'plant\.disturbance\.noise\.components: expected an integer'),
     ('controller.critic.Q=[1, 2, 3]', r'controller\.critic\.Q: expected 16 numbers'),
     ('controller.critic.R=[1, 0, x, 1]', r'controller\.critic\.R: expected a list of numbers'),
     ('controller.method=3', r'controller\.method: expected a string'),
@@ -95,7 +98,8 @@ def test_no_file_gives_the_defaults():
     ('controller.critic.Q=[40,0,0,0, 0,-40,0,0, 0,0,4,0, 0,0,0,4]', r'controller\.critic\.Q'),
     ('controller.critic.Q=[40,1,0,0, 0,40,0,0, 0,0,4,0, 0,0,0,4]', r'controller\.critic\.Q'),
     ('controller.critic.R=[1, 2, 2, 1]', r'controller\.critic\.R'),
-    ('plant.slip.ratio=[0.8, 0.8]', r'plant\.slip'),        # + patch ratio 0.3 > 1: beyond full slip
+    # + patch ratio 0.3 > 1: beyond full slip
+    ('plant.slip.ratio=[0.8, 0.8]', r'plant\.slip'),
     ('simulation.eval_window_s=[100.0, 50.0]', r'simulation\.eval_window_s'),
     ('plant.wheel_joints=left_only', r'plant\.wheel_joints'),
 ])
@@ -122,8 +126,10 @@ def write(tmp_path, text, name='scenario.yaml'):
     ('controller:\n  lookahead: 0.2\n', "section 'controller' must contain 'ros__parameters:'"),
     ('controller:\n  ros__parameters: {lookahead: 0.2}\n  extra: 1\n', 'besides ros__parameters'),
     ('planner:\n  ros__parameters: {a: 1}\n', 'unknown section'),
-    ('plant:\n  ros__parameters:\n    robot: {m_G: 10.0, mass: 3.0}\n', r'plant\.robot\.mass: unknown parameter'),
-    ('controller:\n  ros__parameters:\n    critic:\n      R: [1.0, 0.0, 0.0, -1.0]\n', r'controller\.critic\.R'),
+    ('plant:\n  ros__parameters:\n    robot: {m_G: 10.0, mass: 3.0}\n',
+     r'plant\.robot\.mass: unknown parameter'),
+    ('controller:\n  ros__parameters:\n    critic:\n      R: [1.0, 0.0, 0.0, -1.0]\n',
+     r'controller\.critic\.R'),
 ])
 def test_invalid_files(tmp_path, text, match):
     with pytest.raises(ConfigError, match=match):
@@ -136,14 +142,14 @@ def test_missing_file(tmp_path):
 
 
 def test_ros_builtin_keys_and_partial_files(tmp_path):
-    path = write(tmp_path, '''
+    path = write(tmp_path, """
         controller:
           ros__parameters:
             use_sim_time: true
             lookahead: 0.3
             critic:
               R: [2.0, 0.0, 0.0, 2.0]
-        ''')
+        """)
     sc = load_scenario(path)
     assert sc.controller.params.tracking.lookahead == 0.3
     assert sc.controller.params.critic.R == (2.0, 0.0, 0.0, 2.0)
@@ -154,8 +160,9 @@ def test_ros_builtin_keys_and_partial_files(tmp_path):
 def test_overrides_take_effect(default_yaml):
     sc = load_scenario(default_yaml, [
         'controller.method=adp', 'plant.robot.m_G=12', 'controller.critic.R=[2.0, 0.0, 0.0, 2.0]',
-        'plant.slip.patch.enabled=false', 'simulation.duration_s=5', 'trajectory.type=figure_eight',
-        'plant.slip.patch.active_until_s=1e9', 'controller.lambda=2.5'])
+        'plant.slip.patch.enabled=false', 'simulation.duration_s=5',
+        'trajectory.type=figure_eight', 'plant.slip.patch.active_until_s=1e9',
+        'controller.lambda=2.5'])
     assert sc.controller.params.method == 'adp'
     assert sc.plant.params.robot.m_G == 12.0 and isinstance(sc.plant.params.robot.m_G, float)
     assert sc.controller.params.tracking.nominal.m_G == 10.0      # plant and model are separate

@@ -38,8 +38,9 @@ def w_star():
     return np.array(local_riccati_weights(mt.N, mt.K, TRACK.lam, Q, R))
 
 
-def controller_params(method='dob_adp', limit=20.0, probing=ProbingParams(), weights=None, **critic):
-    kw = dict(Q=Q, R=R, initial_weights=tuple(w_star() * 1.2 if weights is None else weights))
+def controller_params(method='dob_adp', limit=20.0, probing=ProbingParams(), weights=None,
+                      **critic):
+    kw = {'Q': Q, 'R': R, 'initial_weights': tuple(w_star() * 1.2 if weights is None else weights)}
     kw.update(critic)
     return ControllerParams(method=method, rate_hz=100.0, torque_limit=limit, tracking=TRACK,
                             observer_gain=30.0, critic=CriticParams(**kw), probing=probing)
@@ -47,8 +48,8 @@ def controller_params(method='dob_adp', limit=20.0, probing=ProbingParams(), wei
 
 def random_measurement(rng, ref, spread=0.3):
     psi = ref.theta + rng.uniform(-spread, spread)
-    return Measurement(ref.x + rng.uniform(-spread, spread), ref.y + rng.uniform(-spread, spread), psi,
-                       rng.uniform(0.2, 0.8), rng.uniform(-0.05, 0.05), rng.uniform(0.0, 0.5),
+    return Measurement(ref.x + rng.uniform(-spread, spread), ref.y + rng.uniform(-spread, spread),
+                       psi, rng.uniform(0.2, 0.8), rng.uniform(-0.05, 0.05), rng.uniform(0.0, 0.5),
                        rng.uniform(0, 6), rng.uniform(0, 6))
 
 
@@ -64,9 +65,11 @@ def H(psi):
 def np_x(meas, ref, tp):
     L = tp.lookahead
     T = np.array([ref.x + L * math.cos(ref.theta), ref.y + L * math.sin(ref.theta)])
-    Tdot = np.array([ref.vx - L * ref.omega * math.sin(ref.theta), ref.vy + L * ref.omega * math.cos(ref.theta)])
+    Tdot = np.array([ref.vx - L * ref.omega * math.sin(ref.theta),
+                     ref.vy + L * ref.omega * math.cos(ref.theta)])
     e = H(meas.psi) @ (T - np.array([meas.x, meas.y]))
-    edot = meas.omega * np.array([e[1], -e[0]]) + H(meas.psi) @ Tdot - np.array([meas.chi, meas.eta_dot])
+    edot = (meas.omega * np.array([e[1], -e[0]]) + H(meas.psi) @ Tdot
+            - np.array([meas.chi, meas.eta_dot]))
     x1 = e - np.array([L, 0.0])
     return e, np.concatenate([x1, edot + tp.lam * x1])
 
@@ -141,7 +144,8 @@ def test_composite_law_against_numpy(method):
         saturated += st.saturated
         unsaturated += not st.saturated
         assert (st.e1, st.e2) == pytest.approx(tuple(e), abs=1e-12)
-        assert st.heading_error == pytest.approx(math.remainder(ref.theta - meas.psi, 2 * math.pi), abs=1e-12)
+        assert st.heading_error == pytest.approx(math.remainder(ref.theta - meas.psi, 2 * math.pi),
+                                                 abs=1e-12)
         # The observer sees the applied (saturated) torque over the control period.
         shadow.propagate(tuple(x), tuple(K.ravel()), tuple(N.ravel()), tuple(tau), dt)
     assert saturated > 0 and unsaturated > 0
@@ -190,7 +194,8 @@ BAD = [math.nan, math.inf, -math.inf]
 
 
 @pytest.mark.parametrize('bad', BAD, ids=['nan', 'inf', '-inf'])
-@pytest.mark.parametrize('field', list(Measurement._fields) + ['ref.x', 'ref.omega', 'ref.alpha', 't'])
+@pytest.mark.parametrize('field',
+                         list(Measurement._fields) + ['ref.x', 'ref.omega', 'ref.alpha', 't'])
 def test_non_finite_input_gives_zero_torque_and_is_counted(field, bad):
     ctrl = make_controller(controller_params())
     rng = np.random.default_rng(4)
@@ -250,14 +255,15 @@ def test_set_params_keeps_weights_and_observer():
 
 
 @pytest.mark.parametrize('kw, match', [
-    (dict(method='pid2'), 'controller.method'), (dict(rate_hz=0.0), 'rate_hz'),
-    (dict(torque_limit=-1.0), 'torque_limit'), (dict(observer_gain=0.0), 'observer.gain')])
+    ({'method': 'pid2'}, 'controller.method'), ({'rate_hz': 0.0}, 'rate_hz'),
+    ({'torque_limit': -1.0}, 'torque_limit'), ({'observer_gain': 0.0}, 'observer.gain')])
 def test_invalid_controller_params(kw, match):
     with pytest.raises(ValueError, match=match):
         ControllerParams(**kw)
 
 
-@pytest.mark.parametrize('a, expected', [(0.0, 0.0), (math.pi / 2, math.pi / 2), (3 * math.pi / 2, -math.pi / 2),
+@pytest.mark.parametrize('a, expected', [(0.0, 0.0), (math.pi / 2, math.pi / 2),
+                                         (3 * math.pi / 2, -math.pi / 2),
                                          (-7.0, -7.0 + 2 * math.pi), (math.pi, -math.pi)])
 def test_wrap_angle(a, expected):
     assert wrap_angle(a) == pytest.approx(expected, abs=1e-12)
@@ -280,9 +286,11 @@ def _drive(ctrl, rng, t0, n):
 @pytest.mark.parametrize('method', ['dob_adp', 'adp', 'dob_pd', 'fl_pd', 'pid', 'backstepping'])
 def test_restart_is_a_fresh_controller_with_the_weights_learned_so_far(method):
     """
-    After restart() the controller behaves bit for bit as one built with its current
-    weights as initial weights: observer, integrators, the critic's learning state (stored-
-    state cycle, rate scale after unsafe events) and the safety check's phase start afresh.
+    After restart() the controller behaves bit for bit as one built with its current weights.
+
+    A controller restarted is the same as one built with its current weights as initial
+    weights: observer, integrators, the critic's learning state (stored-state cycle, rate scale
+    after unsafe events) and the safety check's phase start afresh.
     """
     import dataclasses
 

@@ -23,8 +23,9 @@ from scipy.linalg import expm, solve_continuous_are
 
 from wmr_adp_control.controllers.dob_adp import probing_torque
 from wmr_adp_control.controllers.params import ProbingParams
-from wmr_adp_control.critic import (PAIRS, Critic, CriticParams, local_riccati_weights, matrix_to_weights,
-                                    riccati_weights, tracking_drift, weights_to_matrix)
+from wmr_adp_control.critic import (PAIRS, Critic, CriticParams, local_riccati_weights,
+                                    matrix_to_weights, riccati_weights, tracking_drift,
+                                    weights_to_matrix)
 from wmr_adp_control.tracking import TrackingParams, model_terms
 
 from oracles import basis, basis_jacobian, sym_of, weights_of  # noqa: F401 - the basis oracles
@@ -46,8 +47,10 @@ def lti(omega, tp=TP):
 
 def system(name):
     """
-    (N as a 4-tuple, A, B): the frozen tracking model, or a generic system (every entry of A
-    and N non-zero, so that no term of the critic's algebra multiplies a structural zero).
+    Return (N as a 4-tuple, A, B) of the named system.
+
+    The system is the frozen tracking model, or a generic one (every entry of A and N non-zero,
+    so that no term of the critic's algebra multiplies a structural zero).
     """
     if name == 'random':
         rng = np.random.default_rng(42)
@@ -76,7 +79,7 @@ def random_spd(rng, n):
 
 
 def params(**kw):
-    base = dict(Q=tuple(Q_DESIGN.ravel()), R=tuple(R_DESIGN.ravel()))
+    base = {'Q': tuple(Q_DESIGN.ravel()), 'R': tuple(R_DESIGN.ravel())}
     base.update(kw)
     return CriticParams(**base)
 
@@ -110,9 +113,11 @@ def test_riccati_weights_map_the_care_solution(omega):
     Q, R = random_spd(rng, 4), random_spd(rng, 2)
     mt, A, B = lti(omega)
     P = solve_continuous_are(A, B, Q, R)
-    assert np.array(riccati_weights(A, B, Q, R)) == pytest.approx(weights_of(P), rel=1e-10, abs=1e-10)
-    assert np.array(local_riccati_weights(mt.N, mt.K, TP.lam, tuple(Q.ravel()), tuple(R.ravel()))) \
-        == pytest.approx(weights_of(P), rel=1e-10, abs=1e-10)
+    assert np.array(riccati_weights(A, B, Q, R)) == pytest.approx(weights_of(P), rel=1e-10,
+                                                                  abs=1e-10)
+    assert (np.array(local_riccati_weights(mt.N, mt.K, TP.lam, tuple(Q.ravel()),
+                                           tuple(R.ravel())))
+            == pytest.approx(weights_of(P), rel=1e-10, abs=1e-10))
 
 
 def test_weight_matrix_maps():
@@ -124,7 +129,8 @@ def test_weight_matrix_maps():
         x = rng.normal(size=4)
         assert x @ P @ x == pytest.approx(W @ basis(x), rel=1e-12)
         assert np.array(matrix_to_weights(P)) == pytest.approx(W, abs=1e-15)
-    assert PAIRS == ((0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))
+    assert PAIRS == ((0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3),
+                     (3, 3))
 
 
 # --------------------------------------------------------------------------------------------
@@ -143,7 +149,8 @@ def test_gradient_policy_and_hjb_residual(name):
         P = sym_of(W)
         x = rng.normal(size=4) * 0.2
         assert np.array(cr.grad_value(x)) == pytest.approx(2 * P @ x, rel=1e-12, abs=1e-14)
-        assert np.array(cr.grad_value(x)) == pytest.approx(basis_jacobian(x).T @ W, rel=1e-10, abs=1e-12)
+        assert np.array(cr.grad_value(x)) == pytest.approx(basis_jacobian(x).T @ W, rel=1e-10,
+                                                           abs=1e-12)
         u = -0.5 * np.linalg.solve(R, B.T @ (2 * P @ x))
         assert np.array(cr.policy(x, N)) == pytest.approx(u, rel=1e-10, abs=1e-13)
         u_step = cr.step(tuple(x), tuple(A.ravel()), N, 0.01)
@@ -202,6 +209,8 @@ def test_one_step_of_the_gradient_law(name):
 @pytest.mark.parametrize('name', SYSTEMS)
 def test_concurrent_term_with_every_sample_is_the_riccati_flow(name):
     """
+    With every stored state visited, the concurrent term is exactly the Riccati flow.
+
     Visiting all stored states, the least-squares fit of Phi^T W_dot = e_c gives exactly
     P_dot = alpha_cl (A^T P + P A + Q - P B R^-1 B^T P).
     """
@@ -235,8 +244,9 @@ X0 = np.array([0.05, -0.03, 0.02, 0.01])
 
 def simulate(omega, cp, T, probe=None, dt=0.01, x0=X0):
     """
-    Critic in the loop of the exactly integrated LTI x-system (ZOH torque); returns the
-    relative weight error every second and the final state.
+    Run the critic in the loop of the exactly integrated LTI x-system (ZOH torque).
+
+    Return the relative weight error every second and the final state.
     """
     mt, A, B = lti(omega)
     Ws = w_star(omega)
@@ -262,6 +272,8 @@ def simulate(omega, cp, T, probe=None, dt=0.01, x0=X0):
 @pytest.mark.parametrize('omega', [0.0, 0.25])
 def test_concurrent_law_converges_to_riccati_from_zero_without_probing(omega):
     """
+    The default concurrent critic reaches W* from W(0) = 0 without probing.
+
     Default concurrent critic (alpha_cl = 4, 2 of 32 stored states per step, alpha_c = 20,
     alpha_s = 0.5), W(0) = 0, no probing. Measured: below 1 % after 2 s for both omega,
     7e-9 at 5 s, 1e-15 after 30 s. Asserted: 1 % by 5 s and 1e-6 by 30 s.
@@ -297,7 +309,8 @@ def test_gradient_law_with_probing_reduces_the_error(omega):
     rng = np.random.default_rng(7)
     signs = rng.choice([-1.0, 1.0], 10)
     W0 = w_star(omega) * (1 + 0.3 * signs)
-    err, _ = simulate(omega, params(update_law='gradient', alpha_c=200.0, initial_weights=tuple(W0)),
+    err, _ = simulate(omega,
+                      params(update_law='gradient', alpha_c=200.0, initial_weights=tuple(W0)),
                       200.0, probe=ProbingParams(amplitude=1.0, until_s=1e9))
     assert err[0] == pytest.approx(0.3, rel=1e-9)
     assert err[-1] < 0.5 * err[0]
@@ -320,7 +333,8 @@ def test_projection_keeps_the_weights_in_the_ball():
     small.step(x, tuple(A.ravel()), mt.N, 0.01)
     unprojected = np.array(big.W)
     assert np.linalg.norm(unprojected) > bound
-    assert np.array(small.W) == pytest.approx(unprojected * bound / np.linalg.norm(unprojected), rel=1e-12)
+    assert np.array(small.W) == pytest.approx(unprojected * bound / np.linalg.norm(unprojected),
+                                              rel=1e-12)
     for _ in range(300):
         small.step(tuple(rng.normal(size=4) * 0.5), tuple(A.ravel()), mt.N, 0.01)
         assert np.linalg.norm(small.W) <= bound * (1 + 1e-12)
@@ -337,28 +351,29 @@ def _sym_bad():
 
 
 @pytest.mark.parametrize('kw, match', [
-    (dict(Q=tuple(np.diag([40.0, -1.0, 4.0, 4.0]).ravel())), r'critic\.Q'),
-    (dict(Q=tuple(np.zeros(16))), r'critic\.Q'),
-    (dict(Q=_sym_bad()), r'critic\.Q'),
-    (dict(Q=tuple(np.diag([40.0, math.nan, 4.0, 4.0]).ravel())), r'critic\.Q'),
-    (dict(Q=(1.0,) * 9), r'critic\.Q'),
-    (dict(R=(1.0, 0.0, 0.0, -1.0)), r'critic\.R'),
-    (dict(R=(1.0, 0.5, 0.0, 1.0)), r'critic\.R'),
-    (dict(R=(1.0, 2.0, 2.0, 1.0)), r'critic\.R'),
-    (dict(update_law='sarsa'), 'update_law'),
-    (dict(alpha_c=-1.0), 'learning rates'),
-    (dict(weight_bound=0.0), 'weight_bound'),
-    (dict(initial_weights=(0.0,) * 9), 'initial_weights'),
-    (dict(samples=4, samples_per_step=8), 'samples_per_step'),
+    ({'Q': tuple(np.diag([40.0, -1.0, 4.0, 4.0]).ravel())}, r'critic\.Q'),
+    ({'Q': tuple(np.zeros(16))}, r'critic\.Q'),
+    ({'Q': _sym_bad()}, r'critic\.Q'),
+    ({'Q': tuple(np.diag([40.0, math.nan, 4.0, 4.0]).ravel())}, r'critic\.Q'),
+    ({'Q': (1.0,) * 9}, r'critic\.Q'),
+    ({'R': (1.0, 0.0, 0.0, -1.0)}, r'critic\.R'),
+    ({'R': (1.0, 0.5, 0.0, 1.0)}, r'critic\.R'),
+    ({'R': (1.0, 2.0, 2.0, 1.0)}, r'critic\.R'),
+    ({'update_law': 'sarsa'}, 'update_law'),
+    ({'alpha_c': -1.0}, 'learning rates'),
+    ({'weight_bound': 0.0}, 'weight_bound'),
+    ({'initial_weights': (0.0,) * 9}, 'initial_weights'),
+    ({'samples': 4, 'samples_per_step': 8}, 'samples_per_step'),
 ])
 def test_invalid_critic_parameters(kw, match):
     with pytest.raises(ValueError, match=match):
         CriticParams(**kw)
 
 
-@pytest.mark.parametrize('kw', [dict(alpha_c=0.0, alpha_s=0.0, alpha_cl=0.0), dict(alpha_cl=0.5),
-                                dict(weight_bound=0.5), dict(samples=10, samples_per_step=1),
-                                dict(samples=12, samples_per_step=12)])
+@pytest.mark.parametrize('kw', [{'alpha_c': 0.0, 'alpha_s': 0.0, 'alpha_cl': 0.0},
+                                {'alpha_cl': 0.5}, {'weight_bound': 0.5},
+                                {'samples': 10, 'samples_per_step': 1},
+                                {'samples': 12, 'samples_per_step': 12}])
 def test_boundary_parameters_are_accepted(kw):
     cr = Critic(CriticParams(**kw))
     assert cr.last_residual == 0.0 and cr.updates == 0

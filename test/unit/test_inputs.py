@@ -1,6 +1,8 @@
-"""The controller's input matching (wmr_adp_control.inputs) against the protocol of DESIGN 8.3
-and 8.4, without ROS: arrival orders, restarts, stale and never-received inputs, the
-real-time stamp rule and the tick decisions.
+"""
+The controller's input matching (wmr_adp_control.inputs) against DESIGN 8.3 and 8.4.
+
+Without ROS: arrival orders, restarts, stale and never-received inputs, the real-time stamp
+rule and the tick decisions.
 """
 import itertools
 
@@ -42,7 +44,10 @@ def test_inputs_of_different_stamps_do_not_pair():
 
 
 def test_an_input_never_received_in_this_run_is_waited_for():
-    """Zero torque would let the plant run on uncontrolled; waiting leaves the pace to the
+    """
+    A step waits for an input never received in this run; no zero torque is sent.
+
+    Zero torque would let the plant run on uncontrolled; waiting leaves the pace to the
     plant's lockstep timeout.
     """
     inputs = LockstepInputs(0.1)

@@ -35,8 +35,10 @@ def test_one_step_on_a_linear_ode_is_the_rk4_polynomial(z):
 
 def test_quadrature_of_a_cubic_is_exact():
     """
-    x' = t^3 + tau: RK4 reduces to Simpson's rule, exact for cubics, with the stage times
-    t, t + dt/2, t + dt/2, t + dt.
+    On x' = t^3 + tau one RK4 step is exact (Simpson's rule) at the right stage times.
+
+    RK4 reduces to Simpson's rule, exact for cubics, with the stage times t, t + dt/2,
+    t + dt/2, t + dt.
     """
     def f(t, x, tau, p):
         return (t ** 3 + tau[0], 2.0 * t)
@@ -62,8 +64,8 @@ def test_torque_is_held_over_the_step():
 SMOOTH = PlantParams(
     robot=RobotParams(),
     slip=SlipParams(ratio_R=0.15, ratio_L=0.25, lateral_gain=0.2, patch_enabled=True,
-                    patch_x=(-1.0, 1.5), patch_y=(-1.0, 1.0), patch_edge_width=0.5, patch_ratio=0.2,
-                    patch_lateral_gain=0.2, exo_delta_amplitude=(0.02, -0.01),
+                    patch_x=(-1.0, 1.5), patch_y=(-1.0, 1.0), patch_edge_width=0.5,
+                    patch_ratio=0.2, patch_lateral_gain=0.2, exo_delta_amplitude=(0.02, -0.01),
                     exo_delta_frequency_hz=0.5, exo_eta_amplitude=0.01, exo_eta_frequency_hz=0.3),
     disturbance=DisturbanceParams(sine_amplitude=(0.8, -0.5), sine_frequency_hz=0.5,
                                   sine_phase=(0.0, 0.3)))
@@ -87,7 +89,8 @@ def test_rk4_converges_at_fourth_order_on_the_slipping_plant():
     """
     tau, T = (1.2, 0.4), 2.0
     ref = np.array(integrate(0.0, S0, tau, T, 1600, SMOOTH))
-    errors = [np.abs(np.array(integrate(0.0, S0, tau, T, n, SMOOTH)) - ref).max() for n in (25, 50, 100)]
+    errors = [np.abs(np.array(integrate(0.0, S0, tau, T, n, SMOOTH)) - ref).max()
+              for n in (25, 50, 100)]
     assert errors[0] > 1e-8            # the scenario is not trivially integrated
     for coarse, fine in zip(errors, errors[1:]):
         assert 12.0 < coarse / fine < 20.0
@@ -125,6 +128,8 @@ def _energy_error(substeps, T=10.0, period=0.02):
 
 def test_energy_gained_equals_work_done_along_an_rk4_run():
     """
+    Along an RK4 run the energy gained equals the work done, up to a fourth-order error.
+
     |Delta E - W| over 10 s: measured 1.4e-7, 8.6e-9, 5.4e-10 J for h = 20, 10, 5 ms with
     Delta E = 28 J. Asserted: below 1e-8 of the energy change at h = 5 ms, and shrinking ~16x
     per halving of h (in [12, 20]).

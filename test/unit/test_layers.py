@@ -1,7 +1,8 @@
 """
-The layout's rules (DESIGN 1), from the code's own imports: one-way layers, no cycles, no
-imports hidden in function bodies, modules of one role (at most 450 lines), and a simulator
-that stands without the controller package.
+The layout's rules (DESIGN 1), checked on the code's own imports.
+
+One-way layers, no cycles, no imports hidden in function bodies, modules of one role (at most
+450 lines), and a simulator that stands without the controller package.
 """
 import os
 import pathlib
@@ -53,11 +54,11 @@ def test_the_checker_finds_each_kind_of_violation(tmp_path):
         'wmr_adp_control/a.py': 'from wmr_adp_control import b\n',
         'wmr_adp_control/b.py': 'import wmr_adp_control.a\n',           # cycle a <-> b
         'wmr_adp_control/pure.py': 'import rclpy\n',                    # ROS in a pure layer
-        'wmr_adp_control/hidden.py': '''
+        'wmr_adp_control/hidden.py': """
             def f():
                 from wmr_adp_control import core
                 return core
-            ''',
+            """,
         'wmr_adp_control/tools/__init__.py': '',
         'wmr_adp_control/tools/cli.py': 'from wmr_adp_control import core\nimport rclpy\n',
         'wmr_adp_control/up.py': 'from wmr_adp_control.tools import cli\n',   # into tools
@@ -76,13 +77,15 @@ def test_the_checker_finds_each_kind_of_violation(tmp_path):
 
 def test_the_simulator_stands_without_the_controller_package(tmp_path):
     """
+    A copy of wmr_sim alone imports, the plant node included, without wmr_adp_control.
+
     wmr_sim copied alone: its modules, the plant node included, import, and none of them
     reaches for wmr_adp_control (which is not on the path).
     """
     shutil.copytree(ROOT / 'wmr_sim', tmp_path / 'wmr_sim',
                     ignore=shutil.ignore_patterns('__pycache__'))
     names = sorted(m for m in import_rules.modules(ROOT, ['wmr_sim']))
-    code = textwrap.dedent(f'''
+    code = textwrap.dedent(f"""
         import importlib, importlib.util, sys
         assert importlib.util.find_spec('wmr_adp_control') is None, 'controller on the path'
         import wmr_sim
@@ -91,7 +94,7 @@ def test_the_simulator_stands_without_the_controller_package(tmp_path):
             importlib.import_module(name)
         assert not [m for m in sys.modules if m.startswith('wmr_adp_control')]
         print('standalone', len({names!r}))
-        ''')
+        """)
     env = {k: v for k, v in os.environ.items() if k != 'PYTHONPATH'}
     r = subprocess.run([sys.executable, '-c', code], cwd=tmp_path, env=env,
                        capture_output=True, text=True, timeout=120)

@@ -26,8 +26,9 @@ from wmr_sim.slip import SlipParams
 # gradients) matter; times straddle the patch's time-window ramps.
 # --------------------------------------------------------------------------------------------
 
-PATCH = dict(patch_enabled=True, patch_x=(-0.3, 0.4), patch_y=(-0.2, 0.5), patch_edge_width=0.1,
-             patch_active_from_s=0.5, patch_active_until_s=3.0, patch_time_ramp_s=0.3)
+PATCH = {'patch_enabled': True, 'patch_x': (-0.3, 0.4), 'patch_y': (-0.2, 0.5),
+         'patch_edge_width': 0.1, 'patch_active_from_s': 0.5, 'patch_active_until_s': 3.0,
+         'patch_time_ramp_s': 0.3}
 
 SLIPS = {
     'ratio': SlipParams(ratio_R=0.2, ratio_L=0.35),
@@ -81,8 +82,10 @@ def fd_along_motion(fun, t, state, state_dot, h=H_FD):
 
 def twist_rates(t, state, tau, p):
     """
-    (chi_dot, eta_ddot, omega_dot) by finite differences of body_twist along the motion
-    (t, state) -> (t +- h, state +- h state_dot) under the torque tau.
+    Return (chi_dot, eta_ddot, omega_dot) by finite differences of body_twist.
+
+    The differences are taken along the motion (t, state) -> (t +- h, state +- h state_dot)
+    under the torque tau.
     """
     sd = derivative(t, state, tau, p)
     return fd_along_motion(lambda tt, ss: body_twist(tt, ss, p), t, state, sd)
@@ -117,9 +120,9 @@ def test_derived_constants_match_design_numbers():
 @pytest.mark.parametrize('seed', range(5))
 def test_derived_constants_follow_design_formulas(seed):
     rng = np.random.default_rng(seed)
-    kw = dict(m_G=rng.uniform(1, 30), m_W=rng.uniform(0, 5), I_G=rng.uniform(0.1, 10),
-              I_W=rng.uniform(0.01, 1), I_D=rng.uniform(0, 0.5), a=rng.uniform(0, 0.5),
-              b=rng.uniform(0.1, 0.6), r=rng.uniform(0.05, 0.4))
+    kw = {'m_G': rng.uniform(1, 30), 'm_W': rng.uniform(0, 5), 'I_G': rng.uniform(0.1, 10),
+          'I_W': rng.uniform(0.01, 1), 'I_D': rng.uniform(0, 0.5), 'a': rng.uniform(0, 0.5),
+          'b': rng.uniform(0.1, 0.6), 'r': rng.uniform(0.05, 0.4)}
     rb = RobotParams(**kw)
     m = kw['m_G'] + 2 * kw['m_W']
     inertia = kw['I_G'] + kw['m_G'] * kw['a'] ** 2 + 2 * kw['m_W'] * kw['b'] ** 2 + 2 * kw['I_D']
@@ -169,7 +172,8 @@ def test_kinematics_with_uniform_slip_ratio(seed):
         chi, omega = 0.5 * (gR + gL), (gR - gL) / (2 * rb.b)
         assert body_twist(t, state, p) == pytest.approx((chi, 0.0, omega), abs=1e-13)
         ev = evaluate(t, state, tau, p)
-        assert (ev.delta_dot_R, ev.delta_dot_L) == pytest.approx((-sR * rb.r * wR, -sL * rb.r * wL))
+        assert (ev.delta_dot_R, ev.delta_dot_L) == pytest.approx((-sR * rb.r * wR,
+                                                                 -sL * rb.r * wL))
         assert (ev.chi, ev.omega, ev.eta_dot) == pytest.approx((chi, omega, 0.0), abs=1e-13)
         sd = ev.state_dot
         assert len(sd) == STATE_SIZE
@@ -241,8 +245,10 @@ def test_reported_body_accelerations_match_finite_differences(slip_name, robot):
 @pytest.mark.parametrize('slip_name', list(SLIPS))
 def test_design_form_of_the_dynamics(slip_name):
     """
-    Mbar v_dot + Q delta_ddot + G eta_ddot + h + tau_d = tau, with the slip accelerations by
-    finite differences and every matrix written from DESIGN 2.3.
+    The dynamics take DESIGN 2.3's form: Mbar v_dot + Q delta_ddot + G eta_ddot + h + tau_d = tau.
+
+    The slip accelerations are taken by finite differences and every matrix is written from
+    DESIGN 2.3.
     """
     rb = RobotParams()
     r, b = rb.r, rb.b
@@ -273,7 +279,11 @@ def test_design_form_of_the_dynamics(slip_name):
 
 
 def test_without_slip_h_is_the_gyroscopic_term_b_v():
-    """No slip: Mbar v_dot + B v + tau_d = tau with B = (a m_G r^2 / 2b) omega [[0, 1], [-1, 0]]."""
+    """
+    Without slip: Mbar v_dot + B v + tau_d = tau.
+
+    B = (a m_G r^2 / 2b) omega [[0, 1], [-1, 0]].
+    """
     rb = ODD_ROBOT
     p = PlantParams(robot=rb, disturbance=DISTURBANCE)
     m = rb.m_G + 2 * rb.m_W
@@ -346,7 +356,8 @@ def test_full_slip_torque_only_spins_the_wheels(at_rest):
             state = state[:5] + (0.0, 0.0)
         ev = evaluate(t, state, tau, p)
         tdR, tdL = disturbance_torque(t, DISTURBANCE)
-        assert ev.state_dot[5:7] == pytest.approx(((tau[0] - tdR) / rb.I_W, (tau[1] - tdL) / rb.I_W),
+        assert ev.state_dot[5:7] == pytest.approx(((tau[0] - tdR) / rb.I_W,
+                                                   (tau[1] - tdL) / rb.I_W),
                                                   rel=1e-12, abs=1e-12)
         assert (ev.chi, ev.omega, ev.eta_dot) == pytest.approx((0.0, 0.0, 0.0), abs=1e-15)
         assert (ev.chi_dot, ev.omega_dot, ev.eta_ddot) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)

@@ -69,7 +69,8 @@ def test_one_step_of_the_gradient_law_with_a_general_drift_and_input(rate_scale)
         cr.rate_scale = rate_scale
         u, e_c, rate, pi = design5(W, x, A, N, Q, R, alpha_c, alpha_s)
         seen.add(pi)
-        assert np.array(cr.policy(tuple(x), tuple(N.ravel()))) == pytest.approx(u, rel=1e-10, abs=1e-12)
+        assert np.array(cr.policy(tuple(x), tuple(N.ravel()))) == pytest.approx(u, rel=1e-10,
+                                                                                abs=1e-12)
         u_step = cr.step(tuple(x), tuple(A.ravel()), tuple(N.ravel()), dt)
         assert np.array(u_step) == pytest.approx(u, rel=1e-10, abs=1e-12)
         assert cr.last_residual == pytest.approx(e_c, rel=1e-10, abs=1e-12)
@@ -108,4 +109,5 @@ def test_concurrent_term_is_the_riccati_flow_for_a_general_system():
         cr.step(tuple(x), tuple(A.ravel()), tuple(N.ravel()), 0.01)
         P = sym_of(W)
         flow = A.T @ P + P @ A + Q - P @ B @ np.linalg.solve(R, B.T) @ P
-        assert np.array(cr.W) == pytest.approx(W + 0.01 * 2.0 * weights_of(flow), rel=1e-8, abs=1e-9)
+        assert np.array(cr.W) == pytest.approx(W + 0.01 * 2.0 * weights_of(flow), rel=1e-8,
+                                               abs=1e-9)

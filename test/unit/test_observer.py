@@ -43,8 +43,10 @@ def frozen_model(omega):
 
 def augmented_model(omega):
     """
-    ``(model terms, N, LQR gain F, one-period transition Phi)`` of the augmented system
-    z = [x (4), d (2), c (2), tau (2)]: x' = A x + Bm tau + [0; d], d' = c, c' = 0, tau' = 0.
+    Return ``(model terms, N, LQR gain F, one-period transition Phi)`` of the augmented system.
+
+    The augmented system is z = [x (4), d (2), c (2), tau (2)]: x' = A x + Bm tau + [0; d],
+    d' = c, c' = 0, tau' = 0.
     """
     mt, A, Bm, N = frozen_model(omega)
     F = Bm.T @ solve_continuous_are(A, Bm, np.eye(4), np.eye(2))
@@ -112,6 +114,8 @@ def test_any_positive_gain_is_accepted(gain):
 @pytest.mark.parametrize('ld, dt', [(50.0, 0.01), (5.0, 0.01), (300.0, 0.01), (20.0, 0.002)])
 def test_one_step_is_the_exact_solution_of_the_design_law_for_held_x(ld, dt):
     """
+    With x held over the step, one observer step is the exact solution of the DESIGN 4 law.
+
     With x (so x2) held over the step, d_hat = sigma + l_d x2 obeys
     d_hat' = sigma' = -l_d (d_hat + K x2 - lambda K x1 + N tau) (DESIGN 4), for any l_d dt.
     """
@@ -142,6 +146,8 @@ def test_one_step_is_the_exact_solution_of_the_design_law_for_held_x(ld, dt):
 @pytest.mark.parametrize('ld', [5.0, 20.0, 50.0])
 def test_constant_disturbance_time_constant(ld, omega):
     """
+    The observer tracks a constant d with time constant 1/l_d, within one control period.
+
     e^-1 time = 1/l_d within one control period (DESIGN 4 / the issue); measured 1/l_d to
     within 1e-7 s for l_d = 5, 20, 50 with the d_hat-form discretisation (195/45/14 ms with
     the earlier held-x sigma step). Residual after 2 s: measured < 5e-5 of |d|; bound 1 %.
@@ -154,7 +160,7 @@ def test_constant_disturbance_time_constant(ld, omega):
 @pytest.mark.parametrize('ld', [5.0, 20.0, 50.0])
 def test_ramp_disturbance_steady_lag(ld):
     """
-    d = d0 + c t: steady lag c / l_d (within c dt).
+    A ramp d = d0 + c t is tracked with the steady lag c / l_d (within c dt).
 
     Measured lag / (c / l_d) = 1.0002, 1.0033, 1.021 for l_d = 5, 20, 50 (the excess is the
     half-period delay of sampling, c dt / 2 at most).
@@ -188,10 +194,11 @@ def test_ramp_lag_does_not_depend_on_the_torque(ld):
 
 def run_lossy(ld, control, lost, ramp=np.zeros(2), T=3.0, use_times=True):
     """
-    As ``run``, but the states of the ticks in ``lost`` never reach the observer: the
-    controller holds its last torque over them (controller_node in real time) and the
-    next state arrives after two or more periods. ``use_times`` False differences over the
-    nominal period anyway (what the observer did before it took the states' times).
+    Run as ``run`` does, but the states of the ticks in ``lost`` never reach the observer.
+
+    The controller holds its last torque over the lost ticks (controller_node in real time)
+    and the next state arrives after two or more periods. ``use_times`` False differences
+    over the nominal period anyway (what the observer did before it took the states' times).
     """
     mt, N, F, Phi = augmented_model(0.25)
     obs = DisturbanceObserver(ld, TP.lam)
@@ -218,11 +225,14 @@ LOST = frozenset(k for k in range(1, 300) if np.random.default_rng(7).random(300
 @pytest.mark.parametrize('ld', [5.0, 50.0])
 def test_lost_states_leave_the_estimate_unbiased(ld, control):
     """
+    With 20 % of the states lost the estimate of a constant or a ramp d stays unbiased.
+
     20 % of the states lost (seeded): the differences span the real interval, so the d_hat
     form stays exact for a constant d (e^-1 time 1/l_d, measured to 1e-7 s; only the
-    e^-l_d t transient remains), and a ramp's lag is still c / l_d (within 2 c dt: a lost sample can straddle the
-    end). With the torque held at zero (x accelerating), differencing over the nominal period
-    instead misses d by far: measured 34 % (l_d = 5) and 141 % (l_d = 50) of |d|.
+    e^-l_d t transient remains), and a ramp's lag is still c / l_d (within 2 c dt: a lost
+    sample can straddle the end). With the torque held at zero (x accelerating), differencing
+    over the nominal period instead misses d by far: measured 34 % (l_d = 5) and 141 %
+    (l_d = 50) of |d|.
     """
     assert 0.15 < len(LOST) / 300 < 0.25
     ts, errs = run_lossy(ld, control, LOST)

@@ -1,11 +1,12 @@
 """
-Property-based tests (issue 6.1): the message adapters and a controller step never let a
-non-finite or out-of-limit value through, whatever arrives. 13 000 generated inputs in all,
-derandomised so CI sees the same cases every run.
+Property-based tests (issue 6.1): no non-finite or out-of-limit value gets through.
+
+The message adapters and a controller step never let a non-finite or out-of-limit value
+through, whatever arrives. 13 000 generated inputs in all, derandomised so CI sees the same
+cases every run.
 """
 import math
 
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

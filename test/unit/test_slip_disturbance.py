@@ -54,9 +54,9 @@ def test_sinusoid_closed_form():
 
 
 def test_components_add_up():
-    kw = dict(constant=(0.3, -0.1), step_time_s=1.0, step_value=(0.2, 0.5),
-              sine_amplitude=(1.0, 2.0), sine_frequency_hz=0.5, sine_phase=(0.1, 0.2),
-              noise_rms=0.3, noise_seed=9)
+    kw = {'constant': (0.3, -0.1), 'step_time_s': 1.0, 'step_value': (0.2, 0.5),
+              'sine_amplitude': (1.0, 2.0), 'sine_frequency_hz': 0.5, 'sine_phase': (0.1, 0.2),
+              'noise_rms': 0.3, 'noise_seed': 9}
     full = DisturbanceParams(**kw)
     parts = [DisturbanceParams(constant=kw['constant']),
              DisturbanceParams(step_time_s=1.0, step_value=kw['step_value']),
@@ -105,9 +105,9 @@ def test_noise_rms_and_band(seed, bw, n):
 
 
 @pytest.mark.parametrize('kw, match', [
-    (dict(noise_rms=-0.1), 'noise.rms'),
-    (dict(noise_rms=0.1, noise_bandwidth_hz=0.0), 'noise'),
-    (dict(noise_rms=0.1, noise_components=0), 'noise'),
+    ({'noise_rms': -0.1}, 'noise.rms'),
+    ({'noise_rms': 0.1, 'noise_bandwidth_hz': 0.0}, 'noise'),
+    ({'noise_rms': 0.1, 'noise_components': 0}, 'noise'),
 ])
 def test_invalid_disturbance_is_refused(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -124,8 +124,8 @@ def test_logistic_definition_and_overflow_safety(u):
     assert logistic(u) + logistic(-u) == pytest.approx(1.0, abs=1e-15)
 
 
-PATCH = dict(patch_enabled=True, patch_x=(1.0, 3.0), patch_y=(-1.0, 1.0), patch_edge_width=0.05,
-             patch_ratio=0.3)
+PATCH = {'patch_enabled': True, 'patch_x': (1.0, 3.0), 'patch_y': (-1.0, 1.0), 'patch_edge_width': 0.05,
+             'patch_ratio': 0.3}
 
 
 def ref_patch(x, y, p):
@@ -362,15 +362,15 @@ def test_affine_slip_derivatives_match_finite_differences(name):
 
 
 @pytest.mark.parametrize('kw, match', [
-    (dict(ratio_R=1.2), 'ratio_R'),
-    (dict(ratio_L=-0.1), 'ratio_L'),
-    (dict(patch_enabled=True, ratio_R=0.8, patch_ratio=0.3), r'slip\.ratio \+ slip\.patch\.ratio'),
-    (dict(patch_enabled=True, ratio_L=0.8, patch_ratio=0.3), r'slip\.ratio \+ slip\.patch\.ratio'),
-    (dict(patch_enabled=True, patch_ratio=1.1), r'slip\.patch\.ratio must lie in \[0, 1\]'),
-    (dict(patch_enabled=True, patch_ratio=-0.1), r'slip\.patch\.ratio must lie in \[0, 1\]'),
-    (dict(patch_enabled=True, patch_edge_width=0.0), 'edge_width'),
-    (dict(patch_enabled=True, patch_time_ramp_s=0.0), 'time_ramp_s'),
-    (dict(patch_enabled=True, patch_x=(2.0, 1.0)), 'patch.x'),
+    ({'ratio_R': 1.2}, 'ratio_R'),
+    ({'ratio_L': -0.1}, 'ratio_L'),
+    ({'patch_enabled': True, 'ratio_R': 0.8, 'patch_ratio': 0.3}, r'slip\.ratio \+ slip\.patch\.ratio'),
+    ({'patch_enabled': True, 'ratio_L': 0.8, 'patch_ratio': 0.3}, r'slip\.ratio \+ slip\.patch\.ratio'),
+    ({'patch_enabled': True, 'patch_ratio': 1.1}, r'slip\.patch\.ratio must lie in \[0, 1\]'),
+    ({'patch_enabled': True, 'patch_ratio': -0.1}, r'slip\.patch\.ratio must lie in \[0, 1\]'),
+    ({'patch_enabled': True, 'patch_edge_width': 0.0}, 'edge_width'),
+    ({'patch_enabled': True, 'patch_time_ramp_s': 0.0}, 'time_ramp_s'),
+    ({'patch_enabled': True, 'patch_x': (2.0, 1.0)}, 'patch.x'),
 ])
 def test_invalid_slip_is_refused(kw, match):
     with pytest.raises(ValueError, match=match):

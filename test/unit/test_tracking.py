@@ -212,8 +212,8 @@ def test_e1_clamp(e1, clamped):
 
 
 @pytest.mark.parametrize('kw, match', [
-    (dict(lookahead=0.0), 'lookahead'), (dict(lam=-1.0), 'lambda'),
-    (dict(e1_min=0.0), 'e1_min'), (dict(lookahead=0.1, e1_min=0.2), 'e1_min')])
+    ({'lookahead': 0.0}, 'lookahead'), ({'lam': -1.0}, 'lambda'),
+    ({'e1_min': 0.0}, 'e1_min'), ({'lookahead': 0.1, 'e1_min': 0.2}, 'e1_min')])
 def test_invalid_tracking_params(kw, match):
     with pytest.raises(ValueError, match=match):
         TrackingParams(**kw)

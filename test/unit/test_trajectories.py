@@ -181,12 +181,12 @@ def test_line_turn_geometry(name):
 
 
 @pytest.mark.parametrize('kw, match', [
-    (dict(kind='spiral'), 'trajectory.type'),
-    (dict(speed=0.0), 'trajectory.speed'),
-    (dict(ramp_time_s=-1.0), 'ramp_time_s'),
-    (dict(circle=CircleParams(radius=0.0)), 'circle.radius'),
-    (dict(figure_eight=FigureEightParams(half_width=0.0)), 'figure_eight'),
-    (dict(line_turn=LineTurnParams(turn_radius=0.0)), 'line_turn'),
+    ({'kind': 'spiral'}, 'trajectory.type'),
+    ({'speed': 0.0}, 'trajectory.speed'),
+    ({'ramp_time_s': -1.0}, 'ramp_time_s'),
+    ({'circle': CircleParams(radius=0.0)}, 'circle.radius'),
+    ({'figure_eight': FigureEightParams(half_width=0.0)}, 'figure_eight'),
+    ({'line_turn': LineTurnParams(turn_radius=0.0)}, 'line_turn'),
 ])
 def test_invalid_trajectory_is_refused(kw, match):
     with pytest.raises(ValueError, match=match):
