@@ -8,13 +8,14 @@ import pytest
 msgs = pytest.importorskip('nav_msgs.msg', reason='ROS message packages not importable')
 
 from wmr_adp_control import inputs  # noqa: E402
-from wmr_adp_control.ros import adapters as ad
-from wmr_sim import interfaces as robot_itf
-from wmr_sim.ros import messages as rm
-from wmr_sim.ros import stamps
-from wmr_sim import timebase
-from wmr_adp_control.interfaces import CRITIC_WEIGHT_FIELDS, DISTURBANCE_FIELDS, TRACKING_ERROR_FIELDS
-from wmr_sim.interfaces import COMMAND_FIELDS, GROUND_TRUTH_FIELDS, fields_from_label
+from wmr_adp_control.ros import adapters as ad  # noqa: E402
+from wmr_sim import interfaces as robot_itf  # noqa: E402
+from wmr_sim.ros import messages as rm  # noqa: E402
+from wmr_sim.ros import stamps  # noqa: E402
+from wmr_sim import timebase  # noqa: E402
+from wmr_adp_control.interfaces import (CRITIC_WEIGHT_FIELDS, DISTURBANCE_FIELDS,  # noqa: E402
+                                        TRACKING_ERROR_FIELDS)
+from wmr_sim.interfaces import COMMAND_FIELDS, GROUND_TRUTH_FIELDS, fields_from_label  # noqa: E402
 from wmr_adp_control.controllers.interface import ControllerStatus, Measurement  # noqa: E402
 from wmr_adp_control.trajectories import Reference, TrajectoryParams, reference  # noqa: E402
 
@@ -234,8 +235,8 @@ def test_ground_truth_from_model_evaluate():
     assert (gt['x'], gt['y'], gt['psi'], gt['w_R'], gt['w_L']) == (0.5, -1.0, 0.3, 3.0, 2.5)
     assert (gt['tau_R'], gt['tau_L']) == tau
     assert (gt['chi'], gt['omega'], gt['eta_dot']) == (ev.chi, ev.omega, ev.eta_dot)
-    assert (gt['chi_dot'], gt['eta_ddot'], gt['omega_dot']) == (ev.chi_dot, ev.eta_ddot,
-                                                               ev.omega_dot)
+    assert ((gt['chi_dot'], gt['eta_ddot'], gt['omega_dot'])
+            == (ev.chi_dot, ev.eta_ddot, ev.omega_dot))
     assert (gt['tau_d_R'], gt['tau_d_L']) == (ev.tau_d_R, ev.tau_d_L)
 
 
@@ -348,6 +349,7 @@ def test_unmarked_or_unreadable_command_stamp_is_none():
     assert rm.command_stamp(Float64MultiArray(data=[1.0, 2.0])) is None
     for mark in ('x', '9' * 400, str(timebase.MAX_STAMP_NS + 1), '1.5', ''):
         msg = rm.command_msg((1.0, 2.0))
-        msg.layout.dim.append(MultiArrayDimension(label=robot_itf.COMMAND_STAMP_LABEL + mark, size=1))
+        msg.layout.dim.append(MultiArrayDimension(label=robot_itf.COMMAND_STAMP_LABEL + mark,
+                                                  size=1))
         assert rm.command_stamp(msg) is None, mark
     assert rm.command_stamp(rm.command_msg((1.0, 2.0), stamp_ns=-1)) == -1   # answers no step

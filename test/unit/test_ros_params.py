@@ -9,7 +9,8 @@ from wmr_adp_control.config import (CONTROLLER_SPECS, TRAJECTORY_SPECS,  # noqa:
                                     controller_config, trajectory_config)
 from wmr_sim.paramspec import ConfigError, ParamSpec  # noqa: E402
 from wmr_sim.plant_config import PLANT_SPECS, plant_config  # noqa: E402
-from wmr_sim.ros.params import declare_and_build, descriptor, ros_default, unknown_keys, values_with
+from wmr_sim.ros.params import (declare_and_build, descriptor, ros_default,  # noqa: E402
+                                unknown_keys, values_with)
 from wmr_sim.ros.node_runner import explain_init_failure  # noqa: E402
 
 
@@ -20,7 +21,8 @@ def test_descriptors_carry_description_and_ranges():
     assert isinstance(d, ParameterDescriptor)
     assert d.description == 'circle radius [m]'
     assert d.dynamic_typing
-    assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == (1e-3, 1e6)
+    assert ((d.floating_point_range[0].from_value, d.floating_point_range[0].to_value)
+            == (1e-3, 1e6))
     assert 'in [0.001, 1000000.0]' in d.additional_constraints
     d = descriptor(ParamSpec('n', 16, 'count', 1, 1000))
     assert not d.dynamic_typing and not d.floating_point_range

@@ -16,7 +16,8 @@ def _run(source_root, alpha_scale, check_period, duration=20.0):
     cp = sc.controller.params
     critic = dataclasses.replace(cp.critic, alpha_cl=cp.critic.alpha_cl * alpha_scale,
                                  alpha_c=cp.critic.alpha_c * alpha_scale)
-    ctrl = make_controller(dataclasses.replace(cp, critic=critic, safety_check_period_s=check_period))
+    ctrl = make_controller(dataclasses.replace(cp, critic=critic,
+                                               safety_check_period_s=check_period))
     log = run_closed_loop(sc, duration, controller=ctrl)['log']
     cp_err = np.hypot(log[:, F.index('x1_1')], log[:, F.index('x1_2')])
     return ctrl, cp_err
@@ -30,6 +31,8 @@ def test_nominal_learning_raises_no_event(source_root):
 
 def test_learning_rate_100x_too_large_stays_bounded_and_is_reported(source_root):
     """
+    Learning rates 100x the default stay bounded: the supervisor steps in and reports it.
+
     alpha 100x the default: the value-iteration step diverges within a check period; the
     supervisor restores the last safe weights and halves the rates until learning is stable.
     Measured: 8 events, rate scale 1/256, transient max 0.55 m, then tracking as nominal.
@@ -52,7 +55,8 @@ def test_without_the_supervisor_the_same_rate_diverges(source_root):
 @pytest.mark.parametrize('bound', [1.0, 30.0])
 def test_projection_keeps_the_weights_in_the_ball(source_root, bound):
     sc = load_scenario(str(source_root / 'config' / 'wmr.yaml'),
-                       [f'controller.critic.weight_bound={bound}', 'controller.critic.safety_check_period_s=0'])
+                       [f'controller.critic.weight_bound={bound}',
+                        'controller.critic.safety_check_period_s=0'])
     ctrl = make_controller(sc.controller.params)
     W = run_closed_loop(sc, 5.0, controller=ctrl)['weights']
     assert np.linalg.norm(W, axis=1).max() <= bound * (1 + 1e-12)

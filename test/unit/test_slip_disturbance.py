@@ -46,7 +46,8 @@ def test_step_switches_on_at_its_time(t, expected):
 
 
 def test_sinusoid_closed_form():
-    p = DisturbanceParams(sine_amplitude=(1.5, -0.4), sine_frequency_hz=0.35, sine_phase=(0.2, -1.0))
+    p = DisturbanceParams(sine_amplitude=(1.5, -0.4), sine_frequency_hz=0.35,
+                          sine_phase=(0.2, -1.0))
     for t in np.linspace(0.0, 10.0, 37):
         w = 2 * math.pi * 0.35 * t
         assert disturbance_torque(t, p) == pytest.approx(
@@ -55,8 +56,8 @@ def test_sinusoid_closed_form():
 
 def test_components_add_up():
     kw = {'constant': (0.3, -0.1), 'step_time_s': 1.0, 'step_value': (0.2, 0.5),
-              'sine_amplitude': (1.0, 2.0), 'sine_frequency_hz': 0.5, 'sine_phase': (0.1, 0.2),
-              'noise_rms': 0.3, 'noise_seed': 9}
+          'sine_amplitude': (1.0, 2.0), 'sine_frequency_hz': 0.5, 'sine_phase': (0.1, 0.2),
+          'noise_rms': 0.3, 'noise_seed': 9}
     full = DisturbanceParams(**kw)
     parts = [DisturbanceParams(constant=kw['constant']),
              DisturbanceParams(step_time_s=1.0, step_value=kw['step_value']),
@@ -69,7 +70,8 @@ def test_components_add_up():
 
 
 def _noise(seed, rms=0.7, bw=1.0, n=16, T=1000.0, dt=0.02):
-    p = DisturbanceParams(noise_rms=rms, noise_bandwidth_hz=bw, noise_components=n, noise_seed=seed)
+    p = DisturbanceParams(noise_rms=rms, noise_bandwidth_hz=bw, noise_components=n,
+                          noise_seed=seed)
     t = np.arange(0.0, T, dt)
     return t, np.array([disturbance_torque(tt, p) for tt in t])
 
@@ -124,12 +126,12 @@ def test_logistic_definition_and_overflow_safety(u):
     assert logistic(u) + logistic(-u) == pytest.approx(1.0, abs=1e-15)
 
 
-PATCH = {'patch_enabled': True, 'patch_x': (1.0, 3.0), 'patch_y': (-1.0, 1.0), 'patch_edge_width': 0.05,
-             'patch_ratio': 0.3}
+PATCH = {'patch_enabled': True, 'patch_x': (1.0, 3.0), 'patch_y': (-1.0, 1.0),
+         'patch_edge_width': 0.05, 'patch_ratio': 0.3}
 
 
 def ref_patch(x, y, p):
-    """The patch indicator from its definition: four logistic edges of width w."""
+    """Return the patch indicator from its definition: four logistic edges of width w."""
     w = p.patch_edge_width
     return float(expit((x - p.patch_x[0]) / w) * expit((p.patch_x[1] - x) / w)
                  * expit((y - p.patch_y[0]) / w) * expit((p.patch_y[1] - y) / w))
@@ -137,13 +139,16 @@ def ref_patch(x, y, p):
 
 def ref_window(t, p):
     tr = p.patch_time_ramp_s
-    return float(expit((t - p.patch_active_from_s) / tr) * expit((p.patch_active_until_s - t) / tr))
+    return float(expit((t - p.patch_active_from_s) / tr)
+                 * expit((p.patch_active_until_s - t) / tr))
 
 
 def ref_ratios(t, x, y, psi, p):
     """
-    Slip ratios of the right and left wheel: patch evaluated at the contact points,
-    the right wheel at -b along the body y axis (REP-103).
+    Return the slip ratios of the right and left wheel, with the patch at the contact points.
+
+    The patch is evaluated at the wheels' contact points, the right wheel at -b along the
+    body y axis (REP-103).
     """
     c, s = math.cos(psi), math.sin(psi)
     win = ref_window(t, p) if p.patch_enabled else 0.0
@@ -191,7 +196,8 @@ def test_patch_factor_gradient_matches_finite_differences():
 
 
 def test_time_window_values_and_derivative():
-    p = SlipParams(patch_active_from_s=2.0, patch_active_until_s=5.0, patch_time_ramp_s=0.2, **PATCH)
+    p = SlipParams(patch_active_from_s=2.0, patch_active_until_s=5.0, patch_time_ramp_s=0.2,
+                   **PATCH)
     assert time_window(0.0, p)[0] < 1e-4
     assert time_window(3.5, p)[0] == pytest.approx(1.0, abs=2e-3)
     assert time_window(9.0, p)[0] < 1e-8
@@ -233,6 +239,8 @@ def test_patch_ratio_inside_and_outside(psi):
 
 def test_patch_uses_the_wheel_contact_points():
     """
+    The patch is evaluated at the wheels' contact points, not at M.
+
     Right wheel at -b along the body y axis (REP-103): with M at y = -1 - b heading +x, the
     right contact point is 2b outside the y = -1 edge, the left one exactly on it.
     """
@@ -248,16 +256,17 @@ def test_patch_uses_the_wheel_contact_points():
 
 
 def test_patch_time_window_switches_the_slip():
-    p = SlipParams(patch_active_from_s=10.0, patch_active_until_s=20.0, patch_time_ramp_s=0.1, **PATCH)
+    p = SlipParams(patch_active_from_s=10.0, patch_active_until_s=20.0, patch_time_ramp_s=0.1,
+                   **PATCH)
     wR, wL = 3.0, 3.0
     assert slip_at(5.0, 2.0, 0.0, 0.0, wR, wL, p)[:2] == pytest.approx((0.0, 0.0), abs=1e-12)
-    assert slip_at(15.0, 2.0, 0.0, 0.0, wR, wL, p)[:2] == pytest.approx((-0.3 * R * 3, -0.3 * R * 3),
-                                                                         abs=1e-5)
+    assert slip_at(15.0, 2.0, 0.0, 0.0, wR, wL, p)[:2] == pytest.approx(
+        (-0.3 * R * 3, -0.3 * R * 3), abs=1e-5)
     assert slip_at(25.0, 2.0, 0.0, 0.0, wR, wL, p)[:2] == pytest.approx((0.0, 0.0), abs=1e-12)
     for t in np.linspace(9.5, 10.5, 11):
         sR, sL = ref_ratios(t, 2.0, 0.0, 0.0, p)
-        assert slip_at(t, 2.0, 0.0, 0.0, wR, wL, p)[:2] == pytest.approx((-sR * R * 3, -sL * R * 3),
-                                                                          rel=1e-12)
+        assert slip_at(t, 2.0, 0.0, 0.0, wR, wL, p)[:2] == pytest.approx(
+            (-sR * R * 3, -sL * R * 3), rel=1e-12)
 
 
 def test_lateral_skid_law():
@@ -269,10 +278,12 @@ def test_lateral_skid_law():
         gR, gL = R * wR * (1 - sR), R * wL * (1 - sL)
         chi, omega = 0.5 * (gR + gL), (gR - gL) / (2 * B)
         c_lat = 0.3 + 0.5 * ref_patch(x, y, p)       # patch gain at M
-        assert slip_at(0.0, x, y, 0.0, wR, wL, p)[2] == pytest.approx(-c_lat * chi * omega, rel=1e-12)
+        assert slip_at(0.0, x, y, 0.0, wR, wL, p)[2] == pytest.approx(-c_lat * chi * omega,
+                                                                      rel=1e-12)
     sR, sL = R * wR * 0.8, R * wL
     chi, omega = 0.5 * (sR + sL), (sR - sL) / (2 * B)
-    assert slip_at(0.0, -5.0, 0.0, 0.0, wR, wL, p)[2] == pytest.approx(-0.3 * chi * omega, rel=1e-10)
+    assert slip_at(0.0, -5.0, 0.0, 0.0, wR, wL, p)[2] == pytest.approx(-0.3 * chi * omega,
+                                                                       rel=1e-10)
     # Outward in a left turn (omega > 0, chi > 0): eta_dot < 0 (to the right).
     assert omega > 0 and chi > 0 and slip_at(0.0, -5.0, 0.0, 0.0, wR, wL, p)[2] < 0
 
@@ -291,20 +302,24 @@ def test_exogenous_profiles_closed_form():
 
 @pytest.mark.parametrize('amp', [(0.03, 0.0), (0.0, -0.02)])
 def test_exogenous_slip_at_zero_frequency_is_a_constant_offset(amp):
-    """f = 0: delta_dot_i = A_i sin(phase_i), constant, so its derivative b_i is zero."""
-    p = SlipParams(exo_delta_amplitude=amp, exo_delta_frequency_hz=0.0, exo_delta_phase=(0.5, -1.2))
+    """At frequency 0: delta_dot_i = A_i sin(phase_i), constant, so its derivative b_i is zero."""
+    p = SlipParams(exo_delta_amplitude=amp, exo_delta_frequency_hz=0.0,
+                   exo_delta_phase=(0.5, -1.2))
     for t in (0.0, 3.0):
         out = slip_at(t, 0.0, 0.0, 0.0, 2.0, 2.0, p)
-        assert out[:2] == pytest.approx((-0.0 + amp[0] * math.sin(0.5), amp[1] * math.sin(-1.2)), abs=1e-15)
+        assert out[:2] == pytest.approx((-0.0 + amp[0] * math.sin(0.5), amp[1] * math.sin(-1.2)),
+                                        abs=1e-15)
         assert out[5:7] == (0.0, 0.0)
 
 
-@pytest.mark.parametrize('p', [SlipParams(), SlipParams(patch_enabled=True)], ids=['default', 'inert-patch'])
+@pytest.mark.parametrize('p', [SlipParams(), SlipParams(patch_enabled=True)],
+                         ids=['default', 'inert-patch'])
 def test_default_floor_does_not_slip(p):
     """Defaults: no slip ratio, no skid, no exogenous slip; a patch without a ratio is inert."""
     rng = np.random.default_rng(9)
     for _ in range(20):
-        t, x, y, psi = rng.uniform(-5, 5), rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-3, 3)
+        t, x, y, psi = (rng.uniform(-5, 5), rng.uniform(-2, 2), rng.uniform(-2, 2),
+                        rng.uniform(-3, 3))
         out = slip_at(t, x, y, psi, rng.uniform(-5, 5), rng.uniform(-5, 5), p)
         assert out == pytest.approx((0.0,) * 10, abs=0.0)
 
@@ -334,6 +349,8 @@ SLIPS = {
 @pytest.mark.parametrize('name', list(SLIPS))
 def test_affine_slip_derivatives_match_finite_differences(name):
     """
+    The slip accelerations are affine in the wheel accelerations, as finite differences show.
+
     delta_ddot_i = A_i w_dot_i + b_i and eta_ddot = a_R w_dot_R + a_L w_dot_L + c_eta along any
     motion: the pose moves with the slip kinematics, the wheel accelerations are arbitrary.
     """
@@ -364,8 +381,10 @@ def test_affine_slip_derivatives_match_finite_differences(name):
 @pytest.mark.parametrize('kw, match', [
     ({'ratio_R': 1.2}, 'ratio_R'),
     ({'ratio_L': -0.1}, 'ratio_L'),
-    ({'patch_enabled': True, 'ratio_R': 0.8, 'patch_ratio': 0.3}, r'slip\.ratio \+ slip\.patch\.ratio'),
-    ({'patch_enabled': True, 'ratio_L': 0.8, 'patch_ratio': 0.3}, r'slip\.ratio \+ slip\.patch\.ratio'),
+    ({'patch_enabled': True, 'ratio_R': 0.8, 'patch_ratio': 0.3},
+     r'slip\.ratio \+ slip\.patch\.ratio'),
+    ({'patch_enabled': True, 'ratio_L': 0.8, 'patch_ratio': 0.3},
+     r'slip\.ratio \+ slip\.patch\.ratio'),
     ({'patch_enabled': True, 'patch_ratio': 1.1}, r'slip\.patch\.ratio must lie in \[0, 1\]'),
     ({'patch_enabled': True, 'patch_ratio': -0.1}, r'slip\.patch\.ratio must lie in \[0, 1\]'),
     ({'patch_enabled': True, 'patch_edge_width': 0.0}, 'edge_width'),

@@ -15,12 +15,12 @@ import math
 import numpy as np
 import pytest
 
-from wmr_adp_control.tracking import (TrackingParams, lumped_disturbance, model_terms, target_point,
-                                      tracking_state)
+from wmr_adp_control.tracking import (TrackingParams, lumped_disturbance, model_terms,
+                                      target_point, tracking_state)
 from wmr_adp_control.trajectories import TrajectoryParams, reference
 from wmr_sim.disturbance import DisturbanceParams
 from wmr_sim.integrator import rk4_step
-from wmr_sim.model import PlantParams, body_twist, derivative, evaluate
+from wmr_sim.model import PlantParams, body_twist, evaluate
 from wmr_sim.robot import RobotParams
 from wmr_sim.slip import SlipParams
 
@@ -83,8 +83,10 @@ def test_target_point_and_its_velocity():
         tx, ty, tvx, tvy = target_point(ref, 0.3)
         assert (tx, ty) == pytest.approx((ref.x + 0.3 * math.cos(ref.theta),
                                           ref.y + 0.3 * math.sin(ref.theta)), abs=1e-14)
-        p_, m_ = target_point(reference(t + h, EIGHT), 0.3), target_point(reference(t - h, EIGHT), 0.3)
-        assert (tvx, tvy) == pytest.approx(((p_[0] - m_[0]) / (2 * h), (p_[1] - m_[1]) / (2 * h)), abs=1e-7)
+        p_, m_ = (target_point(reference(t + h, EIGHT), 0.3),
+                  target_point(reference(t - h, EIGHT), 0.3))
+        assert (tvx, tvy) == pytest.approx(((p_[0] - m_[0]) / (2 * h), (p_[1] - m_[1]) / (2 * h)),
+                                           abs=1e-7)
 
 
 def test_error_coordinates_geometry():
@@ -120,6 +122,8 @@ def _slipping_run(plant, traj, tau=(1.0, 0.6), T=3.0, dt=1e-3):
 
 def test_error_rate_formula_matches_finite_differences_along_a_slipping_run():
     """
+    The e_dot formula matches the finite difference of e along a slipping RK4 run.
+
     e_dot from the measured twist (lateral skid, exogenous slip, patch) equals the central
     difference of e along an RK4 run (dt = 1 ms: truncation ~dt^2 |e'''| / 6; measured 2.0e-7,
     bound 2e-6). The lateral slip velocity reaches 0.074 m/s here, so dropping it fails.
@@ -161,11 +165,13 @@ def test_kappa_is_the_jacobian_of_e_dot_in_the_wheel_speeds(tp):
             return np.array([ts.e1_dot, ts.e2_dot])
 
         h = 1e-4
-        jac = np.column_stack([(e_dot(v0 + h * d) - e_dot(v0 - h * d)) / (2 * h) for d in np.eye(2)])
+        jac = np.column_stack([(e_dot(v0 + h * d) - e_dot(v0 - h * d)) / (2 * h)
+                               for d in np.eye(2)])
         mt = model_terms(e[0], e[1], 0.3, tp)
         assert not mt.clamped
         assert m2(mt.kappa) == pytest.approx(jac, abs=1e-9)
-        assert np.linalg.det(m2(mt.kappa)) == pytest.approx(-e[0] * rb.r ** 2 / (2 * rb.b), rel=1e-10)
+        assert np.linalg.det(m2(mt.kappa)) == pytest.approx(-e[0] * rb.r ** 2 / (2 * rb.b),
+                                                            rel=1e-10)
 
 
 @pytest.mark.parametrize('tp', [TRACK, TRACK_ODD], ids=['table1', 'odd'])
@@ -188,7 +194,11 @@ def test_model_matrices_against_numpy(tp):
 
 
 def test_table1_numbers_at_steady_tracking():
-    """e = [L, 0]: kappa = (r/2b) [[-b, -b], [-L, L]] with r/2b = 0.25; K = 0 at omega = 0."""
+    """
+    Table 1 numbers at e = [L, 0]: kappa, K and N.
+
+    kappa = (r/2b) [[-b, -b], [-L, L]] with r/2b = 0.25; K = 0 at omega = 0.
+    """
     mt = model_terms(0.2, 0.0, 0.0, TrackingParams())
     assert m2(mt.kappa) == pytest.approx(np.array([[-0.075, -0.075], [-0.05, 0.05]]), abs=1e-15)
     assert m2(mt.K) == pytest.approx(np.zeros((2, 2)), abs=1e-15)
@@ -238,9 +248,11 @@ SCENARIOS = {
 
 def _random_pose(rng, traj, tp):
     """
-    A random instant t in [0.5, 20] s of ``traj``, a look-ahead error e (e1 in [0.1, 0.5] m,
-    e2 in [-0.3, 0.3] m) and heading within 0.5 rad of the reference's: ``(t, ref, e, psi, px,
-    py)`` with (px, py) the position of M that gives e.
+    Draw a random instant of ``traj`` with a look-ahead error and a heading near the reference's.
+
+    The instant t is in [0.5, 20] s, the look-ahead error e has e1 in [0.1, 0.5] m and e2 in
+    [-0.3, 0.3] m, the heading is within 0.5 rad of the reference's. Return
+    ``(t, ref, e, psi, px, py)`` with (px, py) the position of M that gives e.
     """
     t = rng.uniform(0.5, 20.0)
     ref = reference(t, traj)
@@ -253,6 +265,8 @@ def _random_pose(rng, traj, tp):
 @pytest.mark.parametrize('name', list(SCENARIOS))
 def test_lumped_disturbance_is_what_the_nominal_model_misses(name):
     """
+    The lumped disturbance is what the nominal model misses of x2_dot along the true motion.
+
     d = x2_dot - (K (x2 - lambda x1) + N tau) with x2_dot by finite differences along the
     true motion (t +- h, state +- h state_dot, reference at t +- h).
     """
@@ -283,6 +297,8 @@ def test_lumped_disturbance_is_what_the_nominal_model_misses(name):
 
 def test_lumped_disturbance_closed_form_without_slip():
     """
+    Without slip, tau_d or model error, the lumped disturbance has its closed form.
+
     No slip, no tau_d, exact nominal model: e_dot = kappa v + xi1 with xi1 = H T_dot and
     Mbar v_dot + B v = tau give d = kappa_dot v + xi1_dot - K xi1 + lambda e_dot.
     """

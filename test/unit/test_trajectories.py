@@ -34,7 +34,11 @@ CONFIGS = {
 
 
 def _junction_times(p):
-    """Times where the line-turn curvature jumps (the acceleration is not differentiable)."""
+    """
+    Return the times where the line-turn curvature jumps.
+
+    There the acceleration is not differentiable.
+    """
     if p.kind != 'line_turn':
         return []
     lt = p.line_turn
@@ -74,7 +78,8 @@ def test_heading_is_the_path_tangent(name):
     for t in rng.uniform(p.ramp_time_s * 0.5 + 0.01, 30.0, 40):
         r = reference(t, p)
         assert math.hypot(r.vx, r.vy) > 1e-3
-        assert math.remainder(r.theta - math.atan2(r.vy, r.vx), 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+        assert math.remainder(r.theta - math.atan2(r.vy, r.vx), 2 * math.pi) == pytest.approx(
+            0.0, abs=1e-12)
 
 
 @pytest.mark.parametrize('name', [n for n in CONFIGS if CONFIGS[n].ramp_time_s > 0])
@@ -99,8 +104,10 @@ def test_time_law():
     for t in np.linspace(0.01, 3.0, 30):
         g, g1, g2 = time_law(t, ramp)
         h = 1e-6
-        assert g1 == pytest.approx((time_law(t + h, ramp)[0] - time_law(t - h, ramp)[0]) / (2 * h), abs=1e-8)
-        assert g2 == pytest.approx((time_law(t + h, ramp)[1] - time_law(t - h, ramp)[1]) / (2 * h), abs=1e-7)
+        assert g1 == pytest.approx((time_law(t + h, ramp)[0] - time_law(t - h, ramp)[0]) / (2 * h),
+                                   abs=1e-8)
+        assert g2 == pytest.approx((time_law(t + h, ramp)[1] - time_law(t - h, ramp)[1]) / (2 * h),
+                                   abs=1e-7)
         u = min(t / ramp, 1.0)
         assert g1 == pytest.approx(3 * u ** 2 - 2 * u ** 3, abs=1e-14)     # smoothstep
     assert time_law(5.0, ramp)[0] == pytest.approx(5.0 - 1.0)     # integral of the smoothstep
@@ -113,7 +120,8 @@ def test_circle_radius_speed_and_direction(name):
     c = p.circle
     r0 = reference(0.0, p)
     assert (r0.x, r0.y) == pytest.approx((c.center[0] + c.radius * math.cos(c.start_angle),
-                                          c.center[1] + c.radius * math.sin(c.start_angle)), abs=1e-12)
+                                          c.center[1] + c.radius * math.sin(c.start_angle)),
+                                         abs=1e-12)
     for t in np.linspace(p.ramp_time_s, 40.0, 30):
         r = reference(t, p)
         dx, dy = r.x - c.center[0], r.y - c.center[1]
@@ -164,17 +172,20 @@ def test_line_turn_geometry(name):
         r = reference(t, p)
         along = (r.x - lt.start[0]) * c0 + (r.y - lt.start[1]) * s0
         across = -(r.x - lt.start[0]) * s0 + (r.y - lt.start[1]) * c0
-        assert across == pytest.approx(0.0, abs=1e-12) and -1e-12 <= along <= lt.first_length + 1e-9
+        assert (across == pytest.approx(0.0, abs=1e-12)
+                and -1e-12 <= along <= lt.first_length + 1e-9)
         assert r.theta == pytest.approx(lt.heading, abs=1e-12) and r.omega == 0.0
     for t in np.linspace(t1 + 1e-3, t2 - 1e-3, 15):  # the arc
         r = reference(t, p)
-        assert math.hypot(r.x - centre[0], r.y - centre[1]) == pytest.approx(lt.turn_radius, rel=1e-12)
+        assert math.hypot(r.x - centre[0], r.y - centre[1]) == pytest.approx(lt.turn_radius,
+                                                                             rel=1e-12)
         assert r.omega == pytest.approx(sign * p.speed / lt.turn_radius, rel=1e-12)
         assert math.hypot(r.vx, r.vy) == pytest.approx(p.speed, rel=1e-12)
     end = reference(t2, p)
     for t in np.linspace(t2 + 1e-3, t2 + 10.0, 15):  # the last straight
         r = reference(t, p)
-        assert math.remainder(r.theta - (lt.heading + lt.turn_angle), 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+        assert math.remainder(r.theta - (lt.heading + lt.turn_angle),
+                              2 * math.pi) == pytest.approx(0.0, abs=1e-12)
         assert r.omega == 0.0 and (r.ax, r.ay) == (0.0, 0.0)
         dist = math.hypot(r.x - end.x, r.y - end.y)
         assert dist == pytest.approx(p.speed * (t - t2), rel=1e-9)

@@ -9,7 +9,7 @@ import time
 
 from wmr_adp_control.weights_io import load_weights
 
-WRITER = r'''
+WRITER = r"""
 import random, sys
 from wmr_adp_control.weights_io import save_weights
 path = sys.argv[1]
@@ -18,12 +18,13 @@ k = 0
 while True:
     k += 1
     save_weights(path, [k + rng.random() for _ in range(10)], {"k": k})
-'''
+"""
 
 
 def test_kill_9_of_the_writer_leaves_the_last_good_weights(tmp_path, source_root):
     path = str(tmp_path / 'weights.json')
-    env = dict(os.environ, PYTHONPATH=str(source_root) + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    env = dict(os.environ,
+               PYTHONPATH=str(source_root) + os.pathsep + os.environ.get('PYTHONPATH', ''))
     rng = random.Random(5)
     last_k = 0
     for trial in range(12):
