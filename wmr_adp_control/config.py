@@ -5,22 +5,22 @@ Also the loader of a scenario file: one ROS-style YAML per scenario.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
-from yaml import YAMLError
-
-from wmr_adp_control.controllers.params import (METHODS, BaselineGains, ControllerParams,
+from wmr_adp_control.controllers.params import (BaselineGains, ControllerParams, METHODS,
                                                 ProbingParams)
 from wmr_adp_control.critic import CriticParams
 from wmr_adp_control.tracking import TrackingParams
 from wmr_adp_control.trajectories import (CircleParams, FigureEightParams, LineTurnParams,
                                           TrajectoryParams)
 from wmr_sim.interfaces import BASE_FRAME, ODOM_FRAME
-from wmr_sim.paramspec import (ConfigError, ParamSpec, load_ros_yaml, parse_yaml_value, prefixed,
+from wmr_sim.paramspec import (ConfigError, load_ros_yaml, ParamSpec, parse_yaml_value, prefixed,
                                validate)
-from wmr_sim.plant_config import ROBOT_SPECS, PlantConfig, plant_config, robot_from
+from wmr_sim.plant_config import plant_config, PlantConfig, robot_from, ROBOT_SPECS
+
+from yaml import YAMLError
 
 __all__ = ['TRAJECTORY_SPECS', 'CONTROLLER_SPECS', 'SIMULATION_SPECS', 'TrajectoryConfig',
            'ControllerConfig', 'SimulationConfig', 'Scenario', 'trajectory_config',

@@ -26,9 +26,9 @@ and no initial stabilising policy, and converges to the local Riccati weights.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 import math
 import random
-from dataclasses import dataclass
 from typing import List, Optional, Sequence, Tuple
 
 import numpy as np

@@ -10,9 +10,8 @@ from __future__ import annotations
 
 from typing import Dict, Tuple
 
-from wmr_sim.interfaces import (CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOSTICS_TOPIC,
-                                GROUND_TRUTH_TOPIC, JOINT_STATES_TOPIC, ODOM_TOPIC, PLANT_NODE,
-                                private_topic)
+from wmr_sim.interfaces import (CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOSTICS_TOPIC, GROUND_TRUTH_TOPIC,
+                                JOINT_STATES_TOPIC, ODOM_TOPIC, PLANT_NODE, private_topic)
 
 __all__ = ['CONTROLLER_NODE', 'TRAJECTORY_NODE', 'RECORDER_NODE', 'REFERENCE_TOPIC',
            'REFERENCE_PATH_TOPIC', 'REFERENCE_JOINT', 'CRITIC_WEIGHTS_TOPIC',

@@ -16,8 +16,8 @@ are row-major 4-tuples ``(a11, a12, a21, a22)``; all algebra is closed form.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import NamedTuple, Sequence, Tuple
 
 from wmr_adp_control.trajectories import Reference

@@ -7,8 +7,8 @@ of M; the controller forms its target point from it (DESIGN 3 and 12).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import NamedTuple, Tuple
 
 __all__ = ['Reference', 'CircleParams', 'FigureEightParams', 'LineTurnParams',

@@ -7,9 +7,9 @@ for RK4 wherever the profile itself is smooth.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 import math
 import random
-from dataclasses import dataclass, field
 from typing import Tuple
 
 __all__ = ['DisturbanceParams', 'disturbance_torque']

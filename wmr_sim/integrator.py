@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Callable, Sequence, Tuple
 
-from wmr_sim.model import PlantParams, derivative
+from wmr_sim.model import derivative, PlantParams
 
 __all__ = ['rk4_step', 'integrate']
 

@@ -15,13 +15,13 @@ solved in closed form.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import NamedTuple, Sequence, Tuple
 
-from wmr_sim.disturbance import DisturbanceParams, disturbance_torque
+from wmr_sim.disturbance import disturbance_torque, DisturbanceParams
 from wmr_sim.robot import RobotParams
-from wmr_sim.slip import SlipParams, evaluate_slip
+from wmr_sim.slip import evaluate_slip, SlipParams
 
 __all__ = ['PlantParams', 'PlantEval', 'derivative', 'evaluate', 'body_twist',
            'STATE_SIZE']

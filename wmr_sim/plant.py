@@ -12,7 +12,7 @@ import math
 from typing import Sequence, Tuple
 
 from wmr_sim.integrator import integrate
-from wmr_sim.model import PlantEval, evaluate
+from wmr_sim.model import evaluate, PlantEval
 from wmr_sim.plant_config import PlantConfig
 
 __all__ = ['Plant']

@@ -21,7 +21,7 @@ from wmr_sim.ros import signals  # noqa: E402
 
 signals.install()
 
-import math  # noqa: E402
+import math  # noqa: E402, I100 - after the signal handlers
 import time  # noqa: E402
 from typing import Optional, Tuple  # noqa: E402
 
@@ -36,14 +36,14 @@ from wmr_sim.interfaces import (CLOCK_TOPIC, COMMAND_TOPIC, GROUND_TRUTH_TOPIC, 
                                 JOINT_STATES_TOPIC, ODOM_TOPIC, PLANT_NODE)
 from wmr_sim.model import evaluate  # noqa: E402
 from wmr_sim.plant import Plant  # noqa: E402
-from wmr_sim.plant_config import PLANT_SPECS, plant_config  # noqa: E402
+from wmr_sim.plant_config import plant_config, PLANT_SPECS  # noqa: E402
 from wmr_sim.ros import messages as rm  # noqa: E402
 from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
-from wmr_sim.ros.diagnostics import ERROR, OK, WARN, Diagnostics  # noqa: E402
+from wmr_sim.ros.diagnostics import Diagnostics, ERROR, OK, WARN  # noqa: E402
 from wmr_sim.ros.node_runner import run_node  # noqa: E402
 from wmr_sim.ros.params import declare_and_build  # noqa: E402
-from wmr_sim.ros.qos import (BEST_EFFORT, EVALUATION, RECORDED, RELIABLE,  # noqa: E402
-                             quiet_publisher, subscription_events)
+from wmr_sim.ros.qos import (BEST_EFFORT, EVALUATION, quiet_publisher, RECORDED,  # noqa: E402
+                             RELIABLE, subscription_events)
 from wmr_sim.ros.stamps import ns_to_stamp, stamp_to_seconds  # noqa: E402
 from wmr_sim.timebase import seconds_to_ns  # noqa: E402
 

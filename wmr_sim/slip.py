@@ -17,8 +17,8 @@ patch) plus an exogenous sinusoid for the lateral slip.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Tuple
 
 __all__ = ['SlipParams', 'evaluate_slip', 'logistic', 'patch_factor', 'time_window']

@@ -1,10 +1,12 @@
 """
-The installed `demo`: validation, a short lockstep run whose report equals simulate's metrics,
-and a Ctrl-C that still leaves a complete bag and no process behind."""
+The installed `demo`: validation, a short run reported as simulate computes it, and Ctrl-C.
+
+A short lockstep run's report equals simulate's metrics, and a Ctrl-C still leaves a complete
+bag and no process behind.
+"""
 
 import json
 import math
-import os
 import signal
 import subprocess
 import threading
@@ -12,10 +14,11 @@ import time
 
 import numpy as np
 import pytest
-import yaml
 
 from wmr_adp_control.bag import reader as bag_reader
 from wmr_adp_control.bag import storage as bag_storage
+
+import yaml
 
 pytestmark = pytest.mark.integration
 
@@ -55,7 +58,7 @@ def test_invalid_configuration_exits_2_naming_the_parameter(demo_exe, tmp_path):
 
 
 def _simulate_metrics(config):
-    """What `simulate` computes for the config (run_closed_loop + compute_metrics)."""
+    """Return what `simulate` computes for the config (run_closed_loop + compute_metrics)."""
     from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
     from wmr_adp_control.config import load_scenario
     from wmr_adp_control.metrics import compute_metrics

@@ -21,9 +21,8 @@ import math
 import signal
 import time
 
-import pytest
-
 from nodes_harness import data, no_traceback, params
+import pytest
 
 pytestmark = pytest.mark.integration
 

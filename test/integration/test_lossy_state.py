@@ -21,10 +21,9 @@ import pathlib
 import signal
 import sys
 
+from nodes_harness import params as _params, Proc
 import numpy as np
 import pytest
-
-from nodes_harness import Proc, params as _params
 
 pytestmark = pytest.mark.integration
 

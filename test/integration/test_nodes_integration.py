@@ -14,10 +14,9 @@ import math
 import signal
 import time
 
+from nodes_harness import data as _data, no_traceback as _no_traceback, params as _params
 import numpy as np
 import pytest
-
-from nodes_harness import data as _data, no_traceback as _no_traceback, params as _params
 
 pytestmark = pytest.mark.integration
 

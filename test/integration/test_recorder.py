@@ -15,11 +15,12 @@ import time
 
 import numpy as np
 import pytest
-import yaml
 
 from wmr_adp_control.bag import reader as bag_reader
 from wmr_adp_control.bag import storage as bag_storage
 from wmr_adp_control.tools.processes import Process
+
+import yaml
 
 pytestmark = pytest.mark.integration
 

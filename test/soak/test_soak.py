@@ -43,6 +43,7 @@ test's tmp_path.
 from __future__ import annotations
 
 import csv
+from dataclasses import dataclass, field
 import json
 import math
 import os
@@ -52,13 +53,11 @@ import signal
 import statistics
 import sys
 import time
-from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence, Tuple
 
+from nodes_harness import Proc
 import numpy as np
 import pytest
-
-from nodes_harness import Proc
 
 pytestmark = [pytest.mark.integration, pytest.mark.soak]
 

@@ -26,12 +26,12 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 
-import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
 from builtin_interfaces.msg import Time  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from geometry_msgs.msg import PoseStamped, Transform, Twist  # noqa: E402
 from nav_msgs.msg import Odometry, Path  # noqa: E402
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -39,12 +39,12 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint  # noqa: E402
 
 from wmr_adp_control import interfaces as itf  # noqa: E402
-from wmr_sim import interfaces as robot_itf  # noqa: E402
 from wmr_adp_control.closed_loop import closed_loop_steps  # noqa: E402
 from wmr_adp_control.config import load_scenario  # noqa: E402
 from wmr_adp_control.controllers.factory import make_controller  # noqa: E402
-from wmr_sim.geometry import wrap_angle  # noqa: E402
 from wmr_adp_control.trajectories import reference  # noqa: E402
+from wmr_sim import interfaces as robot_itf  # noqa: E402
+from wmr_sim.geometry import wrap_angle  # noqa: E402
 
 
 def stamp(t: float) -> Time:

@@ -25,15 +25,17 @@ PRIVATE_DOMAINS = (101, 232)
 
 
 def private_domain() -> int:
-    """A ROS domain id for one test graph, unlikely to be used by anything else."""
+    """Return a ROS domain id for one test graph, unlikely to be used by anything else."""
     rng = random.Random(os.getpid() * 1_000_003 + time.monotonic_ns())
     return rng.randint(*PRIVATE_DOMAINS)
 
 
 class Proc(Process):
     """
-    One node process (tools.processes.Process) with stdout and stderr in files of their own,
-    unbuffered, uncoloured, in ``domain``."""
+    One node process (tools.processes.Process) in ``domain``.
+
+    Its stdout and stderr go to files of their own, unbuffered and uncoloured.
+    """
 
     def __init__(self, exe: pathlib.Path, args: List[str], logdir: pathlib.Path, name: str,
                  domain: Optional[int] = None):
@@ -49,7 +51,7 @@ class Proc(Process):
                          err_log=self.err_path, env=env)
 
     def output(self) -> str:
-        """stdout and stderr."""
+        """Return stdout and stderr."""
         return super().output() + self.stderr()
 
 
@@ -137,7 +139,7 @@ class Probe:
             self.node.destroy_client(client)
 
     def set_parameters(self, node_name: str, values: dict):
-        """SetParameters on ``node_name``; returns the list of SetParametersResult."""
+        """Call SetParameters on ``node_name``; return the list of SetParametersResult."""
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
 
@@ -170,7 +172,7 @@ def params(cfg) -> List[str]:
 
 
 def data(msg) -> list:
-    """The values of a Float64MultiArray."""
+    """Return the values of a Float64MultiArray."""
     return list(msg.data)
 
 

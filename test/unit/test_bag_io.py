@@ -8,12 +8,13 @@ import textwrap
 
 import numpy as np
 import pytest
-import yaml
 
 from wmr_adp_control.bag import reader as bag_reader
 from wmr_adp_control.bag import recovery as bag_recovery
 from wmr_adp_control.bag import storage as bag_storage
 from wmr_adp_control.bag import writer as bag_writer
+
+import yaml
 
 F64 = 'std_msgs/msg/Float64MultiArray'
 CLOCK = 'rosgraph_msgs/msg/Clock'

@@ -1,5 +1,5 @@
 """
-ros_common.guard_time_source: an invalid /clock message no longer kills a sim-time node.
+wmr_sim.ros.clock_guard: an invalid /clock message no longer kills a sim-time node.
 
 rclpy's TimeSource raises ValueError on a negative /clock time inside the executor, which
 ended the node (found by the live garbage test, test_faults_integration). In-process, no
@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip('rclpy', reason='rclpy not importable')
 
-from builtin_interfaces.msg import Time  # noqa: E402
+from builtin_interfaces.msg import Time  # noqa: E402, I100 - after the importorskip
 from rclpy.parameter import Parameter  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 

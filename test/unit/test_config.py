@@ -10,10 +10,11 @@ import math
 import textwrap
 
 import pytest
-import yaml
 
-from wmr_adp_control.config import SECTIONS, apply_overrides, load_scenario
+from wmr_adp_control.config import apply_overrides, load_scenario, SECTIONS
 from wmr_sim.paramspec import ConfigError, load_ros_yaml
+
+import yaml
 
 
 @pytest.fixture(scope='module')

@@ -13,19 +13,18 @@ Oracles for the composite DOB + ADP controller (DESIGN 6).
 import math
 
 import numpy as np
+from oracles import sym_of  # weights -> symmetric P, the critic tests' oracle
 import pytest
 
 from wmr_adp_control.controllers.dob_adp import DobAdpController, probing_torque
 from wmr_adp_control.controllers.factory import make_controller
 from wmr_adp_control.controllers.interface import Measurement
 from wmr_adp_control.controllers.params import ControllerParams, ProbingParams
-from wmr_sim.geometry import wrap_angle
 from wmr_adp_control.critic import CriticParams, local_riccati_weights
 from wmr_adp_control.observer import DisturbanceObserver
-from wmr_adp_control.tracking import TrackingParams, model_terms
-
-from oracles import sym_of  # weights -> symmetric P, the critic tests' oracle
-from wmr_adp_control.trajectories import TrajectoryParams, reference
+from wmr_adp_control.tracking import model_terms, TrackingParams
+from wmr_adp_control.trajectories import reference, TrajectoryParams
+from wmr_sim.geometry import wrap_angle
 
 TRAJ = TrajectoryParams(kind='circle', speed=0.5, ramp_time_s=2.0)
 TRACK = TrackingParams(lookahead=0.2, lam=1.3, e1_min=0.05)

@@ -18,17 +18,15 @@ The LTI problem is the tracking model frozen at steady tracking, e = [L, 0], ome
 import math
 
 import numpy as np
+from oracles import basis, basis_jacobian, sym_of, weights_of  # noqa: F401 - the basis oracles
 import pytest
 from scipy.linalg import expm, solve_continuous_are
 
 from wmr_adp_control.controllers.dob_adp import probing_torque
 from wmr_adp_control.controllers.params import ProbingParams
-from wmr_adp_control.critic import (PAIRS, Critic, CriticParams, local_riccati_weights,
-                                    matrix_to_weights, riccati_weights, tracking_drift,
-                                    weights_to_matrix)
-from wmr_adp_control.tracking import TrackingParams, model_terms
-
-from oracles import basis, basis_jacobian, sym_of, weights_of  # noqa: F401 - the basis oracles
+from wmr_adp_control.critic import (Critic, CriticParams, local_riccati_weights, matrix_to_weights,
+                                    PAIRS, riccati_weights, tracking_drift, weights_to_matrix)
+from wmr_adp_control.tracking import model_terms, TrackingParams
 
 TP = TrackingParams()              # Table 1, L = 0.2, lambda = 1
 Q_DESIGN = np.diag([40.0, 40.0, 4.0, 4.0])

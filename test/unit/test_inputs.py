@@ -8,8 +8,8 @@ import itertools
 
 import pytest
 
-from wmr_adp_control.inputs import (Hold, LockstepInputs, RealtimeInputs, Restart, Step, Zero,
-                                    stamp_problem)
+from wmr_adp_control.inputs import (Hold, LockstepInputs, RealtimeInputs, Restart, stamp_problem,
+                                    Step, Zero)
 
 MS = 1_000_000
 P = 10 * MS           # control period [ns]

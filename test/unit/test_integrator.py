@@ -15,9 +15,9 @@ import math
 import numpy as np
 import pytest
 
-from wmr_sim.disturbance import DisturbanceParams, disturbance_torque
+from wmr_sim.disturbance import disturbance_torque, DisturbanceParams
 from wmr_sim.integrator import integrate, rk4_step
-from wmr_sim.model import PlantParams, derivative
+from wmr_sim.model import derivative, PlantParams
 from wmr_sim.robot import RobotParams
 from wmr_sim.slip import SlipParams
 

@@ -15,8 +15,8 @@ import math
 import numpy as np
 import pytest
 
-from wmr_sim.disturbance import DisturbanceParams, disturbance_torque
-from wmr_sim.model import STATE_SIZE, PlantParams, body_twist, derivative, evaluate
+from wmr_sim.disturbance import disturbance_torque, DisturbanceParams
+from wmr_sim.model import body_twist, derivative, evaluate, PlantParams, STATE_SIZE
 from wmr_sim.robot import RobotParams
 from wmr_sim.slip import SlipParams
 

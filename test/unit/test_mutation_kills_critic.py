@@ -21,11 +21,10 @@ correctness anchor; Critic._extrapolate docstring) for any A, B.
 """
 
 import numpy as np
+from oracles import basis_jacobian, sym_of, weights_of  # the same oracles
 import pytest
 
 from wmr_adp_control.critic import Critic, CriticParams
-
-from oracles import basis_jacobian, sym_of, weights_of  # the same oracles
 
 
 def random_spd(rng, n):

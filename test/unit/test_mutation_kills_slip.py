@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from wmr_sim.slip import SlipParams, evaluate_slip
+from wmr_sim.slip import evaluate_slip, SlipParams
 
 R, B = 0.15, 0.3      # Table 1
 

@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm, solve_continuous_are
 
 from wmr_adp_control.observer import DisturbanceObserver
-from wmr_adp_control.tracking import TrackingParams, model_terms
+from wmr_adp_control.tracking import model_terms, TrackingParams
 
 TP = TrackingParams()          # Table 1, L = 0.2, lambda = 1
 DT = 0.01                      # the default control period

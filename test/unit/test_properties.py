@@ -7,21 +7,20 @@ cases every run.
 """
 import math
 
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
-
 from geometry_msgs.msg import Transform, Twist
+from hypothesis import given, HealthCheck, settings
+from hypothesis import strategies as st
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from wmr_adp_control.ros import adapters as ad
-from wmr_sim.ros import messages as rm
 from wmr_adp_control.controllers.factory import make_controller
 from wmr_adp_control.controllers.interface import Measurement
 from wmr_adp_control.controllers.params import ControllerParams, METHODS
+from wmr_adp_control.ros import adapters as ad
 from wmr_adp_control.trajectories import Reference
+from wmr_sim.ros import messages as rm
 
 ANY = st.floats(allow_nan=True, allow_infinity=True, width=64)
 HUGE = st.one_of(ANY, st.floats(-1e300, 1e300), st.floats(-10.0, 10.0))

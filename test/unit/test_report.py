@@ -14,8 +14,6 @@ import sys
 
 import numpy as np
 import pytest
-import yaml
-
 
 from wmr_adp_control.bag import reader as bag_reader  # noqa: E402
 from wmr_adp_control.bag import writer as bag_writer
@@ -25,6 +23,8 @@ from wmr_adp_control.tools.report.cli import write_report  # noqa: E402
 from wmr_adp_control.tools.report.data import extract  # noqa: E402
 from wmr_adp_control.tools.report.figures import FIGURES  # noqa: E402
 from wmr_adp_control.tools.report.summary import DESIGN_METRIC_KEYS  # noqa: E402
+
+import yaml
 
 DURATION = 8.0
 WINDOW = [4.0, 8.0]

@@ -8,16 +8,16 @@ import pytest
 msgs = pytest.importorskip('nav_msgs.msg', reason='ROS message packages not importable')
 
 from wmr_adp_control import inputs  # noqa: E402
-from wmr_adp_control.ros import adapters as ad  # noqa: E402
-from wmr_sim import interfaces as robot_itf  # noqa: E402
-from wmr_sim.ros import messages as rm  # noqa: E402
-from wmr_sim.ros import stamps  # noqa: E402
-from wmr_sim import timebase  # noqa: E402
+from wmr_adp_control.controllers.interface import ControllerStatus, Measurement  # noqa: E402
 from wmr_adp_control.interfaces import (CRITIC_WEIGHT_FIELDS, DISTURBANCE_FIELDS,  # noqa: E402
                                         TRACKING_ERROR_FIELDS)
-from wmr_sim.interfaces import COMMAND_FIELDS, GROUND_TRUTH_FIELDS, fields_from_label  # noqa: E402
-from wmr_adp_control.controllers.interface import ControllerStatus, Measurement  # noqa: E402
-from wmr_adp_control.trajectories import Reference, TrajectoryParams, reference  # noqa: E402
+from wmr_adp_control.ros import adapters as ad  # noqa: E402
+from wmr_adp_control.trajectories import Reference, reference, TrajectoryParams  # noqa: E402
+from wmr_sim import interfaces as robot_itf  # noqa: E402
+from wmr_sim import timebase  # noqa: E402
+from wmr_sim.interfaces import COMMAND_FIELDS, fields_from_label, GROUND_TRUTH_FIELDS  # noqa: E402
+from wmr_sim.ros import messages as rm  # noqa: E402
+from wmr_sim.ros import stamps  # noqa: E402
 
 JOINTS = ('right_wheel_joint', 'left_wheel_joint')
 

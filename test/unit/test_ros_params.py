@@ -5,13 +5,13 @@ import pytest
 
 pytest.importorskip('rcl_interfaces.msg', reason='ROS packages not importable')
 
-from wmr_adp_control.config import (CONTROLLER_SPECS, TRAJECTORY_SPECS,  # noqa: E402
-                                    controller_config, trajectory_config)
+from wmr_adp_control.config import (controller_config, CONTROLLER_SPECS,  # noqa: E402
+                                    trajectory_config, TRAJECTORY_SPECS)
 from wmr_sim.paramspec import ConfigError, ParamSpec  # noqa: E402
-from wmr_sim.plant_config import PLANT_SPECS, plant_config  # noqa: E402
+from wmr_sim.plant_config import plant_config, PLANT_SPECS  # noqa: E402
+from wmr_sim.ros.node_runner import explain_init_failure  # noqa: E402
 from wmr_sim.ros.params import (declare_and_build, descriptor, ros_default,  # noqa: E402
                                 unknown_keys, values_with)
-from wmr_sim.ros.node_runner import explain_init_failure  # noqa: E402
 
 
 def test_descriptors_carry_description_and_ranges():

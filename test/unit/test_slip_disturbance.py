@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from scipy.special import expit
 
-from wmr_sim.disturbance import DisturbanceParams, disturbance_torque
-from wmr_sim.model import PlantParams, derivative
-from wmr_sim.slip import SlipParams, evaluate_slip, logistic, patch_factor, time_window
+from wmr_sim.disturbance import disturbance_torque, DisturbanceParams
+from wmr_sim.model import derivative, PlantParams
+from wmr_sim.slip import evaluate_slip, logistic, patch_factor, SlipParams, time_window
 
 R, B = 0.15, 0.3      # wheel radius and half axle of Table 1
 

@@ -15,12 +15,12 @@ import math
 import numpy as np
 import pytest
 
-from wmr_adp_control.tracking import (TrackingParams, lumped_disturbance, model_terms,
-                                      target_point, tracking_state)
-from wmr_adp_control.trajectories import TrajectoryParams, reference
+from wmr_adp_control.tracking import (lumped_disturbance, model_terms, target_point,
+                                      tracking_state, TrackingParams)
+from wmr_adp_control.trajectories import reference, TrajectoryParams
 from wmr_sim.disturbance import DisturbanceParams
 from wmr_sim.integrator import rk4_step
-from wmr_sim.model import PlantParams, body_twist, evaluate
+from wmr_sim.model import body_twist, evaluate, PlantParams
 from wmr_sim.robot import RobotParams
 from wmr_sim.slip import SlipParams
 

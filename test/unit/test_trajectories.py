@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from wmr_adp_control.trajectories import (CircleParams, FigureEightParams, LineTurnParams,
-                                          TrajectoryParams, reference, time_law)
+                                          reference, time_law, TrajectoryParams)
 
 CONFIGS = {
     'circle': TrajectoryParams(kind='circle', speed=0.5, ramp_time_s=2.0),

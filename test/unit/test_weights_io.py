@@ -7,8 +7,8 @@ import os
 import pytest
 
 from wmr_adp_control.interfaces import CRITIC_WEIGHT_FIELDS
-from wmr_adp_control.weights_io import (FORMAT, VERSION, WeightsFileError, load_weights,
-                                        save_weights, weights_document)
+from wmr_adp_control.weights_io import (FORMAT, load_weights, save_weights, VERSION,
+                                        weights_document, WeightsFileError)
 
 W = [16.69, 0.0, 12.49, 0.0, 19.22, 0.0, 24.99, 9.86, 0.0, 53.87]
 

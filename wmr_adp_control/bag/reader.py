@@ -8,7 +8,7 @@ from typing import Any, Dict, Iterable, List, Optional, Tuple
 from rosbags.highlevel import AnyReader
 
 from wmr_adp_control.bag.recovery import recover_bag
-from wmr_adp_control.bag.storage import PathLike, bag_dir, bag_is_complete, jazzy_typestore
+from wmr_adp_control.bag.storage import bag_dir, bag_is_complete, jazzy_typestore, PathLike
 
 __all__ = ['Bag', 'read_bag']
 

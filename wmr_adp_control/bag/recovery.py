@@ -10,22 +10,22 @@ complete record on, and rebuilds metadata.yaml from what the storage holds. On a
 """
 from __future__ import annotations
 
+from io import StringIO
+from pathlib import Path
 import shutil
 import sqlite3
 import struct
-from io import StringIO
-from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import dump_qos_v9
-from rosbags.rosbag2.storage_mcap import McapReader, decompress, get_qos
+from rosbags.rosbag2.storage_mcap import decompress, get_qos, McapReader
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Reader
-from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+from rosbags.typesys import get_types_from_idl, get_types_from_msg, get_typestore, Stores
 from ruamel.yaml import YAML
 
-from wmr_adp_control.bag.storage import (METADATA_VERSION, PathLike, bag_dir, bag_is_complete,
-                                         jazzy_typestore, storage_file)
+from wmr_adp_control.bag.storage import (bag_dir, bag_is_complete, jazzy_typestore,
+                                         METADATA_VERSION, PathLike, storage_file)
 
 __all__ = ['recover_bag']
 

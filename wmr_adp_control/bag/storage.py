@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 from typing import Tuple, Union
 
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import get_typestore, Stores
 
 __all__ = ['STORAGES', 'METADATA_VERSION', 'PathLike', 'jazzy_typestore', 'storage_file',
            'bag_is_complete', 'bag_dir']

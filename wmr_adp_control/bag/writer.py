@@ -25,7 +25,7 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_types_from_msg
 
-from wmr_adp_control.bag.storage import METADATA_VERSION, STORAGES, PathLike, jazzy_typestore
+from wmr_adp_control.bag.storage import jazzy_typestore, METADATA_VERSION, PathLike, STORAGES
 
 __all__ = ['BagWriter', 'qos_from_fields']
 

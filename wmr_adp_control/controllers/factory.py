@@ -7,7 +7,7 @@ from wmr_adp_control.controllers.baselines import (BacksteppingController, Feedb
                                                    PidController)
 from wmr_adp_control.controllers.dob_adp import DobAdpController
 from wmr_adp_control.controllers.interface import TrackingController
-from wmr_adp_control.controllers.params import METHODS, ControllerParams
+from wmr_adp_control.controllers.params import ControllerParams, METHODS
 
 __all__ = ['make_controller']
 

@@ -5,7 +5,7 @@ It is what the nodes, the offline loop and the benchmarks rely on, and nothing e
 """
 from __future__ import annotations
 
-from typing import NamedTuple, Optional, Protocol, Sequence, Tuple, runtime_checkable
+from typing import NamedTuple, Optional, Protocol, runtime_checkable, Sequence, Tuple
 
 from wmr_adp_control.controllers.params import ControllerParams
 from wmr_adp_control.critic import Critic

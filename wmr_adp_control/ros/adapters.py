@@ -18,11 +18,11 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from wmr_adp_control.controllers.interface import ControllerStatus, Measurement
-from wmr_adp_control.interfaces import (CRITIC_WEIGHT_FIELDS, DISTURBANCE_FIELDS,
-                                        REFERENCE_JOINT, TRACKING_ERROR_FIELDS)
+from wmr_adp_control.interfaces import (CRITIC_WEIGHT_FIELDS, DISTURBANCE_FIELDS, REFERENCE_JOINT,
+                                        TRACKING_ERROR_FIELDS)
 from wmr_adp_control.trajectories import Reference
 from wmr_sim.interfaces import ODOM_FRAME
-from wmr_sim.ros.messages import (Rejected, check_magnitudes, labelled_array, quaternion_to_yaw,
+from wmr_sim.ros.messages import (check_magnitudes, labelled_array, quaternion_to_yaw, Rejected,
                                   yaw_to_quaternion)
 
 __all__ = ['measurement_from', 'reference_msg', 'reference_from_msg', 'path_msg',

@@ -30,7 +30,7 @@ from wmr_sim.ros import signals  # noqa: E402
 
 signals.install()
 
-import datetime  # noqa: E402
+import datetime  # noqa: E402, I100 - after the signal handlers
 import math  # noqa: E402
 import os  # noqa: E402
 import time  # noqa: E402
@@ -44,26 +44,25 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 
-from wmr_adp_control.config import CONTROLLER_SPECS, controller_config  # noqa: E402
+from wmr_adp_control.config import controller_config, CONTROLLER_SPECS  # noqa: E402
 from wmr_adp_control.controllers.factory import make_controller  # noqa: E402
 from wmr_adp_control.controllers.params import OFFLINE_ONLY_METHODS  # noqa: E402
 from wmr_adp_control.inputs import (Hold, LockstepInputs, RealtimeInputs, Restart,  # noqa: E402
                                     Step, Zero)
 from wmr_adp_control.interfaces import (CONTROLLER_NODE, CRITIC_WEIGHTS_TOPIC,  # noqa: E402
-                                        DISTURBANCE_TOPIC, REFERENCE_TOPIC,
-                                        TRACKING_ERROR_TOPIC)
+                                        DISTURBANCE_TOPIC, REFERENCE_TOPIC, TRACKING_ERROR_TOPIC)
 from wmr_adp_control.ros import adapters as ad  # noqa: E402
-from wmr_adp_control.weights_io import WeightsFileError, load_weights, save_weights  # noqa: E402
+from wmr_adp_control.weights_io import load_weights, save_weights, WeightsFileError  # noqa: E402
 from wmr_sim.interfaces import (COMMAND_TOPIC, JOINT_STATES_TOPIC, ODOM_TOPIC,  # noqa: E402
                                 WHEEL_JOINTS)
 from wmr_sim.paramspec import ConfigError  # noqa: E402
 from wmr_sim.ros import messages as rm  # noqa: E402
 from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
-from wmr_sim.ros.diagnostics import ERROR, OK, WARN, Diagnostics  # noqa: E402
+from wmr_sim.ros.diagnostics import Diagnostics, ERROR, OK, WARN  # noqa: E402
 from wmr_sim.ros.node_runner import run_node  # noqa: E402
 from wmr_sim.ros.params import declare_and_build, values_with  # noqa: E402
-from wmr_sim.ros.qos import (BEST_EFFORT, EVALUATION, RECORDED, RELIABLE,  # noqa: E402
-                             quiet_publisher, subscription_events)
+from wmr_sim.ros.qos import (BEST_EFFORT, EVALUATION, quiet_publisher, RECORDED,  # noqa: E402
+                             RELIABLE, subscription_events)
 from wmr_sim.ros.stamps import stamp_to_ns  # noqa: E402
 
 __all__ = ['ControllerNode', 'main', 'FIXED_AT_START']

@@ -45,8 +45,8 @@ from rclpy.signals import SignalHandlerOptions
 from wmr_adp_control.bag.clock_map import ClockMap
 from wmr_adp_control.bag.storage import STORAGES
 from wmr_adp_control.bag.writer import BagWriter
-from wmr_adp_control.interfaces import (DEFAULT_RECORD_TOPICS, RECORDER_NODE,
-                                        REFERENCE_PATH_TOPIC, TOPICS)
+from wmr_adp_control.interfaces import (DEFAULT_RECORD_TOPICS, RECORDER_NODE, REFERENCE_PATH_TOPIC,
+                                        TOPICS)
 from wmr_adp_control.ros.recorder_topics import (clock_ns_of_cdr, message_class, offered_qos,
                                                  RecordedTopic, subscription_qos)
 from wmr_sim.interfaces import CLOCK_TOPIC

@@ -18,14 +18,14 @@ from wmr_sim.ros import signals  # noqa: E402
 
 signals.install()
 
-from typing import Optional  # noqa: E402
+from typing import Optional  # noqa: E402, I100 - after the signal handlers
 
 from nav_msgs.msg import Path  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rosgraph_msgs.msg import Clock as ClockMsg  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 
-from wmr_adp_control.config import TRAJECTORY_SPECS, trajectory_config  # noqa: E402
+from wmr_adp_control.config import trajectory_config, TRAJECTORY_SPECS  # noqa: E402
 from wmr_adp_control.interfaces import (REFERENCE_PATH_TOPIC, REFERENCE_TOPIC,  # noqa: E402
                                         TRAJECTORY_NODE)
 from wmr_adp_control.reference_grid import ReferenceGrid  # noqa: E402
@@ -33,10 +33,10 @@ from wmr_adp_control.ros import adapters as ad  # noqa: E402
 from wmr_adp_control.trajectories import reference  # noqa: E402
 from wmr_sim.interfaces import CLOCK_TOPIC  # noqa: E402
 from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
-from wmr_sim.ros.diagnostics import OK, WARN, Diagnostics  # noqa: E402
+from wmr_sim.ros.diagnostics import Diagnostics, OK, WARN  # noqa: E402
 from wmr_sim.ros.node_runner import run_node  # noqa: E402
 from wmr_sim.ros.params import declare_and_build  # noqa: E402
-from wmr_sim.ros.qos import (LATCHED, RECORDED, RELIABLE, quiet_publisher,  # noqa: E402
+from wmr_sim.ros.qos import (LATCHED, quiet_publisher, RECORDED, RELIABLE,  # noqa: E402
                              subscription_events)
 from wmr_sim.ros.stamps import clock_problem, ns_to_stamp, stamp_to_ns  # noqa: E402
 from wmr_sim.timebase import seconds_to_ns  # noqa: E402

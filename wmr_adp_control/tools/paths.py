@@ -6,7 +6,7 @@ import glob
 import os
 from typing import List
 
-from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
 
 __all__ = ['PACKAGE', 'config_dir', 'default_config', 'scenario_dir', 'scenario_files']
 

@@ -51,6 +51,7 @@ class Process:
         The environment (default: the parent's).
     pipe : bool
         stdout to a pipe (text), read with :meth:`communicate`.
+
     """
 
     def __init__(self, name: str, cmd: Sequence[str], log: Optional[PathLike] = None,
@@ -98,7 +99,7 @@ class Process:
             pass
 
     def wait(self, timeout: float) -> Optional[int]:
-        """The exit code, or None if still running after ``timeout`` seconds."""
+        """Wait; return the exit code, or None if still running after ``timeout`` seconds."""
         try:
             return self.popen.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -106,8 +107,10 @@ class Process:
 
     def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> Optional[int]:
         """
-        Send ``sig`` and wait; SIGKILL after ``timeout``. Returns the exit code of the
-        first signal's exit, None if it took the SIGKILL."""
+        Send ``sig`` and wait; SIGKILL after ``timeout``.
+
+        Returns the exit code after the first signal, None if it took the SIGKILL.
+        """
         self.send(sig)
         rc = self.wait(timeout)
         if rc is None:
@@ -116,20 +119,20 @@ class Process:
         return rc
 
     def communicate(self, timeout: float) -> str:
-        """Piped stdout until the child exits (bounded)."""
+        """Read the piped stdout until the child exits (bounded)."""
         out, _ = self.popen.communicate(timeout=timeout)
         return out or ''
 
     def output(self) -> str:
-        """The log's text so far (stdout, and stderr if it shares the file)."""
+        """Return the log's text so far (stdout, and stderr if it shares the file)."""
         return _read(self.log)
 
     def stderr(self) -> str:
-        """stderr's text so far (its own file, else the shared log)."""
+        """Return the text of stderr so far (its own file, else the shared log)."""
         return _read(self.err_log) if self.err_log is not None else self.output()
 
     def tail(self, n: int = 15) -> str:
-        """The last ``n`` lines of the output, indented."""
+        """Return the last ``n`` lines of the output, indented."""
         return '\n'.join('    ' + x for x in self.output().splitlines()[-n:])
 
 

@@ -17,15 +17,16 @@ import sys
 from typing import Any, Dict, List, Optional
 
 import numpy as np
-import yaml
 
 from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
-from wmr_adp_control.config import Scenario, load_scenario
+from wmr_adp_control.config import load_scenario, Scenario
 from wmr_adp_control.critic import local_riccati_weights
 from wmr_adp_control.metrics import compute_metrics
 from wmr_adp_control.tools.paths import default_config
 from wmr_adp_control.tracking import model_terms
 from wmr_sim.paramspec import ConfigError
+
+import yaml
 
 __all__ = ['main', 'log_metrics']
 

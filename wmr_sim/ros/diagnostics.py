@@ -7,7 +7,7 @@ from typing import Any, Mapping
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from wmr_sim.interfaces import DIAGNOSTICS_TOPIC
-from wmr_sim.ros.qos import RELIABLE, quiet_publisher
+from wmr_sim.ros.qos import quiet_publisher, RELIABLE
 
 __all__ = ['OK', 'WARN', 'ERROR', 'PERIOD_S', 'Diagnostics']
 

@@ -24,9 +24,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from wmr_sim.geometry import yaw_of_quaternion
-from wmr_sim.interfaces import (BASE_FRAME, COMMAND_FIELDS, COMMAND_STAMP_LABEL,
-                                GROUND_TRUTH_FIELDS, ODOM_FRAME, fields_from_label,
-                                layout_label)
+from wmr_sim.interfaces import (BASE_FRAME, COMMAND_FIELDS, COMMAND_STAMP_LABEL, fields_from_label,
+                                GROUND_TRUTH_FIELDS, layout_label, ODOM_FRAME)
 from wmr_sim.timebase import MAX_STAMP_NS
 
 __all__ = ['Rejected', 'MAX_MAGNITUDE', 'check_magnitudes', 'yaw_to_quaternion',

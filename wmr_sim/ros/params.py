@@ -22,7 +22,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 
-from wmr_sim.paramspec import ROS_BUILTIN_KEYS, ConfigError, ParamSpec
+from wmr_sim.paramspec import ConfigError, ParamSpec, ROS_BUILTIN_KEYS
 
 __all__ = ['descriptor', 'ros_default', 'plain_value', 'parameter_overrides', 'unknown_keys',
            'declare_specs', 'declare_and_build', 'values_with']

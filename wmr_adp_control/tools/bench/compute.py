@@ -21,9 +21,9 @@ from wmr_adp_control.controllers.factory import make_controller
 from wmr_adp_control.controllers.interface import TrackingController
 from wmr_adp_control.controllers.params import CRITIC_METHODS, METHODS
 from wmr_adp_control.reference_numpy import NumpyDobAdp
-from wmr_adp_control.tools.bench.common import (command_line, machine_info, md_header,
-                                                md_table, percentiles, Progress,
-                                                record_replay, text_table, write_outputs)
+from wmr_adp_control.tools.bench.common import (command_line, machine_info, md_header, md_table,
+                                                percentiles, Progress, record_replay, text_table,
+                                                write_outputs)
 from wmr_adp_control.tools.paths import default_config
 
 __all__ = ['compute']

@@ -25,8 +25,7 @@ from ament_index_python.packages import get_package_prefix
 
 from wmr_adp_control.config import load_scenario
 from wmr_adp_control.tools.bench.common import (command_line, fmt, machine_info, md_header,
-                                                md_table, percentiles, text_table,
-                                                write_outputs)
+                                                md_table, percentiles, text_table, write_outputs)
 from wmr_adp_control.tools.paths import default_config
 from wmr_adp_control.tools.processes import Process, stop_all
 

@@ -15,9 +15,8 @@ from typing import Any, Callable, Dict, Sequence, Tuple
 from wmr_adp_control.closed_loop import run_closed_loop
 from wmr_adp_control.config import load_scenario
 from wmr_adp_control.controllers.factory import make_controller
-from wmr_adp_control.tools.bench.common import (command_line, machine_info, md_header,
-                                                md_table, Progress, record_replay, text_table,
-                                                write_outputs)
+from wmr_adp_control.tools.bench.common import (command_line, machine_info, md_header, md_table,
+                                                Progress, record_replay, text_table, write_outputs)
 from wmr_adp_control.tools.paths import default_config
 from wmr_adp_control.tracking import lumped_disturbance
 from wmr_adp_control.trajectories import reference

@@ -10,21 +10,21 @@ import argparse
 import datetime
 import math
 import os
+from pathlib import Path
 import signal
 import sys
 import time
-from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from ament_index_python.packages import get_package_prefix
 
 from wmr_adp_control.bag.reader import read_bag
-from wmr_adp_control.config import Scenario, load_scenario
+from wmr_adp_control.config import load_scenario, Scenario
 from wmr_adp_control.interfaces import CONTROLLER_NODE, DEFAULT_RECORD_TOPICS, TRACKING_ERROR_TOPIC
 from wmr_adp_control.tools import demo as demo_package
 from wmr_adp_control.tools.demo.config_file import write_config
 from wmr_adp_control.tools.demo.monitor import Monitor, Progress
-from wmr_adp_control.tools.paths import PACKAGE, default_config
+from wmr_adp_control.tools.paths import default_config, PACKAGE
 from wmr_adp_control.tools.processes import Process, stop_all
 from wmr_adp_control.tools.report.cli import write_report
 from wmr_adp_control.tools.report.data import extract

@@ -10,10 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Dict
 
-import yaml
-
 from wmr_adp_control.config import CONTROLLER_SPECS, SIMULATION_SPECS, TRAJECTORY_SPECS
 from wmr_sim.plant_config import PLANT_SPECS
+
+import yaml
 
 __all__ = ['write_config']
 

@@ -10,15 +10,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 from pathlib import Path
+import sys
 from typing import Any, Dict, List, Optional, Sequence
 
 from wmr_adp_control.bag.reader import read_bag
 from wmr_adp_control.config import load_scenario
 from wmr_adp_control.tools.report.data import extract
 from wmr_adp_control.tools.report.figures import make_figures
-from wmr_adp_control.tools.report.summary import (DESIGN_METRIC_KEYS, comparison_metrics,
+from wmr_adp_control.tools.report.summary import (comparison_metrics, DESIGN_METRIC_KEYS,
                                                   format_value, run_metrics, write_summary)
 from wmr_sim.paramspec import ConfigError
 

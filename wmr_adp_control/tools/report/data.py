@@ -15,16 +15,15 @@ import numpy as np
 
 from wmr_adp_control.interfaces import (CONTROLLER_NODE, CRITIC_WEIGHT_FIELDS,
                                         CRITIC_WEIGHTS_TOPIC, DISTURBANCE_FIELDS,
-                                        DISTURBANCE_TOPIC, REFERENCE_PATH_TOPIC,
-                                        REFERENCE_TOPIC, TRACKING_ERROR_FIELDS,
-                                        TRACKING_ERROR_TOPIC)
+                                        DISTURBANCE_TOPIC, REFERENCE_PATH_TOPIC, REFERENCE_TOPIC,
+                                        TRACKING_ERROR_FIELDS, TRACKING_ERROR_TOPIC)
 from wmr_adp_control.tools.report.physics import (GROUND_TRUTH_INPUTS, local_wstar,
                                                   tracking_errors, true_disturbance)
 from wmr_adp_control.tracking import TrackingParams
 from wmr_adp_control.trajectories import reference
 from wmr_sim.geometry import wrap_angle, yaw_of_quaternion
-from wmr_sim.interfaces import (COMMAND_FIELDS, COMMAND_TOPIC, GROUND_TRUTH_FIELDS,
-                                GROUND_TRUTH_TOPIC, ODOM_TOPIC, PLANT_NODE, fields_from_label,
+from wmr_sim.interfaces import (COMMAND_FIELDS, COMMAND_TOPIC, fields_from_label,
+                                GROUND_TRUTH_FIELDS, GROUND_TRUTH_TOPIC, ODOM_TOPIC, PLANT_NODE,
                                 private_topic)
 
 __all__ = ['RunData', 'extract']

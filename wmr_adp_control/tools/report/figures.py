@@ -11,8 +11,8 @@ from pathlib import Path
 from typing import Any, Dict, List
 
 import matplotlib
-import matplotlib.pyplot as plt
 from matplotlib.patches import Rectangle
+import matplotlib.pyplot as plt
 import numpy as np
 
 from wmr_adp_control.interfaces import CRITIC_WEIGHT_FIELDS

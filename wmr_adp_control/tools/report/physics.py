@@ -15,8 +15,8 @@ import numpy as np
 
 from wmr_adp_control.controllers.params import CRITIC_METHODS
 from wmr_adp_control.critic import local_riccati_weights
-from wmr_adp_control.tracking import (TrackingParams, lumped_disturbance, model_terms,
-                                      tracking_state)
+from wmr_adp_control.tracking import (lumped_disturbance, model_terms, tracking_state,
+                                      TrackingParams)
 from wmr_adp_control.trajectories import Reference
 from wmr_sim.geometry import wrap_angle
 
