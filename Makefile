@@ -58,7 +58,7 @@ test: build
 	echo "ROS_DOMAIN_ID=$$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$$ROS_AUTOMATIC_DISCOVERY_RANGE" && \
 	python -m pytest $(PYTEST_ARGS)
 
-# The soak (test/test_soak.py; deselected from `make test` by pytest.ini): 30 minutes of
+# The soak (test/soak/test_soak.py; deselected from `make test` by pytest.ini): 30 minutes of
 # simulated time in lockstep on the combined scenario, about 7-9 min wall. Fails if the soak
 # fails. -s shows its progress lines; WMR_SOAK_DURATION_S=120 make soak tries it short.
 # Samples, figures and node logs land in $(SOAK_OUT).

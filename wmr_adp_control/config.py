@@ -11,7 +11,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 from wmr_adp_control.controllers.params import (BaselineGains, ControllerParams, METHODS,
                                                 ProbingParams)
-from wmr_adp_control.critic import CriticParams
+from wmr_adp_control.critic import CriticParams, PAIRS
 from wmr_adp_control.tracking import TrackingParams
 from wmr_adp_control.trajectories import (CircleParams, FigureEightParams, LineTurnParams,
                                           TrajectoryParams)
@@ -57,8 +57,6 @@ TRAJECTORY_SPECS = (
               -10.0, 10.0),
 )
 
-_IDENTITY4 = [1.0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 1.0]
-
 CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
     ParamSpec('method', 'dob_adp', 'control law', choices=METHODS),
     ParamSpec('rate_hz', 100.0, 'control rate [Hz]', 1.0, 1e4),
@@ -91,7 +89,8 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
               'period of the Lyapunov check that restores the last safe weights (0 = off) [s]',
               0.0, 1e3),
     ParamSpec('critic.concurrent.samples', 32,
-              'stored extrapolation states (at least the 10 of the quadratic basis)', 10, 100000),
+              'stored extrapolation states (concurrent law: at least 10, to span the basis)', 1,
+              100000),
     ParamSpec('critic.concurrent.samples_per_step', 2, 'stored states visited per step', 1, 1000),
     ParamSpec('critic.concurrent.sample_scale', [0.1, 0.1, 0.1, 0.1],
               'half-widths of the sampling box [x1 m, x1 m, x2 m/s, x2 m/s]', 1e-9, 1e6, length=4),
@@ -196,6 +195,10 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
     v = validate(values, CONTROLLER_SPECS, 'controller')
     vi_step = (v['critic.concurrent.alpha'] * v['critic.concurrent.samples']
                / (v['critic.concurrent.samples_per_step'] * v['rate_hz']))
+    if v['critic.update_law'] == 'concurrent' and v['critic.concurrent.samples'] < len(PAIRS):
+        raise ConfigError(f"controller.critic.concurrent.samples: {v['critic.concurrent.samples']}"
+                          f' stored states cannot span the {len(PAIRS)} basis functions; use at '
+                          f'least {len(PAIRS)}')
     if v['critic.update_law'] == 'concurrent' and vi_step > MAX_VALUE_ITERATION_STEP:
         raise ConfigError(
             f'controller.critic.concurrent.alpha: the value-iteration step alpha*samples/'

@@ -32,10 +32,9 @@ import random
 from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
-from scipy.linalg import solve_continuous_are
 
 __all__ = ['CriticParams', 'Critic', 'PAIRS', 'weights_to_matrix', 'matrix_to_weights',
-           'riccati_weights', 'local_riccati_weights', 'tracking_drift']
+           'tracking_drift']
 
 PAIRS: Tuple[Tuple[int, int], ...] = tuple((i, j) for i in range(4) for j in range(i, 4))
 
@@ -124,12 +123,6 @@ def matrix_to_weights(P) -> Tuple[float, ...]:
     return tuple(float(P[i, i] if i == j else 2.0 * P[i, j]) for i, j in PAIRS)
 
 
-def riccati_weights(A, B, Q, R) -> Tuple[float, ...]:
-    """Critic weights of the LTI optimum: CARE solution P mapped to the basis."""
-    return matrix_to_weights(solve_continuous_are(np.asarray(A, float), np.asarray(B, float),
-                                                  np.asarray(Q, float), np.asarray(R, float)))
-
-
 def tracking_drift(K: Sequence[float], lam: float) -> Tuple[float, ...]:
     """Row-major 4x4 A with ``f(x) = A x = [x2 - lam x1; K (x2 - lam x1)]``."""
     k11, k12, k21, k22 = K
@@ -137,16 +130,6 @@ def tracking_drift(K: Sequence[float], lam: float) -> Tuple[float, ...]:
             0.0, -lam, 0.0, 1.0,
             -lam * k11, -lam * k12, k11, k12,
             -lam * k21, -lam * k22, k21, k22)
-
-
-def local_riccati_weights(N: Sequence[float], K: Sequence[float], lam: float,
-                          Q: Sequence[float], R: Sequence[float]) -> Tuple[float, ...]:
-    """W* of DESIGN 5: the Riccati weights of the tracking model frozen at K, N."""
-    A = np.asarray(tracking_drift(K, lam)).reshape(4, 4)
-    B = np.vstack([np.zeros((2, 2)), np.asarray(N, float).reshape(2, 2)])
-    return riccati_weights(A, B, np.asarray(Q, float).reshape(4, 4), np.asarray(R,
-                                                                                float).reshape(2,
-                                                                                               2))
 
 
 class Critic:

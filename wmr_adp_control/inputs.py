@@ -18,11 +18,11 @@ from typing import Any, Dict, List, NamedTuple, Optional, Tuple, Union
 
 from wmr_sim.timebase import seconds_to_ns
 
-__all__ = ['TOPICS', 'Step', 'Zero', 'Restart', 'Hold', 'Event', 'stamp_problem',
+__all__ = ['INPUTS', 'Step', 'Zero', 'Restart', 'Hold', 'Event', 'stamp_problem',
            'LockstepInputs', 'RealtimeInputs']
 
 # The controller's inputs, in the order of the zero-torque reasons.
-TOPICS = ('odom', 'joint_states', 'reference')
+INPUTS = ('odom', 'joint_states', 'reference')
 # Lockstep: messages kept per input while waiting for a match.
 DEPTH = 50
 
@@ -100,7 +100,7 @@ class LockstepInputs:
     def __init__(self, timeout_s: float, depth: int = DEPTH) -> None:
         self.depth = depth
         self.set_timeout(timeout_s)
-        self.buffers: Dict[str, Dict[int, Any]] = {k: {} for k in TOPICS}
+        self.buffers: Dict[str, Dict[int, Any]] = {k: {} for k in INPUTS}
         self._newest: Dict[str, Optional[int]] = {'joint_states': None, 'reference': None}
         self.last_step_ns = -1
         self.restarts = 0
@@ -111,7 +111,7 @@ class LockstepInputs:
         self.timeout_ns = seconds_to_ns(timeout_s)
 
     def add(self, topic: str, ns: int, value: Any) -> List[Event]:
-        """Take ``value`` of ``topic`` (one of :data:`TOPICS`) stamped ``ns``."""
+        """Take ``value`` of ``topic`` (one of :data:`INPUTS`) stamped ``ns``."""
         events: List[Event] = []
         if topic == 'odom' and ns < self.last_step_ns:
             self._restart()
@@ -201,7 +201,7 @@ class RealtimeInputs:
 
     def __init__(self, timeout_s: float) -> None:
         self.set_timeout(timeout_s)
-        self.latest: Dict[str, Optional[Tuple[int, Any]]] = dict.fromkeys(TOPICS)
+        self.latest: Dict[str, Optional[Tuple[int, Any]]] = dict.fromkeys(INPUTS)
         self._start_ns: Optional[int] = None     # stamp of the first state stepped
         self._stepped_ns: Optional[int] = None   # odom stamp of the last step
         self._held = 0                           # ticks since the last step

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 from typing import Dict, Tuple
 
-from wmr_sim.interfaces import (CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOSTICS_TOPIC, GROUND_TRUTH_TOPIC,
-                                JOINT_STATES_TOPIC, ODOM_TOPIC, PLANT_NODE, private_topic)
+from wmr_sim.interfaces import (BASE_FRAME, CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOSTICS_TOPIC,
+                                GROUND_TRUTH_TOPIC, JOINT_STATES_TOPIC, ODOM_TOPIC, PLANT_NODE,
+                                private_topic)
 
 __all__ = ['CONTROLLER_NODE', 'TRAJECTORY_NODE', 'RECORDER_NODE', 'REFERENCE_TOPIC',
            'REFERENCE_PATH_TOPIC', 'REFERENCE_JOINT', 'CRITIC_WEIGHTS_TOPIC',
@@ -26,8 +27,9 @@ RECORDER_NODE = 'recorder'
 REFERENCE_TOPIC = 'reference'
 # nav_msgs/Path of the reference, once, transient local (for RViz).
 REFERENCE_PATH_TOPIC = 'reference_path'
-# The single "joint" of the reference trajectory: the robot base.
-REFERENCE_JOINT = 'base_link'
+# The single "joint" of the reference trajectory: the robot base, by its REP-105 name (fixed:
+# not the configurable base_frame of a driver's odometry).
+REFERENCE_JOINT = BASE_FRAME
 
 CRITIC_WEIGHTS_TOPIC = '~/critic_weights'
 DISTURBANCE_TOPIC = '~/disturbance_estimate'

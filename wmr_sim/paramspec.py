@@ -16,7 +16,7 @@ from typing import Any, Dict, Iterable, Mapping, Optional, Sequence, Tuple
 import yaml
 
 __all__ = ['ParamSpec', 'ConfigError', 'flatten', 'validate', 'load_ros_yaml', 'ROS_BUILTIN_KEYS',
-           'YamlLoader', 'parse_yaml_value', 'prefixed', 'spec_names']
+           'YamlLoader', 'parse_yaml_value', 'prefixed']
 
 
 class YamlLoader(yaml.SafeLoader):
@@ -198,11 +198,6 @@ def load_ros_yaml(path: str) -> Dict[str, Dict[str, Any]]:
                               f'{sorted(extra)}')
         sections[str(name)] = flatten(body['ros__parameters'])
     return sections
-
-
-def spec_names(specs: Iterable[ParamSpec]) -> Tuple[str, ...]:
-    """Return the names of ``specs``, in order."""
-    return tuple(s.name for s in specs)
 
 
 def prefixed(prefix: str, specs: Iterable[ParamSpec]) -> Tuple[ParamSpec, ...]:

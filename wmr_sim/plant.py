@@ -56,6 +56,7 @@ class Plant:
         state = integrate(self.t, self.state, tau, self.period, self.substeps, self.params)
         self.k += 1
         self.t = self.k * self.period
+        self.tau = (float(tau[0]), float(tau[1]))
         return self._accept(state, tau)
 
     def advance(self, tau: Sequence[float], dt: float) -> bool:

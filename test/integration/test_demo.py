@@ -37,10 +37,6 @@ def demo_exe(installed_exe):
     return installed_exe('demo')
 
 
-def _nodes_installed(install_prefix):
-    return install_prefix / 'lib' / 'wmr_adp_control'
-
-
 def test_invalid_configuration_exits_2_naming_the_parameter(demo_exe, tmp_path):
     r = subprocess.run([demo_exe, '--runs', str(tmp_path / 'runs'), '--set',
                         'controller.lookahead=-1.0'], capture_output=True, text=True,
@@ -73,7 +69,6 @@ def _simulate_metrics(config):
 
 
 def test_lockstep_demo_report_equals_simulate(demo_exe, install_prefix, tmp_path):
-    _nodes_installed(install_prefix)
     runs = tmp_path / 'runs'
     t0 = time.monotonic()
     r = subprocess.run([demo_exe, '--runs', str(runs), '--name', 'short', '--duration', '6',
@@ -102,7 +97,6 @@ def test_lockstep_demo_report_equals_simulate(demo_exe, install_prefix, tmp_path
 
 
 def test_ctrl_c_stops_the_graph_and_finalises_the_bag(demo_exe, install_prefix, tmp_path):
-    _nodes_installed(install_prefix)
     runs = tmp_path / 'runs'
     p = subprocess.Popen([demo_exe, '--runs', str(runs), '--name', 'cc', '--duration', '300'],
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -137,7 +131,6 @@ def test_ctrl_c_stops_the_graph_and_finalises_the_bag(demo_exe, install_prefix, 
 
 
 def test_realtime_demo_records_and_reports(demo_exe, install_prefix, tmp_path):
-    _nodes_installed(install_prefix)
     runs = tmp_path / 'runs'
     r = subprocess.run([demo_exe, '--runs', str(runs), '--name', 'rt', '--duration', '4',
                         '--realtime', '--set', 'trajectory.speed=1', '--quiet'],

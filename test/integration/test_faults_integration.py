@@ -1,11 +1,12 @@
 """
 Faults of the running graph, with the installed executables as separate processes.
 
-Issue 6, items 1-live, 5-live and 6. The processes talk over DDS on localhost (fixtures in
-conftest.py).
+The processes talk over DDS on localhost (fixtures in conftest.py); the rules are DESIGN
+8.3-8.5 and the README's fault table.
 
 - Garbage on every subscribed topic of the running nodes: dropped or clamped by the rules of
-  ros_adapters (README, "What each node does on each fault"), counted in /diagnostics, warned
+  wmr_sim.ros.messages and wmr_adp_control.ros.adapters (README, "What each node does on
+  each fault"), counted in /diagnostics, warned
   about (throttled); no non-finite or out-of-limit torque is published or integrated and every
   node stays alive.
 - kill -9 of the running controller leaves loadable weights; a new controller reloads them and
@@ -289,8 +290,8 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
         # Counted, and never more than the garbage: the plant's and the trajectory's own
         # messages are not rejected. No lower fraction: best effort (the real-time
         # subscriptions, depth 10) loses messages when the controller is starved (seen: 17 %
-        # to 100 % arrived). Each rule is unit-tested (test_ros_adapters); below: nothing
-        # reached the control law.
+        # to 100 % arrived). Each rule is unit-tested (test_ros_adapters, test_inputs); below:
+        # nothing reached the control law.
         assert 1 <= got <= sent[topic], (topic, got, sent[topic], c1)
     # Nothing reached the control law: no input refused inside the step, nothing non-finite.
     assert c1['rejected_nonfinite_input'] == c0['rejected_nonfinite_input'] == '0', c1

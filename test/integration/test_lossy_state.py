@@ -1,5 +1,5 @@
 """
-Lost, late and stopped robot state in real time (issue 6 item 2; DESIGN 8).
+Lost, late and stopped robot state in real time (DESIGN 8.4).
 
 The plant, trajectory and controller run in real time as separate processes; between the
 plant and the controller sits ``state_relay.py``, which drops 20 % of the odom and joint_states

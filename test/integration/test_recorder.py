@@ -1,8 +1,8 @@
 """
-The installed `recorder` executable against a publisher process (test/fake_graph.py).
+The installed `recorder` executable against a publisher process (test/support/fake_graph.py).
 
 Every message published is in the bag and deserialises; SIGINT and SIGTERM close a complete
-bag; after SIGKILL, bag_io recovers it up to the last flush.
+bag; after SIGKILL, wmr_adp_control.bag.recovery recovers it up to the last flush.
 """
 
 import os
@@ -222,6 +222,11 @@ def test_invalid_parameter_stops_the_recorder_naming_it(tmp_path, recorder_exe):
     r = subprocess.run([recorder_exe, '--ros-args', '-p', f"output:={tmp_path / 'exists'}"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and 'output' in r.stderr
+    # The recorder's parameters are a declared table, as every node's: an unknown key is refused.
+    r = subprocess.run([recorder_exe, '--ros-args', '-p', f"output:={tmp_path / 'c'}",
+                        '-p', 'flush_period:=2.0'], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and 'recorder.flush_period: unknown parameter' in r.stderr
+    assert not (tmp_path / 'c').exists()
 
 
 def test_stopped_before_any_topic_appeared_leaves_an_empty_complete_bag(tmp_path, recorder_exe):

@@ -1,7 +1,7 @@
 """
 Soak: 30 minutes of simulated time in lockstep, without growth in memory or in loop time.
 
-The installed graph runs on the combined scenario (issue 6, item 7).
+The installed graph runs on the combined scenario (DESIGN 10).
 
 Why a soak: the graph tests run 15 s (1 500 steps). A per-step leak (a dict entry that is never
 pruned, a message kept per step, a growing history in rclpy or the DDS layer) or a per-step cost
@@ -63,7 +63,7 @@ pytestmark = [pytest.mark.integration, pytest.mark.soak]
 
 MiB = 1024 * 1024
 
-# Simulated seconds of the soak (issue 6: 30 minutes). WMR_SOAK_DURATION_S overrides it, e.g.
+# Simulated seconds of the soak (30 minutes). WMR_SOAK_DURATION_S overrides it, e.g.
 # 120 while developing; the windows below scale down for short runs.
 DURATION_S = float(os.environ.get('WMR_SOAK_DURATION_S', '1800'))
 SCENARIO = 'circle_combined.yaml'

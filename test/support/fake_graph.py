@@ -7,7 +7,7 @@ default topic names under an optional namespace: /clock, odom, joint_states,
 plant/ground_truth, reference, reference_path (transient local, once), the command, and
 controller/{critic_weights, disturbance_estimate, tracking_error}, /diagnostics (1 Hz).
 
-    python test/fake_graph.py --config config/wmr.yaml --duration 5 --rate 0 --log out.npz
+    python test/support/fake_graph.py --config config/wmr.yaml --duration 5 --rate 0 --log out.npz
 
 All messages are built first (the closed loop runs before anything is published), so the
 publishing rate does not depend on the simulation: keep ``--duration`` short (memory).

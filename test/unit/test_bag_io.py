@@ -1,4 +1,4 @@
-"""bag_io: rosbag2 v9 bags that read back, and recovery of a writer killed with SIGKILL."""
+"""The bag package: rosbag2 v9 bags that read back; recovery of a writer killed by SIGKILL."""
 
 import os
 import signal

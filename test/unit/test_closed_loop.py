@@ -26,8 +26,8 @@ import pytest
 
 from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
 from wmr_adp_control.config import load_scenario
-from wmr_adp_control.critic import local_riccati_weights
 from wmr_adp_control.metrics import compute_metrics
+from wmr_adp_control.riccati import local_riccati_weights
 from wmr_adp_control.tracking import model_terms
 from wmr_adp_control.trajectories import reference
 

@@ -103,10 +103,20 @@ def test_no_file_gives_the_defaults():
     ('plant.slip.ratio=[0.8, 0.8]', r'plant\.slip'),
     ('simulation.eval_window_s=[100.0, 50.0]', r'simulation\.eval_window_s'),
     ('plant.wheel_joints=left_only', r'plant\.wheel_joints'),
+    # the concurrent law's stored states must span the 10 basis functions
+    ('controller.critic.concurrent.samples=9', r'controller\.critic\.concurrent\.samples: 9'),
 ])
 def test_invalid_configuration_names_the_key(default_yaml, override, match):
     with pytest.raises(ConfigError, match=match):
         load_scenario(default_yaml, [override])
+
+
+def test_the_gradient_law_stores_no_states(default_yaml):
+    """Only the concurrent law needs 10 stored states; a gradient-law config with fewer loads."""
+    sc = load_scenario(default_yaml, ['controller.critic.update_law=gradient',
+                                      'controller.critic.concurrent.samples=5',
+                                      'controller.critic.concurrent.samples_per_step=1'])
+    assert sc.controller.params.critic.samples == 5
 
 
 def test_e1_min_may_equal_the_lookahead(default_yaml):

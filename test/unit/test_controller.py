@@ -20,8 +20,9 @@ from wmr_adp_control.controllers.dob_adp import DobAdpController, probing_torque
 from wmr_adp_control.controllers.factory import make_controller
 from wmr_adp_control.controllers.interface import Measurement
 from wmr_adp_control.controllers.params import ControllerParams, ProbingParams
-from wmr_adp_control.critic import CriticParams, local_riccati_weights
+from wmr_adp_control.critic import CriticParams
 from wmr_adp_control.observer import DisturbanceObserver
+from wmr_adp_control.riccati import local_riccati_weights
 from wmr_adp_control.tracking import model_terms, TrackingParams
 from wmr_adp_control.trajectories import reference, TrajectoryParams
 from wmr_sim.geometry import wrap_angle

@@ -24,8 +24,9 @@ from scipy.linalg import expm, solve_continuous_are
 
 from wmr_adp_control.controllers.dob_adp import probing_torque
 from wmr_adp_control.controllers.params import ProbingParams
-from wmr_adp_control.critic import (Critic, CriticParams, local_riccati_weights, matrix_to_weights,
-                                    PAIRS, riccati_weights, tracking_drift, weights_to_matrix)
+from wmr_adp_control.critic import (Critic, CriticParams, matrix_to_weights, PAIRS, tracking_drift,
+                                    weights_to_matrix)
+from wmr_adp_control.riccati import local_riccati_weights, riccati_weights
 from wmr_adp_control.tracking import model_terms, TrackingParams
 
 TP = TrackingParams()              # Table 1, L = 0.2, lambda = 1

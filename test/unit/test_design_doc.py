@@ -8,7 +8,9 @@ import pathlib
 import re
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-CITATION = re.compile(r'DESIGN[ ]+(\d+(?:\.\d+)?)')
+NUMBER = r'\d+(?:\.\d+)?'
+# "DESIGN 4", "DESIGN 2.3", lists "DESIGN 6, 8.3, 8.4" and ranges "DESIGN 3-6".
+CITATION = re.compile(rf'DESIGN[ ]+({NUMBER}(?:(?:, ?|-){NUMBER})*)')
 HEADING = re.compile(r'^#{2,3} (\d+(?:\.\d+)?)\.? ', re.M)
 
 
@@ -34,7 +36,8 @@ def test_every_citation_names_a_section():
     cited = {}
     for path in _citing_files():
         for m in CITATION.finditer(path.read_text(encoding='utf-8')):
-            cited.setdefault(m.group(1), []).append(path.relative_to(ROOT).as_posix())
+            for n in re.split(r', ?|-', m.group(1)):
+                cited.setdefault(n, []).append(path.relative_to(ROOT).as_posix())
     assert len(cited) >= 10, cited          # the code does cite it
     missing = {n: files for n, files in cited.items() if n not in sections}
     assert missing == {}

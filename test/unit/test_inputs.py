@@ -105,15 +105,27 @@ def test_the_newest_of_a_restarted_run_dates_from_that_run():
     assert feed(inputs, ('odom', 20 * P)) == []
 
 
-def test_stamp_rule():
-    s = 1_000_000_000
-    assert stamp_problem(5 * s, None, 5 * s, s // 10) is None
-    assert stamp_problem(5 * s + s // 10, None, 5 * s, s // 10) is None
-    assert 'ahead of the clock' in stamp_problem(5 * s + s // 10 + 1, None, 5 * s, s // 10)
-    assert 'went back by 0.500 s' in stamp_problem(4 * s, 4 * s + s // 2, 4 * s + s // 2,
-                                                   s // 10)
-    # Once the newest is stale, an older stamp is taken again (a clock set back recovers).
-    assert stamp_problem(4 * s, 5 * s, 5 * s + s // 10 + 1, s // 10) is None
+S = 1_000_000_000
+
+
+@pytest.mark.parametrize('ns, newest, now, reason', [
+    (10 * S, None, 10 * S, None),                     # the first message
+    (10 * S, 9 * S, 10 * S, None),                    # in order
+    (8 * S, 9 * S, 10 * S, None),                     # newest 1 s old (stale): taken again
+    (10 * S + S // 10, None, 10 * S, None),           # 0.1 s ahead: within the timeout
+    (10 * S + S // 10 + 1, None, 10 * S, 'ahead of the clock'),
+    (8 * S, 10 * S - S // 20, 10 * S, 'went back by 1.950 s'),   # newest still current
+    (8 * S, 10 * S - S // 10 - 1, 10 * S, None),      # newest stale: the source may restart
+    (10 * S - 1, 10 * S, 10 * S, 'went back by 0.000 s'),
+    (10 * S, 10 * S, 10 * S, None),                   # the same stamp again
+])
+def test_real_time_stamp_rule(ns, newest, now, reason):
+    """Timeout 0.1 s."""
+    got = stamp_problem(ns, newest, now, S // 10)
+    if reason is None:
+        assert got is None, got
+    else:
+        assert got is not None and reason in got, got
 
 
 def test_real_time_ticks_step_once_per_state_sample():

@@ -14,10 +14,11 @@ are random and full, and everything is compared with DESIGN 5 written in numpy:
               + alpha_s/2 Pi grad(Phi) g_u R^-1 g_u^T x,   Pi = [x^T (A x + g_u u_op) >= 0]
 
 grad(Phi) by central differences of the basis (exact for a quadratic up to round-off). The
-safety supervisor's ``rate_scale`` multiplies every learning rate (critic.py, controllers.py),
-so the Euler step is ``W + dt rate_scale W_dot``. The concurrent term visiting every stored
-state is the Riccati flow ``P_dot = alpha_cl (A^T P + P A + Q - P B R^-1 B^T P)`` (DESIGN 5
-correctness anchor; Critic._extrapolate docstring) for any A, B.
+safety supervisor's ``rate_scale`` multiplies every learning rate (critic.py,
+controllers/dob_adp.py), so the Euler step is ``W + dt rate_scale W_dot``. The concurrent term
+visiting every stored state is the Riccati flow
+``P_dot = alpha_cl (A^T P + P A + Q - P B R^-1 B^T P)`` (DESIGN 5.3; Critic._extrapolate
+docstring) for any A, B.
 """
 
 import numpy as np

@@ -1,5 +1,5 @@
 """
-Property-based tests (issue 6.1): no non-finite or out-of-limit value gets through.
+Property-based tests (DESIGN 6, 8.5): no non-finite or out-of-limit value gets through.
 
 The message adapters and a controller step never let a non-finite or out-of-limit value
 through, whatever arrives. 13 000 generated inputs in all, derandomised so CI sees the same

@@ -1,4 +1,4 @@
-"""Message <-> algorithm conversions and the rules that reject bad input (ros_adapters)."""
+"""Message conversions and the rules that reject bad input (ros.messages, ros.adapters)."""
 from __future__ import annotations
 
 import math
@@ -7,7 +7,6 @@ import pytest
 
 msgs = pytest.importorskip('nav_msgs.msg', reason='ROS message packages not importable')
 
-from wmr_adp_control import inputs  # noqa: E402
 from wmr_adp_control.controllers.interface import ControllerStatus, Measurement  # noqa: E402
 from wmr_adp_control.interfaces import (CRITIC_WEIGHT_FIELDS, DISTURBANCE_FIELDS,  # noqa: E402
                                         TRACKING_ERROR_FIELDS)
@@ -295,29 +294,6 @@ def test_absurd_wheel_speeds_and_reference_values_are_rejected():
     ref = _ref_msg()
     ref.points[0].transforms[0].rotation.z = 1e300     # an unnormalised quaternion is fine
     assert ad.reference_from_msg(ref).theta == pytest.approx(math.pi)
-
-
-S = 1_000_000_000
-
-
-@pytest.mark.parametrize('ns, newest, now, reason', [
-    (10 * S, None, 10 * S, None),                     # the first message
-    (10 * S, 9 * S, 10 * S, None),                    # in order
-    (8 * S, 9 * S, 10 * S, None),                     # newest 1 s old (stale): taken again
-    (10 * S + S // 10, None, 10 * S, None),           # 0.1 s ahead: within the timeout
-    (10 * S + S // 10 + 1, None, 10 * S, 'ahead of the clock'),
-    (8 * S, 10 * S - S // 20, 10 * S, 'went back by 1.950 s'),   # newest still current
-    (8 * S, 10 * S - S // 10 - 1, 10 * S, None),      # newest stale: the source may restart
-    (10 * S - 1, 10 * S, 10 * S, 'went back by 0.000 s'),
-    (10 * S, 10 * S, 10 * S, None),                   # the same stamp again
-])
-def test_real_time_stamp_rule(ns, newest, now, reason):
-    """Timeout 0.1 s."""
-    got = inputs.stamp_problem(ns, newest, now, S // 10)
-    if reason is None:
-        assert got is None, got
-    else:
-        assert got is not None and reason in got, got
 
 
 def test_clock_rule():

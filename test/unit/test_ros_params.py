@@ -1,4 +1,4 @@
-"""ParamSpec tables as ROS parameters (wmr_sim.ros_params): descriptors, overrides, refusals."""
+"""ParamSpec tables as ROS parameters (wmr_sim.ros.params): descriptors, overrides, refusals."""
 from __future__ import annotations
 
 import pytest

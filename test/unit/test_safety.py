@@ -1,4 +1,4 @@
-"""Learning safety (issue 6.4): weight projection and the Lyapunov supervisor of the critic."""
+"""Learning safety (DESIGN 5.4): weight projection and the Lyapunov supervisor of the critic."""
 import dataclasses
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Issue 6.5: the weights file survives kill -9 of its writer at any moment."""
+"""The weights file (DESIGN 9) survives kill -9 of its writer at any moment."""
 import json
 import os
 import random

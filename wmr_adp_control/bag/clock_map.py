@@ -1,5 +1,5 @@
 """
-Receive time -> simulated time for a recorder following ``/clock`` (DESIGN 8.2).
+Receive time -> simulated time for a recorder following ``/clock`` (DESIGN 8.7).
 
 With ``use_sim_time`` a message is stamped with the ``/clock`` value current when the
 middleware received it. The ``/clock`` messages are kept with their reception stamps, and a
@@ -10,14 +10,23 @@ CPU load the gap can be milliseconds). Pure logic on integer nanoseconds.
 from __future__ import annotations
 
 import bisect
+import struct
 from typing import Any, Callable, List, Tuple
 
-__all__ = ['HOLD_NS', 'ClockMap']
+from wmr_sim.timebase import NS_PER_S
+
+__all__ = ['HOLD_NS', 'ClockMap', 'clock_ns_of_cdr']
 
 # How long a message waits for the /clock messages received before it [ns].
 HOLD_NS = 50_000_000
 # Clock samples kept; half are dropped when full.
 KEEP = 200_000
+
+
+def clock_ns_of_cdr(data: bytes) -> int:
+    """Time of a serialized rosgraph_msgs/Clock (CDR: 4-byte encapsulation, int32, uint32)."""
+    sec, nsec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
+    return sec * NS_PER_S + nsec
 
 
 class ClockMap:

@@ -29,6 +29,8 @@ from wmr_adp_control.bag.storage import (bag_dir, bag_is_complete, jazzy_typesto
 
 __all__ = ['recover_bag']
 
+# The bag's custom_data mark of a rebuilt bag.
+RECOVERED_BY = 'wmr_adp_control.bag.recovery.recover_bag'
 _MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 
@@ -170,7 +172,7 @@ def _recover_mcap(path: Path, fpath: Path) -> bool:
     for log_time, cid, payload in messages:
         if cid in conns:
             w.write(conns[cid], log_time, payload)
-    w.set_custom_data('recovered_by', 'wmr_adp_control.bag.recovery.recover_bag')
+    w.set_custom_data('recovered_by', RECOVERED_BY)
     w.close()
     new_file = target / f'{path.name}.mcap'
     new_file.replace(path / new_file.name)
@@ -245,7 +247,7 @@ def recover_bag(path: PathLike) -> Dict[str, Any]:
         'compression_mode': '',
         'files': [{'path': fpath.name, 'starting_time': {'nanoseconds_since_epoch': start},
                    'duration': {'nanoseconds': duration}, 'message_count': count}],
-        'custom_data': {'recovered_by': 'wmr_adp_control.bag.recovery.recover_bag'},
+        'custom_data': {'recovered_by': RECOVERED_BY},
         'ros_distro': 'rosbags',
     }
     yaml = YAML(typ='safe')

@@ -26,6 +26,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_types_from_msg
 
 from wmr_adp_control.bag.storage import jazzy_typestore, METADATA_VERSION, PathLike, STORAGES
+from wmr_sim.timebase import NS_PER_S
 
 __all__ = ['BagWriter', 'qos_from_fields']
 
@@ -36,7 +37,7 @@ def _qos_time(ns: int) -> QosTime:
     ns = int(ns)
     if ns < 0 or ns >= _INFINITE_NS:
         ns = _INFINITE_NS
-    return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
+    return QosTime(ns // NS_PER_S, ns % NS_PER_S)
 
 
 def qos_from_fields(history: int, depth: int, reliability: int, durability: int,

@@ -1,31 +1,12 @@
 """
 ``recorder``: a rosbag2 writer node (sqlite3 or mcap, metadata version 9) in pure Python.
 
-It stands in for ``ros2 bag record`` on installs without rosbag2 (the PyPI route).
-
-Subscriptions. Each topic of ``topics`` is subscribed in raw mode (the serialized CDR bytes are
-written unchanged) as soon as its type is known: at start-up for this package's topics (types
-from :data:`wmr_adp_control.interfaces.TOPICS`), otherwise once the graph shows the topic. The
-first QoS is reliable and volatile (transient local for ``reference_path``); once publishers are
-seen it becomes what all of them offer (reliable only if all are, transient local only if all
-are, so a latched topic is recorded from its history) and the subscription is re-created if that
-changes. The offered QoS profiles go into the bag as rosbag2 writes them.
-
-Receive time. Messages are stamped with the middleware's reception time (system clock), not the
-time the recorder gets round to them; with ``use_sim_time:=true`` that instant is mapped onto
-``/clock`` (the simulated time current when the message arrived; messages are held 50 ms before
-they are stamped so that no /clock received before them is missed), so lockstep bags are in
-simulated time.
-
-Speed. The recorder does not use an rclpy executor: one wait set over the subscriptions and a
-drain of every ready queue per wake-up keep it at a few tens of microseconds per message, so it
-keeps up with the lockstep graph and with 10 topics at 100 Hz x 10 real time (measured, no drops:
-see the tests). Parameter services are not offered (the parameters are read-only).
-
-Stopping. SIGINT or SIGTERM: the queues are drained until the topics are quiet (0.3 s, at most
-5 s) and the bag is closed (metadata.yaml written). The bag is flushed every ``flush_period_s`` of
-wall time; after SIGKILL the messages up to the last flush are on disk and
-:func:`wmr_adp_control.bag.recovery.recover_bag` (called by ``report``) rebuilds the bag.
+It stands in for ``ros2 bag record`` on installs without rosbag2 (the PyPI route); DESIGN 8.7
+states what it records and how: raw subscriptions with the QoS the publishers offer, stamps at
+the middleware's reception time (mapped onto ``/clock`` with ``use_sim_time``), a flush every
+``flush_period_s`` (after SIGKILL :func:`wmr_adp_control.bag.recovery.recover_bag` rebuilds
+the bag), and on SIGINT or SIGTERM a drain of the queues before the bag is closed. Its
+parameters are read-only; it offers no parameter services.
 """
 from __future__ import annotations
 
@@ -42,13 +23,13 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from wmr_adp_control.bag.clock_map import ClockMap
+from wmr_adp_control.bag.clock_map import clock_ns_of_cdr, ClockMap
 from wmr_adp_control.bag.storage import STORAGES
 from wmr_adp_control.bag.writer import BagWriter
 from wmr_adp_control.interfaces import (DEFAULT_RECORD_TOPICS, RECORDER_NODE, REFERENCE_PATH_TOPIC,
                                         TOPICS)
-from wmr_adp_control.ros.recorder_topics import (clock_ns_of_cdr, message_class, offered_qos,
-                                                 RecordedTopic, subscription_qos)
+from wmr_adp_control.ros.recorder_topics import (message_class, offered_qos, RecordedTopic,
+                                                 subscription_qos)
 from wmr_sim.interfaces import CLOCK_TOPIC
 from wmr_sim.paramspec import ConfigError, ParamSpec
 from wmr_sim.ros.params import declare_specs

@@ -6,7 +6,6 @@ Used by :mod:`wmr_adp_control.ros.recorder_node`.
 from __future__ import annotations
 
 import importlib
-import struct
 from typing import Optional
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -14,14 +13,8 @@ from rosbags.interfaces import Qos
 
 from wmr_adp_control.bag.writer import qos_from_fields
 
-__all__ = ['clock_ns_of_cdr', 'message_class', 'subscription_qos', 'offered_qos',
+__all__ = ['message_class', 'subscription_qos', 'offered_qos',
            'RecordedTopic']
-
-
-def clock_ns_of_cdr(data: bytes) -> int:
-    """Time of a serialized rosgraph_msgs/Clock (CDR: 4-byte encapsulation, int32, uint32)."""
-    sec, nsec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
-    return sec * 1_000_000_000 + nsec
 
 
 def message_class(msgtype: str):

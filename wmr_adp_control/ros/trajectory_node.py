@@ -74,7 +74,7 @@ class TrajectoryNode(Node):
         else:
             self._timer = self.create_timer(1.0 / cfg.rate_hz, self._on_timer)
         self._publish_path()
-        # Sim time: a negative /clock would make rclpy's time source raise (the node died);
+        # Sim time: a negative /clock would make rclpy's time source raise (and end the node);
         # _on_clock counts and reports the invalid ones.
         self._clock_guard = guard_time_source(self, quiet=True)
         self.get_logger().info(

@@ -21,9 +21,8 @@ import numpy as np
 
 from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
 from wmr_adp_control.config import load_scenario
-from wmr_adp_control.critic import local_riccati_weights
+from wmr_adp_control.riccati import wstar_at
 from wmr_adp_control.tools.paths import default_config
-from wmr_adp_control.tracking import model_terms
 from wmr_sim.paramspec import ConfigError
 
 LAWS = ('concurrent', 'gradient')
@@ -36,8 +35,7 @@ def weight_error_curve(sc, out, every: int = 10):
     cp = sc.controller.params
     ts, errs = [], []
     for k in range(0, len(log), every):
-        mt = model_terms(col['e1'][k], col['e2'][k], col['omega'][k], cp.tracking)
-        ws = np.array(local_riccati_weights(mt.N, mt.K, cp.tracking.lam, cp.critic.Q, cp.critic.R))
+        ws = np.array(wstar_at(cp, col['e1'][k], col['e2'][k], col['omega'][k]))
         ts.append(float(col['t'][k]))
         errs.append(float(np.linalg.norm(W[k] - ws) / np.linalg.norm(ws)))
     return np.array(ts), np.array(errs)

@@ -20,10 +20,9 @@ import numpy as np
 
 from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
 from wmr_adp_control.config import load_scenario, Scenario
-from wmr_adp_control.critic import local_riccati_weights
 from wmr_adp_control.metrics import compute_metrics
+from wmr_adp_control.riccati import wstar_at
 from wmr_adp_control.tools.paths import default_config
-from wmr_adp_control.tracking import model_terms
 from wmr_sim.paramspec import ConfigError
 
 import yaml
@@ -44,10 +43,9 @@ def log_metrics(sc: Scenario, out: Dict[str, np.ndarray]) -> Dict[str, Any]:
     sel = (t >= window[0]) & (t <= window[1])
     cp = sc.controller.params
     if sel.any():
-        mt = model_terms(float(np.mean(col['e1'][sel])), float(np.mean(col['e2'][sel])),
-                         float(np.mean(col['omega'][sel])), cp.tracking)
-        wstar = np.array(local_riccati_weights(mt.N, mt.K, cp.tracking.lam, cp.critic.Q,
-                                               cp.critic.R))
+        wstar = np.array(wstar_at(cp, float(np.mean(col['e1'][sel])),
+                                  float(np.mean(col['e2'][sel])),
+                                  float(np.mean(col['omega'][sel]))))
         W = out['weights']
         err = np.linalg.norm(W - wstar, axis=1) / np.linalg.norm(wstar)
         within = np.nonzero(err > 0.05)[0]

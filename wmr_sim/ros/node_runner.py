@@ -85,9 +85,9 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
         executor = SingleThreadedExecutor()
         node = make_node()
         executor.add_node(node)
-        # Not executor.spin(): rclpy's handler does not always wake a wait that has no timer
-        # (measured: 2 of 25 SIGINTs left the trajectory blocked). A bounded wait lets the
-        # recorded signal end the loop in any case; with traffic it never times out.
+        # Not executor.spin(): rclpy's signal handler does not always wake a wait that has no
+        # timer. A bounded wait lets the recorded signal end the loop in any case; with
+        # traffic it never times out.
         while rclpy.ok() and not signals.SIGNALLED:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     except ConfigError as exc:

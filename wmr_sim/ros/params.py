@@ -1,5 +1,5 @@
 """
-ROS parameters from the ParamSpec tables (DESIGN 8), shared by the three nodes.
+ROS parameters from the ParamSpec tables (DESIGN 8), shared by the nodes.
 
 Every spec is declared with a ParameterDescriptor (description, FloatingPointRange
 or IntegerRange where the spec has bounds, the range text as

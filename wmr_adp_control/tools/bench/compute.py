@@ -66,8 +66,8 @@ def _true_disturbance_feed(ctrl: TrackingController,
 
 def _check_every(ctrl: Any) -> int:
     """Return the steps between two Lyapunov checks of ``ctrl``'s critic (0: none, no critic)."""
-    if isinstance(ctrl, (DobAdpController, NumpyDobAdp)):
-        return ctrl.check_every or 0
+    if isinstance(ctrl, DobAdpController):
+        return ctrl.check_every
     return 0
 
 

@@ -25,6 +25,7 @@ from std_msgs.msg import Float64MultiArray
 
 from wmr_adp_control.tools.bench.common import percentiles
 from wmr_sim.interfaces import CLOCK_TOPIC, COMMAND_TOPIC, ODOM_TOPIC
+from wmr_sim.ros.stamps import stamp_to_seconds
 
 __all__ = ['PING_TOPIC', 'PONG_TOPIC', 'pong_main', 'ping_main', 'probe_main']
 
@@ -133,14 +134,14 @@ def probe_main(duration: float, wall_limit: float, reliable: bool = False) -> in
 
     def on_odom(m, info):
         odom.append((info['source_timestamp'], info['received_timestamp'],
-                     m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec))
+                     stamp_to_seconds(m.header.stamp)))
 
     def on_cmd(m, info):
         cmds.append((info['source_timestamp'], info['received_timestamp']))
 
     def on_clock(m, info):
         clock.append((info['source_timestamp'], info['received_timestamp'],
-                      m.clock.sec + 1e-9 * m.clock.nanosec))
+                      stamp_to_seconds(m.clock)))
 
     node.create_subscription(Odometry, ODOM_TOPIC, on_odom, qos)
     node.create_subscription(Float64MultiArray, COMMAND_TOPIC, on_cmd, qos)

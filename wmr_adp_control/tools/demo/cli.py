@@ -19,6 +19,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 from ament_index_python.packages import get_package_prefix
 
 from wmr_adp_control.bag.reader import read_bag
+from wmr_adp_control.bag.storage import STORAGES
 from wmr_adp_control.config import load_scenario, Scenario
 from wmr_adp_control.interfaces import CONTROLLER_NODE, DEFAULT_RECORD_TOPICS, TRACKING_ERROR_TOPIC
 from wmr_adp_control.tools import demo as demo_package
@@ -55,7 +56,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument('--set', dest='overrides', action='append', default=[],
                     metavar='SECTION.KEY=VALUE', help='override a parameter (repeatable)')
     ap.add_argument('--runs', default='runs', help='parent directory of the runs (default: runs)')
-    ap.add_argument('--storage', default='sqlite3', choices=('sqlite3', 'mcap'),
+    ap.add_argument('--storage', default='sqlite3', choices=STORAGES,
                     help='bag storage (default: sqlite3)')
     ap.add_argument('--no-report', action='store_true', help='record only')
     ap.add_argument('--quiet', action='store_true', help='no progress line')

@@ -25,6 +25,7 @@ from wmr_sim.geometry import wrap_angle, yaw_of_quaternion
 from wmr_sim.interfaces import (COMMAND_FIELDS, COMMAND_TOPIC, fields_from_label,
                                 GROUND_TRUTH_FIELDS, GROUND_TRUTH_TOPIC, ODOM_TOPIC, PLANT_NODE,
                                 private_topic)
+from wmr_sim.ros.stamps import stamp_to_seconds
 
 __all__ = ['RunData', 'extract']
 
@@ -64,10 +65,6 @@ class RunData:
 
 
 # -- series helpers ----------------------------------------------------------------------------
-
-def _stamp_s(st) -> float:
-    return st.sec + st.nanosec * 1e-9
-
 
 def _yaw(q) -> float:
     return yaw_of_quaternion(q.x, q.y, q.z, q.w)
@@ -149,7 +146,7 @@ def _reference_series(bag, t: np.ndarray, tol: float, sc,
             tf = p.transforms[0]
             v = p.velocities[0] if p.velocities else None
             a = p.accelerations[0] if p.accelerations else None
-            rt.append(_stamp_s(m.header.stamp) + p.time_from_start.sec
+            rt.append(stamp_to_seconds(m.header.stamp) + p.time_from_start.sec
                       + p.time_from_start.nanosec * 1e-9)
             rows.append((tf.translation.x, tf.translation.y, _yaw(tf.rotation),
                          v.linear.x if v else np.nan, v.linear.y if v else np.nan,
@@ -188,7 +185,7 @@ def _odom_series(bag, t: np.ndarray, tol: float):
         return None, None
     ot, pose, twist = [], [], []
     for _t_ns, m in bag.messages[topic]:
-        ot.append(_stamp_s(m.header.stamp))
+        ot.append(stamp_to_seconds(m.header.stamp))
         pose.append((m.pose.pose.position.x, m.pose.pose.position.y,
                      _yaw(m.pose.pose.orientation)))
         twist.append((m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.angular.z))
@@ -324,7 +321,7 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
         topic = bag.find(ODOM_TOPIC)
         if topic is None:
             raise ValueError(f'the bag has neither {_TRACKING_ERROR} nor {ODOM_TOPIC}')
-        t = np.unique([_stamp_s(m.header.stamp) for _ts, m in bag.messages[topic]])
+        t = np.unique([stamp_to_seconds(m.header.stamp) for _ts, m in bag.messages[topic]])
         dt = float(np.median(np.diff(t))) if len(t) > 1 else (dt_cfg or 0.01)
         cpe = pe = he = e12 = None
         keep = np.ones(len(t), bool)

@@ -14,9 +14,8 @@ from typing import Dict, Optional, Sequence, Tuple
 import numpy as np
 
 from wmr_adp_control.controllers.params import CRITIC_METHODS
-from wmr_adp_control.critic import local_riccati_weights
-from wmr_adp_control.tracking import (lumped_disturbance, model_terms, tracking_state,
-                                      TrackingParams)
+from wmr_adp_control.riccati import wstar_at
+from wmr_adp_control.tracking import lumped_disturbance, tracking_state, TrackingParams
 from wmr_adp_control.trajectories import Reference
 from wmr_sim.geometry import wrap_angle
 
@@ -89,9 +88,8 @@ def local_wstar(sc, t: np.ndarray, e12: Optional[Sequence[np.ndarray]],
     """
     Return the local Riccati weights W* (DESIGN 5) of the run and a note saying what they are.
 
-    W* is :func:`wmr_adp_control.critic.local_riccati_weights` of the model terms
-    (:func:`wmr_adp_control.tracking.model_terms`) frozen at the mean ``e1``, ``e2`` and yaw
-    rate over the scenario's evaluation window, the definition ``simulate`` uses for
+    W* is :func:`wmr_adp_control.riccati.wstar_at` at the mean ``e1``, ``e2`` and yaw rate over
+    the scenario's evaluation window, the definition ``simulate`` uses for
     ``critic_local_wstar``.
 
     Parameters
@@ -123,10 +121,8 @@ def local_wstar(sc, t: np.ndarray, e12: Optional[Sequence[np.ndarray]],
         return None, 'W* not shown: no samples in the evaluation window'
     e1, e2 = float(np.mean(e12[0][sel])), float(np.mean(e12[1][sel]))
     omega = float(np.mean(twist[sel, 2]))
-    tp = cp.tracking
     try:
-        mt = model_terms(e1, e2, omega, tp)
-        W = np.asarray(local_riccati_weights(mt.N, mt.K, tp.lam, cp.critic.Q, cp.critic.R))
+        W = np.asarray(wstar_at(cp, e1, e2, omega))
     except Exception as exc:  # noqa: BLE001 - no stabilising solution: just leave it out
         return None, f'W* not shown: Riccati equation not solvable ({exc})'
     return W, (f'W* = local Riccati solution frozen at the evaluation-window means '
