@@ -56,8 +56,8 @@ class Plant:
         state = integrate(self.t, self.state, tau, self.period, self.substeps, self.params)
         self.k += 1
         self.t = self.k * self.period
-        self.tau = (float(tau[0]), float(tau[1]))
-        return self._accept(state, tau)
+        self.tau = (float(tau[0]), float(tau[1]))     # also when the step halts the plant
+        return self._accept(state)
 
     def advance(self, tau: Sequence[float], dt: float) -> bool:
         """
@@ -67,15 +67,15 @@ class Plant:
         keeping the last finite state) when the state goes non-finite.
         """
         state = integrate(self.t, self.state, tau, dt, self.cfg.substeps(dt), self.params)
-        if not self._accept(state, tau):
+        if not self._accept(state):
             return False
         self.t += dt
+        self.tau = (float(tau[0]), float(tau[1]))
         return True
 
-    def _accept(self, state, tau) -> bool:
+    def _accept(self, state) -> bool:
         if not all(math.isfinite(v) for v in state):
             self.halted = True
             return False
         self.state = state
-        self.tau = (float(tau[0]), float(tau[1]))
         return True
