@@ -209,9 +209,11 @@ def test_real_time_mode_and_controller_zero_torque_when_the_plant_stops(launcher
                                           10)
     assert probe.spin_until(lambda: bad_pub.get_subscription_count() > 0, START_TIMEOUT)
     # Best effort: a sample sent before the plant's reader has matched this writer is lost
-    # (seen under load), so send them again until the plant reports the rejection.
+    # (seen under load), so send them again until the plant reports both rejections (its
+    # warning is throttled to one a second: the second reason can come a second later).
     deadline = time.monotonic() + 10.0
-    while time.monotonic() < deadline and 'rejected command' not in plant.stderr():
+    while time.monotonic() < deadline and not ('rejected command' in plant.stderr()
+                                               and 'expected 2 efforts' in plant.stderr()):
         for data in ([1.0, 2.0, 3.0], [float('nan'), 0.0]):
             bad_pub.publish(Float64MultiArray(data=data))
         probe.spin_for(0.2)
