@@ -17,7 +17,8 @@ plant:
     publish_rate_hz: 100.0       # real-time mode only
     command_timeout_s: 0.1       # zero torque when the last command is older than this
     max_effort: 40.0             # actuator limit [N m]
-    initial_pose: [0.0, -2.1, 0.0]   # M starts 10 cm outside the circle, at rest
+    initial_pose: [0.0, -2.1, 0.0]   # M starts 10 cm outside the circle
+    initial_velocity: [0.0, 0.0]     # at rest: forward [m/s], yaw rate [rad/s]
     robot:                       # the plant's true robot: paper Table 1
       m_G: 10.0
       m_W: 2.0

@@ -41,6 +41,9 @@ PLANT_SPECS = prefixed('robot', ROBOT_SPECS) + (
               1e-3, 1e4),
     ParamSpec('initial_pose', [0.0, -2.0, 0.0], 'initial pose of M [x m, y m, psi rad]',
               -1e6, 1e6, length=3),
+    ParamSpec('initial_velocity', [0.0, 0.0],
+              'initial body twist of M [forward m/s, yaw rate rad/s], wheels rolling',
+              -100.0, 100.0, length=2),
     ParamSpec('odom_frame', ODOM_FRAME, 'frame of the odometry pose'),
     ParamSpec('base_frame', BASE_FRAME, 'child frame of the odometry'),
     ParamSpec('wheel_joints', ','.join(WHEEL_JOINTS),
@@ -100,14 +103,22 @@ class PlantConfig:
     command_timeout_s: float
     max_effort: float
     initial_pose: Tuple[float, float, float]
+    initial_velocity: Tuple[float, float]
     odom_frame: str
     base_frame: str
     wheel_joints: Tuple[str, str]
 
     def initial_state(self) -> Tuple[float, ...]:
-        """Plant state at rest at ``initial_pose``."""
+        """
+        Plant state at ``initial_pose`` moving with ``initial_velocity``.
+
+        The wheels roll without slip at the twist ``(chi, omega)``: ``w_R, w_L = (chi +- b
+        omega) / r``; the floor's slip model then acts from the first instant.
+        """
         x, y, psi = self.initial_pose
-        return (x, y, psi, 0.0, 0.0, 0.0, 0.0)
+        chi, omega = self.initial_velocity
+        rb = self.params.robot
+        return (x, y, psi, 0.0, 0.0, (chi + rb.b * omega) / rb.r, (chi - rb.b * omega) / rb.r)
 
     def substeps(self, period: float) -> int:
         """RK4 steps per ``period`` so that the step is at most ``1/integration_rate_hz``."""
@@ -169,5 +180,6 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
         integration_rate_hz=v['integration_rate_hz'], lockstep=v['lockstep'],
         control_period_s=v['control_period_s'], lockstep_timeout_s=v['lockstep_timeout_s'],
         publish_rate_hz=v['publish_rate_hz'], command_timeout_s=v['command_timeout_s'],
-        max_effort=v['max_effort'], initial_pose=v['initial_pose'], odom_frame=v['odom_frame'],
+        max_effort=v['max_effort'], initial_pose=v['initial_pose'],
+        initial_velocity=v['initial_velocity'], odom_frame=v['odom_frame'],
         base_frame=v['base_frame'], wheel_joints=joints)
