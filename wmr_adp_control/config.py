@@ -12,6 +12,8 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 from wmr_adp_control.controllers.params import (BaselineGains, ControllerParams, METHODS,
                                                 ProbingParams)
 from wmr_adp_control.critic import CriticParams, PAIRS
+from wmr_adp_control.recovery import RecoveryParams
+from wmr_adp_control.supervisor import Region, SupervisorParams
 from wmr_adp_control.tracking import TrackingParams
 from wmr_adp_control.trajectories import (CircleParams, FigureEightParams, LineTurnParams,
                                           TrajectoryParams)
@@ -28,6 +30,7 @@ __all__ = ['TRAJECTORY_SPECS', 'CONTROLLER_SPECS', 'SIMULATION_SPECS', 'Trajecto
            'SECTIONS']
 
 SECTIONS = ('plant', 'trajectory', 'controller', 'simulation')
+REGION_KEYS = ('radius', 'speed', 'heading', 'lead')
 
 # Largest per-state Euler step of the concurrent law's value iteration. Measured on the default
 # scenario: 0.8 converges, 0.96 diverges.
@@ -110,6 +113,32 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
     ParamSpec('baseline.backstepping.wheel_ki', 20.0, 'wheel-speed PI: ki [N m/rad]', 0.0, 1e4),
     ParamSpec('baseline.pd.k1', 6.0, 'feedback-linearising PD: k1 [1/s^2]', 0.0, 1e4),
     ParamSpec('baseline.pd.k2', 5.0, 'feedback-linearising PD: k2 [1/s]', 0.0, 1e4),
+    ParamSpec('supervisor.enabled', True,
+              'start anywhere: recovery law outside the local region, hand-over inside it'),
+    ParamSpec('supervisor.enter.radius', 0.2, 'hand-over region R_in: largest |x1| [m]',
+              1e-6, 100.0),
+    ParamSpec('supervisor.enter.speed', 0.3, 'R_in: largest |x2| [m/s]', 1e-6, 100.0),
+    ParamSpec('supervisor.enter.heading', 0.5, 'R_in: largest heading error [rad]', 1e-6, 1.5),
+    ParamSpec('supervisor.enter.lead', 0.1, 'R_in: smallest e1, the target ahead of M [m]',
+              0.0, 100.0),
+    ParamSpec('supervisor.leave.radius', 0.3, 'local region R_out: largest |x1| [m]',
+              1e-6, 100.0),
+    ParamSpec('supervisor.leave.speed', 0.6, 'R_out: largest |x2| [m/s]', 1e-6, 100.0),
+    ParamSpec('supervisor.leave.heading', 1.0, 'R_out: largest heading error [rad] (< pi/2)',
+              1e-6, 1.57),
+    ParamSpec('supervisor.leave.lead', 0.07, 'R_out: smallest e1 [m] (>= e1_min)', 0.0, 100.0),
+    ParamSpec('supervisor.dwell_s', 0.2, 'time in R_in before the hand-over [s]', 0.0, 100.0),
+    ParamSpec('supervisor.blend_s', 0.5, 'torque blend at the hand-over [s]', 0.0, 100.0),
+    ParamSpec('supervisor.recovery.gain', 2.0, 'recovery law: approach rate k [1/s]',
+              1e-3, 1e3),
+    ParamSpec('supervisor.recovery.speed', 1.5,
+              'recovery law: largest approach speed beyond the reference [m/s]', 1e-3, 100.0),
+    ParamSpec('supervisor.recovery.lookahead', 0.4, 'recovery law: its look-ahead l [m]',
+              1e-3, 10.0),
+    ParamSpec('supervisor.recovery.wheel_kp', 3.0, 'recovery twist loop: kp [N m s/rad]',
+              1e-6, 1e4),
+    ParamSpec('supervisor.recovery.wheel_ki', 20.0, 'recovery twist loop: ki [N m/rad]',
+              0.0, 1e4),
     ParamSpec('probing.amplitude', 0.0, 'probing torque amplitude [N m]', 0.0, 1e3),
     ParamSpec('probing.until_s', 0.0, 'probing switched off at [s]', 0.0, 1e9),
     ParamSpec('probing.decay_s', 1.0e9, 'exponential decay time of the probing [s]', 1e-3, 1e9),
@@ -234,7 +263,14 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
                 bs_ktheta=v['baseline.backstepping.ktheta'],
                 wheel_kp=v['baseline.backstepping.wheel_kp'],
                 wheel_ki=v['baseline.backstepping.wheel_ki'],
-                pd_k1=v['baseline.pd.k1'], pd_k2=v['baseline.pd.k2']))
+                pd_k1=v['baseline.pd.k1'], pd_k2=v['baseline.pd.k2']),
+            supervisor=SupervisorParams(
+                enabled=v['supervisor.enabled'],
+                enter=Region(*(v[f'supervisor.enter.{k}'] for k in REGION_KEYS)),
+                leave=Region(*(v[f'supervisor.leave.{k}'] for k in REGION_KEYS)),
+                dwell_s=v['supervisor.dwell_s'], blend_s=v['supervisor.blend_s'],
+                recovery=RecoveryParams(**{k: v[f'supervisor.recovery.{k}'] for k in (
+                    'gain', 'speed', 'lookahead', 'wheel_kp', 'wheel_ki')})))
 
     params = _built('controller', build)
     return ControllerConfig(params, v['state_timeout_s'], v['lockstep'], v['weights_file'],

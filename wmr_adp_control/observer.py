@@ -94,6 +94,24 @@ class DisturbanceObserver:
         self.sigma[1] = d[1] - self.gain * x[3]
         return d[0], d[1]
 
+    def bound(self, N_inv: Mat2, limit: float) -> Tuple[float, float]:
+        """
+        Scale the estimate so that its torque ``N^-1 d_hat`` stays within +-``limit`` [N m].
+
+        A larger estimate asks for more than the actuators can give: it can only be a model
+        error (traction lost, a clamped model), and integrating it would wind up (DESIGN 14.4).
+        Returns the (possibly scaled) estimate; the observer continues from it.
+        """
+        d = self.d_hat
+        c1 = abs(N_inv[0] * d[0] + N_inv[1] * d[1])
+        c2 = abs(N_inv[2] * d[0] + N_inv[3] * d[1])
+        c = c1 if c1 > c2 else c2
+        if c > limit:
+            k = limit / c
+            d[0] *= k
+            d[1] *= k
+        return d[0], d[1]
+
     def propagate(self, x: Sequence[float], K: Mat2, N: Mat2, tau: Sequence[float], dt: float,
                   t: Optional[float] = None) -> None:
         """

@@ -9,6 +9,7 @@ from wmr_adp_control.config import load_scenario
 from wmr_adp_control.controllers.factory import make_controller
 from wmr_adp_control.controllers.interface import Measurement
 from wmr_adp_control.controllers.params import ControllerParams, METHODS
+from wmr_adp_control.supervisor import SupervisorParams
 from wmr_adp_control.tracking import model_terms, tracking_state
 from wmr_adp_control.trajectories import Reference
 
@@ -17,13 +18,14 @@ STILL = Reference(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def _params(method, **kw):
-    return ControllerParams(method=method, **kw)
+    """Parameters of the method's own law: the start-anywhere supervisor off (DESIGN 14)."""
+    return ControllerParams(method=method, supervisor=SupervisorParams(enabled=False), **kw)
 
 
 @pytest.mark.parametrize('method', METHODS)
 def test_every_method_saturates_and_guards(method):
     rng = np.random.default_rng(3)
-    ctrl = make_controller(_params(method, torque_limit=2.0))
+    ctrl = make_controller(ControllerParams(method=method, torque_limit=2.0))   # supervised
     for k in range(300):
         meas = Measurement(*rng.normal(0, 2, 3), *rng.normal(0, 1, 3), *rng.normal(0, 20, 2))
         ref = Reference(*rng.normal(0, 2, 9))

@@ -17,12 +17,13 @@ from oracles import sym_of  # weights -> symmetric P, the critic tests' oracle
 import pytest
 
 from wmr_adp_control.controllers.dob_adp import DobAdpController, probing_torque
-from wmr_adp_control.controllers.factory import make_controller
+from wmr_adp_control.controllers.factory import make_law
 from wmr_adp_control.controllers.interface import Measurement
 from wmr_adp_control.controllers.params import ControllerParams, ProbingParams
 from wmr_adp_control.critic import CriticParams
 from wmr_adp_control.observer import DisturbanceObserver
 from wmr_adp_control.riccati import local_riccati_weights
+from wmr_adp_control.supervisor import SupervisorParams
 from wmr_adp_control.tracking import model_terms, TrackingParams
 from wmr_adp_control.trajectories import reference, TrajectoryParams
 from wmr_sim.geometry import wrap_angle
@@ -42,8 +43,10 @@ def controller_params(method='dob_adp', limit=20.0, probing=ProbingParams(), wei
                       **critic):
     kw = {'Q': Q, 'R': R, 'initial_weights': tuple(w_star() * 1.2 if weights is None else weights)}
     kw.update(critic)
+    # The local law alone: the start-anywhere supervisor has its own tests (DESIGN 14).
     return ControllerParams(method=method, rate_hz=100.0, torque_limit=limit, tracking=TRACK,
-                            observer_gain=30.0, critic=CriticParams(**kw), probing=probing)
+                            observer_gain=30.0, critic=CriticParams(**kw), probing=probing,
+                            supervisor=SupervisorParams(enabled=False))
 
 
 def random_measurement(rng, ref, spread=0.3):
@@ -114,7 +117,7 @@ def saturate(tau, lim):
 def test_composite_law_against_numpy(method):
     probing = ProbingParams(amplitude=0.4, until_s=50.0, decay_s=20.0)
     cp = controller_params(method=method, limit=3.0, probing=probing)
-    ctrl = make_controller(cp)
+    ctrl = make_law(cp)
     assert isinstance(ctrl, DobAdpController)
     shadow = DisturbanceObserver(cp.observer_gain, TRACK.lam)
     rng = np.random.default_rng(1)
@@ -131,6 +134,11 @@ def test_composite_law_against_numpy(method):
         u = np_policy(W_before, x, N, R)
         if method == 'dob_adp':
             d_hat = np.array(shadow.estimate(tuple(x)))
+            # DESIGN 14.4: the estimate is bounded by what the actuators can produce.
+            comp = np.abs(np.linalg.solve(N, d_hat)).max()
+            if comp > cp.torque_limit:
+                d_hat *= cp.torque_limit / comp
+                shadow.d_hat[:] = list(d_hat)
         else:
             d_hat = np.zeros(2)
         raw = u - np.linalg.solve(N, d_hat) + np_probe(t, probing)
@@ -153,7 +161,7 @@ def test_composite_law_against_numpy(method):
 
 
 def test_adp_ablation_never_estimates_a_disturbance():
-    ctrl = make_controller(controller_params(method='adp'))
+    ctrl = make_law(controller_params(method='adp'))
     rng = np.random.default_rng(2)
     for k in range(50):
         ref = reference(3.0 + 0.01 * k, TRAJ)
@@ -165,7 +173,7 @@ def test_adp_ablation_never_estimates_a_disturbance():
 @pytest.mark.parametrize('limit', [0.5, 5.0])
 def test_torque_never_exceeds_the_limit(limit):
     cp = controller_params(limit=limit, probing=ProbingParams(amplitude=3.0, until_s=1e9))
-    ctrl = make_controller(cp)
+    ctrl = make_law(cp)
     rng = np.random.default_rng(3)
     for k in range(400):
         t = 0.01 * k
@@ -178,7 +186,7 @@ def test_torque_never_exceeds_the_limit(limit):
 
 
 def test_e1_clamp_is_reported():
-    ctrl = make_controller(controller_params())
+    ctrl = make_law(controller_params())
     ref = reference(5.0, TRAJ)
     # M one metre ahead of the reference on its heading: the target is behind the axle.
     meas = Measurement(ref.x + math.cos(ref.theta), ref.y + math.sin(ref.theta), ref.theta,
@@ -197,7 +205,7 @@ BAD = [math.nan, math.inf, -math.inf]
 @pytest.mark.parametrize('field',
                          list(Measurement._fields) + ['ref.x', 'ref.omega', 'ref.alpha', 't'])
 def test_non_finite_input_gives_zero_torque_and_is_counted(field, bad):
-    ctrl = make_controller(controller_params())
+    ctrl = make_law(controller_params())
     rng = np.random.default_rng(4)
     ref = reference(4.0, TRAJ)
     good = random_measurement(rng, ref)
@@ -221,7 +229,7 @@ def test_non_finite_input_gives_zero_torque_and_is_counted(field, bad):
 
 
 def test_non_finite_internal_value_gives_zero_torque_and_is_counted():
-    ctrl = make_controller(controller_params(weights=(1e308,) * 10, weight_bound=1e9))
+    ctrl = make_law(controller_params(weights=(1e308,) * 10, weight_bound=1e9))
     ref = reference(4.0, TRAJ)
     meas = Measurement(ref.x - 0.1, ref.y + 0.1, ref.theta, 0.5, 0.0, 0.25, 3.0, 3.0)
     assert ctrl.step(4.0, meas, ref) == (0.0, 0.0)
@@ -238,7 +246,7 @@ def test_probing_signal():
 
 def test_set_params_keeps_weights_and_observer():
     cp = controller_params()
-    ctrl = make_controller(cp)
+    ctrl = make_law(cp)
     rng = np.random.default_rng(5)
     for k in range(5):
         ref = reference(2.0 + 0.01 * k, TRAJ)
@@ -294,19 +302,18 @@ def test_restart_is_a_fresh_controller_with_the_weights_learned_so_far(method):
     """
     import dataclasses
 
-    from wmr_adp_control.controllers.factory import make_controller
 
     cp = controller_params(method=method, weights=w_star() * 3.0)   # unsafe events likely
-    used = make_controller(cp)
+    used = make_law(cp)
     _drive(used, np.random.default_rng(1), 0.0, 137)     # 137: off the safety check's phase
     counters = (used.status.steps, used.status.unsafe_events)
     if used.critic is not None:
         W = tuple(used.critic.W)
         assert W != cp.critic.initial_weights
-        fresh = make_controller(dataclasses.replace(
+        fresh = make_law(dataclasses.replace(
             cp, critic=dataclasses.replace(cp.critic, initial_weights=W)))
     else:
-        fresh = make_controller(cp)
+        fresh = make_law(cp)
         with pytest.raises(ValueError, match='no critic'):
             used.restart([0.0] * 10)
     used.restart()
@@ -316,7 +323,7 @@ def test_restart_is_a_fresh_controller_with_the_weights_learned_so_far(method):
     assert a == b
     if used.critic is not None:
         # reset() (a data gap: the observer only) is not a restart: the run differs.
-        again = make_controller(cp)
+        again = make_law(cp)
         _drive(again, np.random.default_rng(1), 0.0, 137)
         again.reset()
         assert _drive(again, np.random.default_rng(2), 0.0, 300) != b

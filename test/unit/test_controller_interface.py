@@ -16,7 +16,7 @@ from wmr_adp_control.controllers.params import (ControllerParams, CRITIC_METHODS
                                                 OFFLINE_ONLY_METHODS)
 from wmr_adp_control.critic import Critic
 
-PROTOCOL_METHODS = ('step', 'reset', 'restart', 'set_params')
+PROTOCOL_METHODS = ('step', 'reset', 'applied', 'restart', 'set_params')
 
 
 @pytest.mark.parametrize('method', METHODS)

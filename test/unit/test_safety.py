@@ -16,8 +16,11 @@ def _run(source_root, alpha_scale, check_period, duration=20.0):
     cp = sc.controller.params
     critic = dataclasses.replace(cp.critic, alpha_cl=cp.critic.alpha_cl * alpha_scale,
                                  alpha_c=cp.critic.alpha_c * alpha_scale)
-    ctrl = make_controller(dataclasses.replace(cp, critic=critic,
-                                               safety_check_period_s=check_period))
+    # The critic's own safeguard alone: the start-anywhere supervisor would also catch the
+    # divergence (by handing over to the recovery law, DESIGN 14).
+    ctrl = make_controller(dataclasses.replace(
+        cp, critic=critic, safety_check_period_s=check_period,
+        supervisor=dataclasses.replace(cp.supervisor, enabled=False)))
     log = run_closed_loop(sc, duration, controller=ctrl)['log']
     cp_err = np.hypot(log[:, F.index('x1_1')], log[:, F.index('x1_2')])
     return ctrl, cp_err

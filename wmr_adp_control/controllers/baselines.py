@@ -45,6 +45,9 @@ class _Base:
         """Forget integrators and estimates (after a data gap)."""
         self._integral[:] = [0.0, 0.0]
 
+    def applied(self, tau: Sequence[float]) -> None:
+        """The torque the wheels got after the last step [N m]; these laws keep no model of it."""
+
     def restart(self, weights: Optional[Sequence[float]] = None) -> None:
         """
         Begin a new run (time restarts): as a freshly built controller.
@@ -142,10 +145,12 @@ class FeedbackLinearisingPD(_Base):
         self.observer = DisturbanceObserver(params.observer_gain, params.tracking.lam)
         self._mt = None
         self._t = 0.0
+        self._x = None
 
     def reset(self) -> None:
         super().reset()
         self.observer.reset()
+        self._x = None
 
     def _law(self, t, meas, ref, ts):
         g = self.gains
@@ -159,7 +164,8 @@ class FeedbackLinearisingPD(_Base):
         vb = -(K[2] * ya + K[3] * yb) - g.pd_k1 * x1b - g.pd_k2 * x2b
         self._t = t
         if self.use_observer:
-            d1, d2 = self.observer.estimate(ts.x, t)
+            self.observer.estimate(ts.x, t)
+            d1, d2 = self.observer.bound(Ni, self.params.torque_limit)
             va -= d1
             vb -= d2
             self.status.d_hat = (d1, d2)
@@ -169,3 +175,9 @@ class FeedbackLinearisingPD(_Base):
     def _after(self, ts, meas, tau) -> None:
         if self.use_observer and self._mt is not None:
             self.observer.propagate(ts.x, self._mt.K, self._mt.N, tau, self.dt, self._t)
+            self._x = ts.x
+
+    def applied(self, tau: Sequence[float]) -> None:
+        """The observer models the last interval with ``tau`` [N m], what the wheels got."""
+        if self.use_observer and self._mt is not None and self._x is not None:
+            self.observer.propagate(self._x, self._mt.K, self._mt.N, tau, self.dt, self._t)

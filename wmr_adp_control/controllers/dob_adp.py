@@ -71,10 +71,18 @@ class DobAdpController:
         self.check_every = _check_period_steps(params)
         self._safe_weights = list(self.critic.W)
         self._k = 0                # steps since the (re)start: phase of the safety check
+        self._observed = None      # (x, K, N, t) of the last step the observer propagated
 
     def reset(self) -> None:
         """Restart the observer (e.g. after a data gap); the critic keeps its weights."""
         self.observer.reset()
+        self._observed = None
+
+    def applied(self, tau: Sequence[float]) -> None:
+        """The observer models the last interval with ``tau`` [N m], what the wheels got."""
+        if self.use_observer and self._observed is not None:
+            x, K, N, t = self._observed
+            self.observer.propagate(x, K, N, tau, self.dt, t)
 
     def restart(self, weights: Optional[Sequence[float]] = None) -> None:
         """
@@ -177,6 +185,7 @@ class DobAdpController:
         u1, u2 = self.critic.step(x, A, N, self.dt, learn=p.learn)
         if self.use_observer:
             d1, d2 = self.observer.estimate(x, t)
+            d1, d2 = self.observer.bound(Ni, p.torque_limit)
         elif self.needs_true_disturbance:
             d1, d2 = self.true_disturbance
         else:
@@ -200,6 +209,7 @@ class DobAdpController:
         tau = (tr, tl)
         if self.use_observer:
             self.observer.propagate(x, mt.K, N, tau, self.dt, t)
+            self._observed = (x, mt.K, N, t)
         st.x = x
         st.d_hat = (d1, d2)
         st.u_op = (u1, u2)

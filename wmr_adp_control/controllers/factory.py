@@ -8,8 +8,9 @@ from wmr_adp_control.controllers.baselines import (BacksteppingController, Feedb
 from wmr_adp_control.controllers.dob_adp import DobAdpController
 from wmr_adp_control.controllers.interface import TrackingController
 from wmr_adp_control.controllers.params import ControllerParams, METHODS
+from wmr_adp_control.controllers.supervised import SupervisedController
 
-__all__ = ['make_controller']
+__all__ = ['make_controller', 'make_law']
 
 _BUILDERS: Dict[str, Callable[[ControllerParams], TrackingController]] = {
     'dob_adp': DobAdpController,
@@ -23,11 +24,19 @@ _BUILDERS: Dict[str, Callable[[ControllerParams], TrackingController]] = {
 assert tuple(_BUILDERS) == METHODS, 'every method name has exactly one builder'
 
 
+def make_law(params: ControllerParams) -> TrackingController:
+    """Build the method's own law of ``params.method``, without the supervisor (DESIGN 7)."""
+    return _BUILDERS[params.method](params)
+
+
 def make_controller(params: ControllerParams) -> TrackingController:
     """
     Build the controller of ``params.method``.
 
-    ``oracle`` is DOB + ADP with the observer replaced by the true lumped disturbance, which
-    the caller supplies in ``true_disturbance`` before each step (offline only).
+    Every method runs under the start-anywhere supervisor (DESIGN 14); ``backstepping``, a
+    globally convergent law itself, is not supervised. ``oracle`` is DOB + ADP with the
+    observer replaced by the true lumped disturbance, which the caller supplies in
+    ``true_disturbance`` before each step (offline only).
     """
-    return _BUILDERS[params.method](params)
+    return SupervisedController(make_law(params), params,
+                                global_law=params.method == 'backstepping')

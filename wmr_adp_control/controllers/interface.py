@@ -32,7 +32,7 @@ class ControllerStatus:
 
     __slots__ = ('x', 'd_hat', 'u_op', 'tau', 'saturated', 'e1_clamped', 'rejected',
                  'nonfinite', 'steps', 'e1', 'e2', 'heading_error', 'unsafe_events',
-                 'closed_loop_margin')
+                 'closed_loop_margin', 'mode')
 
     def __init__(self) -> None:
         self.x = (0.0, 0.0, 0.0, 0.0)
@@ -49,6 +49,7 @@ class ControllerStatus:
         self.heading_error = 0.0
         self.unsafe_events = 0       # Lyapunov-check failures of the critic (weights restored)
         self.closed_loop_margin = 0.0
+        self.mode = ''               # supervisor mode: 'track', 'recover' or 'blend' (DESIGN 14)
 
 
 @runtime_checkable
@@ -88,6 +89,14 @@ class TrackingController(Protocol):
 
     def reset(self) -> None:
         """Forget the estimates that a data gap invalidates (observer, integrators)."""
+
+    def applied(self, tau: Sequence[float]) -> None:
+        """
+        Record the torque actually applied after the last :meth:`step` [N m].
+
+        A supervisor that blends or limits the step's torque calls it right after the step, so
+        that the estimates (the observer's model of the interval) use what the wheels got.
+        """
 
     def restart(self, weights: Optional[Sequence[float]] = None) -> None:
         """

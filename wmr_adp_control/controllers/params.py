@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 from typing import Tuple
 
 from wmr_adp_control.critic import CriticParams
+from wmr_adp_control.supervisor import SupervisorParams
 from wmr_adp_control.tracking import TrackingParams
 
 __all__ = ['METHODS', 'CRITIC_METHODS', 'OFFLINE_ONLY_METHODS', 'ProbingParams',
@@ -80,6 +81,8 @@ class ControllerParams:
     baseline : BaselineGains
     safety_check_period_s : float
         Period of the critic's Lyapunov check (0 disables it).
+    supervisor : SupervisorParams
+        The start-anywhere supervisor (DESIGN 14).
 
     """
 
@@ -93,6 +96,7 @@ class ControllerParams:
     learn: bool = True
     baseline: BaselineGains = field(default_factory=BaselineGains)
     safety_check_period_s: float = 0.1
+    supervisor: SupervisorParams = field(default_factory=SupervisorParams)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -104,3 +108,7 @@ class ControllerParams:
             raise ValueError(f'controller.torque_limit must be > 0, got {self.torque_limit!r}')
         if not self.observer_gain > 0.0:
             raise ValueError('controller.observer.gain must be > 0')
+        t = self.tracking
+        if self.supervisor.enabled and not self.supervisor.leave.lead >= t.e1_min:
+            raise ValueError('controller.supervisor.leave.lead must be >= e1_min (the local '
+                             'model is exact only there, DESIGN 14.1)')

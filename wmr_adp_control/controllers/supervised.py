@@ -1,0 +1,179 @@
+"""
+The start-anywhere wrapper around every tracking method (DESIGN 14).
+
+:class:`SupervisedController` implements
+:class:`~wmr_adp_control.controllers.interface.TrackingController` around a *local* method
+(DOB + ADP, an ablation or a baseline): a :class:`~wmr_adp_control.supervisor.ModeMachine`
+hands the wheels to the recovery law of :mod:`wmr_adp_control.recovery` outside the region
+where the local analysis holds, back to the local law with a bumpless blend inside it, and the
+local law learns and observes only while it drives. ``status.mode`` reports the mode.
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional, Sequence, Tuple
+
+from wmr_adp_control.controllers.interface import Measurement, TrackingController
+from wmr_adp_control.controllers.params import ControllerParams
+from wmr_adp_control.recovery import recovery_twist, WheelSpeedLoop
+from wmr_adp_control.supervisor import BLEND, in_region, ModeMachine, RECOVER, TRACK
+from wmr_adp_control.tracking import tracking_state
+from wmr_adp_control.trajectories import Reference
+from wmr_sim.geometry import wrap_angle
+
+__all__ = ['SupervisedController']
+
+
+def _finite(values: Sequence[float]) -> bool:
+    for v in values:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+class SupervisedController:
+    """
+    A local tracking method under the start-anywhere supervisor.
+
+    Parameters
+    ----------
+    local : TrackingController
+        The method that tracks near the path; its ``status`` is shared (and completed here).
+    params : ControllerParams
+        ``params.supervisor`` configures the regions, the hand-over and the recovery law;
+        with ``supervisor.enabled`` False (or ``global_law`` True) the local method always
+        drives.
+    global_law : bool
+        True for a method that is itself globally convergent (``backstepping``): no
+        supervision.
+
+    """
+
+    def __init__(self, local: TrackingController, params: ControllerParams,
+                 global_law: bool = False) -> None:
+        self.local = local
+        self.global_law = global_law
+        self.status = local.status
+        self.status.mode = ''
+        self._configure(params)
+        self.machine = ModeMachine(params.supervisor)
+        self._tau = (0.0, 0.0)        # torque applied at the last step [N m]
+
+    def _configure(self, params: ControllerParams) -> None:
+        self.params = params
+        self.dt = 1.0 / params.rate_hz
+        self.supervise = params.supervisor.enabled and not self.global_law
+        rp = params.supervisor.recovery
+        loop = getattr(self, 'loop', None)
+        self.loop = WheelSpeedLoop(rp.wheel_kp, rp.wheel_ki)
+        if loop is not None:
+            self.loop.integral[:] = loop.integral
+
+    # -- the TrackingController attributes the local method owns ------------------------------
+    @property
+    def critic(self):
+        """The local method's critic (None for methods without one)."""
+        return self.local.critic
+
+    @property
+    def needs_true_disturbance(self) -> bool:
+        """Whether the local method reads ``true_disturbance`` (offline oracle)."""
+        return self.local.needs_true_disturbance
+
+    @property
+    def true_disturbance(self) -> Tuple[float, float]:
+        """The true lumped disturbance handed to the local method [m/s^2]."""
+        return self.local.true_disturbance
+
+    @true_disturbance.setter
+    def true_disturbance(self, value: Tuple[float, float]) -> None:
+        self.local.true_disturbance = value
+
+    # -- life cycle -----------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the estimates a data gap invalidates (local method and recovery loop)."""
+        self.local.reset()
+        self.loop.reset()
+
+    def applied(self, tau: Sequence[float]) -> None:
+        """The torque the wheels got after the last step [N m]: passed on to the local law."""
+        self.local.applied(tau)
+
+    def restart(self, weights: Optional[Sequence[float]] = None) -> None:
+        """Begin a new run: the local method restarts and the mode is decided afresh."""
+        self.local.restart(weights)
+        self.loop.reset()
+        self.machine.reset()
+        self._tau = (0.0, 0.0)
+
+    def set_params(self, params: ControllerParams) -> None:
+        """Apply new gains at run time; the mode and what was learned carry over."""
+        self.local.set_params(params)
+        self._configure(params)
+        self.machine.params = params.supervisor
+
+    # -- the step -------------------------------------------------------------------------------
+    def _speed_errors(self, meas: Measurement, ref: Reference) -> Tuple[float, float]:
+        n = self.params.tracking.nominal
+        v, w = recovery_twist(meas.x, meas.y, meas.psi, ref, self.params.supervisor.recovery)
+        ev, ew = v - meas.chi, n.b * (w - meas.omega)
+        return (ev + ew) / n.r, (ev - ew) / n.r
+
+    def step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:
+        """
+        Torques ``(tau_R, tau_L)`` [N m] of the mode in force (DESIGN 14.3).
+
+        Inputs the local method refuses (non-finite, absurd) are left to it: it returns zero
+        torque and counts them.
+        """
+        local = self.local
+        st = self.status
+        if not self.supervise:
+            tau = local.step(t, meas, ref)
+            st.mode = TRACK
+            self._tau = tau
+            return tau
+        finite = math.isfinite(t) and _finite(meas) and _finite(ref)
+        if finite:
+            try:
+                ts = tracking_state(meas.x, meas.y, meas.psi, meas.chi, meas.eta_dot,
+                                    meas.omega, ref, self.params.tracking)
+                heading = wrap_angle(ref.theta - meas.psi)
+                finite = _finite(ts.x) and math.isfinite(heading)
+            except (ArithmeticError, ValueError):
+                finite = False
+        if not finite:
+            tau = local.step(t, meas, ref)     # refuses and counts the step
+            self._tau = tau
+            return tau
+        sp = self.params.supervisor
+        before = self.machine.mode
+        mode = self.machine.update(in_region(ts.x, heading, ts.e1, sp.enter),
+                                   in_region(ts.x, heading, ts.e1, sp.leave), self.dt)
+        if mode == RECOVER and before in (TRACK, BLEND):
+            # Bumpless into the recovery law: its PI loops continue from the applied torque.
+            self.loop.preload(self._speed_errors(meas, ref), self._tau)
+        elif mode in (TRACK, BLEND) and before == RECOVER:
+            local.reset()                       # the observer restarts at the hand-over
+        if mode == TRACK:
+            tau = local.step(t, meas, ref)
+        else:
+            rec = self.loop.output(self._speed_errors(meas, ref), self.dt,
+                                   self.params.torque_limit)
+            if mode == RECOVER:
+                st.steps += 1
+                tau = rec
+                lim = self.params.torque_limit
+                st.saturated = abs(tau[0]) >= lim or abs(tau[1]) >= lim
+                st.u_op = (0.0, 0.0)
+                st.e1_clamped = False
+            else:
+                loc = local.step(t, meas, ref)
+                k = self.machine.weight
+                tau = (k * loc[0] + (1.0 - k) * rec[0], k * loc[1] + (1.0 - k) * rec[1])
+                local.applied(tau)
+            st.x, st.e1, st.e2, st.heading_error = ts.x, ts.e1, ts.e2, heading
+            st.tau = tau
+        st.mode = mode
+        self._tau = tau
+        return tau
