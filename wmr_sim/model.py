@@ -1,10 +1,14 @@
 """
-Slip-aware dynamics of the differential-drive WMR (DESIGN 2.2, 2.3).
+Slip-aware dynamics of the differential-drive WMR (DESIGN 2.2, 2.3, 2.6).
 
 The plant state is the tuple ``(x, y, psi, phi_R, phi_L, w_R, w_L)``: pose of the
 axle midpoint M in the odom frame [m, m, rad], wheel angles [rad] and wheel
 angular velocities [rad/s]. The slip velocities are functions of the state and
 time (``wmr_sim.slip``), so they need no state of their own.
+
+With ``PlantParams.traction`` set, the friction-limited tyre model of
+``wmr_sim.traction_model`` replaces the kinematic slip models: the state has ten entries, the
+body twist ``(chi, eta_dot, omega)`` of M appended as free states (DESIGN 2.6).
 
 Dynamics, with ``v = [w_R, w_L]``::
 
@@ -17,32 +21,42 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
-from typing import NamedTuple, Sequence, Tuple
+from typing import NamedTuple, Optional, Sequence, Tuple
 
 from wmr_sim.disturbance import disturbance_torque, DisturbanceParams
 from wmr_sim.robot import RobotParams
 from wmr_sim.slip import evaluate_slip, SlipParams
+from wmr_sim.traction_model import evaluate_traction, TRACTION_STATE_SIZE
+from wmr_sim.tyre import ContactParams
 
 __all__ = ['PlantParams', 'PlantEval', 'derivative', 'evaluate', 'body_twist',
-           'STATE_SIZE']
+           'STATE_SIZE', 'TRACTION_STATE_SIZE']
 
 STATE_SIZE = 7
 
 
 @dataclass(frozen=True)
 class PlantParams:
-    """Everything the plant's dynamics depend on."""
+    """
+    Everything the plant's dynamics depend on.
+
+    ``traction`` is None for the kinematic slip models (DESIGN 2.4, the paper's model) and the
+    wheel-floor contact for the traction model (DESIGN 2.6, 10-entry state); with traction the
+    ``slip`` section is not used.
+    """
 
     robot: RobotParams = field(default_factory=RobotParams)
     slip: SlipParams = field(default_factory=SlipParams)
     disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
+    traction: Optional[ContactParams] = None
 
 
 class PlantEval(NamedTuple):
     """
     One evaluation of the dynamics with the quantities evaluation needs.
 
-    All in SI units; ``state_dot`` is the 7-tuple derivative of the state.
+    All in SI units; ``state_dot`` is the derivative of the state (7 or 10 entries). The
+    ground speed of wheel i's contact point is ``r w_i + delta_dot_i``.
     """
 
     state_dot: Tuple[float, ...]
@@ -66,8 +80,8 @@ def evaluate(t: float, state: Sequence[float], tau: Sequence[float], p: PlantPar
     ----------
     t : float
         Time [s].
-    state : sequence of 7 floats
-        ``(x, y, psi, phi_R, phi_L, w_R, w_L)``.
+    state : sequence of 7 floats (10 with traction)
+        ``(x, y, psi, phi_R, phi_L, w_R, w_L)`` (``+ (chi, eta_dot, omega)``).
     tau : sequence of 2 floats
         Wheel torques ``[tau_R, tau_L]`` [N m].
     p : PlantParams
@@ -78,6 +92,8 @@ def evaluate(t: float, state: Sequence[float], tau: Sequence[float], p: PlantPar
     PlantEval
 
     """
+    if p.traction is not None:
+        return PlantEval(*evaluate_traction(t, state, tau, p.robot, p.traction, p.disturbance))
     rb = p.robot
     r = rb.r
     b = rb.b
@@ -123,7 +139,7 @@ def evaluate(t: float, state: Sequence[float], tau: Sequence[float], p: PlantPar
 
 def derivative(t: float, state: Sequence[float], tau: Sequence[float],
                p: PlantParams) -> Tuple[float, ...]:
-    """State derivative ``f(t, x, u, params)`` (7-tuple), see :func:`evaluate`."""
+    """State derivative ``f(t, x, u, params)`` (7- or 10-tuple), see :func:`evaluate`."""
     return evaluate(t, state, tau, p).state_dot
 
 
@@ -131,8 +147,11 @@ def body_twist(t: float, state: Sequence[float], p: PlantParams) -> Tuple[float,
     """
     Twist of M in the body frame ``(chi, eta_dot, omega)`` [m/s, m/s, rad/s].
 
-    This is what a fused odometry reports: the true motion, slip included.
+    This is what a fused odometry reports: the true motion, slip included. With traction the
+    twist is the state's last three entries (DESIGN 2.6).
     """
+    if p.traction is not None:
+        return state[7], state[8], state[9]
     rb = p.robot
     x, y, psi, _, _, w_R, w_L = state
     dd_R, dd_L, eta_dot = evaluate_slip(t, x, y, psi, w_R, w_L, rb.r, rb.b, p.slip)[:3]

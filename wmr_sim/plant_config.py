@@ -10,6 +10,8 @@ from wmr_sim.model import PlantParams
 from wmr_sim.paramspec import ConfigError, ParamSpec, prefixed, validate
 from wmr_sim.robot import RobotParams
 from wmr_sim.slip import SlipParams
+from wmr_sim.traction_model import required_rate_hz
+from wmr_sim.tyre import ContactParams
 
 __all__ = ['ROBOT_SPECS', 'PLANT_SPECS', 'PlantConfig', 'plant_config', 'robot_from']
 
@@ -87,6 +89,26 @@ PLANT_SPECS = prefixed('robot', ROBOT_SPECS) + (
     ParamSpec('disturbance.noise.bandwidth_hz', 1.0, 'highest noise frequency [Hz]', 1e-3, 100.0),
     ParamSpec('disturbance.noise.components', 16, 'sinusoids per wheel in the noise', 1, 1000),
     ParamSpec('disturbance.noise.seed', 0, 'seed of the noise', 0, 2**31 - 1),
+    ParamSpec('traction.enabled', False,
+              'friction-limited tyres (10-entry state) instead of the kinematic slip models'),
+    ParamSpec('traction.mu', 0.8, 'floor friction coefficient outside the patch', 1e-3, 5.0),
+    ParamSpec('traction.drive_load_fraction', 0.8,
+              'share of the weight on the driven wheels (the caster carries the rest)',
+              1e-3, 1.0),
+    ParamSpec('traction.regularisation_speed', 0.4,
+              'v0: least denominator of the slip ratio [m/s] (sets the stiffness at rest)',
+              1e-3, 10.0),
+    ParamSpec('traction.curve.B', 10.0, 'magic formula stiffness factor B', 0.1, 1e4),
+    ParamSpec('traction.curve.C', 1.9, 'magic formula shape factor C (< 2)', 1.0, 1.999),
+    ParamSpec('traction.curve.E', 0.97, 'magic formula curvature factor E', 0.0, 1.0),
+    ParamSpec('traction.patch.enabled', False, 'a rectangular low-friction floor patch'),
+    ParamSpec('traction.patch.x', [-1.0, 1.0], 'patch x extent [min, max] [m]', -1e6, 1e6,
+              length=2),
+    ParamSpec('traction.patch.y', [-1.0, 1.0], 'patch y extent [min, max] [m]', -1e6, 1e6,
+              length=2),
+    ParamSpec('traction.patch.edge_width', 0.05, 'logistic edge width of the patch [m]',
+              1e-4, 100.0),
+    ParamSpec('traction.patch.mu', 0.03, 'friction coefficient inside the patch', 1e-3, 5.0),
 )
 
 
@@ -113,12 +135,14 @@ class PlantConfig:
         Plant state at ``initial_pose`` moving with ``initial_velocity``.
 
         The wheels roll without slip at the twist ``(chi, omega)``: ``w_R, w_L = (chi +- b
-        omega) / r``; the floor's slip model then acts from the first instant.
+        omega) / r``; the floor's slip model then acts from the first instant. With traction
+        the twist ``(chi, 0, omega)`` follows as the last three entries (DESIGN 2.6).
         """
         x, y, psi = self.initial_pose
         chi, omega = self.initial_velocity
         rb = self.params.robot
-        return (x, y, psi, 0.0, 0.0, (chi + rb.b * omega) / rb.r, (chi - rb.b * omega) / rb.r)
+        wheels = (x, y, psi, 0.0, 0.0, (chi + rb.b * omega) / rb.r, (chi - rb.b * omega) / rb.r)
+        return wheels if self.params.traction is None else wheels + (chi, 0.0, omega)
 
     def substeps(self, period: float) -> int:
         """RK4 steps per ``period`` so that the step is at most ``1/integration_rate_hz``."""
@@ -171,15 +195,48 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
             noise_bandwidth_hz=v['disturbance.noise.bandwidth_hz'],
             noise_components=v['disturbance.noise.components'],
             noise_seed=v['disturbance.noise.seed'])
+        traction = _traction(v, robot) if v['traction.enabled'] else None
     except ValueError as exc:
         msg = str(exc)
-        raise ConfigError(f'plant.{msg}' if msg.startswith(('slip.', 'robot.', 'disturbance.'))
+        raise ConfigError(f'plant.{msg}' if msg.startswith(('slip.', 'robot.', 'disturbance.',
+                                                            'traction.', 'integration_rate_hz'))
                           else f'plant: {msg}') from exc
     return PlantConfig(
-        params=PlantParams(robot=robot, slip=slip, disturbance=dist),
+        params=PlantParams(robot=robot, slip=slip, disturbance=dist, traction=traction),
         integration_rate_hz=v['integration_rate_hz'], lockstep=v['lockstep'],
         control_period_s=v['control_period_s'], lockstep_timeout_s=v['lockstep_timeout_s'],
         publish_rate_hz=v['publish_rate_hz'], command_timeout_s=v['command_timeout_s'],
         max_effort=v['max_effort'], initial_pose=v['initial_pose'],
         initial_velocity=v['initial_velocity'], odom_frame=v['odom_frame'],
         base_frame=v['base_frame'], wheel_joints=joints)
+
+
+def _traction(v: Mapping[str, Any], robot: RobotParams) -> ContactParams:
+    """
+    Build the contact of the traction model and check it against the rest (DESIGN 2.6).
+
+    The kinematic slip models prescribe the contact speeds that the tyres compute, so with
+    traction every one of them must be off; the integration rate must resolve the stiffest
+    contact mode.
+    """
+    kinematic = [name for name, on in (
+        ('slip.ratio', any(v['slip.ratio'])), ('slip.lateral_gain', v['slip.lateral_gain']),
+        ('slip.patch.enabled', v['slip.patch.enabled']),
+        ('slip.exogenous.delta_amplitude', any(v['slip.exogenous.delta_amplitude'])),
+        ('slip.exogenous.eta_amplitude', v['slip.exogenous.eta_amplitude'])) if on]
+    if kinematic:
+        raise ValueError(f"traction.enabled: the kinematic slip models ({', '.join(kinematic)}) "
+                         'must be off with the traction model (the tyres give the slip)')
+    contact = ContactParams(
+        mu=v['traction.mu'], drive_load_fraction=v['traction.drive_load_fraction'],
+        regularisation_speed=v['traction.regularisation_speed'], shape_B=v['traction.curve.B'],
+        shape_C=v['traction.curve.C'], shape_E=v['traction.curve.E'],
+        patch_enabled=v['traction.patch.enabled'], patch_x=v['traction.patch.x'],
+        patch_y=v['traction.patch.y'], patch_edge_width=v['traction.patch.edge_width'],
+        patch_mu=v['traction.patch.mu'])
+    needed = required_rate_hz(robot, contact)
+    if v['integration_rate_hz'] < needed:
+        raise ValueError(f"integration_rate_hz: {v['integration_rate_hz']:g} Hz is too low for "
+                         f'the tyre stiffness: RK4 needs at least {needed:.0f} Hz (raise it, or '
+                         'raise traction.regularisation_speed, lower traction.curve.B)')
+    return contact
