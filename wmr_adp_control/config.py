@@ -13,6 +13,7 @@ from wmr_adp_control.controllers.params import (BaselineGains, ControllerParams,
                                                 ProbingParams)
 from wmr_adp_control.critic import CriticParams, PAIRS
 from wmr_adp_control.tracking import TrackingParams
+from wmr_adp_control.traction import TractionParams
 from wmr_adp_control.trajectories import (CircleParams, FigureEightParams, LineTurnParams,
                                           TrajectoryParams)
 from wmr_sim.interfaces import BASE_FRAME, ODOM_FRAME
@@ -113,6 +114,18 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
     ParamSpec('probing.amplitude', 0.0, 'probing torque amplitude [N m]', 0.0, 1e3),
     ParamSpec('probing.until_s', 0.0, 'probing switched off at [s]', 0.0, 1e9),
     ParamSpec('probing.decay_s', 1.0e9, 'exponential decay time of the probing [s]', 1e-3, 1e9),
+    ParamSpec('traction.enabled', True, 'wheel-spin guard: limit the torque of a spinning wheel'),
+    ParamSpec('traction.slip_threshold', 0.1,
+              's0: slip speed r w - v that counts as a spin at standstill [m/s]', 1e-3, 100.0),
+    ParamSpec('traction.slip_ratio', 0.6,
+              'k_ratio: spin threshold added per unit contact speed |v| (0.6 admits S < 0.375)',
+              0.0, 100.0),
+    ParamSpec('traction.release_fraction', 0.5,
+              'release below this fraction of the spin threshold (hysteresis)', 0.01, 0.99),
+    ParamSpec('traction.hold_s', 0.1, 'time below the release threshold before the ramp [s]',
+              0.0, 60.0),
+    ParamSpec('traction.release_rate', 20.0, 'ramp of the torque ceiling after the hold [N m/s]',
+              1e-3, 1e6),
 )
 
 SIMULATION_SPECS = (
@@ -227,6 +240,11 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
             probing=ProbingParams(amplitude=v['probing.amplitude'], until_s=v['probing.until_s'],
                                   decay_s=v['probing.decay_s']),
             learn=v['critic.learn'], safety_check_period_s=v['critic.safety_check_period_s'],
+            traction=TractionParams(
+                enabled=v['traction.enabled'], slip_threshold=v['traction.slip_threshold'],
+                slip_ratio=v['traction.slip_ratio'],
+                release_fraction=v['traction.release_fraction'], hold_s=v['traction.hold_s'],
+                release_rate=v['traction.release_rate']),
             baseline=BaselineGains(
                 pid_kp=v['baseline.pid.kp'], pid_ki=v['baseline.pid.ki'],
                 pid_kd=v['baseline.pid.kd'],

@@ -6,6 +6,7 @@ from typing import Tuple
 
 from wmr_adp_control.critic import CriticParams
 from wmr_adp_control.tracking import TrackingParams
+from wmr_adp_control.traction import TractionParams
 
 __all__ = ['METHODS', 'CRITIC_METHODS', 'OFFLINE_ONLY_METHODS', 'ProbingParams',
            'BaselineGains', 'ControllerParams']
@@ -80,6 +81,8 @@ class ControllerParams:
     baseline : BaselineGains
     safety_check_period_s : float
         Period of the critic's Lyapunov check (0 disables it).
+    traction : TractionParams
+        The wheel-spin guard (DESIGN 13).
 
     """
 
@@ -93,6 +96,7 @@ class ControllerParams:
     learn: bool = True
     baseline: BaselineGains = field(default_factory=BaselineGains)
     safety_check_period_s: float = 0.1
+    traction: TractionParams = field(default_factory=TractionParams)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:

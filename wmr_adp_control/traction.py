@@ -1,0 +1,158 @@
+"""
+Wheel-spin guard: detect a wheel that breaks traction and limit the torque that spins it (DESIGN 13).
+
+The guard compares each wheel's surface speed with the ground speed of its contact point that
+the odometry twist gives, ``s_i = r w_i - (chi +- b omega)`` [m/s] (right wheel +, DESIGN
+2.2). A wheel spins when ``|s_i|`` exceeds ``s0 + k_ratio |v_i|`` (``v_i = chi +- b omega``):
+the speed-proportional part admits the kinematic slip models' ratios (``s = S/(1 - S) |v|``,
+0.43 |v| at ``S = 0.3``), the constant part encoder and odometry noise at standstill. The
+torque that drives the spin is then cut to a ceiling of zero; the ceiling stays while the slip
+is above the release threshold, and ramps back up at ``release_rate`` once the slip has stayed
+below it for ``hold_s``. The guard only ever reduces the magnitude of a torque in the spin's
+direction (it never adds torque nor reverses one). Plain floats, no numpy: it runs every step.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import List, Tuple
+
+__all__ = ['TractionParams', 'TractionGuard']
+
+_OFF = math.inf    # the ceiling of a wheel the guard does not limit
+
+
+@dataclass(frozen=True)
+class TractionParams:
+    """
+    Parameters of the wheel-spin guard (DESIGN 13).
+
+    Parameters
+    ----------
+    enabled : bool
+        Whether the guard limits anything (off: torques pass, ``active`` stays False).
+    slip_threshold : float
+        ``s0`` [m/s] (> 0): slip speed that counts as a spin at standstill.
+    slip_ratio : float
+        ``k_ratio`` (>= 0): slip speed per unit contact speed added to ``s0``.
+    release_fraction : float
+        In (0, 1): the slip must fall below this fraction of the spin threshold to release.
+    hold_s : float
+        Time [s] (>= 0) the slip must stay below the release threshold before the ceiling ramps.
+    release_rate : float
+        Ramp of the torque ceiling [N m/s] (> 0) after the hold-off.
+
+    """
+
+    enabled: bool = True
+    slip_threshold: float = 0.1
+    slip_ratio: float = 0.6
+    release_fraction: float = 0.5
+    hold_s: float = 0.1
+    release_rate: float = 20.0
+
+    def __post_init__(self) -> None:
+        if not self.slip_threshold > 0.0:
+            raise ValueError('controller.traction.slip_threshold must be > 0')
+        if not self.slip_ratio >= 0.0:
+            raise ValueError('controller.traction.slip_ratio must be >= 0')
+        if not 0.0 < self.release_fraction < 1.0:
+            raise ValueError('controller.traction.release_fraction must lie in (0, 1)')
+        if not self.hold_s >= 0.0:
+            raise ValueError('controller.traction.hold_s must be >= 0')
+        if not self.release_rate > 0.0:
+            raise ValueError('controller.traction.release_rate must be > 0')
+
+
+class TractionGuard:
+    """
+    Stateful wheel-spin guard of the two wheels (DESIGN 13).
+
+    Parameters
+    ----------
+    params : TractionParams
+    r, b : float
+        Nominal wheel radius and half axle [m] (> 0).
+
+    Attributes
+    ----------
+    active : bool
+        True while a wheel's torque is limited or its release is pending (hold-off, ramp).
+    slip : tuple of float
+        The last slip speeds ``(s_R, s_L)`` [m/s].
+
+    """
+
+    def __init__(self, params: TractionParams, r: float, b: float) -> None:
+        if not (r > 0.0 and b > 0.0):
+            raise ValueError('TractionGuard: r and b must be > 0')
+        self.params = params
+        self.r = float(r)
+        self.b = float(b)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every spin: no limit, no hold-off."""
+        self._ceiling: List[float] = [_OFF, _OFF]   # largest torque in the spin direction
+        self._dir: List[float] = [0.0, 0.0]         # +1 / -1: the direction of the spin
+        self._hold: List[float] = [0.0, 0.0]        # hold-off time left [s]
+        self.active = False
+        self.slip: Tuple[float, float] = (0.0, 0.0)
+
+    def limit(self, w_R: float, w_L: float, chi: float, omega: float, tau_R: float,
+              tau_L: float, dt: float) -> Tuple[float, float]:
+        """
+        Return the torques [N m] the guard lets through this step.
+
+        Parameters
+        ----------
+        w_R, w_L : float
+            Wheel speeds [rad/s] (encoders).
+        chi, omega : float
+            Forward speed [m/s] and yaw rate [rad/s] of M (odometry twist).
+        tau_R, tau_L : float
+            The control law's torques [N m].
+        dt : float
+            Time since the last call [s] (>= 0): it runs the hold-off and the ramp.
+
+        Returns
+        -------
+        (tau_R, tau_L) : tuple of float
+            Each equal to the input, or of the same sign and smaller magnitude, or zero.
+
+        """
+        bo = self.b * omega
+        v_R = chi + bo
+        v_L = chi - bo
+        s_R = self.r * w_R - v_R
+        s_L = self.r * w_L - v_L
+        self.slip = (s_R, s_L)
+        if not self.params.enabled:
+            return tau_R, tau_L
+        out = (self._wheel(0, s_R, v_R, tau_R, dt), self._wheel(1, s_L, v_L, tau_L, dt))
+        self.active = self._ceiling[0] != _OFF or self._ceiling[1] != _OFF
+        return out
+
+    def _wheel(self, i: int, s: float, v: float, tau: float, dt: float) -> float:
+        p = self.params
+        spin = p.slip_threshold + p.slip_ratio * abs(v)
+        size = abs(s)
+        if size > spin:                               # spinning: no torque that drives it
+            self._dir[i] = 1.0 if s > 0.0 else -1.0
+            self._ceiling[i] = 0.0
+            self._hold[i] = p.hold_s
+        elif self._ceiling[i] != _OFF:
+            if size > p.release_fraction * spin:      # hysteresis band: keep the ceiling
+                self._hold[i] = p.hold_s
+            elif self._hold[i] > 0.0:
+                self._hold[i] -= dt
+            else:
+                self._ceiling[i] += p.release_rate * dt
+        ceiling = self._ceiling[i]
+        if ceiling == _OFF:
+            return tau
+        drive = tau * self._dir[i]                    # torque component along the spin
+        if self._hold[i] <= 0.0 and ceiling >= drive:
+            self._ceiling[i] = _OFF                   # released: the command fits again
+            return tau
+        return self._dir[i] * ceiling if drive > ceiling else tau
