@@ -1,5 +1,5 @@
 """
-Wheel-spin guard: detect a wheel that breaks traction and limit the torque that spins it (DESIGN 13).
+Wheel-spin guard: detect a wheel that breaks traction, limit the torque that spins it (DESIGN 13).
 
 The guard compares each wheel's surface speed with the ground speed of its contact point that
 the odometry twist gives, ``s_i = r w_i - (chi +- b omega)`` [m/s] (right wheel +, DESIGN
@@ -20,6 +20,8 @@ from typing import List, Tuple
 __all__ = ['TractionParams', 'TractionGuard']
 
 _OFF = math.inf    # the ceiling of a wheel the guard does not limit
+_TIME_EPS = 1e-9   # [s]: a hold-off of n steps of dt ends at the n-th step despite rounding
+_TORQUE_EPS = 1e-9   # [N m]: a ramp that reached the command releases despite rounding
 
 
 @dataclass(frozen=True)
@@ -144,15 +146,18 @@ class TractionGuard:
         elif self._ceiling[i] != _OFF:
             if size > p.release_fraction * spin:      # hysteresis band: keep the ceiling
                 self._hold[i] = p.hold_s
-            elif self._hold[i] > 0.0:
-                self._hold[i] -= dt
-            else:
-                self._ceiling[i] += p.release_rate * dt
+            else:                                     # hold-off, then the ramp
+                left = self._hold[i] - dt
+                if left > _TIME_EPS:
+                    self._hold[i] = left
+                else:
+                    self._hold[i] = 0.0
+                    self._ceiling[i] += p.release_rate * max(0.0, -left)
         ceiling = self._ceiling[i]
         if ceiling == _OFF:
             return tau
         drive = tau * self._dir[i]                    # torque component along the spin
-        if self._hold[i] <= 0.0 and ceiling >= drive:
+        if self._hold[i] <= 0.0 and ceiling >= drive - _TORQUE_EPS:
             self._ceiling[i] = _OFF                   # released: the command fits again
             return tau
         return self._dir[i] * ceiling if drive > ceiling else tau

@@ -35,7 +35,7 @@ RK4_STEP_LIMIT = 2.0
 
 
 def wheel_load(robot: RobotParams, p: ContactParams) -> float:
-    """Static normal load on each driven wheel [N]: ``drive_load_fraction m g / 2``."""
+    """Return the static normal load on each driven wheel [N]: ``drive_load_fraction m g / 2``."""
     return 0.5 * p.drive_load_fraction * robot.m * GRAVITY
 
 

@@ -66,7 +66,8 @@ class ContactParams:
     def __post_init__(self) -> None:
         for name in ('mu', 'regularisation_speed', 'shape_B', 'patch_edge_width', 'patch_mu'):
             if not getattr(self, name) > 0.0:
-                raise ValueError(f'traction.{_KEYS[name]} must be > 0, got {getattr(self, name)!r}')
+                raise ValueError(f'traction.{_KEYS[name]} must be > 0, '
+                                 f'got {getattr(self, name)!r}')
         if not 0.0 < self.drive_load_fraction <= 1.0:
             raise ValueError('traction.drive_load_fraction must lie in (0, 1]')
         if not 1.0 <= self.shape_C < 2.0:
