@@ -57,6 +57,18 @@ plant:
         frequency_hz: 0.2
         phase: [0.0, 0.5]
       noise: {rms: 0.0, bandwidth_hz: 1.0, components: 16, seed: 0}
+    traction:                    # friction-limited tyres (DESIGN 2.6); off: the paper's kinematic slip
+      enabled: false             # true needs every slip.* model off (refused otherwise)
+      mu: 0.8                    # floor friction coefficient outside the patch
+      drive_load_fraction: 0.8   # share of the weight on the driven wheels (caster: the rest)
+      regularisation_speed: 0.4  # v0 [m/s]: slip ratio (r w - v) / max(|r w|, |v|, v0)
+      curve: {B: 10.0, C: 1.9, E: 0.97}   # magic formula; peak mu N at slip 0.18
+      patch:                     # rectangular low-friction region, logistic edge
+        enabled: false
+        x: [-1.0, 1.0]
+        y: [-1.0, 1.0]
+        edge_width: 0.05
+        mu: 0.03
 
 trajectory:
   ros__parameters:
@@ -116,6 +128,13 @@ controller:
       amplitude: 0.0
       until_s: 0.0
       decay_s: 1.0e9
+    traction:                    # wheel-spin guard (DESIGN 13): cuts the torque of a spinning wheel
+      enabled: true
+      slip_threshold: 0.1        # s0 [m/s]: a spin when |r w - v| > s0 + slip_ratio |v|
+      slip_ratio: 0.6            # admits kinematic slip ratios S < 0.375 (0.3: s = 0.43 |v|)
+      release_fraction: 0.5      # release below half the spin threshold (hysteresis)
+      hold_s: 0.1                # for this long, then the ceiling ramps
+      release_rate: 20.0         # [N m/s]
 
 simulation:
   ros__parameters:

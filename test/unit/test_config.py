@@ -47,6 +47,10 @@ def test_default_scenario_loads(default_yaml):
     assert cp.critic.Q == (40.0, 0, 0, 0, 0, 40.0, 0, 0, 0, 0, 4.0, 0, 0, 0, 0, 4.0)
     assert cp.critic.R == (1.0, 0.0, 0.0, 1.0) and cp.critic.update_law == 'concurrent'
     assert cp.learn is True and cp.probing.amplitude == 0.0
+    assert sc.plant.params.traction is None                  # the paper's kinematic slip
+    guard = cp.traction
+    assert guard.enabled
+    assert (guard.slip_threshold, guard.slip_ratio, guard.hold_s) == (0.1, 0.6, 0.1)
     assert (sc.simulation.duration_s, sc.simulation.eval_window_s) == (120.0, (60.0, 120.0))
     assert set(sc.sections) == set(SECTIONS)
 
@@ -103,6 +107,12 @@ def test_no_file_gives_the_defaults():
     ('plant.slip.ratio=[0.8, 0.8]', r'plant\.slip'),
     ('simulation.eval_window_s=[100.0, 50.0]', r'simulation\.eval_window_s'),
     ('plant.wheel_joints=left_only', r'plant\.wheel_joints'),
+    # traction: the default floor's kinematic patch must be off with the tyre model
+    ('plant.traction.enabled=true',
+     r'plant\.traction\.enabled: the kinematic slip models \(slip\.patch\.enabled\)'),
+    ('plant.traction.curve.C=2.0', r'plant\.traction\.curve\.C: .* out of range'),
+    ('controller.traction.release_fraction=1.0', r'controller\.traction\.release_fraction'),
+    ('controller.traction.enabled=1', r'controller\.traction\.enabled: expected true or false'),
     # the concurrent law's stored states must span the 10 basis functions
     ('controller.critic.concurrent.samples=9', r'controller\.critic\.concurrent\.samples: 9'),
 ])
