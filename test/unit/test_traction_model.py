@@ -222,3 +222,21 @@ def test_the_configuration():
             plant_config({'traction.enabled': True, **bad})
     assert plant_config({'traction.enabled': True, 'traction.curve.B': 20.0,
                          'integration_rate_hz': 800.0}).params.traction.shape_B == 20.0
+
+
+def test_the_slip_mobility_is_the_largest_eigenvalue_of_j_minv_jt():
+    """Against numpy: the body's mass matrix at M and the wheels, the four slip velocities."""
+    np = pytest.importorskip('numpy')
+    rng = random.Random(4)
+    for rb in [RB] + [RobotParams(m_G=rng.uniform(1, 50), m_W=rng.uniform(0, 5),
+                                  I_G=rng.uniform(0.1, 10), I_W=rng.uniform(0.01, 1),
+                                  I_D=rng.uniform(0, 0.5), a=rng.uniform(0, 0.5),
+                                  b=rng.uniform(0.1, 0.6), r=rng.uniform(0.05, 0.4))
+                      for _ in range(50)]:
+        mga = rb.a * rb.m_G
+        mass = np.diag([rb.m, rb.m, rb.I, rb.I_W, rb.I_W])
+        mass[1, 2] = mass[2, 1] = mga
+        jac = np.array([[1, 0, rb.b, -rb.r, 0], [1, 0, -rb.b, 0, -rb.r],
+                        [0, 1, 0, 0, 0], [0, 1, 0, 0, 0]], dtype=float)
+        top = np.linalg.eigvalsh(jac @ np.linalg.inv(mass) @ jac.T)[-1]
+        assert slip_mobility(rb) == pytest.approx(top, rel=1e-12)
