@@ -16,11 +16,14 @@ import random
 
 import pytest
 
+from wmr_adp_control.closed_loop import measure
 from wmr_sim.integrator import rk4_step
+from wmr_sim.interfaces import GROUND_TRUTH_FIELDS
 from wmr_sim.model import body_twist, derivative, evaluate, PlantParams
 from wmr_sim.plant import Plant
 from wmr_sim.plant_config import plant_config
 from wmr_sim.robot import RobotParams
+from wmr_sim.ros.messages import ground_truth_values
 from wmr_sim.traction_model import required_rate_hz, slip_mobility, wheel_load
 from wmr_sim.tyre import ContactParams, GRAVITY, magic_formula, peak_slip, tyre_force
 
@@ -240,3 +243,16 @@ def test_the_slip_mobility_is_the_largest_eigenvalue_of_j_minv_jt():
                         [0, 1, 0, 0, 0], [0, 1, 0, 0, 0]], dtype=float)
         top = np.linalg.eigvalsh(jac @ np.linalg.inv(mass) @ jac.T)[-1]
         assert slip_mobility(rb) == pytest.approx(top, rel=1e-12)
+
+
+def test_the_plant_reports_a_ten_entry_state_as_it_reports_seven():
+    """The ground-truth record and the closed loop's measurement read the same fields."""
+    p = PlantParams(traction=ContactParams())
+    s = (1.0, 2.0, 0.3, 4.0, 5.0, 3.0, 2.0, 0.4, -0.01, 0.2)
+    ev = evaluate(0.5, s, (1.0, 2.0), p)
+    truth = dict(zip(GROUND_TRUTH_FIELDS, ground_truth_values(0.5, s, ev, (1.0, 2.0))))
+    pose_wheels = (truth['x'], truth['y'], truth['psi'], truth['w_R'], truth['w_L'])
+    assert pose_wheels == (1.0, 2.0, 0.3, 3.0, 2.0)
+    assert (truth['chi'], truth['eta_dot'], truth['omega']) == (0.4, -0.01, 0.2)
+    assert truth['delta_dot_R'] == ev.delta_dot_R and truth['omega_dot'] == ev.omega_dot
+    assert tuple(measure(0.5, s, ev)) == (1.0, 2.0, 0.3, 0.4, -0.01, 0.2, 3.0, 2.0)

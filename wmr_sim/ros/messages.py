@@ -314,7 +314,7 @@ def wheels_from_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[floa
 
 def ground_truth_values(t: float, state: Sequence[float], ev, tau: Sequence[float]) -> List[float]:
     """Values in GROUND_TRUTH_FIELDS order from the plant state and ``model.evaluate``."""
-    x, y, psi, _, _, w_R, w_L = state
+    x, y, psi, _, _, w_R, w_L = state[:7]     # 7 entries, 10 with traction (DESIGN 2.6)
     return [t, x, y, psi, w_R, w_L, ev.delta_dot_R, ev.delta_dot_L, ev.eta_dot, ev.tau_d_R,
             ev.tau_d_L, tau[0], tau[1], ev.chi, ev.omega, ev.chi_dot, ev.eta_ddot, ev.omega_dot]
 
