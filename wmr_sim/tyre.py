@@ -21,6 +21,10 @@ __all__ = ['ContactParams', 'magic_formula', 'tyre_force', 'floor_mu', 'peak_sli
 
 GRAVITY = 9.80665   # standard gravity [m/s^2]
 
+# The parameter names (plant.traction.*) of the fields that must be positive.
+_KEYS = {'mu': 'mu', 'regularisation_speed': 'regularisation_speed', 'shape_B': 'curve.B',
+         'patch_edge_width': 'patch.edge_width', 'patch_mu': 'patch.mu'}
+
 
 @dataclass(frozen=True)
 class ContactParams:
@@ -83,10 +87,6 @@ class ContactParams:
     def mu_max(self) -> float:
         """Largest friction coefficient anywhere on the floor."""
         return max(self.mu, self.patch_mu) if self.patch_enabled else self.mu
-
-
-_KEYS = {'mu': 'mu', 'regularisation_speed': 'regularisation_speed', 'shape_B': 'curve.B',
-         'patch_edge_width': 'patch.edge_width', 'patch_mu': 'patch.mu'}
 
 
 def magic_formula(rho: float, B: float, C: float, E: float) -> float:
