@@ -213,6 +213,7 @@ def test_the_configuration():
     w_R, w_L = (0.4 + RB.b * 0.5) / RB.r, (0.4 - RB.b * 0.5) / RB.r
     assert cfg.initial_state() == (1.0, 2.0, 0.3, 0.0, 0.0, w_R, w_L, 0.4, 0.0, 0.5)
     assert plant_config({}).params.traction is None
+    assert cfg.params.traction == ContactParams()      # the table's defaults are the dataclass's
     assert plant_config({}).initial_state() == (0.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for bad, match in (
             ({'slip.lateral_gain': 0.1}, r'plant\.traction\.enabled: .*slip\.lateral_gain'),
