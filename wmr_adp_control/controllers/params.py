@@ -7,6 +7,7 @@ from typing import Tuple
 from wmr_adp_control.critic import CriticParams
 from wmr_adp_control.supervisor import SupervisorParams
 from wmr_adp_control.tracking import TrackingParams
+from wmr_adp_control.traction import TractionParams
 
 __all__ = ['METHODS', 'CRITIC_METHODS', 'OFFLINE_ONLY_METHODS', 'ProbingParams',
            'BaselineGains', 'ControllerParams']
@@ -83,6 +84,8 @@ class ControllerParams:
         Period of the critic's Lyapunov check (0 disables it).
     supervisor : SupervisorParams
         The start-anywhere supervisor (DESIGN 14).
+    traction : TractionParams
+        The wheel-spin guard (DESIGN 13).
 
     """
 
@@ -97,6 +100,7 @@ class ControllerParams:
     baseline: BaselineGains = field(default_factory=BaselineGains)
     safety_check_period_s: float = 0.1
     supervisor: SupervisorParams = field(default_factory=SupervisorParams)
+    traction: TractionParams = field(default_factory=TractionParams)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
