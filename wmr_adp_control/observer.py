@@ -94,6 +94,17 @@ class DisturbanceObserver:
         self.sigma[1] = d[1] - self.gain * x[3]
         return d[0], d[1]
 
+    def hold(self) -> None:
+        """
+        Keep the estimate and forget the interval under way.
+
+        The next :meth:`estimate` then does not difference across the held interval. An
+        observer not yet initialised holds zero.
+        """
+        self._pending = None
+        if not self.initialised:
+            self.d_hat[0] = self.d_hat[1] = 0.0
+
     def bound(self, N_inv: Mat2, limit: float) -> Tuple[float, float]:
         """
         Scale the estimate so that its torque ``N^-1 d_hat`` stays within +-``limit`` [N m].

@@ -101,6 +101,19 @@ class TractionGuard:
         self.active = False
         self.slip: Tuple[float, float] = (0.0, 0.0)
 
+    def spinning(self, w_R: float, w_L: float, chi: float, omega: float) -> bool:
+        """Whether a wheel slips beyond its spin threshold now, or a limit is still in force."""
+        if not self.params.enabled:
+            return False
+        if self.active:
+            return True
+        p = self.params
+        bo = self.b * omega
+        for w, v in ((w_R, chi + bo), (w_L, chi - bo)):
+            if abs(self.r * w - v) > p.slip_threshold + p.slip_ratio * abs(v):
+                return True
+        return False
+
     def limit(self, w_R: float, w_L: float, chi: float, omega: float, tau_R: float,
               tau_L: float, dt: float) -> Tuple[float, float]:
         """

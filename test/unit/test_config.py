@@ -130,7 +130,8 @@ def test_the_gradient_law_stores_no_states(default_yaml):
 
 
 def test_e1_min_may_equal_the_lookahead(default_yaml):
-    sc = load_scenario(default_yaml, ['controller.e1_min=0.2', 'controller.supervisor.leave.lead=0.2',
+    sc = load_scenario(default_yaml, ['controller.e1_min=0.2',
+                                      'controller.supervisor.leave.lead=0.2',
                                       'controller.supervisor.enter.lead=0.2'])
     assert sc.controller.params.tracking.e1_min == 0.2
 

@@ -10,6 +10,7 @@ Oracles for the composite DOB + ADP controller (DESIGN 6).
 * the ADP-without-DOB ablation has d_hat = 0 and tau = u_op + probing.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -300,9 +301,6 @@ def test_restart_is_a_fresh_controller_with_the_weights_learned_so_far(method):
     weights: observer, integrators, the critic's learning state (stored-state cycle, rate scale
     after unsafe events) and the safety check's phase start afresh.
     """
-    import dataclasses
-
-
     cp = controller_params(method=method, weights=w_star() * 3.0)   # unsafe events likely
     used = make_law(cp)
     _drive(used, np.random.default_rng(1), 0.0, 137)     # 137: off the safety check's phase

@@ -14,7 +14,7 @@ import pytest
 
 from wmr_adp_control.closed_loop import closed_loop_steps
 from wmr_adp_control.config import load_scenario
-from wmr_adp_control.controllers.factory import make_controller
+from wmr_adp_control.controllers.factory import make_controller, make_law
 from wmr_adp_control.traction import TractionGuard, TractionParams
 from wmr_sim.plant import Plant
 from wmr_sim.plant_config import plant_config
@@ -151,38 +151,24 @@ def test_on_ice_the_guard_keeps_the_slip_below_1_m_s(speed):
     assert v_end - speed > 0.5 * 0.03 * 0.8 * 9.80665 * 2.0
 
 
-class _Guarded:
-    """A control law whose torque passes the guard, as a supervisor would apply it."""
-
-    def __init__(self, ctrl, guard):
-        self._ctrl, self._guard = ctrl, guard
-
-    def __getattr__(self, name):
-        return getattr(self._ctrl, name)
-
-    def step(self, t, meas, ref):
-        tau = self._ctrl.step(t, meas, ref)
-        return self._guard.limit(meas.w_R, meas.w_L, meas.chi, meas.omega, *tau, DT)
-
-
 def test_dob_adp_through_the_guard_crosses_the_icy_strip(source_root):
     """
-    circle_low_friction, first crossing of the mu 0.03 strip (4.8-11.3 s), dob_adp alone.
+    circle_low_friction, first crossing of the mu 0.03 strip (4.8-11.3 s), dob_adp.
 
-    Without the guard the observer asks for ever more torque and the wheels spin past 5 m/s;
-    through it the peak slip stays below 1 m/s and the robot within 1 m of the target.
+    The bare law (no guard): the observer asks for ever more torque and the wheels spin past
+    5 m/s; the controller users get (guard and supervisor, DESIGN 13, 14) keeps the peak slip
+    below 1 m/s and the robot within 1 m of the target.
     """
     sc = load_scenario(str(source_root / 'config' / 'scenarios' / 'circle_low_friction.yaml'))
     cp = sc.controller.params
     free = max(max(abs(s.ev.delta_dot_R), abs(s.ev.delta_dot_L))
-               for s in closed_loop_steps(sc, make_controller(cp), 12.0))
+               for s in closed_loop_steps(sc, make_law(cp), 12.0))
     ctrl = make_controller(cp)
-    guard = TractionGuard(cp.traction, cp.tracking.nominal.r, cp.tracking.nominal.b)
     peak = worst = 0.0
     acted = 0
-    for s in closed_loop_steps(sc, _Guarded(ctrl, guard), 12.0):
+    for s in closed_loop_steps(sc, ctrl, 12.0):
         peak = max(peak, abs(s.ev.delta_dot_R), abs(s.ev.delta_dot_L))
         worst = max(worst, abs(complex(*ctrl.status.x[:2])))
-        acted += guard.active
+        acted += ctrl.status.traction_limited
     assert free > 5.0 and peak < 1.0 and worst < 1.0, (free, peak, worst)
     assert acted > 100                                # it did act on the ice

@@ -36,6 +36,7 @@ class _Base:
     def __init__(self, params: ControllerParams) -> None:
         self.params = params
         self.true_disturbance = (0.0, 0.0)
+        self.adapt = True                # False: integrators and estimates hold (DESIGN 14.4)
         self.gains: BaselineGains = params.baseline
         self.dt = 1.0 / params.rate_hz
         self.status = ControllerStatus()
@@ -46,7 +47,7 @@ class _Base:
         self._integral[:] = [0.0, 0.0]
 
     def applied(self, tau: Sequence[float]) -> None:
-        """The torque the wheels got after the last step [N m]; these laws keep no model of it."""
+        """Take the torque the wheels got after the last step [N m]; these laws model none."""
 
     def restart(self, weights: Optional[Sequence[float]] = None) -> None:
         """
@@ -108,8 +109,9 @@ class PidController(_Base):
         x1a, x1b, x2a, x2b = ts.x
         lam = self.params.tracking.lam
         d1, d2 = x2a - lam * x1a, x2b - lam * x1b            # x1_dot
-        self._integral[0] += self.dt * x1a
-        self._integral[1] += self.dt * x1b
+        if self.adapt:
+            self._integral[0] += self.dt * x1a
+            self._integral[1] += self.dt * x1b
         common = g.pid_kp[0] * x1a + g.pid_ki[0] * self._integral[0] + g.pid_kd[0] * d1
         diff = g.pid_kp[1] * x1b + g.pid_ki[1] * self._integral[1] + g.pid_kd[1] * d2
         return common + diff, common - diff
@@ -130,8 +132,9 @@ class BacksteppingController(_Base):
         w = ref.omega + vr * (g.bs_ky * ey + g.bs_ktheta * math.sin(eth))
         wr_c, wl_c = (v + n.b * w) / n.r, (v - n.b * w) / n.r
         er, el = wr_c - meas.w_R, wl_c - meas.w_L
-        self._integral[0] += self.dt * er
-        self._integral[1] += self.dt * el
+        if self.adapt:
+            self._integral[0] += self.dt * er
+            self._integral[1] += self.dt * el
         return (g.wheel_kp * er + g.wheel_ki * self._integral[0],
                 g.wheel_kp * el + g.wheel_ki * self._integral[1])
 
@@ -164,7 +167,10 @@ class FeedbackLinearisingPD(_Base):
         vb = -(K[2] * ya + K[3] * yb) - g.pd_k1 * x1b - g.pd_k2 * x2b
         self._t = t
         if self.use_observer:
-            self.observer.estimate(ts.x, t)
+            if self.adapt:
+                self.observer.estimate(ts.x, t)
+            else:
+                self.observer.hold()
             d1, d2 = self.observer.bound(Ni, self.params.torque_limit)
             va -= d1
             vb -= d2
@@ -173,11 +179,11 @@ class FeedbackLinearisingPD(_Base):
         return Ni[0] * va + Ni[1] * vb, Ni[2] * va + Ni[3] * vb
 
     def _after(self, ts, meas, tau) -> None:
-        if self.use_observer and self._mt is not None:
+        if self.use_observer and self._mt is not None and self.adapt:
             self.observer.propagate(ts.x, self._mt.K, self._mt.N, tau, self.dt, self._t)
             self._x = ts.x
 
     def applied(self, tau: Sequence[float]) -> None:
-        """The observer models the last interval with ``tau`` [N m], what the wheels got."""
-        if self.use_observer and self._mt is not None and self._x is not None:
+        """Model the last interval in the observer with ``tau`` [N m], what the wheels got."""
+        if self.use_observer and self._mt is not None and self._x is not None and self.adapt:
             self.observer.propagate(self._x, self._mt.K, self._mt.N, tau, self.dt, self._t)

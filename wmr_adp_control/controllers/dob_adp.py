@@ -63,6 +63,7 @@ class DobAdpController:
         self.params = params
         self.needs_true_disturbance = oracle
         self.true_disturbance = (0.0, 0.0)
+        self.adapt = True
         self.dt = 1.0 / params.rate_hz
         self.critic = Critic(params.critic)
         self.observer = DisturbanceObserver(params.observer_gain, params.tracking.lam)
@@ -79,7 +80,7 @@ class DobAdpController:
         self._observed = None
 
     def applied(self, tau: Sequence[float]) -> None:
-        """The observer models the last interval with ``tau`` [N m], what the wheels got."""
+        """Model the last interval in the observer with ``tau`` [N m], what the wheels got."""
         if self.use_observer and self._observed is not None:
             x, K, N, t = self._observed
             self.observer.propagate(x, K, N, tau, self.dt, t)
@@ -182,9 +183,13 @@ class DobAdpController:
         A = tracking_drift(mt.K, tp.lam)
         if self.check_every and self._k % self.check_every == 0:
             self._supervise(A, N)
-        u1, u2 = self.critic.step(x, A, N, self.dt, learn=p.learn)
+        adapt = self.adapt
+        u1, u2 = self.critic.step(x, A, N, self.dt, learn=p.learn and adapt)
         if self.use_observer:
-            d1, d2 = self.observer.estimate(x, t)
+            if adapt:
+                self.observer.estimate(x, t)
+            else:   # the estimate holds; the interval under way is not differenced (DESIGN 14.4)
+                self.observer.hold()
             d1, d2 = self.observer.bound(Ni, p.torque_limit)
         elif self.needs_true_disturbance:
             d1, d2 = self.true_disturbance
@@ -207,9 +212,11 @@ class DobAdpController:
             tl = lim if tl > 0 else -lim
             sat = True
         tau = (tr, tl)
-        if self.use_observer:
+        if self.use_observer and adapt:
             self.observer.propagate(x, mt.K, N, tau, self.dt, t)
             self._observed = (x, mt.K, N, t)
+        else:
+            self._observed = None
         st.x = x
         st.d_hat = (d1, d2)
         st.u_op = (u1, u2)

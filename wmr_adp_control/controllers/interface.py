@@ -32,7 +32,7 @@ class ControllerStatus:
 
     __slots__ = ('x', 'd_hat', 'u_op', 'tau', 'saturated', 'e1_clamped', 'rejected',
                  'nonfinite', 'steps', 'e1', 'e2', 'heading_error', 'unsafe_events',
-                 'closed_loop_margin', 'mode')
+                 'closed_loop_margin', 'mode', 'traction_limited')
 
     def __init__(self) -> None:
         self.x = (0.0, 0.0, 0.0, 0.0)
@@ -50,6 +50,7 @@ class ControllerStatus:
         self.unsafe_events = 0       # Lyapunov-check failures of the critic (weights restored)
         self.closed_loop_margin = 0.0
         self.mode = ''               # supervisor mode: 'track', 'recover' or 'blend' (DESIGN 14)
+        self.traction_limited = False  # the wheel-spin guard limits a torque (DESIGN 13)
 
 
 @runtime_checkable
@@ -70,6 +71,10 @@ class TrackingController(Protocol):
         sets ``true_disturbance`` before each step.
     true_disturbance : (float, float)
         The true lumped disturbance d [m/s^2] (read only when ``needs_true_disturbance``).
+    adapt : bool
+        True (the default): a step learns and estimates. A supervisor sets it False for steps
+        whose data the model cannot explain (a wheel spinning): the critic does not learn, the
+        observer and the integrators hold.
 
     """
 
@@ -78,6 +83,7 @@ class TrackingController(Protocol):
     critic: Optional[Critic]
     needs_true_disturbance: bool
     true_disturbance: Tuple[float, float]
+    adapt: bool
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:
         """

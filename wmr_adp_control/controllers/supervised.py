@@ -18,6 +18,7 @@ from wmr_adp_control.controllers.params import ControllerParams
 from wmr_adp_control.recovery import recovery_twist, WheelSpeedLoop
 from wmr_adp_control.supervisor import BLEND, in_region, ModeMachine, RECOVER, TRACK
 from wmr_adp_control.tracking import tracking_state
+from wmr_adp_control.traction import TractionGuard
 from wmr_adp_control.trajectories import Reference
 from wmr_sim.geometry import wrap_angle
 
@@ -63,6 +64,11 @@ class SupervisedController:
         self.params = params
         self.dt = 1.0 / params.rate_hz
         self.supervise = params.supervisor.enabled and not self.global_law
+        n = params.tracking.nominal
+        if getattr(self, 'guard', None) is None:
+            self.guard = TractionGuard(params.traction, n.r, n.b)
+        else:                           # a spin under way stays limited across new gains
+            self.guard.params, self.guard.r, self.guard.b = params.traction, n.r, n.b
         rp = params.supervisor.recovery
         loop = getattr(self, 'loop', None)
         self.loop = WheelSpeedLoop(rp.wheel_kp, rp.wheel_ki)
@@ -72,7 +78,7 @@ class SupervisedController:
     # -- the TrackingController attributes the local method owns ------------------------------
     @property
     def critic(self):
-        """The local method's critic (None for methods without one)."""
+        """Return the learned value function of the local method (None if it learns none)."""
         return self.local.critic
 
     @property
@@ -82,27 +88,38 @@ class SupervisedController:
 
     @property
     def true_disturbance(self) -> Tuple[float, float]:
-        """The true lumped disturbance handed to the local method [m/s^2]."""
+        """Return the true lumped disturbance handed to the local method [m/s^2]."""
         return self.local.true_disturbance
 
     @true_disturbance.setter
     def true_disturbance(self, value: Tuple[float, float]) -> None:
         self.local.true_disturbance = value
 
+    @property
+    def adapt(self) -> bool:
+        """Tell whether the local method learns and estimates (set by the supervisor per step)."""
+        return self.local.adapt
+
+    @adapt.setter
+    def adapt(self, value: bool) -> None:
+        self.local.adapt = value
+
     # -- life cycle -----------------------------------------------------------------------------
     def reset(self) -> None:
         """Forget the estimates a data gap invalidates (local method and recovery loop)."""
         self.local.reset()
         self.loop.reset()
+        self.guard.reset()
 
     def applied(self, tau: Sequence[float]) -> None:
-        """The torque the wheels got after the last step [N m]: passed on to the local law."""
+        """Pass the torque the wheels got after the last step [N m] on to the local law."""
         self.local.applied(tau)
 
     def restart(self, weights: Optional[Sequence[float]] = None) -> None:
         """Begin a new run: the local method restarts and the mode is decided afresh."""
         self.local.restart(weights)
         self.loop.reset()
+        self.guard.reset()
         self.machine.reset()
         self._tau = (0.0, 0.0)
 
@@ -121,27 +138,31 @@ class SupervisedController:
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:
         """
-        Torques ``(tau_R, tau_L)`` [N m] of the mode in force (DESIGN 14.3).
+        Torques ``(tau_R, tau_L)`` [N m] of the mode in force, through the guard (DESIGN 14.3).
 
         Inputs the local method refuses (non-finite, absurd) are left to it: it returns zero
-        torque and counts them.
+        torque and counts them. While a wheel spins (DESIGN 13) the local method and the
+        recovery loop hold what they learn and estimate, and the guard limits the torque.
         """
         local = self.local
         st = self.status
-        if not self.supervise:
+        finite = math.isfinite(t) and _finite(meas) and _finite(ref)
+        spin = finite and self.guard.spinning(meas.w_R, meas.w_L, meas.chi, meas.omega)
+        local.adapt = not spin
+        if not finite or not self.supervise:
             tau = local.step(t, meas, ref)
-            st.mode = TRACK
+            if finite:
+                st.mode = TRACK
+                tau = self._limit(meas, tau)
             self._tau = tau
             return tau
-        finite = math.isfinite(t) and _finite(meas) and _finite(ref)
-        if finite:
-            try:
-                ts = tracking_state(meas.x, meas.y, meas.psi, meas.chi, meas.eta_dot,
-                                    meas.omega, ref, self.params.tracking)
-                heading = wrap_angle(ref.theta - meas.psi)
-                finite = _finite(ts.x) and math.isfinite(heading)
-            except (ArithmeticError, ValueError):
-                finite = False
+        try:
+            ts = tracking_state(meas.x, meas.y, meas.psi, meas.chi, meas.eta_dot, meas.omega,
+                                ref, self.params.tracking)
+            heading = wrap_angle(ref.theta - meas.psi)
+            finite = _finite(ts.x) and math.isfinite(heading)
+        except (ArithmeticError, ValueError):
+            finite = False
         if not finite:
             tau = local.step(t, meas, ref)     # refuses and counts the step
             self._tau = tau
@@ -158,7 +179,7 @@ class SupervisedController:
         if mode == TRACK:
             tau = local.step(t, meas, ref)
         else:
-            rec = self.loop.output(self._speed_errors(meas, ref), self.dt,
+            rec = self.loop.output(self._speed_errors(meas, ref), 0.0 if spin else self.dt,
                                    self.params.torque_limit)
             if mode == RECOVER:
                 st.steps += 1
@@ -173,7 +194,18 @@ class SupervisedController:
                 tau = (k * loc[0] + (1.0 - k) * rec[0], k * loc[1] + (1.0 - k) * rec[1])
                 local.applied(tau)
             st.x, st.e1, st.e2, st.heading_error = ts.x, ts.e1, ts.e2, heading
-            st.tau = tau
         st.mode = mode
+        tau = self._limit(meas, tau)
         self._tau = tau
         return tau
+
+    def _limit(self, meas: Measurement, tau: Tuple[float, float]) -> Tuple[float, float]:
+        """Return the guard's torque (DESIGN 13), telling the local law what was applied."""
+        out = self.guard.limit(meas.w_R, meas.w_L, meas.chi, meas.omega, tau[0], tau[1],
+                               self.dt)
+        st = self.status
+        st.traction_limited = self.guard.active
+        if out != tau:
+            self.local.applied(out)
+        st.tau = out
+        return out
