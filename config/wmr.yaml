@@ -135,6 +135,18 @@ controller:
       release_fraction: 0.5      # release below half the spin threshold (hysteresis)
       hold_s: 0.1                # for this long, then the ceiling ramps
       release_rate: 20.0         # [N m/s]
+    supervisor:                  # start anywhere (DESIGN 14): recovery law far from the path
+      enabled: true
+      enter: {radius: 0.2, speed: 0.3, heading: 0.5, lead: 0.1}    # R_in: the local law may take over
+      leave: {radius: 0.3, speed: 0.6, heading: 1.0, lead: 0.07}   # R_out: it keeps control (lead >= e1_min)
+      dwell_s: 0.2               # time in R_in before the hand-over [s]
+      blend_s: 0.5               # torque blend recovery -> local [s]
+      recovery:                  # drives P_r = M + l heading onto the reference's point
+        gain: 2.0                # k [1/s] near
+        speed: 1.5               # v_max [m/s] far (beyond the reference's speed)
+        lookahead: 0.4           # l [m]
+        wheel_kp: 3.0            # twist loop [N m s/rad]
+        wheel_ki: 20.0           # [N m/rad]
 
 simulation:
   ros__parameters:

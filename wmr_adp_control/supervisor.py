@@ -1,5 +1,5 @@
 """
-Mode supervisor of the start-anywhere controller (DESIGN 14.1, 13.3).
+Mode supervisor of the start-anywhere controller (DESIGN 14.1, 14.3).
 
 Two nested regions of the tracking state ``x = [x1; x2]`` and the heading error ``e_th``:
 the local law (DOB + ADP or an ablation) may take over inside ``R_in`` and keeps control

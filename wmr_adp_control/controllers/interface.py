@@ -32,7 +32,7 @@ class ControllerStatus:
 
     __slots__ = ('x', 'd_hat', 'u_op', 'tau', 'saturated', 'e1_clamped', 'rejected',
                  'nonfinite', 'steps', 'e1', 'e2', 'heading_error', 'unsafe_events',
-                 'closed_loop_margin', 'mode', 'traction_limited')
+                 'closed_loop_margin', 'mode', 'traction_limited', 'handovers', 'fallbacks')
 
     def __init__(self) -> None:
         self.x = (0.0, 0.0, 0.0, 0.0)
@@ -51,6 +51,8 @@ class ControllerStatus:
         self.closed_loop_margin = 0.0
         self.mode = ''               # supervisor mode: 'track', 'recover' or 'blend' (DESIGN 14)
         self.traction_limited = False  # the wheel-spin guard limits a torque (DESIGN 13)
+        self.handovers = 0           # supervisor: recovery law -> local law (DESIGN 14.3)
+        self.fallbacks = 0           # supervisor: local law -> recovery law
 
 
 @runtime_checkable

@@ -195,6 +195,7 @@ class SupervisedController:
                 local.applied(tau)
             st.x, st.e1, st.e2, st.heading_error = ts.x, ts.e1, ts.e2, heading
         st.mode = mode
+        st.handovers, st.fallbacks = self.machine.handovers, self.machine.fallbacks
         tau = self._limit(meas, tau)
         self._tau = tau
         return tau

@@ -369,6 +369,10 @@ class ControllerNode(Node):
             level, message = WARN, f'zero torque: {self._stale_reason}'
         elif self.steps == 0:
             level, message = WARN, 'waiting for state and reference'
+        elif st.traction_limited:
+            level, message = WARN, 'wheel spin: torque limited (DESIGN 13)'
+        elif st.mode == 'recover':
+            level, message = WARN, 'far from the path: recovery law (DESIGN 14)'
         self._diag.publish(level, message, {
             'mode': 'lockstep' if self.cfg.lockstep else 'real time',
             'method': self.cfg.params.method, 'steps': self.steps,
@@ -385,6 +389,9 @@ class ControllerNode(Node):
             'hjb_residual': f'{critic.last_residual:.6g}' if critic else 'n/a',
             'tau': f'{st.tau[0]:.4g}, {st.tau[1]:.4g}',
             'd_hat': f'{st.d_hat[0]:.4g}, {st.d_hat[1]:.4g}',
+            'supervisor_mode': st.mode or 'none',
+            'handovers': st.handovers, 'fallbacks': st.fallbacks,
+            'traction_limited': st.traction_limited,
         }, self.get_clock().now().to_msg())
 
 

@@ -18,12 +18,13 @@ from wmr_adp_control.tools.bench.compute import compute
 from wmr_adp_control.tools.bench.probes import ping_main, pong_main, probe_main
 from wmr_adp_control.tools.bench.ros_graph import ros
 from wmr_adp_control.tools.bench.sim import sim
+from wmr_adp_control.tools.bench.start import start
 
 __all__ = ['main']
 
-BENCHMARKS = {'accuracy': accuracy, 'compute': compute, 'sim': sim, 'ros': ros}
+BENCHMARKS = {'accuracy': accuracy, 'compute': compute, 'sim': sim, 'ros': ros, 'start': start}
 # The order of ``bench all``.
-ALL = ('compute', 'sim', 'accuracy', 'ros')
+ALL = ('compute', 'sim', 'accuracy', 'start', 'ros')
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -44,6 +45,12 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument('--duration', type=float, default=None,
                    help="simulated seconds (default: the scenario's)")
     a.add_argument('--jobs', type=int, default=None, help='worker processes (default: CPU count)')
+    st = sub.add_parser('start', parents=[common],
+                        help='start anywhere: every method from seeded starts (DESIGN 14.5)')
+    st.add_argument('--starts', type=int, default=50, help='starts per path (default 50)')
+    st.add_argument('--seed', type=int, default=15, help='seed of the starts (default 15)')
+    st.add_argument('--methods', nargs='+', choices=METHODS, default=None, help='default: all')
+    st.add_argument('--jobs', type=int, default=None, help='worker processes (default: CPU count)')
     c = sub.add_parser('compute', parents=[common], help='controller step time p50/p99')
     c.add_argument('--steps', type=int, default=20000,
                    help='timed steps per controller (default 20000)')
