@@ -67,6 +67,7 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
     dt = 1.0 / cp.rate_hz
     steps = int(round(duration / dt))
     sim = Plant(sc.plant, dt)
+    sim.arm()     # commanded from step 0: the exogenous inputs act from t = 0 (DESIGN 8.4)
     tp = sc.trajectory.params
     track = cp.tracking
     tau = (0.0, 0.0)
