@@ -13,6 +13,9 @@ k arms a wall-clock timeout; the command (or the timeout) integrates one
 0.1 s until its command arrives. A command marked with the stamp of another step is ignored
 and counted; unmarked commands are taken as they come. Real time integrates the elapsed wall
 time at ``publish_rate_hz``.
+
+The first command taken arms the plant (:meth:`wmr_sim.plant.Plant.arm`): until then the robot
+is integrated without its exogenous disturbances, under zero torque (DESIGN 8.4).
 """
 from __future__ import annotations
 
@@ -118,6 +121,8 @@ class PlantNode(Node):
             level, message = ERROR, 'state went non-finite: halted'
         elif cfg.lockstep and plant.k == 0:
             level, message = WARN, 'lockstep: waiting for the controller'
+        elif not plant.armed:
+            level, message = WARN, 'not armed: waiting for the first command (zero torque)'
         elif not cfg.lockstep and not self._fresh:
             level, message = WARN, 'no fresh command: zero torque'
         self._diag.publish(level, message, {
@@ -125,7 +130,8 @@ class PlantNode(Node):
             'steps': plant.k, 'rejected_commands': self.rejected,
             'clamped_commands': self.clamped, 'lockstep_timeouts': self.timeouts,
             'unsolicited_commands': self.unsolicited, 'late_commands': self.late,
-            'halted': plant.halted,
+            'halted': plant.halted, 'armed': plant.armed,
+            'armed_at': 'no' if plant.armed_at is None else f'{plant.armed_at:.3f}',
             'tau': f'{plant.tau[0]:.4g}, {plant.tau[1]:.4g}',
         }, self._stamp())
 
@@ -150,7 +156,7 @@ class PlantNode(Node):
 
     def _publish_ground_truth(self, t: float, state, tau, label_t: Optional[float] = None) -> None:
         """Truth at plant time ``t``; its 't' field is ``label_t`` (the odom stamp) if given."""
-        ev = evaluate(t, state, tau, self.plant.params)
+        ev = evaluate(t, state, tau, self.plant.dynamics)
         self._gt_msg = rm.ground_truth_msg(t if label_t is None else label_t, state, ev, tau,
                                            self._gt_msg)
         self._gt_pub.publish(self._gt_msg)
@@ -171,6 +177,7 @@ class PlantNode(Node):
         if not self.cfg.lockstep:
             self._cmd = tau
             self._cmd_time = time.monotonic()
+            self._arm()
             return
         if not self._awaiting:
             # Arrived while no step was waiting (a duplicate or a late one): not this step's.
@@ -190,7 +197,14 @@ class PlantNode(Node):
             return
         self._cmd = tau
         self._cmd_time = t
+        self._arm()
         self._advance(tau)
+
+    def _arm(self) -> None:
+        """Switch the exogenous disturbances on with the first command taken (DESIGN 8.4)."""
+        if self.plant.arm():
+            self.get_logger().info(f'armed at t = {self.plant.t:.3f} s by the first command: '
+                                   'exogenous disturbances on')
 
     # -- lockstep -------------------------------------------------------------------------------
     def _publish_step(self) -> None:
