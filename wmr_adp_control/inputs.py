@@ -11,6 +11,10 @@ acts on the events it returns (DESIGN 8.3, 8.4).
 - :class:`RealtimeInputs`: the latest sample of each input under the stamp rule
   (:func:`stamp_problem`); each control tick steps once per new odom stamp, holds the last
   command on a tick without one, and gives zero torque while an input is missing or stale.
+
+Zero torque is the answer of a controller that has controlled: until the first step, a
+missing or stale input is waited for and nothing is published (:class:`Wait` in real time),
+so a controller that never had its inputs cannot arm the plant (DESIGN 8.4).
 """
 from __future__ import annotations
 
@@ -18,7 +22,7 @@ from typing import Any, Dict, List, NamedTuple, Optional, Tuple, Union
 
 from wmr_sim.timebase import seconds_to_ns
 
-__all__ = ['INPUTS', 'Step', 'Zero', 'Restart', 'Hold', 'Event', 'stamp_problem',
+__all__ = ['INPUTS', 'Step', 'Zero', 'Restart', 'Hold', 'Wait', 'Event', 'stamp_problem',
            'LockstepInputs', 'RealtimeInputs']
 
 # The controller's inputs, in the order of the zero-torque reasons.
@@ -56,7 +60,13 @@ class Hold(NamedTuple):
     held: int          # ticks held since the last step
 
 
-Event = Union[Step, Zero, Restart, Hold]
+class Wait(NamedTuple):
+    """Real time: an input is missing and the controller has never stepped; publish nothing."""
+
+    reason: str
+
+
+Event = Union[Step, Zero, Restart, Hold, Wait]
 
 
 def stamp_problem(ns: int, newest_ns: Optional[int], now_ns: int, timeout_ns: int
@@ -86,7 +96,8 @@ class LockstepInputs:
     step's inputs may arrive in any order. A missing input is waited for, unless the newest
     one of its topic is older than ``timeout_s`` in sim time (the stamps), in which case
     that step is answered with zero torque; an input never received in this run is waited
-    for (the plant's lockstep timeout paces the steps). No stamp is ever answered twice.
+    for (the plant's lockstep timeout paces the steps), and so is every missing input until
+    the first step. No stamp is ever answered twice.
 
     Parameters
     ----------
@@ -104,6 +115,7 @@ class LockstepInputs:
         self._newest: Dict[str, Optional[int]] = {'joint_states': None, 'reference': None}
         self.last_step_ns = -1
         self.restarts = 0
+        self.stepped = False        # a step was taken (in any run)
 
     def set_timeout(self, timeout_s: float) -> None:
         """Change ``state_timeout_s`` [s]."""
@@ -166,10 +178,11 @@ class LockstepInputs:
         ref = self.buffers['reference'].get(ns)
         if wheels is not None and ref is not None:
             self._answered(ns)
+            self.stepped = True
             return Step(ns, odom, wheels, ref, ns * 1e-9)
         stale = [k for k, v in (('joint_states', wheels), ('reference', ref))
                  if v is None and self._age_ns(k, ns) > self.timeout_ns]
-        if stale:   # zero torque for this step: deterministic (stamp based)
+        if stale and self.stepped:   # zero torque for this step: deterministic (stamp based)
             self._answered(ns)
             return Zero(ns, f"no {' or '.join(stale)} for more than {self.timeout_s} s "
                             f'at t = {ns * 1e-9:.3f} s')
@@ -230,7 +243,8 @@ class RealtimeInputs:
         """
         Decide a control tick at node time ``now_ns``.
 
-        :class:`Zero` while an input is missing or older than ``timeout_s``;
+        :class:`Zero` while an input is missing or older than ``timeout_s`` (:class:`Wait`
+        instead until the first step: a controller that never controlled publishes nothing);
         :class:`Hold` when no new state came since the last step (stepping again on the same
         sample would feed the observer a state that did not move under the torque, which it
         reads as a disturbance cancelling the torque); else :class:`Step` with the latest
@@ -239,6 +253,8 @@ class RealtimeInputs:
         """
         missing = [k for k, v in self.latest.items()
                    if v is None or now_ns - v[0] > self.timeout_ns]
+        if missing and self._start_ns is None:
+            return Wait(f"{' and '.join(missing)} missing or older than {self.timeout_s} s")
         if missing:
             reason = (f"{' and '.join(missing)} missing or older than {self.timeout_s} s"
                       + (f' ({self._held} ticks held the last command)'

@@ -4,7 +4,8 @@ The controller node's input handling, tested in-process (no graph, no spinning).
 The callbacks are called directly with messages, so the order of arrival is the test's.
 
 - real time: one step per odom sample (a tick without a new one re-sends the last command),
-  the stamp rule (ahead of the clock, going back) and the frame rule;
+  the stamp rule (ahead of the clock, going back) and the frame rule; no command at all,
+  not even zero torque, before the first step, and zero torque on stale inputs after it;
 - lockstep: a state stamped before the last step restarts the run; the new run's inputs that
   came before its first state are kept, the old run's leftovers dropped.
 """
@@ -90,6 +91,31 @@ def test_real_time_steps_once_per_state_sample_and_applies_the_stamp_rule(make_c
         ref_map.header.frame_id = 'map'
         node._on_reference(ref_map)
         assert node.rejected['reference'] == 2
+    finally:
+        node.destroy_node()
+
+
+def test_real_time_publishes_nothing_before_its_first_step(make_controller_node):
+    """A zero command from a controller that never controlled would arm the plant."""
+    node = make_controller_node('lockstep:=false', 'use_sim_time:=false', 'state_timeout_s:=1.5')
+    sent = []
+    node._cmd_pub.publish = lambda msg: sent.append(list(msg.data))
+    try:
+        for _ in range(20):                      # nothing received yet
+            node._on_control_timer()
+        now = node.get_clock().now().nanoseconds
+        odom, js, ref = _inputs(now - S // 100)
+        node._on_odom(odom), node._on_joint_states(js)
+        for _ in range(20):                      # state, but no reference
+            node._on_control_timer()
+        assert sent == [] and node.stale_events == 0 and node.steps == 0
+        node._on_reference(ref)
+        node._on_control_timer()
+        assert node.steps == 1 and sent == [list(node.ctrl.status.tau)]
+        # After it has controlled, stale inputs give zero torque as before.
+        node.realtime.set_timeout(0.0)
+        node._on_control_timer()
+        assert sent[-1] == [0.0, 0.0] and node.stale_events == 1
     finally:
         node.destroy_node()
 

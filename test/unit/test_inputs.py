@@ -2,14 +2,14 @@
 The controller's input matching (wmr_adp_control.inputs) against DESIGN 8.3 and 8.4.
 
 Without ROS: arrival orders, restarts, stale and never-received inputs, the real-time stamp
-rule and the tick decisions.
+rule and the tick decisions, and that a controller which never stepped sends nothing.
 """
 import itertools
 
 import pytest
 
 from wmr_adp_control.inputs import (Hold, LockstepInputs, RealtimeInputs, Restart, stamp_problem,
-                                    Step, Zero)
+                                    Step, Wait, Zero)
 
 MS = 1_000_000
 P = 10 * MS           # control period [ns]
@@ -72,6 +72,24 @@ def test_a_stale_input_answers_the_step_with_zero_torque_once():
     assert feed(inputs, ('odom', 30 * P), ('joint_states', 30 * P)) == []   # 0.17 s: waited
 
 
+def test_before_the_first_step_a_stale_input_is_waited_for():
+    """Zero torque is only for a controller that has controlled: it would arm the plant."""
+    inputs = LockstepInputs(0.1)
+    feed(inputs, ('reference', 0), ('joint_states', 0))        # no odom at 0
+    for k in range(1, 30):                                     # the reference 0.29 s old
+        assert feed(inputs, ('odom', k * P), ('joint_states', k * P)) == []
+    assert not inputs.stepped and inputs.last_step_ns == -1
+    n = 30 * P
+    assert feed(inputs, ('reference', n), ('joint_states', n), ('odom', n)) == [
+        Step(n, ('odom', n), ('joint_states', n), ('reference', n), n * 1e-9)]
+    assert inputs.stepped
+    assert feed(inputs, ('joint_states', 41 * P), ('odom', 41 * P)) == [
+        Zero(41 * P, 'no reference for more than 0.1 s at t = 0.410 s')]
+    # A new run (the plant restarted) of a controller that has controlled: as before.
+    assert feed(inputs, ('odom', 0)) == [Restart(0)]
+    assert inputs.stepped
+
+
 def test_both_stale_inputs_are_named():
     inputs = LockstepInputs(0.05)
     feed(inputs, ('odom', 0), ('joint_states', 0), ('reference', 0))
@@ -131,8 +149,8 @@ def test_real_time_stamp_rule(ns, newest, now, reason):
 def test_real_time_ticks_step_once_per_state_sample():
     rt = RealtimeInputs(0.1)
     now = 100 * P
-    assert rt.tick(now) == Zero(-1, 'odom and joint_states and reference missing or older '
-                                    'than 0.1 s (0 ticks held the last command)')
+    assert rt.tick(now) == Wait('odom and joint_states and reference missing or older '
+                                'than 0.1 s')
     for topic in ('odom', 'joint_states', 'reference'):
         assert rt.offer(topic, now - P, topic, now) is None
     assert rt.tick(now) == Step(now - P, 'odom', 'joint_states', 'reference', 0.0)
@@ -157,6 +175,24 @@ def test_real_time_ticks_step_once_per_state_sample():
     assert rt.tick(now + 20 * P) == Step(now + 20 * P, 'odom3', 'joint_states3', 'reference3',
                                          pytest.approx(0.21))
     assert rt.held_ticks == 3
+
+
+def test_real_time_before_the_first_step_nothing_is_sent():
+    """Wait (publish nothing), never Zero, until the first step; Zero after it, as before."""
+    rt = RealtimeInputs(0.1)
+    now = 10**12
+    rt.offer('odom', now, 'o', now)
+    rt.offer('joint_states', now, 'j', now)
+    for k in range(500):                       # 5 s of ticks without a reference
+        assert rt.tick(now + k * P) == Wait('reference missing or older than 0.1 s'
+                                            if k <= 10 else
+                                            'odom and joint_states and reference missing or '
+                                            'older than 0.1 s')
+    for topic in ('odom', 'joint_states', 'reference'):
+        rt.offer(topic, now + 500 * P, topic, now + 500 * P)
+    assert isinstance(rt.tick(now + 500 * P), Step)
+    assert isinstance(rt.tick(now + 520 * P), Zero)
+    assert rt.held_ticks == 0
 
 
 def test_real_time_a_single_stale_input_stops_the_steps():

@@ -17,6 +17,9 @@ returns:
 - real time: a timer at ``rate_hz`` steps once per new odom stamp; ticks without one re-send
   the last command; zero torque while an input is missing or stale, and the observer
   restarts (``controller.reset()``) when data returns.
+- before its first step the node publishes no command at all, not even zero torque: the
+  first command arms the plant (its exogenous disturbances), and only a controller that has
+  its inputs may do that (DESIGN 8.4).
 
 Critic weights persist to ``weights_file`` (atomic JSON) every ``weights_save_period_s`` of
 wall time and on shutdown, and load at start-up when the file exists. Gains change at run
@@ -48,7 +51,7 @@ from wmr_adp_control.config import controller_config, CONTROLLER_SPECS  # noqa: 
 from wmr_adp_control.controllers.factory import make_controller  # noqa: E402
 from wmr_adp_control.controllers.params import OFFLINE_ONLY_METHODS  # noqa: E402
 from wmr_adp_control.inputs import (Hold, LockstepInputs, RealtimeInputs, Restart,  # noqa: E402
-                                    Step, Zero)
+                                    Step, Wait, Zero)
 from wmr_adp_control.interfaces import (CONTROLLER_NODE, CRITIC_WEIGHTS_TOPIC,  # noqa: E402
                                         DISTURBANCE_TOPIC, REFERENCE_TOPIC, TRACKING_ERROR_TOPIC)
 from wmr_adp_control.ros import adapters as ad  # noqa: E402
@@ -289,15 +292,19 @@ class ControllerNode(Node):
             self.ctrl.restart()
         elif isinstance(event, Hold):
             self._cmd_pub.publish(self._cmd_msg)
+        elif isinstance(event, Wait):
+            self.get_logger().info(f'waiting for the inputs, no command yet: {event.reason}',
+                                   throttle_duration_sec=5.0)
 
     def _lockstep_watchdog(self) -> None:
         """
         Plant gone: no odom publisher and no odom for state_timeout_s of wall time.
 
-        One zero command per loss: a lockstep plant takes the first command after each state as
+        Only after a step (a controller that never controlled sends nothing). One zero command
+        per loss: a lockstep plant takes the first command after each state as
         that step's, so repeating it could answer a restarted plant's first step.
         """
-        if (self._last_odom_wall is None or self._plant_gone
+        if (self._last_odom_wall is None or self._plant_gone or self.steps == 0
                 or self._odom_sub.get_publisher_count() > 0):
             return
         if time.monotonic() - self._last_odom_wall > self.cfg.state_timeout_s:
