@@ -239,6 +239,10 @@ class RealtimeInputs:
             self.latest[topic] = (ns, value)
         return reason
 
+    def missing(self, now_ns: int) -> List[str]:
+        """Return the inputs missing or older than ``timeout_s`` at node time ``now_ns``."""
+        return [k for k, v in self.latest.items() if v is None or now_ns - v[0] > self.timeout_ns]
+
     def tick(self, now_ns: int) -> Event:
         """
         Decide a control tick at node time ``now_ns``.
@@ -251,8 +255,7 @@ class RealtimeInputs:
         inputs, its time being the odom stamp counted from the first state stepped (so the
         observer differences over the real interval).
         """
-        missing = [k for k, v in self.latest.items()
-                   if v is None or now_ns - v[0] > self.timeout_ns]
+        missing = self.missing(now_ns)
         if missing and self._start_ns is None:
             return Wait(f"{' and '.join(missing)} missing or older than {self.timeout_s} s")
         if missing:

@@ -391,6 +391,8 @@ class ControllerNode(Node):
             'stale_events': self.stale_events, 'zero_torque_steps': self.stale_steps,
             'rejected_clock': self._clock_guard.rejected, 'restarts': self.restarts,
             'held_ticks': self.held_ticks,
+            'waiting_for': 'n/a' if self.cfg.lockstep else ', '.join(
+                self.realtime.missing(self.get_clock().now().nanoseconds)),
             'critic_unsafe_events': st.unsafe_events,
             'weight_norm': f'{wnorm:.6g}',
             'hjb_residual': f'{critic.last_residual:.6g}' if critic else 'n/a',
