@@ -2,7 +2,8 @@
 The installed `demo`: validation, a short run reported as simulate computes it, and Ctrl-C.
 
 A short lockstep run's report equals simulate's metrics, and a Ctrl-C still leaves a complete
-bag and no process behind.
+bag and no process behind. In real time the robot stands still, un-armed, until the first
+command (DESIGN 8.4).
 """
 
 import json
@@ -146,3 +147,19 @@ def test_realtime_demo_records_and_reports(demo_exe, install_prefix, tmp_path):
     # Real time on a loaded 2-core machine is not deterministic: only ask for a report.
     got = json.loads((run / 'report' / 'metrics.json').read_text())
     assert got['samples_in_window'] > 0 and got['duration_s'] > 1.0
+    # Start-up: the recorder has the plant's topics before the trajectory starts, so the bag
+    # holds the state before the first control step: the initial pose exactly, zero torque,
+    # no disturbance (not armed); after it the disturbance acts (1 N m sinusoid).
+    from wmr_adp_control.interfaces import TRACKING_ERROR_FIELDS
+    from wmr_sim.interfaces import GROUND_TRUTH_FIELDS
+    g = {k: i for i, k in enumerate(GROUND_TRUTH_FIELDS)}
+    gt = [list(m.data) for _, m in b.messages['/plant/ground_truth']]
+    first = b.messages['/controller/tracking_error'][0][1].data[TRACKING_ERROR_FIELDS.index('t')]
+    before = [r for r in gt if r[g['t']] < first]
+    after = [r for r in gt if r[g['t']] > first + 0.5]
+    pose = tuple(cfg['plant']['ros__parameters']['initial_pose'])
+    assert len(before) > 10 and after, (len(before), len(after))
+    assert all((r[g['x']], r[g['y']], r[g['psi']]) == pose for r in before), before[-1]
+    assert all(r[g[k]] == 0.0 for r in before for k in ('tau_R', 'tau_L', 'tau_d_R', 'tau_d_L'))
+    assert any(r[g['tau_d_R']] != 0.0 for r in after)
+    assert 'armed at t = ' in (run / 'logs' / 'plant.log').read_text()

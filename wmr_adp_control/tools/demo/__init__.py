@@ -8,8 +8,9 @@
 2. Starts the nodes as separate processes, the installed executables of
    ``<prefix>/lib/wmr_adp_control/`` with ``--ros-args --params-file runs/<name>/config.yaml``:
    ``recorder`` first (so nothing is missed), then ``plant`` and ``controller`` and, once the
-   recorder has matched their topics, ``trajectory`` last (the loop closes with its first
-   reference; DESIGN 8.2). Their output goes to ``runs/<name>/logs/<node>.log``.
+   recorder has matched their topics (in real time also once the plant reports waiting
+   un-armed and the controller having its state), ``trajectory`` last (the loop closes with
+   its first reference; DESIGN 8.2, 8.4). Their output goes to ``runs/<name>/logs/<node>.log``.
 3. Runs the scenario duration in lockstep simulated time (as fast as the loop goes; the plant
    owns ``/clock``), or in real time with ``--realtime`` (lockstep off, ``use_sim_time`` off),
    showing progress on one terminal line: simulated time, real-time factor, control-point error,

@@ -116,6 +116,20 @@ def _matched_all(monitor: Monitor, rec: Process) -> bool:
     return all(f'matched a publisher on {t}\n' in text for t in wanted)
 
 
+def _state_side_up(monitor: Monitor) -> bool:
+    """
+    Real time: tell whether the plant waits un-armed and the controller lacks only the reference.
+
+    From their ``/diagnostics`` (DESIGN 8.6): the plant's ``armed`` and the controller's
+    ``waiting_for``, the inputs it has no fresh sample of. The controller then has the plant's
+    state, so the first reference closes the loop at once.
+    """
+    monitor.poll()
+    plant = monitor.status.get(PLANT_NODE, {})
+    ctrl = monitor.status.get(CONTROLLER_NODE, {})
+    return plant.get('armed') == 'False' and ctrl.get('waiting_for') == 'reference'
+
+
 def _died(children: Sequence[Process]) -> Optional[str]:
     """Return the message for the first of ``children`` that has exited, None if none has."""
     dead = [c for c in children if not c.alive()]
@@ -170,12 +184,16 @@ def _run(a: argparse.Namespace, sc: Scenario, exe_dir: Path, run: Path, lockstep
         rec = start('recorder', ['-p', f"output:={run / 'bag'}", '-p', f'storage:={a.storage}',
                                  '-p', f"use_sim_time:={'true' if lockstep else 'false'}"])
         error = _wait_until(lambda: 'recording' in rec.output(), 60.0, [rec])
-        # Start order (DESIGN 8.2). DDS matches a new process's endpoints only after ~1-2 s,
-        # and the plant starts stepping as soon as it has matched the controller. So the plant
-        # and the controller start first and the trajectory last: the loop cannot close before
-        # the trajectory's first reference, and by then the recorder has matched every topic
-        # of the plant and the controller (it logs each match; waited for here). Only the first
-        # references can still be missed, and the report then takes them from the config.
+        # Start order (DESIGN 8.2, 8.4). DDS matches a new process's endpoints only after
+        # ~1-2 s, and the plant starts stepping as soon as it has matched the controller. So
+        # the plant and the controller start first and the trajectory last: the loop cannot
+        # close before the trajectory's first reference, and by then the recorder has matched
+        # every topic of the plant and the controller (it logs each match; waited for here).
+        # Only the first references can still be missed, and the report then takes them from
+        # the config. In real time the plant integrates from its start, but it is not armed
+        # (no exogenous disturbance, zero torque) until the controller's first command, which
+        # needs the reference: the trajectory starts once the plant is seen waiting un-armed
+        # and the controller has its state. Nothing here relies on a latched message.
         if error is None:
             start('plant')
             start('controller')
@@ -184,6 +202,14 @@ def _run(a: argparse.Namespace, sc: Scenario, exe_dir: Path, run: Path, lockstep
             if error == 'timed out':
                 print('demo: warning: the recorder has not matched every topic of the plant and '
                       'the controller within 30 s; starting anyway', file=sys.stderr)
+                error = None
+        if error is None and not lockstep:
+            error = _wait_until(lambda: _state_side_up(monitor), 30.0, list(children.values()),
+                                step=0.1)
+            if error == 'timed out':
+                print('demo: warning: the plant has not reported waiting un-armed, or the '
+                      'controller having its state, within 30 s; starting anyway',
+                      file=sys.stderr)
                 error = None
         if error is None:
             start('trajectory')
@@ -196,6 +222,8 @@ def _run(a: argparse.Namespace, sc: Scenario, exe_dir: Path, run: Path, lockstep
             elif error is None:
                 print(f'demo: graph up and running after {time.monotonic() - wall0:.1f} s',
                       flush=True)
+                if not lockstep:    # real time: the run is counted from the first control step
+                    t_start = time.monotonic()
         t_start = time.monotonic() if t_start is None else t_start
         last_t, last_change = None, time.monotonic()
         while error is None:

@@ -2,7 +2,8 @@
 What ``demo`` watches of the running graph: the rclpy node :class:`Monitor` and :class:`Progress`.
 
 The monitor subscribes (best effort, depth 1) to the controller's tracking error and critic
-weights (DESIGN 8.1) and answers graph queries; it is spun by :meth:`Monitor.poll`, never in a
+weights (DESIGN 8.1), keeps the newest ``/diagnostics`` status of each node (8.6) and answers
+graph queries; it is spun by :meth:`Monitor.poll`, never in a
 thread of its own. :class:`Progress` prints one line: simulated time [s], real-time factor,
 control-point error ``|x1|`` [m], rate of change of the critic weights ``|dW/dt|`` [1/s].
 """
@@ -11,8 +12,9 @@ from __future__ import annotations
 import collections
 import math
 import sys
-from typing import List, Optional, Set
+from typing import Dict, List, Optional, Set
 
+from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -20,7 +22,7 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
 
 from wmr_adp_control.interfaces import CONTROLLER_NODE, CRITIC_WEIGHTS_TOPIC, TRACKING_ERROR_TOPIC
-from wmr_sim.interfaces import fields_from_label, private_topic
+from wmr_sim.interfaces import DIAGNOSTICS_TOPIC, fields_from_label, private_topic
 
 __all__ = ['Monitor', 'Progress']
 
@@ -30,8 +32,9 @@ class Monitor:
     An rclpy node ``demo_monitor`` following the controller's tracking error and weights.
 
     ``t`` is the time of the run [s] at the last tracking error (None before the first),
-    ``cpe`` the control-point error ``|x1|`` [m] there, ``W`` the last critic weights.
-    ``rclpy`` is initialised without signal handlers: the demo handles SIGINT itself.
+    ``cpe`` the control-point error ``|x1|`` [m] there, ``W`` the last critic weights,
+    ``status[node]`` the values of that node's newest diagnostics status. ``rclpy`` is
+    initialised without signal handlers: the demo handles SIGINT itself.
     """
 
     def __init__(self) -> None:
@@ -43,12 +46,15 @@ class Monitor:
         self.cpe = math.nan
         self.W: Optional[List[float]] = None
         self.history = collections.deque(maxlen=400)
+        self.status: Dict[str, Dict[str, str]] = {}
         self.node.create_subscription(Float64MultiArray,
                                       private_topic(CONTROLLER_NODE, TRACKING_ERROR_TOPIC),
                                       self._on_error, qos)
         self.node.create_subscription(Float64MultiArray,
                                       private_topic(CONTROLLER_NODE, CRITIC_WEIGHTS_TOPIC),
                                       self._on_weights, qos)
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics,
+                                      QoSProfile(depth=10))
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
 
@@ -68,6 +74,10 @@ class Monitor:
 
     def _on_weights(self, msg) -> None:
         self.W = list(msg.data)
+
+    def _on_diagnostics(self, msg) -> None:
+        for st in msg.status:
+            self.status[st.name.split(':')[0]] = {kv.key: kv.value for kv in st.values}
 
     def poll(self) -> None:
         """Handle what has arrived (a few callbacks, no waiting)."""
