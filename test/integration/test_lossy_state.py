@@ -36,7 +36,7 @@ WINDOW_S = (8.0, RUN_S)  # tracking compared after the start-up transient [s]
 PAUSE_TICKS = 100       # the state stops for this many control ticks (1 s at 100 Hz)
 RECOVER_S = 10.0        # time after the state returned by which tracking is back [s]
 START_TIMEOUT = 30.0
-# RMS of the nominal run above which the robot was lost at start-up [m] (tracking: ~2 mm).
+# RMS of the nominal run above which the robot is lost [m] (it tracks at ~2 mm).
 NOMINAL_LOST_M = 0.05
 WALL = ['-p', 'use_sim_time:=false']
 RELAYED = ['-r', 'odom:=relayed/odom', '-r', 'joint_states:=relayed/joint_states']
@@ -140,12 +140,11 @@ def test_tracking_with_lost_and_late_state_and_when_the_state_stops(launcher, pr
         pytest.skip(f'the machine did not run the graph in real time: {starved} controller '
                     f'steps more than {cfg.state_timeout_s} s apart in the nominal run '
                     f'(RMS {rms_nominal * 1e3:.1f} mm); a real-time comparison means nothing')
-    if rms_nominal > NOMINAL_LOST_M:
-        # The real-time start-up can leave the robot uncontrolled long enough to be lost (the
-        # plant runs before the controller has state and reference); the bound below would
-        # then compare against metres and pass whatever the lossy run did.
-        pytest.skip(f'the nominal run lost the robot at start-up (RMS {rms_nominal * 1e3:.0f} '
-                    'mm): the real-time start is not safe yet, no comparison to make')
+    # The start-up is safe (DESIGN 8.4: the plant is not armed before the controller's first
+    # command), so the nominal run tracks; were it lost, the bound below would compare against
+    # metres and pass whatever the lossy run did.
+    assert rms_nominal <= NOMINAL_LOST_M, \
+        f'the nominal run lost the robot (RMS {rms_nominal * 1e3:.0f} mm)'
 
     # 1. 20 % of the state lost, the rest 20 ms late: tracking within 3x nominal RMS + 1 mm.
     # Measured (2026-12, real time on 2 loaded cores): nominal 1.8 mm, lossy 3.5 mm.
