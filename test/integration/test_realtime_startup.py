@@ -15,8 +15,8 @@ command it is not armed: zero torque, no exogenous disturbance. The oracles:
   reference has run on for the 5 s (and discovery), so the robot starts metres behind it.
 
 Assertions are on stamps and samples, none on wall-clock time. A machine too loaded to run
-the graph in real time (controller steps more than ``state_timeout_s`` apart) skips, as the
-other real-time graph tests do.
+the graph in real time (controller steps more than ``state_timeout_s`` apart in the compared
+window) skips, as the other real-time graph tests do.
 """
 from __future__ import annotations
 
@@ -105,13 +105,14 @@ def test_late_trajectory_robot_waits_unarmed_then_converges(launcher, probe, con
     rows = [r for _, r in te]
     t = np.array([r[e['t']] for r in rows]) - first
     cp = np.hypot([r[e['x1_1']] for r in rows], [r[e['x1_2']] for r in rows])
-    late = np.diff(t) > timeout_s
+    in_tail = (t >= CONVERGE_S) & (t <= CONVERGE_S + TAIL_S)
+    late = (np.diff(t) > timeout_s) & in_tail[1:]
     if late.any():
         pytest.skip(f'the machine did not run the graph in real time: {int(late.sum())} '
-                    f'controller steps more than {timeout_s} s apart')
+                    f'controller steps more than {timeout_s} s apart in the compared window')
     nominal = _nominal_rms(config_file)
     band = 3.0 * nominal + 1e-3
-    tail = cp[(t >= CONVERGE_S) & (t <= CONVERGE_S + TAIL_S)]
+    tail = cp[in_tail]
     rms_tail = float(np.sqrt(np.mean(tail ** 2)))
     outside = np.nonzero(cp > band)[0]
     settle = float(t[outside[-1] + 1]) if outside.size and outside[-1] + 1 < t.size else (
