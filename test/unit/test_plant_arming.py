@@ -7,7 +7,7 @@ longitudinal and lateral exogenous slip) and the floor's own slip (ratio, timed 
 * not armed, it moves exactly (bit for bit) as the integrator on a parameter set written here
   by hand without those inputs, in real-time intervals and in lockstep steps;
 * not armed and at rest under zero torque, its state does not change at all, where an armed
-  one is pushed away;
+  one is pushed away; also on the friction-limited tyres (DESIGN 2.6, 10-entry state);
 * armed at ``t_a``, its next interval is the integrator on the full parameters from ``t_a``
   (the profiles in the plant's own time), not from 0; ``armed_at`` is ``t_a``;
 * the offline closed loop commands from step 0, so its plant is armed from ``t = 0``.
@@ -98,6 +98,18 @@ def test_not_armed_at_rest_under_zero_torque_it_does_not_move():
     x0, y0, psi0 = cfg.initial_pose
     moved = abs(armed.state[0] - x0) + abs(armed.state[1] - y0) + abs(armed.state[2] - psi0)
     assert moved > 1e-3
+
+
+def test_not_armed_on_tyres_at_rest_it_does_not_move():
+    cfg = plant_config({k: v for k, v in PUSHED.items() if k.startswith('disturbance.')}
+                       | {'traction.enabled': True})
+    assert cfg.params.traction is not None and len(cfg.initial_state()) == 10
+    idle, armed = Plant(cfg, PERIOD), Plant(cfg, PERIOD)
+    armed.arm()
+    for _ in range(100):
+        assert idle.advance((0.0, 0.0), PERIOD) and armed.advance((0.0, 0.0), PERIOD)
+    assert idle.state == cfg.initial_state()
+    assert max(abs(a - b) for a, b in zip(armed.state, cfg.initial_state())) > 1e-3
 
 
 @pytest.mark.parametrize('t_a', [0.0, 0.37])
