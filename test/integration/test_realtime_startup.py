@@ -1,18 +1,20 @@
 """
-A real-time graph whose trajectory comes up late (DESIGN 8.4): the robot waits, then converges.
+A real-time graph whose trajectory or controller comes up late (DESIGN 8.4, 14).
 
-The installed plant and controller start in real time; the trajectory starts 5 s later. Until
+The robot waits, then converges. The installed plant and one of the trajectory and the
+controller start in real time; the other starts 5 s later. A late trajectory finds the robot at
+the start of its path; a late controller finds the reference about 2 m along it, so the
+supervisor's recovery law brings the robot there (DESIGN 14). Until
 the controller has all its inputs it publishes nothing, and until the plant takes its first
 command it is not armed: zero torque, no exogenous disturbance. The oracles:
 
-* no command on the command topic before the trajectory starts;
+* no command on the command topic before the late node starts;
 * every ground-truth sample of the plant stamped before the controller's first step has the
   configured initial pose exactly, zero torque and zero disturbance torque (the default
   scenario's 1 N m sinusoid would move the robot by centimetres in those seconds);
 * after the first step the disturbance acts (the plant armed), and the control-point error
   comes into the band of the real-time tests (3x the nominal RMS + 1 mm; nominal: the offline
-  run of the same scenario) within 15 s of the first step and stays there for 10 s. The
-  reference has run on for the 5 s (and discovery), so the robot starts metres behind it.
+  run of the same scenario) within 15 s of the first step and stays there for 10 s.
 
 Assertions are on stamps and samples, none on wall-clock time. A machine too loaded to run
 the graph in real time (controller steps more than ``state_timeout_s`` apart in the compared
@@ -30,7 +32,7 @@ import pytest
 
 pytestmark = pytest.mark.integration
 
-LATE_S = 5.0             # the trajectory starts this long after the plant and controller [s]
+LATE_S = 5.0             # the late node starts this long after the plant and the other [s]
 CONVERGE_S = 15.0        # from the first step, by when the error is in the band (issue 15) [s]
 TAIL_S = 10.0            # how long it then stays there [s]
 NOMINAL_WINDOW_S = (8.0, 20.0)   # the nominal run's window (test_lossy_state.py) [s]
@@ -51,8 +53,9 @@ def _nominal_rms(config_file) -> float:
     return float(np.sqrt(np.mean(log[sel, f['x1_1']] ** 2 + log[sel, f['x1_2']] ** 2)))
 
 
-def test_late_trajectory_robot_waits_unarmed_then_converges(launcher, probe, config_file,
-                                                            record_property):
+@pytest.mark.parametrize('late', ['trajectory', 'controller'])
+def test_late_node_robot_waits_unarmed_then_converges(late, launcher, probe, config_file,
+                                                      record_property):
     from std_msgs.msg import Float64MultiArray
 
     from wmr_adp_control.config import load_scenario
@@ -67,17 +70,21 @@ def test_late_trajectory_robot_waits_unarmed_then_converges(launcher, probe, con
     te, te_sub = probe.subscribe(Float64MultiArray, '/controller/tracking_error', _data)
     cmds, cmd_sub = probe.subscribe(Float64MultiArray, '/wheel_effort_controller/commands',
                                     _data)
+    args = {'controller': (*_params(config_file), *RT, *WALL),
+            'trajectory': (*_params(config_file), *WALL)}
+    early = 'controller' if late == 'trajectory' else 'trajectory'
     plant = launcher.start('plant', *_params(config_file), *RT)
-    ctrl = launcher.start('controller', *_params(config_file), *RT, *WALL)
+    first_up = launcher.start(early, *args[early])
     started = time.monotonic()
     assert probe.spin_until(lambda: gt_sub.get_publisher_count() > 0
-                            and te_sub.get_publisher_count() > 0
-                            and cmd_sub.get_publisher_count() > 0, START_TIMEOUT), \
-        plant.output() + ctrl.output()
+                            and (late == 'controller' or (te_sub.get_publisher_count() > 0
+                                                          and cmd_sub.get_publisher_count() > 0)),
+                            START_TIMEOUT), plant.output() + first_up.output()
     probe.spin_for(max(0.0, LATE_S - (time.monotonic() - started)))
-    assert cmds == [] and te == [], f'{len(cmds)} commands before the trajectory started'
+    assert cmds == [] and te == [], f'{len(cmds)} commands before the {late} started'
     n_gt = len(gt)
-    traj = launcher.start('trajectory', *_params(config_file), *WALL)
+    second = launcher.start(late, *args[late])
+    ctrl, traj = (first_up, second) if late == 'trajectory' else (second, first_up)
     run_s = CONVERGE_S + TAIL_S
     assert probe.spin_until(lambda: len(te) > 0 and te[-1][1][e['t']] - te[0][1][e['t']] >= run_s,
                             run_s * 4 + START_TIMEOUT), \
