@@ -29,7 +29,7 @@ WINDOW = (40.0, 60.0)
 OVERRIDES = ('plant.integration_rate_hz=100.0',)
 HEADER = ['path', 'method', 'converged', 'bounded', 'diverged', 't_conv p50 [s]',
           't_conv p95 [s]', 't_conv max [s]', 'peak torque [N m]', 'max time at limit [s]',
-          'max |W - W*| / |W*|']
+          'critic vs W* (max rel. error)']
 
 
 def paths() -> Dict[str, str]:
