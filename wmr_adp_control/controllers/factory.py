@@ -33,10 +33,8 @@ def make_controller(params: ControllerParams) -> TrackingController:
     """
     Build the controller of ``params.method``.
 
-    Every method runs under the start-anywhere supervisor (DESIGN 14); ``backstepping``, a
-    globally convergent law itself, is not supervised. ``oracle`` is DOB + ADP with the
+    Every method runs under the start-anywhere supervisor (DESIGN 14). ``oracle`` is DOB + ADP with the
     observer replaced by the true lumped disturbance, which the caller supplies in
     ``true_disturbance`` before each step (offline only).
     """
-    return SupervisedController(make_law(params), params,
-                                global_law=params.method == 'backstepping')
+    return SupervisedController(make_law(params), params)

@@ -42,18 +42,12 @@ class SupervisedController:
         The method that tracks near the path; its ``status`` is shared (and completed here).
     params : ControllerParams
         ``params.supervisor`` configures the regions, the hand-over and the recovery law;
-        with ``supervisor.enabled`` False (or ``global_law`` True) the local method always
-        drives.
-    global_law : bool
-        True for a method that is itself globally convergent (``backstepping``): no
-        supervision.
+        with ``supervisor.enabled`` False the local method always drives.
 
     """
 
-    def __init__(self, local: TrackingController, params: ControllerParams,
-                 global_law: bool = False) -> None:
+    def __init__(self, local: TrackingController, params: ControllerParams) -> None:
         self.local = local
-        self.global_law = global_law
         self.status = local.status
         self.status.mode = ''
         self._configure(params)
@@ -63,7 +57,7 @@ class SupervisedController:
     def _configure(self, params: ControllerParams) -> None:
         self.params = params
         self.dt = 1.0 / params.rate_hz
-        self.supervise = params.supervisor.enabled and not self.global_law
+        self.supervise = params.supervisor.enabled
         n = params.tracking.nominal
         if getattr(self, 'guard', None) is None:
             self.guard = TractionGuard(params.traction, n.r, n.b)

@@ -20,7 +20,8 @@ import numpy as np
 from wmr_adp_control.controllers.params import METHODS
 from wmr_adp_control.tools.bench.common import (command_line, fmt, machine_info, md_header,
                                                 md_table, Progress, text_table, write_outputs)
-from wmr_adp_control.tools.bench.start_grid import classify, run_start, start_states
+from wmr_adp_control.tools.bench.start_grid import (BAND_M, band_of, classify, run_start,
+                                                    start_states)
 from wmr_adp_control.tools.paths import default_config, scenario_dir
 
 __all__ = ['start', 'paths', 'outcome_rows', 'DURATION', 'WINDOW', 'OVERRIDES']
@@ -38,11 +39,22 @@ def paths() -> Dict[str, str]:
             'eight': os.path.join(scenario_dir(), 'eight_combined.yaml')}
 
 
-def _job(job: Tuple[str, str, Any]) -> Dict[str, Any]:
-    path, method, st = job
-    row = run_start(path, method, st, DURATION, WINDOW, OVERRIDES)
+def _job(job: Tuple[str, str, Any, float]) -> Dict[str, Any]:
+    path, method, st, band = job
+    row = run_start(path, method, st, DURATION, WINDOW, OVERRIDES, band)
     row['path'] = path
     return row
+
+
+def _run(jobs, n_jobs: int, prog: Progress, names: Dict[str, str], done: int,
+         results: List[Dict[str, Any]]) -> int:
+    ctx = mp.get_context('fork' if 'fork' in mp.get_all_start_methods() else 'spawn')
+    with ctx.Pool(n_jobs) as pool:
+        for row in pool.imap_unordered(_job, jobs, chunksize=2):
+            results.append(row)
+            done += 1
+            prog.update(done, f"{names[row['path']]}/{row['method']}")
+    return done
 
 
 def outcome_rows(results: Sequence[Dict[str, Any]], nominal: Dict[Tuple[str, str], float],
@@ -71,23 +83,22 @@ def start(args, argv=None) -> Dict[str, Any]:
     """Run ``bench start``; print the table, write the outputs, return the JSON data."""
     methods = list(args.methods or METHODS)
     names = {f: n for n, f in paths().items()}
-    jobs = [(p, m, s) for p in names for s in start_states(p, args.starts, args.seed)
-            for m in methods]
-    jobs += [(p, m, None) for p in names for m in methods]          # the nominal runs
-    n_jobs = max(1, min(args.jobs or (os.cpu_count() or 1), len(jobs)))
+    first = [(p, m, None, BAND_M) for p in names for m in methods]   # the nominal runs
+    starts = {p: start_states(p, args.starts, args.seed) for p in names}
+    total = len(first) + sum(len(v) for v in starts.values()) * len(methods)
+    n_jobs = max(1, min(args.jobs or (os.cpu_count() or 1), total))
     info = machine_info()
     wall0 = time.perf_counter()
-    prog = Progress('bench start', len(jobs))
+    prog = Progress('bench start', total)
     results: List[Dict[str, Any]] = []
-    ctx = mp.get_context('fork' if 'fork' in mp.get_all_start_methods() else 'spawn')
-    with ctx.Pool(n_jobs) as pool:
-        for k, row in enumerate(pool.imap_unordered(_job, jobs, chunksize=2), 1):
-            results.append(row)
-            prog.update(k, f"{names[row['path']]}/{row['method']}")
+    done = _run(first, n_jobs, prog, names, 0, results)
+    nominal = {(r['path'], r['method']): r['rms_m'] for r in results}
+    runs: List[Dict[str, Any]] = []
+    _run([(p, m, s, band_of(nominal[(p, m)])) for p in names for s in starts[p]
+          for m in methods], n_jobs, prog, names, done, runs)
     prog.close()
     wall = time.perf_counter() - wall0
-    nominal = {(r['path'], r['method']): r['rms_m'] for r in results if r['start'] is None}
-    runs = [r for r in results if r['start'] is not None]
+    jobs = first + runs
     rows = outcome_rows(runs, nominal, names, methods)
     cmd = command_line(argv)
     md = [md_header('Start anywhere: every method from seeded starts', cmd, info),
@@ -97,8 +108,9 @@ def start(args, argv=None) -> Dict[str, Any]:
           f'{WINDOW[0]:g}-{WINDOW[1]:g} s within 10 % of the same method from the '
           "scenario's own start; diverged: |p_d - M| beyond 10 m or a non-finite state; "
           'bounded: neither. '
-          'Time to converge: the first instant after which |x1| <= 10 mm to the end (converged '
-          f'runs). {len(jobs)} runs in {wall:.0f} s on {n_jobs} processes.\n',
+          'Time to converge: the first instant after which |x1| stays within 10 mm (or three '
+          "times the method's nominal RMS, if larger) to the end (converged runs). "
+          f'{len(jobs)} runs in {wall:.0f} s on {n_jobs} processes.\n',
           md_table(HEADER, rows)]
     print(text_table(HEADER, rows))
     data = {'command': cmd, 'machine': info, 'starts': args.starts, 'seed': args.seed,

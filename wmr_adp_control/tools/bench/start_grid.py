@@ -10,7 +10,9 @@ judged against the same method's run from the scenario's own start over the same
 - diverged: the plant state went non-finite or ``|p_d - M|`` exceeded ``DIVERGED_M``;
 - bounded: neither.
 
-The time to converge is the first instant after which ``|x1| <= BAND_M`` holds to the end.
+The time to converge is the first instant after which ``|x1|`` stays within a band to the end:
+``BAND_M``, or three times the nominal run's RMS for a method whose nominal error is larger
+(:func:`band_of`).
 """
 from __future__ import annotations
 
@@ -25,8 +27,8 @@ from wmr_adp_control.controllers.factory import make_controller
 from wmr_adp_control.riccati import wstar_at
 from wmr_adp_control.trajectories import reference
 
-__all__ = ['start_states', 'run_start', 'nominal_rms', 'classify', 'BAND_M', 'DIVERGED_M',
-           'CONVERGED_RATIO', 'Start']
+__all__ = ['start_states', 'run_start', 'nominal_rms', 'classify', 'band_of', 'BAND_M',
+           'DIVERGED_M', 'CONVERGED_RATIO', 'Start']
 
 BAND_M = 0.01            # |x1| band of the time to converge [m]
 DIVERGED_M = 10.0        # |p_d - M| beyond this: lost [m]
@@ -70,15 +72,22 @@ def start_states(path: str, n: int, seed: int, radius: float = 3.0, speed: float
     return out
 
 
+def band_of(nominal: float) -> float:
+    """Return the band [m] of the time to converge of a method whose nominal RMS is ``nominal``."""
+    return max(BAND_M, 3.0 * nominal)
+
+
 def run_start(path: str, method: str, start: Optional[Start], duration: float,
-              window: Tuple[float, float], overrides: Sequence[str] = ()) -> Dict[str, Any]:
+              window: Tuple[float, float], overrides: Sequence[str] = (),
+              band: float = BAND_M) -> Dict[str, Any]:
     """
     Run the scenario from ``start`` (None: the scenario's own) and measure the outcome.
 
-    Returns the RMS of ``|x1|`` over ``window`` [m], the largest ``|p_d - M|`` [m], the time
-    to converge [s] (inf if never), the peak torque [N m], the time at the torque limit [s],
-    the critic's final distance to W* (relative; None without a critic), the supervisor's
-    hand-overs and fall-backs, and whether the plant went non-finite.
+    ``band`` [m] is the ``|x1|`` band of the time to converge. Returns the RMS of ``|x1|``
+    over ``window`` [m], the largest ``|p_d - M|`` [m], the time to converge [s] (inf if
+    never), the peak torque [N m], the time at the torque limit [s], the critic's final
+    distance to W* (relative; None without a critic), the supervisor's hand-overs and
+    fall-backs, and whether the plant went non-finite.
     """
     ov = [f'controller.method={method}', *overrides]
     if start is not None:
@@ -111,7 +120,7 @@ def run_start(path: str, method: str, start: Optional[Start], duration: float,
     t = np.arange(steps) * dt
     sel = (t >= lo) & (t <= hi)
     rms = math.sqrt(float(np.mean(x1[sel] ** 2))) if not halted else math.inf
-    outside = np.nonzero(~(x1 <= BAND_M))[0]
+    outside = np.nonzero(~(x1 <= band))[0]
     if len(outside) == 0:
         t_conv = 0.0
     elif outside[-1] + 1 < steps:
@@ -126,7 +135,7 @@ def run_start(path: str, method: str, start: Optional[Start], duration: float,
     machine = getattr(ctrl, 'machine', None)
     return {'method': method, 'start': start, 'rms_m': rms, 'max_error_m': worst,
             't_converge_s': t_conv, 'peak_torque_Nm': peak, 'at_limit_s': at_limit * dt,
-            'weight_error': w_err, 'halted': halted,
+            'weight_error': w_err, 'halted': halted, 'band_m': band,
             'handovers': machine.handovers if machine else 0,
             'fallbacks': machine.fallbacks if machine else 0}
 
