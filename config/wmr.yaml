@@ -128,13 +128,14 @@ controller:
       amplitude: 0.0
       until_s: 0.0
       decay_s: 1.0e9
-    traction:                    # wheel-spin guard (DESIGN 13): cuts the torque of a spinning wheel
+    traction:                    # wheel-spin guard (DESIGN 13): regulates a spinning wheel's slip
       enabled: true
       slip_threshold: 0.1        # s0 [m/s]: a spin when |r w - v| > s0 + slip_ratio |v|
       slip_ratio: 0.6            # admits kinematic slip ratios S < 0.375 (0.3: s = 0.43 |v|)
       release_fraction: 0.5      # release below half the spin threshold (hysteresis)
-      hold_s: 0.1                # for this long, then the ceiling ramps
-      release_rate: 20.0         # [N m/s]
+      hold_s: 0.1                # for this long, and once the command fits under the ceiling
+      target_fraction: 0.05      # slip held while limited, as a fraction of the spin threshold
+      slip_gain: 2.0             # k_s [N m s/m]: ceiling = transmissible - k_s (slip - target)
 
 simulation:
   ros__parameters:

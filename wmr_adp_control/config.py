@@ -151,10 +151,14 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
               0.0, 100.0),
     ParamSpec('traction.release_fraction', 0.5,
               'release below this fraction of the spin threshold (hysteresis)', 0.01, 0.99),
-    ParamSpec('traction.hold_s', 0.1, 'time below the release threshold before the ramp [s]',
+    ParamSpec('traction.hold_s', 0.1, 'time below the release threshold before a release [s]',
               0.0, 60.0),
-    ParamSpec('traction.release_rate', 20.0, 'ramp of the torque ceiling after the hold [N m/s]',
-              1e-3, 1e6),
+    ParamSpec('traction.target_fraction', 0.05,
+              'slip held while limited, as a fraction of the spin threshold (< release_fraction)',
+              0.01, 0.98),
+    ParamSpec('traction.slip_gain', 2.0,
+              'k_s: torque off the transmissible estimate per unit slip above target [N m s/m]',
+              1e-3, 1e4),
 )
 
 SIMULATION_SPECS = (
@@ -273,7 +277,8 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
                 enabled=v['traction.enabled'], slip_threshold=v['traction.slip_threshold'],
                 slip_ratio=v['traction.slip_ratio'],
                 release_fraction=v['traction.release_fraction'], hold_s=v['traction.hold_s'],
-                release_rate=v['traction.release_rate']),
+                target_fraction=v['traction.target_fraction'],
+                slip_gain=v['traction.slip_gain']),
             baseline=BaselineGains(
                 pid_kp=v['baseline.pid.kp'], pid_ki=v['baseline.pid.ki'],
                 pid_kd=v['baseline.pid.kd'],

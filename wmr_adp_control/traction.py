@@ -6,16 +6,20 @@ the odometry twist gives, ``s_i = r w_i - (chi +- b omega)`` [m/s] (right wheel 
 2.2). A wheel spins when ``|s_i|`` exceeds ``s0 + k_ratio |v_i|`` (``v_i = chi +- b omega``):
 the speed-proportional part admits the kinematic slip models' ratios (``s = S/(1 - S) |v|``,
 0.43 |v| at ``S = 0.3``), the constant part encoder and odometry noise at standstill. The
-torque that drives the spin is then cut to a ceiling of zero; the ceiling stays while the slip
-is above the release threshold, and ramps back up at ``release_rate`` once the slip has stayed
-below it for ``hold_s``. The guard only ever reduces the magnitude of a torque in the spin's
-direction (it never adds torque nor reverses one). Plain floats, no numpy: it runs every step.
+torque that drives the spin then gets a ceiling: the torque the floor transmits, estimated
+from the wheel's own dynamics over the last period (``r F + tau_d = tau' - I_W w_dot``, plus
+the wheel's share of the ground's acceleration), minus ``k_s`` times the slip above a target
+on the curve's stable side: a slip regulator that keeps the wheel gripping instead of cutting
+it loose. The limit ends once the slip has stayed below the release threshold for ``hold_s``
+and the command fits under the ceiling. The guard only ever reduces the magnitude of a torque
+in the spin's direction (it never adds torque nor reverses one). Plain floats, no numpy: it
+runs every step.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import List, Tuple
+from typing import List, Optional, Tuple
 
 __all__ = ['TractionParams', 'TractionGuard']
 
@@ -41,8 +45,12 @@ class TractionParams:
         In (0, 1): the slip must fall below this fraction of the spin threshold to release.
     hold_s : float
         Time [s] (>= 0) the slip must stay below the release threshold before the ceiling ramps.
-    release_rate : float
-        Ramp of the torque ceiling [N m/s] (> 0) after the hold-off.
+    target_fraction : float
+        In (0, release_fraction): the slip the regulator holds, as a fraction of the spin
+        threshold (on the curve's stable side, DESIGN 13).
+    slip_gain : float
+        ``k_s`` [N m/(m/s)] (> 0): torque taken off the transmissible estimate per unit slip
+        above the target.
 
     """
 
@@ -51,7 +59,8 @@ class TractionParams:
     slip_ratio: float = 0.6
     release_fraction: float = 0.5
     hold_s: float = 0.1
-    release_rate: float = 20.0
+    target_fraction: float = 0.05
+    slip_gain: float = 2.0
 
     def __post_init__(self) -> None:
         if not self.slip_threshold > 0.0:
@@ -62,8 +71,11 @@ class TractionParams:
             raise ValueError('controller.traction.release_fraction must lie in (0, 1)')
         if not self.hold_s >= 0.0:
             raise ValueError('controller.traction.hold_s must be >= 0')
-        if not self.release_rate > 0.0:
-            raise ValueError('controller.traction.release_rate must be > 0')
+        if not 0.0 < self.target_fraction < self.release_fraction:
+            raise ValueError('controller.traction.target_fraction must lie in '
+                             '(0, release_fraction)')
+        if not self.slip_gain > 0.0:
+            raise ValueError('controller.traction.slip_gain must be > 0')
 
 
 class TractionGuard:
@@ -75,29 +87,39 @@ class TractionGuard:
     params : TractionParams
     r, b : float
         Nominal wheel radius and half axle [m] (> 0).
+    I_W : float
+        Nominal wheel inertia about its spin axis [kg m^2] (> 0).
 
     Attributes
     ----------
     active : bool
-        True while a wheel's torque is limited or its release is pending (hold-off, ramp).
+        True while a wheel's torque is limited or its release is pending (hold-off).
     slip : tuple of float
         The last slip speeds ``(s_R, s_L)`` [m/s].
 
     """
 
-    def __init__(self, params: TractionParams, r: float, b: float) -> None:
-        if not (r > 0.0 and b > 0.0):
-            raise ValueError('TractionGuard: r and b must be > 0')
+    def __init__(self, params: TractionParams, r: float, b: float, I_W: float) -> None:
         self.params = params
+        self.set_robot(r, b, I_W)
+        self.reset()
+
+    def set_robot(self, r: float, b: float, I_W: float) -> None:
+        """Take new nominal wheel radius, half axle [m] and wheel inertia [kg m^2] (all > 0)."""
+        if not (r > 0.0 and b > 0.0 and I_W > 0.0):
+            raise ValueError('TractionGuard: r, b and I_W must be > 0')
         self.r = float(r)
         self.b = float(b)
-        self.reset()
+        self.I_W = float(I_W)
 
     def reset(self) -> None:
         """Forget every spin: no limit, no hold-off."""
         self._ceiling: List[float] = [_OFF, _OFF]   # largest torque in the spin direction
         self._dir: List[float] = [0.0, 0.0]         # +1 / -1: the direction of the spin
         self._hold: List[float] = [0.0, 0.0]        # hold-off time left [s]
+        self._s_prev: List[Optional[float]] = [None, None]   # slip at the last call [m/s]
+        self._tau_prev: List[float] = [0.0, 0.0]    # torque let through at the last call [N m]
+        self._inertia_rate = 0.0                    # I_W / (r dt) [N m s/m]
         self.active = False
         self.slip: Tuple[float, float] = (0.0, 0.0)
 
@@ -128,7 +150,8 @@ class TractionGuard:
         tau_R, tau_L : float
             The control law's torques [N m].
         dt : float
-            Time since the last call [s] (>= 0): it runs the hold-off and the ramp.
+            Time since the last call [s] (>= 0): it runs the hold-off and differentiates the
+            slip for the transmissible-torque estimate (0: the last ceiling is kept).
 
         Returns
         -------
@@ -144,6 +167,7 @@ class TractionGuard:
         self.slip = (s_R, s_L)
         if not self.params.enabled:
             return tau_R, tau_L
+        self._inertia_rate = self.I_W / (self.r * dt) if dt > 0.0 else 0.0
         out = (self._wheel(0, s_R, v_R, tau_R, dt), self._wheel(1, s_L, v_L, tau_L, dt))
         self.active = self._ceiling[0] != _OFF or self._ceiling[1] != _OFF
         return out
@@ -152,25 +176,33 @@ class TractionGuard:
         p = self.params
         spin = p.slip_threshold + p.slip_ratio * abs(v)
         size = abs(s)
-        if size > spin:                               # spinning: no torque that drives it
+        s_prev, tau_prev = self._s_prev[i], self._tau_prev[i]
+        self._s_prev[i] = s
+        if size > spin:                               # spinning: regulate this wheel's slip
             self._dir[i] = 1.0 if s > 0.0 else -1.0
-            self._ceiling[i] = 0.0
             self._hold[i] = p.hold_s
-        elif self._ceiling[i] != _OFF:
-            if size > p.release_fraction * spin:      # hysteresis band: keep the ceiling
-                self._hold[i] = p.hold_s
-            else:                                     # hold-off, then the ramp
-                left = self._hold[i] - dt
-                if left > _TIME_EPS:
-                    self._hold[i] = left
-                else:
-                    self._hold[i] = 0.0
-                    self._ceiling[i] += p.release_rate * max(0.0, -left)
-        ceiling = self._ceiling[i]
-        if ceiling == _OFF:
+        elif self._ceiling[i] == _OFF:
+            self._tau_prev[i] = tau
             return tau
-        drive = tau * self._dir[i]                    # torque component along the spin
-        if self._hold[i] <= 0.0 and ceiling >= drive - _TORQUE_EPS:
+        elif size > p.release_fraction * spin:        # hysteresis band: the hold-off restarts
+            self._hold[i] = p.hold_s
+        else:
+            self._hold[i] = max(0.0, self._hold[i] - dt)
+        d = self._dir[i]
+        if dt > 0.0 and s_prev is not None:
+            # Transmissible torque r F + tau_d from the wheel's own dynamics over the last
+            # period, plus the wheel's share of the ground's acceleration, then the slip term.
+            ceiling = (d * tau_prev - self._inertia_rate * d * (s - s_prev)
+                       + p.slip_gain * (p.target_fraction * spin - d * s))
+            ceiling = max(0.0, ceiling)
+        else:
+            ceiling = 0.0 if self._ceiling[i] == _OFF else self._ceiling[i]
+        self._ceiling[i] = ceiling
+        drive = tau * d                               # torque component along the spin
+        if self._hold[i] <= _TIME_EPS and drive <= ceiling + _TORQUE_EPS:
             self._ceiling[i] = _OFF                   # released: the command fits again
-            return tau
-        return self._dir[i] * ceiling if drive > ceiling else tau
+            out = tau
+        else:
+            out = d * ceiling if drive > ceiling else tau
+        self._tau_prev[i] = out
+        return out

@@ -51,6 +51,7 @@ def test_default_scenario_loads(default_yaml):
     guard = cp.traction
     assert guard.enabled
     assert (guard.slip_threshold, guard.slip_ratio, guard.hold_s) == (0.1, 0.6, 0.1)
+    assert (guard.target_fraction, guard.slip_gain) == (0.05, 2.0)
     assert (sc.simulation.duration_s, sc.simulation.eval_window_s) == (120.0, (60.0, 120.0))
     assert set(sc.sections) == set(SECTIONS)
 
@@ -112,6 +113,9 @@ def test_no_file_gives_the_defaults():
      r'plant\.traction\.enabled: the kinematic slip models \(slip\.patch\.enabled\)'),
     ('plant.traction.curve.C=2.0', r'plant\.traction\.curve\.C: .* out of range'),
     ('controller.traction.release_fraction=1.0', r'controller\.traction\.release_fraction'),
+    # the slip target must lie below the release threshold (DESIGN 13)
+    ('controller.traction.target_fraction=0.6', r'controller\.traction\.target_fraction'),
+    ('controller.traction.slip_gain=0.0', r'controller\.traction\.slip_gain'),
     ('controller.traction.enabled=1', r'controller\.traction\.enabled: expected true or false'),
     # the concurrent law's stored states must span the 10 basis functions
     ('controller.critic.concurrent.samples=9', r'controller\.critic\.concurrent\.samples: 9'),

@@ -2,10 +2,12 @@
 Oracles for the wheel-spin guard (DESIGN 13).
 
 The guard as a pure function of its inputs: silent at the kinematic slip models' ratios and in
-the project's kinematic scenarios, never more torque than asked, a cut of the torque that
-drives a spin, the release hysteresis. Then the physics: on the traction plant of DESIGN 2.6 on
-a mu 0.03 floor, a 20 N m command through the guard keeps the slip below 1 m/s, while the same
-command alone spins the wheels past 5 m/s.
+the project's kinematic scenarios, never more torque than asked, the ceiling of a spinning
+wheel (transmissible torque from the wheel's own dynamics minus the slip term), the release
+hysteresis. Then the physics: on the traction plant of DESIGN 2.6 on a mu 0.03 floor, a 20 N m
+command through the guard keeps the slip below 1 m/s and transmits the force of the curve at
+the target slip (near mu N with the target on the curve's knee), while the same command alone
+spins the wheels past 5 m/s.
 """
 
 import random
@@ -16,15 +18,17 @@ from wmr_adp_control.closed_loop import closed_loop_steps
 from wmr_adp_control.config import load_scenario
 from wmr_adp_control.controllers.factory import make_controller, make_law
 from wmr_adp_control.traction import TractionGuard, TractionParams
+from wmr_sim.model import evaluate
 from wmr_sim.plant import Plant
 from wmr_sim.plant_config import plant_config
 
-R, B = 0.15, 0.3
+R, B, I_W = 0.15, 0.3, 0.1
 DT = 0.01
+MU_N = 0.03 * 0.5 * 0.8 * 14.0 * 9.80665   # mu N on each driven wheel at mu 0.03 [N]
 
 
 def _guard(**kw):
-    return TractionGuard(TractionParams(**kw), R, B)
+    return TractionGuard(TractionParams(**kw), R, B, I_W)
 
 
 def _wheels(ratio, chi, omega):
@@ -53,8 +57,8 @@ def test_silent_in_the_kinematic_scenarios_and_on_a_normal_floor(source_root, sc
     overrides = (['plant.traction.patch.enabled=false'] if 'low_friction' in scenario else [])
     sc = load_scenario(str(source_root / 'config' / 'scenarios' / f'{scenario}.yaml'),
                        overrides)
-    g = TractionGuard(sc.controller.params.traction, sc.controller.params.tracking.nominal.r,
-                      sc.controller.params.tracking.nominal.b)
+    n = sc.controller.params.tracking.nominal
+    g = TractionGuard(sc.controller.params.traction, n.r, n.b, n.I_W)
     ctrl = make_controller(sc.controller.params)
     peak = 0.0
     for s in closed_loop_steps(sc, ctrl, 9.0):
@@ -68,7 +72,7 @@ def test_silent_in_the_kinematic_scenarios_and_on_a_normal_floor(source_root, sc
 def test_never_more_torque_than_asked():
     """Same sign, no larger magnitude, for random sequences that spin, stick and release."""
     rng = random.Random(7)
-    g = _guard(hold_s=0.03, release_rate=50.0)
+    g = _guard(hold_s=0.03, slip_gain=50.0)
     acted = 0
     for _ in range(20000):
         chi, omega = rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5)
@@ -95,60 +99,106 @@ def test_cuts_the_torque_that_drives_a_spin_and_passes_the_one_that_brakes_it():
     assert g.limit(1.0 / R, 0.0, 0.0, 0.0, 20.0, 20.0, DT) == (20.0, 20.0) and not g.active
 
 
-def test_release_hysteresis_hold_off_and_ramp():
+def test_ceiling_is_the_transmissible_torque_minus_the_slip_term():
     """
-    The ceiling stays at zero in the band, then hold_s below it, then ramps at release_rate.
+    DESIGN 13: T = d tau' - (I_W / (r dt)) d (s - s') + k_s (f_t s_on - d s), clamped at 0.
 
-    At rest the spin threshold is s0 = 0.1 m/s and the release threshold 0.05 m/s.
+    The wheel spins forward over a body at rest (s_on = 0.1 m/s); the torque let through last
+    (tau') and the slip change (s - s') give the wheel's own r F + tau_d.
     """
-    g = _guard(hold_s=0.1, release_rate=20.0)
-    g.limit(1.0 / R, 0.0, 0.0, 0.0, 10.0, 0.0, DT)
+    g = _guard(slip_gain=2.0, target_fraction=0.05)
+    assert g.limit(0.05 / R, 0.0, 0.0, 0.0, 3.0, 0.0, DT) == (3.0, 0.0)   # rolls: untouched
+    assert g.limit(0.2 / R, 0.0, 0.0, 0.0, 3.0, 0.0, DT) == (0.0, 0.0)    # a spin: 3 N m - 10
+    # Slip 0.2 -> 0.19 m/s under zero torque: r F = I_W 0.01 / (r dt) = 0.667 N m transmitted.
+    rf = I_W * 0.01 / (R * DT)
+    expect = rf + 2.0 * (0.05 * 0.1 - 0.19)
+    assert g.limit(0.19 / R, 0.0, 0.0, 0.0, 3.0, 0.0, DT)[0] == pytest.approx(expect)
+    # Slip 0.19 -> 0.185 m/s under that torque; then held there: the slip term alone acts,
+    # and a ceiling that would turn negative is 0 (the guard never reverses a torque).
+    out = g.limit(0.185 / R, 0.0, 0.0, 0.0, 3.0, 0.0, DT)[0]
+    expect += I_W * 0.005 / (R * DT) + 2.0 * (0.05 * 0.1 - 0.185)
+    assert out == pytest.approx(expect) and 0.0 < out < 3.0
+    assert expect + 2.0 * (0.05 * 0.1 - 0.185) < 0.0
+    assert g.limit(0.185 / R, 0.0, 0.0, 0.0, 3.0, 0.0, DT)[0] == 0.0
+    # A command below the ceiling (2.04 N m as the slip falls to 0.15) passes; a braking one
+    # always does.
+    assert g.limit(0.15 / R, 0.0, 0.0, 0.0, 0.1, 0.0, DT) == (0.1, 0.0)
+    assert g.limit(0.15 / R, 0.0, 0.0, 0.0, -4.0, 0.0, DT) == (-4.0, 0.0)
+    # Backwards spin at 0.5 m/s forward body speed (s_on = 0.4): the same in the spin direction.
+    g.reset()
+    w = (0.5 - 0.6) / R
+    assert g.limit(w, 0.5 / R, 0.5, 0.0, -3.0, 1.0, DT) == (0.0, 1.0)
+    out = g.limit(w + 0.02 / R, 0.5 / R, 0.5, 0.0, -3.0, 1.0, DT)[0]
+    assert out == pytest.approx(-(I_W * 0.02 / (R * DT) + 2.0 * (0.05 * 0.4 - 0.58)))
+    assert out < 0.0 and g.active
+
+
+def test_release_hysteresis_and_hold_off():
+    """
+    Release once the slip stayed below release_fraction s_on for hold_s and the command fits.
+
+    In the band (0.05 to 0.1 m/s at rest) the limit stays and the hold-off restarts.
+    """
+    g = _guard(hold_s=0.1, slip_gain=2.0, target_fraction=0.05)
+    assert g.limit(1.0 / R, 0.0, 0.0, 0.0, 10.0, 0.0, DT) == (0.0, 0.0)
     for _ in range(50):                              # 0.08 m/s: in the band, for 0.5 s
-        assert g.limit(0.08 / R, 0.0, 0.0, 0.0, 10.0, 0.0, DT) == (0.0, 0.0)
-    outs, active = [], []
-    for _ in range(70):
-        outs.append(g.limit(0.01 / R, 0.0, 0.0, 0.0, 10.0, 0.0, DT)[0])
+        g.limit(0.08 / R, 0.0, 0.0, 0.0, 0.001, 0.0, DT)
+        assert g.active                              # even when the command fits
+    assert g.limit(0.08 / R, 0.0, 0.0, 0.0, 0.001, 0.0, DT) == (0.0, 0.0)   # above target
+    active = []
+    for _ in range(20):                              # 0.002 m/s, below the target 0.005
+        assert g.limit(0.002 / R, 0.0, 0.0, 0.0, 0.001, 0.0, DT) == (0.001, 0.0)
         active.append(g.active)
-    assert outs[:10] == pytest.approx([0.0] * 10, abs=1e-12)   # hold-off: 0.1 s
-    assert outs[10:15] == pytest.approx([0.2, 0.4, 0.6, 0.8, 1.0])   # 20 N m/s
-    assert outs[58] == pytest.approx(9.8) and outs[59] == 10.0
-    assert active == [True] * 59 + [False] * 11
-    assert g.limit(0.01 / R, 0.0, 0.0, 0.0, 20.0, 0.0, DT) == (20.0, 0.0)   # released
+    assert active == [True] * 9 + [False] * 11       # hold-off 0.1 s, then released
+    assert g.limit(0.002 / R, 0.0, 0.0, 0.0, 20.0, 0.0, DT) == (20.0, 0.0)   # released
     g.limit(1.0 / R, 0.0, 0.0, 0.0, 10.0, 0.0, DT)
-    g.limit(0.01 / R, 0.0, 0.0, 0.0, 10.0, 0.0, DT)
-    assert g.limit(0.2 / R, 0.0, 0.0, 0.0, 10.0, 0.0, DT) == (0.0, 0.0)   # spins again: cut
     g.reset()
     assert not g.active and g.limit(0.0, 0.0, 0.0, 0.0, 10.0, 0.0, DT) == (10.0, 0.0)
 
 
-def _spin_run(guarded, initial_speed):
-    """Drive the traction plant on mu 0.03 with 20 N m (right), 18 N m (left) for 2 s."""
+def _spin_run(guarded, initial_speed, **kw):
+    """
+    Drive the traction plant on mu 0.03 with 20 N m (right), 18 N m (left) for 2 s.
+
+    Returns the peak slip [m/s], the speed gained [m/s] and the smallest longitudinal force
+    over mu N of both wheels while limited in the second second (from the wheel equation,
+    ``r F = tau - tau_d - I_W w_dot``, DESIGN 2.6).
+    """
     cfg = plant_config({'traction.enabled': True, 'traction.mu': 0.03,
                         'initial_velocity': [initial_speed, 0.0]})
     plant = Plant(cfg, DT)
-    g = _guard()
+    g = _guard(**kw)
     peak = 0.0
-    for _ in range(200):
+    force = []
+    for k in range(200):
         w_R, w_L, chi, _, omega = plant.state[5:]
         tau = g.limit(w_R, w_L, chi, omega, 20.0, 18.0, DT) if guarded else (20.0, 18.0)
+        ev = evaluate(k * DT, plant.state, tau, cfg.params)
+        if g.active and k >= 100:
+            force += [(tau[0] - ev.tau_d_R - I_W * ev.state_dot[5]) / (R * MU_N),
+                      (tau[1] - ev.tau_d_L - I_W * ev.state_dot[6]) / (R * MU_N)]
         assert plant.step(tau)
         w_R, w_L, chi, _, omega = plant.state[5:]
         peak = max(peak, abs(R * w_R - chi - B * omega), abs(R * w_L - chi + B * omega))
-    return peak, plant.state[7]
+    return peak, plant.state[7] - initial_speed, min(force, default=0.0)
 
 
-@pytest.mark.parametrize('speed', [0.0, 0.5])
-def test_on_ice_the_guard_keeps_the_slip_below_1_m_s(speed):
+@pytest.mark.parametrize('speed', [0.0, 0.5, 1.0])
+def test_on_ice_the_guard_keeps_the_slip_below_1_m_s_and_transmits_the_floor_s_force(speed):
     """
-    Peak slip < 1 m/s with the guard, > 5 m/s without, and the guarded robot still accelerates.
+    Peak slip < 1 m/s with the guard, > 5 m/s without; the guarded robot accelerates.
 
-    The floor transmits at most mu (share) g = 0.235 m/s^2: in 2 s the guarded robot gains at
-    least half of the 0.47 m/s it could.
+    The floor transmits at most mu (share) g = 0.235 m/s^2 (0.47 m/s in 2 s). With the default
+    target (f_t = 0.05, low on the curve: DESIGN 13) each wheel transmits at least 55 % of
+    mu N and the robot gains 80 % of that; with the target on the curve's knee (f_t = 0.25,
+    rho = 0.1 to 0.2) at least 98 % of mu N and 97 % of the speed.
     """
-    guarded, v_end = _spin_run(True, speed)
-    free, _ = _spin_run(False, speed)
-    assert guarded < 1.0 and free > 5.0, (guarded, free)
-    assert v_end - speed > 0.5 * 0.03 * 0.8 * 9.80665 * 2.0
+    free, _, _ = _spin_run(False, speed)
+    peak, gain, force = _spin_run(True, speed)
+    assert peak < 1.0 and free > 5.0, (peak, free)
+    assert force > 0.55 and gain > 0.8 * 0.47, (force, gain)
+    peak, gain, force = _spin_run(True, speed, target_fraction=0.25)
+    assert peak < 1.0 and force > 0.98 and gain > 0.97 * 0.47, (peak, force, gain)
 
 
 def test_dob_adp_through_the_guard_crosses_the_icy_strip(source_root):

@@ -66,9 +66,10 @@ class SupervisedController:
         self.supervise = params.supervisor.enabled and not self.global_law
         n = params.tracking.nominal
         if getattr(self, 'guard', None) is None:
-            self.guard = TractionGuard(params.traction, n.r, n.b)
+            self.guard = TractionGuard(params.traction, n.r, n.b, n.I_W)
         else:                           # a spin under way stays limited across new gains
-            self.guard.params, self.guard.r, self.guard.b = params.traction, n.r, n.b
+            self.guard.params = params.traction
+            self.guard.set_robot(n.r, n.b, n.I_W)
         rp = params.supervisor.recovery
         loop = getattr(self, 'loop', None)
         self.loop = WheelSpeedLoop(rp.wheel_kp, rp.wheel_ki)
