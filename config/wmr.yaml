@@ -134,8 +134,9 @@ controller:
       slip_ratio: 0.6            # admits kinematic slip ratios S < 0.375 (0.3: s = 0.43 |v|)
       release_fraction: 0.5      # release below half the spin threshold (hysteresis)
       hold_s: 0.1                # for this long, and once the command fits under the ceiling
-      target_fraction: 0.05      # slip held while limited, as a fraction of the spin threshold
-      slip_gain: 2.0             # k_s [N m s/m]: ceiling = transmissible - k_s (slip - target)
+      target_slip: 0.04          # s_t [m/s]: slip held while limited (stable side of the curve)
+      target_ratio: 0.0          # k_t: target slip added per unit contact speed
+      slip_gain: 8.0             # k_s [N m s/m]: ceiling = transmissible - k_s (slip - target)
 
 simulation:
   ros__parameters:

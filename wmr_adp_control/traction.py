@@ -44,10 +44,14 @@ class TractionParams:
     release_fraction : float
         In (0, 1): the slip must fall below this fraction of the spin threshold to release.
     hold_s : float
-        Time [s] (>= 0) the slip must stay below the release threshold before the ceiling ramps.
-    target_fraction : float
-        In (0, release_fraction): the slip the regulator holds, as a fraction of the spin
-        threshold (on the curve's stable side, DESIGN 13).
+        Time [s] (>= 0) the slip must stay below the release threshold before a release.
+    target_slip : float
+        ``s_t`` [m/s] (> 0): the slip the regulator holds at standstill; below
+        ``release_fraction slip_threshold``.
+    target_ratio : float
+        ``k_t`` (>= 0): target slip added per unit contact speed; below
+        ``release_fraction slip_ratio``. ``s_t + k_t |v|`` lies on the curve's stable side
+        (DESIGN 13).
     slip_gain : float
         ``k_s`` [N m/(m/s)] (> 0): torque taken off the transmissible estimate per unit slip
         above the target.
@@ -59,8 +63,9 @@ class TractionParams:
     slip_ratio: float = 0.6
     release_fraction: float = 0.5
     hold_s: float = 0.1
-    target_fraction: float = 0.05
-    slip_gain: float = 2.0
+    target_slip: float = 0.04
+    target_ratio: float = 0.0
+    slip_gain: float = 8.0
 
     def __post_init__(self) -> None:
         if not self.slip_threshold > 0.0:
@@ -71,9 +76,13 @@ class TractionParams:
             raise ValueError('controller.traction.release_fraction must lie in (0, 1)')
         if not self.hold_s >= 0.0:
             raise ValueError('controller.traction.hold_s must be >= 0')
-        if not 0.0 < self.target_fraction < self.release_fraction:
-            raise ValueError('controller.traction.target_fraction must lie in '
-                             '(0, release_fraction)')
+        if not 0.0 < self.target_slip < self.release_fraction * self.slip_threshold:
+            raise ValueError('controller.traction.target_slip must lie in '
+                             '(0, release_fraction slip_threshold)')
+        if not (0.0 <= self.target_ratio < self.release_fraction * self.slip_ratio
+                or self.target_ratio == self.slip_ratio == 0.0):
+            raise ValueError('controller.traction.target_ratio must lie in '
+                             '[0, release_fraction slip_ratio)')
         if not self.slip_gain > 0.0:
             raise ValueError('controller.traction.slip_gain must be > 0')
 
@@ -191,9 +200,10 @@ class TractionGuard:
         d = self._dir[i]
         if dt > 0.0 and s_prev is not None:
             # Transmissible torque r F + tau_d from the wheel's own dynamics over the last
-            # period, plus the wheel's share of the ground's acceleration, then the slip term.
+            # period, plus the wheel's share of the ground's acceleration, then the slip term
+            # (DESIGN 13).
             ceiling = (d * tau_prev - self._inertia_rate * d * (s - s_prev)
-                       + p.slip_gain * (p.target_fraction * spin - d * s))
+                       + p.slip_gain * (p.target_slip + p.target_ratio * abs(v) - d * s))
             ceiling = max(0.0, ceiling)
         else:
             ceiling = 0.0 if self._ceiling[i] == _OFF else self._ceiling[i]

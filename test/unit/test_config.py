@@ -51,7 +51,7 @@ def test_default_scenario_loads(default_yaml):
     guard = cp.traction
     assert guard.enabled
     assert (guard.slip_threshold, guard.slip_ratio, guard.hold_s) == (0.1, 0.6, 0.1)
-    assert (guard.target_fraction, guard.slip_gain) == (0.05, 2.0)
+    assert (guard.target_slip, guard.target_ratio, guard.slip_gain) == (0.04, 0.0, 8.0)
     assert (sc.simulation.duration_s, sc.simulation.eval_window_s) == (120.0, (60.0, 120.0))
     assert set(sc.sections) == set(SECTIONS)
 
@@ -114,7 +114,8 @@ def test_no_file_gives_the_defaults():
     ('plant.traction.curve.C=2.0', r'plant\.traction\.curve\.C: .* out of range'),
     ('controller.traction.release_fraction=1.0', r'controller\.traction\.release_fraction'),
     # the slip target must lie below the release threshold (DESIGN 13)
-    ('controller.traction.target_fraction=0.6', r'controller\.traction\.target_fraction'),
+    ('controller.traction.target_slip=0.05', r'controller\.traction\.target_slip'),
+    ('controller.traction.target_ratio=0.3', r'controller\.traction\.target_ratio'),
     ('controller.traction.slip_gain=0.0', r'controller\.traction\.slip_gain'),
     ('controller.traction.enabled=1', r'controller\.traction\.enabled: expected true or false'),
     # the concurrent law's stored states must span the 10 basis functions

@@ -101,24 +101,24 @@ def test_cuts_the_torque_that_drives_a_spin_and_passes_the_one_that_brakes_it():
 
 def test_ceiling_is_the_transmissible_torque_minus_the_slip_term():
     """
-    DESIGN 13: T = d tau' - (I_W / (r dt)) d (s - s') + k_s (f_t s_on - d s), clamped at 0.
+    DESIGN 13: T = d tau' - (I_W / (r dt)) d (s - s') + k_s (s_t + k_t |v| - d s), T >= 0.
 
-    The wheel spins forward over a body at rest (s_on = 0.1 m/s); the torque let through last
-    (tau') and the slip change (s - s') give the wheel's own r F + tau_d.
+    The wheel spins forward over a body at rest (s_on = 0.1 m/s, target 0.005 m/s); the torque
+    let through last (tau') and the slip change (s - s') give the wheel's own r F + tau_d.
     """
-    g = _guard(slip_gain=2.0, target_fraction=0.05)
+    g = _guard(slip_gain=2.0, target_slip=0.005, target_ratio=0.03)
     assert g.limit(0.05 / R, 0.0, 0.0, 0.0, 3.0, 0.0, DT) == (3.0, 0.0)   # rolls: untouched
     assert g.limit(0.2 / R, 0.0, 0.0, 0.0, 3.0, 0.0, DT) == (0.0, 0.0)    # a spin: 3 N m - 10
     # Slip 0.2 -> 0.19 m/s under zero torque: r F = I_W 0.01 / (r dt) = 0.667 N m transmitted.
     rf = I_W * 0.01 / (R * DT)
-    expect = rf + 2.0 * (0.05 * 0.1 - 0.19)
+    expect = rf + 2.0 * (0.005 - 0.19)
     assert g.limit(0.19 / R, 0.0, 0.0, 0.0, 3.0, 0.0, DT)[0] == pytest.approx(expect)
     # Slip 0.19 -> 0.185 m/s under that torque; then held there: the slip term alone acts,
     # and a ceiling that would turn negative is 0 (the guard never reverses a torque).
     out = g.limit(0.185 / R, 0.0, 0.0, 0.0, 3.0, 0.0, DT)[0]
-    expect += I_W * 0.005 / (R * DT) + 2.0 * (0.05 * 0.1 - 0.185)
+    expect += I_W * 0.005 / (R * DT) + 2.0 * (0.005 - 0.185)
     assert out == pytest.approx(expect) and 0.0 < out < 3.0
-    assert expect + 2.0 * (0.05 * 0.1 - 0.185) < 0.0
+    assert expect + 2.0 * (0.005 - 0.185) < 0.0
     assert g.limit(0.185 / R, 0.0, 0.0, 0.0, 3.0, 0.0, DT)[0] == 0.0
     # A command below the ceiling (2.04 N m as the slip falls to 0.15) passes; a braking one
     # always does.
@@ -129,7 +129,7 @@ def test_ceiling_is_the_transmissible_torque_minus_the_slip_term():
     w = (0.5 - 0.6) / R
     assert g.limit(w, 0.5 / R, 0.5, 0.0, -3.0, 1.0, DT) == (0.0, 1.0)
     out = g.limit(w + 0.02 / R, 0.5 / R, 0.5, 0.0, -3.0, 1.0, DT)[0]
-    assert out == pytest.approx(-(I_W * 0.02 / (R * DT) + 2.0 * (0.05 * 0.4 - 0.58)))
+    assert out == pytest.approx(-(I_W * 0.02 / (R * DT) + 2.0 * (0.005 + 0.03 * 0.5 - 0.58)))
     assert out < 0.0 and g.active
 
 
@@ -139,7 +139,7 @@ def test_release_hysteresis_and_hold_off():
 
     In the band (0.05 to 0.1 m/s at rest) the limit stays and the hold-off restarts.
     """
-    g = _guard(hold_s=0.1, slip_gain=2.0, target_fraction=0.05)
+    g = _guard(hold_s=0.1, slip_gain=2.0, target_slip=0.005)
     assert g.limit(1.0 / R, 0.0, 0.0, 0.0, 10.0, 0.0, DT) == (0.0, 0.0)
     for _ in range(50):                              # 0.08 m/s: in the band, for 0.5 s
         g.limit(0.08 / R, 0.0, 0.0, 0.0, 0.001, 0.0, DT)
@@ -188,17 +188,18 @@ def test_on_ice_the_guard_keeps_the_slip_below_1_m_s_and_transmits_the_floor_s_f
     """
     Peak slip < 1 m/s with the guard, > 5 m/s without; the guarded robot accelerates.
 
-    The floor transmits at most mu (share) g = 0.235 m/s^2 (0.47 m/s in 2 s). With the default
-    target (f_t = 0.05, low on the curve: DESIGN 13) each wheel transmits at least 55 % of
-    mu N and the robot gains 80 % of that; with the target on the curve's knee (f_t = 0.25,
-    rho = 0.1 to 0.2) at least 98 % of mu N and 97 % of the speed.
+    The floor transmits at most mu (share) g = 0.235 m/s^2 (0.47 m/s in 2 s). The default
+    target 0.04 m/s (DESIGN 13) lies low on the curve at speed (rho = 0.04 at 1 m/s): each
+    wheel transmits at least 45 % of mu N and the robot gains 80 % of the 0.47 m/s; with
+    the target on the curve's knee (k_t = 0.1: rho 0.1 to 0.14) at least 97 % of mu N and of
+    the speed.
     """
     free, _, _ = _spin_run(False, speed)
     peak, gain, force = _spin_run(True, speed)
     assert peak < 1.0 and free > 5.0, (peak, free)
-    assert force > 0.55 and gain > 0.8 * 0.47, (force, gain)
-    peak, gain, force = _spin_run(True, speed, target_fraction=0.25)
-    assert peak < 1.0 and force > 0.98 and gain > 0.97 * 0.47, (peak, force, gain)
+    assert force > 0.45 and gain > 0.8 * 0.47, (force, gain)
+    peak, gain, force = _spin_run(True, speed, target_ratio=0.1)
+    assert peak < 1.0 and force > 0.97 and gain > 0.97 * 0.47, (peak, force, gain)
 
 
 def test_dob_adp_through_the_guard_crosses_the_icy_strip(source_root):
