@@ -137,6 +137,8 @@ controller:
       target_slip: 0.04          # s_t [m/s]: slip held while limited (stable side of the curve)
       target_ratio: 0.0          # k_t: target slip added per unit contact speed
       slip_gain: 8.0             # k_s [N m s/m]: ceiling = transmissible - k_s (slip - target)
+      onset_accel: 2.5           # [m/s^2]: slip growing faster is a spin setting in (hold learning)
+      onset_slip: 0.05           # [m/s]: no onset below this slip
 
 simulation:
   ros__parameters:

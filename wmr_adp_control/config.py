@@ -162,6 +162,11 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
     ParamSpec('traction.slip_gain', 8.0,
               'k_s: torque off the transmissible estimate per unit slip above target [N m s/m]',
               1e-3, 1e4),
+    ParamSpec('traction.onset_accel', 2.5,
+              'a_on: slip growing faster than this is a spin setting in: hold learning [m/s^2]',
+              1e-3, 1e6),
+    ParamSpec('traction.onset_slip', 0.05, 'slip below which no spin onset is reported [m/s]',
+              0.0, 100.0)
 )
 
 SIMULATION_SPECS = (
@@ -282,7 +287,8 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
                 release_fraction=v['traction.release_fraction'], hold_s=v['traction.hold_s'],
                 target_slip=v['traction.target_slip'],
                 target_ratio=v['traction.target_ratio'],
-                slip_gain=v['traction.slip_gain']),
+                slip_gain=v['traction.slip_gain'], onset_accel=v['traction.onset_accel'],
+                onset_slip=v['traction.onset_slip']),
             baseline=BaselineGains(
                 pid_kp=v['baseline.pid.kp'], pid_ki=v['baseline.pid.ki'],
                 pid_kd=v['baseline.pid.kd'],

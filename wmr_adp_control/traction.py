@@ -11,9 +11,11 @@ from the wheel's own dynamics over the last period (``r F + tau_d = tau' - I_W w
 the wheel's share of the ground's acceleration), minus ``k_s`` times the slip above a target
 on the curve's stable side: a slip regulator that keeps the wheel gripping instead of cutting
 it loose. The limit ends once the slip has stayed below the release threshold for ``hold_s``
-and the command fits under the ceiling. The guard only ever reduces the magnitude of a torque
-in the spin's direction (it never adds torque nor reverses one). Plain floats, no numpy: it
-runs every step.
+and the command fits under the ceiling. Before the threshold trips, :meth:`spinning` already
+reports a spin setting in (a slip growing faster than ``onset_accel``), so that the caller
+stops learning from the first periods of lost traction. The guard only ever reduces the
+magnitude of a torque in the spin's direction (it never adds torque nor reverses one). Plain
+floats, no numpy: it runs every step.
 """
 from __future__ import annotations
 
@@ -55,6 +57,11 @@ class TractionParams:
     slip_gain : float
         ``k_s`` [N m/(m/s)] (> 0): torque taken off the transmissible estimate per unit slip
         above the target.
+    onset_accel : float
+        ``a_on`` [m/s^2] (> 0): a slip growing faster than this (above ``onset_slip``) is a
+        spin setting in; :meth:`TractionGuard.spinning` reports it before the threshold trips.
+    onset_slip : float
+        ``s_a`` [m/s] (>= 0): the slip below which no onset is reported.
 
     """
 
@@ -66,6 +73,8 @@ class TractionParams:
     target_slip: float = 0.04
     target_ratio: float = 0.0
     slip_gain: float = 8.0
+    onset_accel: float = 2.5
+    onset_slip: float = 0.05
 
     def __post_init__(self) -> None:
         if not self.slip_threshold > 0.0:
@@ -85,6 +94,10 @@ class TractionParams:
                              '[0, release_fraction slip_ratio)')
         if not self.slip_gain > 0.0:
             raise ValueError('controller.traction.slip_gain must be > 0')
+        if not self.onset_accel > 0.0:
+            raise ValueError('controller.traction.onset_accel must be > 0')
+        if not self.onset_slip >= 0.0:
+            raise ValueError('controller.traction.onset_slip must be >= 0')
 
 
 class TractionGuard:
@@ -129,19 +142,32 @@ class TractionGuard:
         self._s_prev: List[Optional[float]] = [None, None]   # slip at the last call [m/s]
         self._tau_prev: List[float] = [0.0, 0.0]    # torque let through at the last call [N m]
         self._inertia_rate = 0.0                    # I_W / (r dt) [N m s/m]
+        self._dt = 0.0                              # the last call's dt; 0: no slip before
         self.active = False
         self.slip: Tuple[float, float] = (0.0, 0.0)
 
     def spinning(self, w_R: float, w_L: float, chi: float, omega: float) -> bool:
-        """Whether a wheel slips beyond its spin threshold now, or a limit is still in force."""
+        """
+        Whether a wheel spins, a spin sets in, or a limit is still in force (DESIGN 13).
+
+        A spin sets in when the slip grows, away from zero, faster than ``onset_accel`` since
+        the last :meth:`limit` (and exceeds ``onset_slip``): the caller holds what it learns
+        from then on, before the spin threshold trips. It changes no torque.
+        """
         if not self.params.enabled:
             return False
         if self.active:
             return True
         p = self.params
         bo = self.b * omega
-        for w, v in ((w_R, chi + bo), (w_L, chi - bo)):
-            if abs(self.r * w - v) > p.slip_threshold + p.slip_ratio * abs(v):
+        rise = p.onset_accel * self._dt
+        for w, v, last in ((w_R, chi + bo, self.slip[0]), (w_L, chi - bo, self.slip[1])):
+            s = self.r * w - v
+            size = abs(s)
+            if size > p.slip_threshold + p.slip_ratio * abs(v):
+                return True
+            if (self._dt > 0.0 and size > p.onset_slip
+                    and (s - last if s > 0.0 else last - s) > rise):
                 return True
         return False
 
@@ -177,6 +203,7 @@ class TractionGuard:
         if not self.params.enabled:
             return tau_R, tau_L
         self._inertia_rate = self.I_W / (self.r * dt) if dt > 0.0 else 0.0
+        self._dt = dt
         out = (self._wheel(0, s_R, v_R, tau_R, dt), self._wheel(1, s_L, v_L, tau_L, dt))
         self.active = self._ceiling[0] != _OFF or self._ceiling[1] != _OFF
         return out

@@ -63,6 +63,7 @@ def test_silent_in_the_kinematic_scenarios_and_on_a_normal_floor(source_root, sc
     peak = 0.0
     for s in closed_loop_steps(sc, ctrl, 9.0):
         m = s.meas
+        assert not g.spinning(m.w_R, m.w_L, m.chi, m.omega)     # nor a spin setting in
         assert g.limit(m.w_R, m.w_L, m.chi, m.omega, *s.tau, DT) == s.tau
         assert not g.active
         peak = max(peak, *map(abs, g.slip))
@@ -131,6 +132,27 @@ def test_ceiling_is_the_transmissible_torque_minus_the_slip_term():
     out = g.limit(w + 0.02 / R, 0.5 / R, 0.5, 0.0, -3.0, 1.0, DT)[0]
     assert out == pytest.approx(-(I_W * 0.02 / (R * DT) + 2.0 * (0.005 + 0.03 * 0.5 - 0.58)))
     assert out < 0.0 and g.active
+
+
+def test_spinning_reports_a_spin_setting_in_without_changing_a_torque():
+    """
+    A slip above onset_slip growing faster than onset_accel is reported before s_on trips.
+
+    At rest s_on = 0.1 m/s; defaults a_on = 2.5 m/s^2 (0.025 m/s a 10 ms period), s_a = 0.05.
+    """
+    g = _guard()
+    assert not g.spinning(0.06 / R, 0.0, 0.0, 0.0)            # no slip seen yet
+    assert g.limit(0.06 / R, 0.0, 0.0, 0.0, 5.0, 5.0, DT) == (5.0, 5.0)
+    assert g.spinning(0.09 / R, 0.0, 0.0, 0.0)                # +0.03 m/s in 10 ms: sets in
+    assert not g.spinning(0.08 / R, 0.0, 0.0, 0.0)            # +0.02: a slip that settles
+    assert not g.spinning(0.05 / R, 0.0, 0.0, 0.0)            # falling back
+    assert not g.spinning(0.06 / R, 0.045 / R, 0.0, 0.0)      # the left one below s_a
+    assert g.spinning(0.06 / R, -0.08 / R, 0.0, 0.0)          # the left one, backwards
+    assert g.limit(0.09 / R, 0.0, 0.0, 0.0, 5.0, 5.0, DT) == (5.0, 5.0)   # only reported
+    assert not g.active
+    g.reset()
+    assert not g.spinning(0.09 / R, 0.0, 0.0, 0.0)            # after a reset: no slip seen
+    assert not _guard(enabled=False).spinning(1.0 / R, 0.0, 0.0, 0.0)
 
 
 def test_release_hysteresis_and_hold_off():
