@@ -5,7 +5,7 @@ The full controller (``make_controller``: DOB + ADP under the supervisor and the
 ``circle_low_friction`` and ``eight_low_friction`` with the patch at mu 0.3 down to 0.02, 60 s
 each (two crossings). The issue's targets: the wheel slip stays below 1 m/s, the robot is never
 lost, the control-point error returns to the nominal band within 5 s of leaving the patch,
-and the critic does not learn while a wheel is limited.
+and the critic does not learn while the guard holds it (a wheel limited or a spin setting in).
 
 "Leaving" the patch: both wheels' contact points outside its friction transition, where the
 floor's patch share ``(mu(c) - mu) / (mu_p - mu)`` (DESIGN 2.6) is below 1 %. "Nominal band":
@@ -64,8 +64,8 @@ def _crossings(source_root, scenario, mu, shift=0.0):
         w = tuple(ctrl.critic.W)
         if w_prev is None:
             first_w = w
-        if ctrl.status.traction_limited:
-            limited += 1
+        limited += ctrl.status.traction_limited
+        if ctrl.status.traction_limited or not ctrl.adapt:     # the guard held the law
             if w_prev is not None:
                 learned_while_limited = max(learned_while_limited,
                                             max(abs(a - p) for a, p in zip(w, w_prev)))
@@ -98,7 +98,7 @@ def test_patch_sweep_slip_bounded_never_lost_critic_held(source_root, scenario, 
     DESIGN 13, the sweep table: the slip, never-lost and no-wind-up targets on every patch.
 
     Peak slip < 1 m/s, ``|x1|`` < 1 m from the first entry on, the critic's weights unchanged
-    while a wheel is limited (and learning otherwise); where the floor holds the wheels
+    while the guard holds the law (and learning otherwise); where the floor holds the wheels
     (mu >= 0.05) the guard never acts, on the ice it does.
     """
     r = _crossings(source_root, scenario, mu)
@@ -112,20 +112,10 @@ def test_patch_sweep_slip_bounded_never_lost_critic_held(source_root, scenario, 
         assert r['limited_s'] > 1.0, r
 
 
-_MISSED = pytest.mark.xfail(strict=True, reason='target missed: back in the band 5.6 s after '
-                            'leaving (a 15 mm overshoot of the local law after the hand-over), '
-                            'DESIGN 13')
-
-
-@pytest.mark.parametrize('scenario, mu', [
-    pytest.param(s, m, marks=_MISSED) if (s, m) == ('circle_low_friction', 0.03) else (s, m)
-    for m in MUS for s in SCENARIOS])
+@pytest.mark.parametrize('scenario', SCENARIOS)
+@pytest.mark.parametrize('mu', MUS)
 def test_patch_sweep_back_in_the_nominal_band_within_5_s(source_root, scenario, mu):
-    """
-    DESIGN 13, the sweep table: ``|x1|`` back within 10 mm at most 5 s after each crossing.
-
-    The one case that misses it is marked strict: it fails the run the day it passes.
-    """
+    """DESIGN 13, the sweep table: ``|x1|`` back within 10 mm at most 5 s after each crossing."""
     r = _crossings(source_root, scenario, mu)
     assert r['exits'] == 2 and max(r['returns']) <= RETURN_S, r
 
@@ -137,7 +127,7 @@ def test_shifted_patches_slip_bounded_never_lost(source_root, scenario, mu, shif
     """
     The patch moved by up to 0.2 m: the slip and never-lost targets hold off the tuned case.
 
-    The return times there are reported in DESIGN 13 (up to 6.1 s), not asserted.
+    The return times there are reported in DESIGN 13 (up to 5.4 s), not asserted.
     """
     r = _crossings(source_root, scenario, mu, shift)
     assert r['exits'] == 2, r
