@@ -151,10 +151,22 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
               0.0, 100.0),
     ParamSpec('traction.release_fraction', 0.5,
               'release below this fraction of the spin threshold (hysteresis)', 0.01, 0.99),
-    ParamSpec('traction.hold_s', 0.1, 'time below the release threshold before the ramp [s]',
+    ParamSpec('traction.hold_s', 0.1, 'time below the release threshold before a release [s]',
               0.0, 60.0),
-    ParamSpec('traction.release_rate', 20.0, 'ramp of the torque ceiling after the hold [N m/s]',
+    ParamSpec('traction.target_slip', 0.04,
+              's_t: slip held while limited, at standstill [m/s] (< release_fraction s0)',
+              1e-4, 100.0),
+    ParamSpec('traction.target_ratio', 0.0,
+              'k_t: target slip added per unit contact speed (< release_fraction slip_ratio)',
+              0.0, 100.0),
+    ParamSpec('traction.slip_gain', 8.0,
+              'k_s: torque off the transmissible estimate per unit slip above target [N m s/m]',
+              1e-3, 1e4),
+    ParamSpec('traction.onset_accel', 2.5,
+              'a_on: slip growing faster than this is a spin setting in: hold learning [m/s^2]',
               1e-3, 1e6),
+    ParamSpec('traction.onset_slip', 0.05, 'slip below which no spin onset is reported [m/s]',
+              0.0, 100.0)
 )
 
 SIMULATION_SPECS = (
@@ -273,7 +285,10 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
                 enabled=v['traction.enabled'], slip_threshold=v['traction.slip_threshold'],
                 slip_ratio=v['traction.slip_ratio'],
                 release_fraction=v['traction.release_fraction'], hold_s=v['traction.hold_s'],
-                release_rate=v['traction.release_rate']),
+                target_slip=v['traction.target_slip'],
+                target_ratio=v['traction.target_ratio'],
+                slip_gain=v['traction.slip_gain'], onset_accel=v['traction.onset_accel'],
+                onset_slip=v['traction.onset_slip']),
             baseline=BaselineGains(
                 pid_kp=v['baseline.pid.kp'], pid_ki=v['baseline.pid.ki'],
                 pid_kd=v['baseline.pid.kd'],

@@ -6,16 +6,22 @@ the odometry twist gives, ``s_i = r w_i - (chi +- b omega)`` [m/s] (right wheel 
 2.2). A wheel spins when ``|s_i|`` exceeds ``s0 + k_ratio |v_i|`` (``v_i = chi +- b omega``):
 the speed-proportional part admits the kinematic slip models' ratios (``s = S/(1 - S) |v|``,
 0.43 |v| at ``S = 0.3``), the constant part encoder and odometry noise at standstill. The
-torque that drives the spin is then cut to a ceiling of zero; the ceiling stays while the slip
-is above the release threshold, and ramps back up at ``release_rate`` once the slip has stayed
-below it for ``hold_s``. The guard only ever reduces the magnitude of a torque in the spin's
-direction (it never adds torque nor reverses one). Plain floats, no numpy: it runs every step.
+torque that drives the spin then gets a ceiling: the torque the floor transmits, estimated
+from the wheel's own dynamics over the last period (``r F + tau_d = tau' - I_W w_dot``, plus
+the wheel's share of the ground's acceleration), minus ``k_s`` times the slip above a target
+on the curve's stable side: a slip regulator that keeps the wheel gripping instead of cutting
+it loose. The limit ends once the slip has stayed below the release threshold for ``hold_s``
+and the command fits under the ceiling. Before the threshold trips, :meth:`spinning` already
+reports a spin setting in (a slip growing faster than ``onset_accel``), so that the caller
+stops learning from the first periods of lost traction. The guard only ever reduces the
+magnitude of a torque in the spin's direction (it never adds torque nor reverses one). Plain
+floats, no numpy: it runs every step.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import List, Tuple
+from typing import List, Optional, Tuple
 
 __all__ = ['TractionParams', 'TractionGuard']
 
@@ -40,9 +46,22 @@ class TractionParams:
     release_fraction : float
         In (0, 1): the slip must fall below this fraction of the spin threshold to release.
     hold_s : float
-        Time [s] (>= 0) the slip must stay below the release threshold before the ceiling ramps.
-    release_rate : float
-        Ramp of the torque ceiling [N m/s] (> 0) after the hold-off.
+        Time [s] (>= 0) the slip must stay below the release threshold before a release.
+    target_slip : float
+        ``s_t`` [m/s] (> 0): the slip the regulator holds at standstill; below
+        ``release_fraction slip_threshold``.
+    target_ratio : float
+        ``k_t`` (>= 0): target slip added per unit contact speed; below
+        ``release_fraction slip_ratio``. ``s_t + k_t |v|`` lies on the curve's stable side
+        (DESIGN 13).
+    slip_gain : float
+        ``k_s`` [N m/(m/s)] (> 0): torque taken off the transmissible estimate per unit slip
+        above the target.
+    onset_accel : float
+        ``a_on`` [m/s^2] (> 0): a slip growing faster than this (above ``onset_slip``) is a
+        spin setting in; :meth:`TractionGuard.spinning` reports it before the threshold trips.
+    onset_slip : float
+        ``s_a`` [m/s] (>= 0): the slip below which no onset is reported.
 
     """
 
@@ -51,7 +70,11 @@ class TractionParams:
     slip_ratio: float = 0.6
     release_fraction: float = 0.5
     hold_s: float = 0.1
-    release_rate: float = 20.0
+    target_slip: float = 0.04
+    target_ratio: float = 0.0
+    slip_gain: float = 8.0
+    onset_accel: float = 2.5
+    onset_slip: float = 0.05
 
     def __post_init__(self) -> None:
         if not self.slip_threshold > 0.0:
@@ -62,8 +85,19 @@ class TractionParams:
             raise ValueError('controller.traction.release_fraction must lie in (0, 1)')
         if not self.hold_s >= 0.0:
             raise ValueError('controller.traction.hold_s must be >= 0')
-        if not self.release_rate > 0.0:
-            raise ValueError('controller.traction.release_rate must be > 0')
+        if not 0.0 < self.target_slip < self.release_fraction * self.slip_threshold:
+            raise ValueError('controller.traction.target_slip must lie in '
+                             '(0, release_fraction slip_threshold)')
+        if not (0.0 <= self.target_ratio < self.release_fraction * self.slip_ratio
+                or self.target_ratio == self.slip_ratio == 0.0):
+            raise ValueError('controller.traction.target_ratio must lie in '
+                             '[0, release_fraction slip_ratio)')
+        if not self.slip_gain > 0.0:
+            raise ValueError('controller.traction.slip_gain must be > 0')
+        if not self.onset_accel > 0.0:
+            raise ValueError('controller.traction.onset_accel must be > 0')
+        if not self.onset_slip >= 0.0:
+            raise ValueError('controller.traction.onset_slip must be >= 0')
 
 
 class TractionGuard:
@@ -75,42 +109,65 @@ class TractionGuard:
     params : TractionParams
     r, b : float
         Nominal wheel radius and half axle [m] (> 0).
+    I_W : float
+        Nominal wheel inertia about its spin axis [kg m^2] (> 0).
 
     Attributes
     ----------
     active : bool
-        True while a wheel's torque is limited or its release is pending (hold-off, ramp).
+        True while a wheel's torque is limited or its release is pending (hold-off).
     slip : tuple of float
         The last slip speeds ``(s_R, s_L)`` [m/s].
 
     """
 
-    def __init__(self, params: TractionParams, r: float, b: float) -> None:
-        if not (r > 0.0 and b > 0.0):
-            raise ValueError('TractionGuard: r and b must be > 0')
+    def __init__(self, params: TractionParams, r: float, b: float, I_W: float) -> None:
         self.params = params
+        self.set_robot(r, b, I_W)
+        self.reset()
+
+    def set_robot(self, r: float, b: float, I_W: float) -> None:
+        """Take new nominal wheel radius, half axle [m] and wheel inertia [kg m^2] (all > 0)."""
+        if not (r > 0.0 and b > 0.0 and I_W > 0.0):
+            raise ValueError('TractionGuard: r, b and I_W must be > 0')
         self.r = float(r)
         self.b = float(b)
-        self.reset()
+        self.I_W = float(I_W)
 
     def reset(self) -> None:
         """Forget every spin: no limit, no hold-off."""
         self._ceiling: List[float] = [_OFF, _OFF]   # largest torque in the spin direction
         self._dir: List[float] = [0.0, 0.0]         # +1 / -1: the direction of the spin
         self._hold: List[float] = [0.0, 0.0]        # hold-off time left [s]
+        self._s_prev: List[Optional[float]] = [None, None]   # slip at the last call [m/s]
+        self._tau_prev: List[float] = [0.0, 0.0]    # torque let through at the last call [N m]
+        self._inertia_rate = 0.0                    # I_W / (r dt) [N m s/m]
+        self._dt = 0.0                              # the last call's dt; 0: no slip before
         self.active = False
         self.slip: Tuple[float, float] = (0.0, 0.0)
 
     def spinning(self, w_R: float, w_L: float, chi: float, omega: float) -> bool:
-        """Whether a wheel slips beyond its spin threshold now, or a limit is still in force."""
+        """
+        Whether a wheel spins, a spin sets in, or a limit is still in force (DESIGN 13).
+
+        A spin sets in when the slip grows, away from zero, faster than ``onset_accel`` since
+        the last :meth:`limit` (and exceeds ``onset_slip``): the caller holds what it learns
+        from then on, before the spin threshold trips. It changes no torque.
+        """
         if not self.params.enabled:
             return False
         if self.active:
             return True
         p = self.params
         bo = self.b * omega
-        for w, v in ((w_R, chi + bo), (w_L, chi - bo)):
-            if abs(self.r * w - v) > p.slip_threshold + p.slip_ratio * abs(v):
+        rise = p.onset_accel * self._dt
+        for w, v, last in ((w_R, chi + bo, self.slip[0]), (w_L, chi - bo, self.slip[1])):
+            s = self.r * w - v
+            size = abs(s)
+            if size > p.slip_threshold + p.slip_ratio * abs(v):
+                return True
+            if (self._dt > 0.0 and size > p.onset_slip
+                    and (s - last if s > 0.0 else last - s) > rise):
                 return True
         return False
 
@@ -128,7 +185,8 @@ class TractionGuard:
         tau_R, tau_L : float
             The control law's torques [N m].
         dt : float
-            Time since the last call [s] (>= 0): it runs the hold-off and the ramp.
+            Time since the last call [s] (>= 0): it runs the hold-off and differentiates the
+            slip for the transmissible-torque estimate (0: the last ceiling is kept).
 
         Returns
         -------
@@ -144,6 +202,8 @@ class TractionGuard:
         self.slip = (s_R, s_L)
         if not self.params.enabled:
             return tau_R, tau_L
+        self._inertia_rate = self.I_W / (self.r * dt) if dt > 0.0 else 0.0
+        self._dt = dt
         out = (self._wheel(0, s_R, v_R, tau_R, dt), self._wheel(1, s_L, v_L, tau_L, dt))
         self.active = self._ceiling[0] != _OFF or self._ceiling[1] != _OFF
         return out
@@ -152,25 +212,34 @@ class TractionGuard:
         p = self.params
         spin = p.slip_threshold + p.slip_ratio * abs(v)
         size = abs(s)
-        if size > spin:                               # spinning: no torque that drives it
+        s_prev, tau_prev = self._s_prev[i], self._tau_prev[i]
+        self._s_prev[i] = s
+        if size > spin:                               # spinning: regulate this wheel's slip
             self._dir[i] = 1.0 if s > 0.0 else -1.0
-            self._ceiling[i] = 0.0
             self._hold[i] = p.hold_s
-        elif self._ceiling[i] != _OFF:
-            if size > p.release_fraction * spin:      # hysteresis band: keep the ceiling
-                self._hold[i] = p.hold_s
-            else:                                     # hold-off, then the ramp
-                left = self._hold[i] - dt
-                if left > _TIME_EPS:
-                    self._hold[i] = left
-                else:
-                    self._hold[i] = 0.0
-                    self._ceiling[i] += p.release_rate * max(0.0, -left)
-        ceiling = self._ceiling[i]
-        if ceiling == _OFF:
+        elif self._ceiling[i] == _OFF:
+            self._tau_prev[i] = tau
             return tau
-        drive = tau * self._dir[i]                    # torque component along the spin
-        if self._hold[i] <= 0.0 and ceiling >= drive - _TORQUE_EPS:
+        elif size > p.release_fraction * spin:        # hysteresis band: the hold-off restarts
+            self._hold[i] = p.hold_s
+        else:
+            self._hold[i] = max(0.0, self._hold[i] - dt)
+        d = self._dir[i]
+        if dt > 0.0 and s_prev is not None:
+            # Transmissible torque r F + tau_d from the wheel's own dynamics over the last
+            # period, plus the wheel's share of the ground's acceleration, then the slip term
+            # (DESIGN 13).
+            ceiling = (d * tau_prev - self._inertia_rate * d * (s - s_prev)
+                       + p.slip_gain * (p.target_slip + p.target_ratio * abs(v) - d * s))
+            ceiling = max(0.0, ceiling)
+        else:
+            ceiling = 0.0 if self._ceiling[i] == _OFF else self._ceiling[i]
+        self._ceiling[i] = ceiling
+        drive = tau * d                               # torque component along the spin
+        if self._hold[i] <= _TIME_EPS and drive <= ceiling + _TORQUE_EPS:
             self._ceiling[i] = _OFF                   # released: the command fits again
-            return tau
-        return self._dir[i] * ceiling if drive > ceiling else tau
+            out = tau
+        else:
+            out = d * ceiling if drive > ceiling else tau
+        self._tau_prev[i] = out
+        return out
