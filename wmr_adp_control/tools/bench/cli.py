@@ -19,12 +19,14 @@ from wmr_adp_control.tools.bench.probes import ping_main, pong_main, probe_main
 from wmr_adp_control.tools.bench.ros_graph import ros
 from wmr_adp_control.tools.bench.sim import sim
 from wmr_adp_control.tools.bench.start import start
+from wmr_adp_control.tools.bench.traction import traction
 
 __all__ = ['main']
 
-BENCHMARKS = {'accuracy': accuracy, 'compute': compute, 'sim': sim, 'ros': ros, 'start': start}
+BENCHMARKS = {'accuracy': accuracy, 'compute': compute, 'sim': sim, 'ros': ros, 'start': start,
+              'traction': traction}
 # The order of ``bench all``.
-ALL = ('compute', 'sim', 'accuracy', 'start', 'ros')
+ALL = ('compute', 'sim', 'accuracy', 'start', 'traction', 'ros')
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -51,6 +53,11 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument('--seed', type=int, default=15, help='seed of the starts (default 15)')
     st.add_argument('--methods', nargs='+', choices=METHODS, default=None, help='default: all')
     st.add_argument('--jobs', type=int, default=None, help='worker processes (default: CPU count)')
+    tr = sub.add_parser('traction', parents=[common],
+                        help='every method over low-friction patches (DESIGN 13)')
+    tr.add_argument('--duration', type=float, default=60.0, help='simulated seconds per run')
+    tr.add_argument('--methods', nargs='+', choices=METHODS, default=None, help='default: all')
+    tr.add_argument('--jobs', type=int, default=None, help='worker processes (default: CPU count)')
     c = sub.add_parser('compute', parents=[common], help='controller step time p50/p99')
     c.add_argument('--steps', type=int, default=20000,
                    help='timed steps per controller (default 20000)')
