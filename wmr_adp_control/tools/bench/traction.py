@@ -76,7 +76,8 @@ def traction(args, argv=None) -> Dict[str, Any]:
           f'|x1| from the first entry on; lost: beyond {LOST_M:g} m. Return: from leaving the '
           'patch (both contact points off its friction transition) until |x1| is back within '
           '10 mm for good, the longest over the crossings ("not back": not before the next '
-          f'crossing). {len(jobs)} runs in {wall:.0f} s on {n_jobs} processes.\n', md_table(HEADER, rows)]
+          f'crossing). {len(jobs)} runs in {wall:.0f} s on {n_jobs} processes.\n',
+          md_table(HEADER, rows)]
     print(text_table(HEADER, rows))
     data = {'command': cmd, 'machine': info, 'duration_s': args.duration, 'wall_s': wall,
             'runs': [dict(r, returns_s=[x if math.isfinite(x) else None
