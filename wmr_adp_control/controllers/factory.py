@@ -33,8 +33,8 @@ def make_controller(params: ControllerParams) -> TrackingController:
     """
     Build the controller of ``params.method``.
 
-    Every method runs under the start-anywhere supervisor (DESIGN 14). ``oracle`` is DOB + ADP with the
-    observer replaced by the true lumped disturbance, which the caller supplies in
-    ``true_disturbance`` before each step (offline only).
+    Every method runs under the start-anywhere supervisor and the wheel-spin guard (DESIGN 13,
+    14). ``oracle`` is DOB + ADP with the observer replaced by the true lumped disturbance,
+    which the caller supplies in ``true_disturbance`` before each step (offline only).
     """
     return SupervisedController(make_law(params), params)
