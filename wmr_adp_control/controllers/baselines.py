@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from typing import Optional, Sequence, Tuple
 
-from wmr_adp_control.controllers.interface import ControllerStatus, Measurement
+from wmr_adp_control.controllers.interface import all_finite, ControllerStatus, Measurement
 from wmr_adp_control.controllers.params import BaselineGains, ControllerParams
 from wmr_adp_control.observer import DisturbanceObserver
 from wmr_adp_control.tracking import model_terms, tracking_state
@@ -71,7 +71,7 @@ class _Base:
         """Torques ``(tau_R, tau_L)`` [N m], saturated; zero on a non-finite value."""
         st = self.status
         st.steps += 1
-        if not all(math.isfinite(v) for v in (t, *meas, *ref)):
+        if not (math.isfinite(t) and all_finite(meas) and all_finite(ref)):
             st.rejected += 1
             self.reset()
             st.tau = (0.0, 0.0)

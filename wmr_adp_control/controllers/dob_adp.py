@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from typing import Optional, Sequence, Tuple
 
-from wmr_adp_control.controllers.interface import ControllerStatus, Measurement
+from wmr_adp_control.controllers.interface import all_finite, ControllerStatus, Measurement
 from wmr_adp_control.controllers.params import ControllerParams, ProbingParams
 from wmr_adp_control.critic import Critic, tracking_drift
 from wmr_adp_control.observer import DisturbanceObserver
@@ -40,13 +40,6 @@ def _check_period_steps(p: ControllerParams) -> int:
     if p.safety_check_period_s > 0.0:
         return max(1, int(round(p.safety_check_period_s * p.rate_hz)))
     return 0
-
-
-def _finite(values: Sequence[float]) -> bool:
-    for v in values:
-        if not math.isfinite(v):
-            return False
-    return True
 
 
 class DobAdpController:
@@ -157,7 +150,7 @@ class DobAdpController:
         st = self.status
         st.steps += 1
         self._k += 1
-        if not (_finite(meas) and _finite(ref) and math.isfinite(t)):
+        if not (all_finite(meas) and all_finite(ref) and math.isfinite(t)):
             st.rejected += 1
             self.observer.reset()
             st.tau = (0.0, 0.0)

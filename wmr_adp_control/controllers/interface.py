@@ -5,13 +5,22 @@ It is what the nodes, the offline loop and the benchmarks rely on, and nothing e
 """
 from __future__ import annotations
 
+import math
 from typing import NamedTuple, Optional, Protocol, runtime_checkable, Sequence, Tuple
 
 from wmr_adp_control.controllers.params import ControllerParams
 from wmr_adp_control.critic import Critic
 from wmr_adp_control.trajectories import Reference
 
-__all__ = ['Measurement', 'ControllerStatus', 'TrackingController']
+__all__ = ['Measurement', 'ControllerStatus', 'TrackingController', 'all_finite']
+
+
+def all_finite(values: Sequence[float]) -> bool:
+    """Whether every value is finite (the input check of every controller's step)."""
+    for v in values:
+        if not math.isfinite(v):
+            return False
+    return True
 
 
 class Measurement(NamedTuple):

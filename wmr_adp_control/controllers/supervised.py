@@ -13,7 +13,8 @@ from __future__ import annotations
 import math
 from typing import Optional, Sequence, Tuple
 
-from wmr_adp_control.controllers.interface import Measurement, TrackingController
+from wmr_adp_control.controllers.interface import (all_finite, Measurement,
+                                                   TrackingController)
 from wmr_adp_control.controllers.params import ControllerParams
 from wmr_adp_control.recovery import recovery_twist, WheelSpeedLoop
 from wmr_adp_control.supervisor import BLEND, in_region, ModeMachine, RECOVER, TRACK
@@ -23,13 +24,6 @@ from wmr_adp_control.trajectories import Reference
 from wmr_sim.geometry import wrap_angle
 
 __all__ = ['SupervisedController']
-
-
-def _finite(values: Sequence[float]) -> bool:
-    for v in values:
-        if not math.isfinite(v):
-            return False
-    return True
 
 
 class SupervisedController:
@@ -141,7 +135,7 @@ class SupervisedController:
         """
         local = self.local
         st = self.status
-        finite = math.isfinite(t) and _finite(meas) and _finite(ref)
+        finite = math.isfinite(t) and all_finite(meas) and all_finite(ref)
         spin = finite and self.guard.spinning(meas.w_R, meas.w_L, meas.chi, meas.omega)
         local.adapt = not spin
         if not finite or not self.supervise:
@@ -155,7 +149,7 @@ class SupervisedController:
             ts = tracking_state(meas.x, meas.y, meas.psi, meas.chi, meas.eta_dot, meas.omega,
                                 ref, self.params.tracking)
             heading = wrap_angle(ref.theta - meas.psi)
-            finite = _finite(ts.x) and math.isfinite(heading)
+            finite = all_finite(ts.x) and math.isfinite(heading)
         except (ArithmeticError, ValueError):
             finite = False
         if not finite:
