@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 import signal
-import time
 
 from nodes_harness import data as _data, no_traceback as _no_traceback, params as _params
 import numpy as np
@@ -75,12 +74,14 @@ def test_late_node_robot_waits_unarmed_then_converges(late, launcher, probe, con
     early = 'controller' if late == 'trajectory' else 'trajectory'
     plant = launcher.start('plant', *_params(config_file), *RT)
     first_up = launcher.start(early, *args[early])
-    started = time.monotonic()
     assert probe.spin_until(lambda: gt_sub.get_publisher_count() > 0
                             and (late == 'controller' or (te_sub.get_publisher_count() > 0
                                                           and cmd_sub.get_publisher_count() > 0)),
                             START_TIMEOUT), plant.output() + first_up.output()
-    probe.spin_for(max(0.0, LATE_S - (time.monotonic() - started)))
+    # LATE_S counts from the plant's first sample at the probe (discovery can take seconds on a
+    # loaded machine), so that the seconds before the late node are observed, not only waited.
+    assert probe.spin_until(lambda: len(gt) > 0, START_TIMEOUT), plant.output()
+    probe.spin_for(LATE_S)
     assert cmds == [] and te == [], f'{len(cmds)} commands before the {late} started'
     n_gt = len(gt)
     second = launcher.start(late, *args[late])
@@ -93,17 +94,24 @@ def test_late_node_robot_waits_unarmed_then_converges(late, launcher, probe, con
         assert p.stop(signal.SIGINT) == 0, p.output()[-2000:]
     _no_traceback(plant, ctrl, traj)
 
-    # Before the first step: not armed, the robot stands exactly where it was put.
-    first = te[0][1][e['t']]
+    # Before the first command: not armed, the robot stands exactly where it was put. The first
+    # command is read off the plant's own ground truth (the first sample with a torque or a
+    # disturbance): the probe may miss a late controller's first tracking-error messages while
+    # discovery completes, so te[0] can be later than the controller's first step.
+    acted = [r[g['t']] for _, r in gt
+             if any(r[g[k]] != 0.0 for k in ('tau_R', 'tau_L', 'tau_d_R', 'tau_d_L'))]
+    assert acted, 'the plant never applied a torque'
+    first = acted[0]
     before = [r for _, r in gt if r[g['t']] < first]
     pose = tuple(sc.plant.initial_pose)
     record_property('samples_before_first_step', len(before))
-    print(f'\n{len(before)} ground-truth samples before the first step ({n_gt} before the '
-          f'trajectory started), over {before[-1][g["t"]] - before[0][g["t"]]:.2f} s of stamps')
-    assert len(before) >= 100 and n_gt >= 100, (len(before), n_gt)
+    print(f'\n{len(before)} ground-truth samples before the first command ({n_gt} before the '
+          f'{late} started), over {before[-1][g["t"]] - before[0][g["t"]]:.2f} s of stamps')
+    # Nothing acted before the late node was up (the first n_gt samples) ...
+    assert len(before) >= n_gt >= 100, (len(before), n_gt)
+    # ... and until the first command the robot did not move at all.
     moved = [r for r in before if (r[g['x']], r[g['y']], r[g['psi']]) != pose]
     assert not moved, f'{len(moved)} samples off the initial pose {pose}, first {moved[0][:4]}'
-    assert all(r[g[k]] == 0.0 for r in before for k in ('tau_R', 'tau_L', 'tau_d_R', 'tau_d_L'))
     # Armed by the first command: the disturbance torque acts from then on.
     assert any(r[g['tau_d_R']] != 0.0 for _, r in gt if r[g['t']] > first)
     assert 'armed at t = ' in plant.stderr(), plant.stderr()[-2000:]
@@ -113,9 +121,9 @@ def test_late_node_robot_waits_unarmed_then_converges(late, launcher, probe, con
     t = np.array([r[e['t']] for r in rows]) - first
     cp = np.hypot([r[e['x1_1']] for r in rows], [r[e['x1_2']] for r in rows])
     in_tail = (t >= CONVERGE_S) & (t <= CONVERGE_S + TAIL_S)
-    late = (np.diff(t) > timeout_s) & in_tail[1:]
-    if late.any():
-        pytest.skip(f'the machine did not run the graph in real time: {int(late.sum())} '
+    starved = (np.diff(t) > timeout_s) & in_tail[1:]
+    if starved.any():
+        pytest.skip(f'the machine did not run the graph in real time: {int(starved.sum())} '
                     f'controller steps more than {timeout_s} s apart in the compared window')
     nominal = _nominal_rms(config_file)
     band = 3.0 * nominal + 1e-3
