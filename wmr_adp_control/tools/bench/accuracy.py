@@ -10,7 +10,6 @@ combined scenarios.
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import os
 import time
 from typing import Any, Dict, List, Optional, Tuple
@@ -19,7 +18,8 @@ from wmr_adp_control.closed_loop import run_closed_loop
 from wmr_adp_control.config import load_scenario
 from wmr_adp_control.controllers.params import METHODS
 from wmr_adp_control.tools.bench.common import (command_line, fmt, machine_info, md_header,
-                                                md_table, Progress, text_table, write_outputs)
+                                                md_table, pool_map, Progress, text_table,
+                                                write_outputs)
 from wmr_adp_control.tools.paths import scenario_dir, scenario_files
 from wmr_adp_control.tools.simulate import log_metrics
 
@@ -77,17 +77,8 @@ def _ratio(a: Optional[float], b: Optional[float]) -> Optional[float]:
 def _run_jobs(jobs: List[Tuple[str, str, Optional[float]]], n_jobs: int) -> List[Dict[str, Any]]:
     """Run ``jobs`` on ``n_jobs`` processes (in this one if 1), with a progress line."""
     prog = Progress('bench accuracy', len(jobs))
-    results: List[Dict[str, Any]] = []
-    if n_jobs == 1:
-        for k, job in enumerate(jobs, 1):
-            results.append(_accuracy_job(job))
-            prog.update(k, f"{results[-1]['scenario']}/{results[-1]['method']}")
-    else:
-        ctx = mp.get_context('fork' if 'fork' in mp.get_all_start_methods() else 'spawn')
-        with ctx.Pool(n_jobs) as pool:
-            for k, row in enumerate(pool.imap_unordered(_accuracy_job, jobs), 1):
-                results.append(row)
-                prog.update(k, f"{row['scenario']}/{row['method']}")
+    results = pool_map(_accuracy_job, jobs, n_jobs, prog,
+                       lambda row: f"{row['scenario']}/{row['method']}")
     prog.close()
     return results
 

@@ -10,12 +10,13 @@ from __future__ import annotations
 import datetime
 import json
 import math
+import multiprocessing as mp
 import os
 import platform
 import statistics
 import sys
 import time
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -24,8 +25,8 @@ from wmr_adp_control.config import load_scenario
 from wmr_adp_control.controllers.factory import make_controller
 from wmr_adp_control.controllers.interface import TrackingController
 
-__all__ = ['machine_info', 'machine_line', 'percentiles', 'md_table', 'text_table', 'fmt',
-           'write_outputs', 'md_header', 'command_line', 'Progress', 'record_replay']
+__all__ = ['pool_map', 'machine_info', 'machine_line', 'percentiles', 'md_table', 'text_table',
+           'fmt', 'write_outputs', 'md_header', 'command_line', 'Progress', 'record_replay']
 
 
 def machine_info() -> Dict[str, Any]:
@@ -170,6 +171,28 @@ class Progress:
         """End the updating line (tty)."""
         if self.tty:
             print(file=self.stream, flush=True)
+
+
+def pool_map(fn: Callable[[Any], Dict[str, Any]], jobs: Sequence[Any], n_jobs: int,
+             prog: Progress, label: Callable[[Dict[str, Any]], str],
+             done: int = 0) -> List[Dict[str, Any]]:
+    """
+    Run ``fn`` on every job on ``n_jobs`` processes (in this one if 1), in completion order.
+
+    ``prog`` is advanced from ``done`` with ``label(row)`` as its note; returns the rows.
+    """
+    rows: List[Dict[str, Any]] = []
+    if n_jobs == 1:
+        for row in map(fn, jobs):
+            rows.append(row)
+            prog.update(done + len(rows), label(row))
+        return rows
+    ctx = mp.get_context('fork' if 'fork' in mp.get_all_start_methods() else 'spawn')
+    with ctx.Pool(n_jobs) as pool:
+        for row in pool.imap_unordered(fn, jobs):
+            rows.append(row)
+            prog.update(done + len(rows), label(row))
+    return rows
 
 
 def _duration(s: float) -> str:

@@ -10,7 +10,6 @@ torque and its longest time at the torque limit. Writes ``start.md`` and ``start
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import os
 import time
 from typing import Any, Dict, List, Sequence, Tuple
@@ -19,7 +18,8 @@ import numpy as np
 
 from wmr_adp_control.controllers.params import METHODS
 from wmr_adp_control.tools.bench.common import (command_line, fmt, machine_info, md_header,
-                                                md_table, Progress, text_table, write_outputs)
+                                                md_table, pool_map, Progress, text_table,
+                                                write_outputs)
 from wmr_adp_control.tools.bench.start_grid import (BAND_M, band_of, classify, run_start,
                                                     start_states)
 from wmr_adp_control.tools.paths import default_config, scenario_dir
@@ -44,17 +44,6 @@ def _job(job: Tuple[str, str, Any, float]) -> Dict[str, Any]:
     row = run_start(path, method, st, DURATION, WINDOW, OVERRIDES, band)
     row['path'] = path
     return row
-
-
-def _run(jobs, n_jobs: int, prog: Progress, names: Dict[str, str], done: int,
-         results: List[Dict[str, Any]]) -> int:
-    ctx = mp.get_context('fork' if 'fork' in mp.get_all_start_methods() else 'spawn')
-    with ctx.Pool(n_jobs) as pool:
-        for row in pool.imap_unordered(_job, jobs, chunksize=2):
-            results.append(row)
-            done += 1
-            prog.update(done, f"{names[row['path']]}/{row['method']}")
-    return done
 
 
 def outcome_rows(results: Sequence[Dict[str, Any]], nominal: Dict[Tuple[str, str], float],
@@ -90,12 +79,12 @@ def start(args, argv=None) -> Dict[str, Any]:
     info = machine_info()
     wall0 = time.perf_counter()
     prog = Progress('bench start', total)
-    results: List[Dict[str, Any]] = []
-    done = _run(first, n_jobs, prog, names, 0, results)
+    label = (lambda row: f"{names[row['path']]}/{row['method']}")
+    results = pool_map(_job, first, n_jobs, prog, label)
     nominal = {(r['path'], r['method']): r['rms_m'] for r in results}
-    runs: List[Dict[str, Any]] = []
-    _run([(p, m, s, band_of(nominal[(p, m)])) for p in names for s in starts[p]
-          for m in methods], n_jobs, prog, names, done, runs)
+    runs = pool_map(_job, [(p, m, s, band_of(nominal[(p, m)])) for p in names
+                           for s in starts[p] for m in methods],
+                    n_jobs, prog, label, done=len(results))
     prog.close()
     wall = time.perf_counter() - wall0
     jobs = first + runs

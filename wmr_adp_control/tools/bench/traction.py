@@ -11,14 +11,14 @@ the peak torque and the time at the torque limit. Writes ``traction.md`` and ``t
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import os
 import time
-from typing import Any, Dict, List, Tuple
+from typing import Any, Dict, Tuple
 
 from wmr_adp_control.controllers.params import METHODS
 from wmr_adp_control.tools.bench.common import (command_line, fmt, machine_info, md_header,
-                                                md_table, Progress, text_table, write_outputs)
+                                                md_table, pool_map, Progress, text_table,
+                                                write_outputs)
 from wmr_adp_control.tools.bench.traction_sweep import run_crossings
 from wmr_adp_control.tools.paths import scenario_dir
 
@@ -47,12 +47,8 @@ def traction(args, argv=None) -> Dict[str, Any]:
     info = machine_info()
     wall0 = time.perf_counter()
     prog = Progress('bench traction', len(jobs))
-    results: List[Dict[str, Any]] = []
-    ctx = mp.get_context('fork' if 'fork' in mp.get_all_start_methods() else 'spawn')
-    with ctx.Pool(n_jobs) as pool:
-        for k, row in enumerate(pool.imap_unordered(_job, jobs), 1):
-            results.append(row)
-            prog.update(k, f"{row['scenario']}/{row['mu']}/{row['method']}")
+    results = pool_map(_job, jobs, n_jobs, prog,
+                       lambda row: f"{row['scenario']}/{row['mu']}/{row['method']}")
     prog.close()
     wall = time.perf_counter() - wall0
     by = {(r['scenario'], r['mu'], r['method']): r for r in results}
