@@ -111,9 +111,12 @@ def test_the_observer_compensation_never_exceeds_the_actuators(source_root):
 
 
 def test_restart_decides_the_mode_afresh(source_root):
-    ctrl, _ = _far_run(source_root, duration=15.0)
-    assert ctrl.status.mode == TRACK
-    ctrl.restart()
-    meas = Measurement(3.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    ctrl.step(0.0, meas, Reference(0.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    """After restart a state inside R_in is handed to the local law at once, without a dwell."""
+    ctrl, _ = _far_run(source_root, duration=0.5)
     assert ctrl.status.mode == RECOVER
+    ctrl.restart()
+    sc = _scenario(source_root)
+    on_start = Measurement(*sc.plant.initial_pose, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ref = Reference(0.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ctrl.step(0.0, on_start, ref)
+    assert ctrl.status.mode == TRACK          # a machine not reset would still need its dwell
