@@ -12,6 +12,8 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 from wmr_adp_control.controllers.params import (BaselineGains, ControllerParams, METHODS,
                                                 ProbingParams)
 from wmr_adp_control.critic import CriticParams, PAIRS
+from wmr_adp_control.estimation.params import (ESTIMATOR_SPECS, EstimatorParams,
+                                               params_from as estimator_params_from)
 from wmr_adp_control.recovery import RecoveryParams
 from wmr_adp_control.supervisor import Region, SupervisorParams
 from wmr_adp_control.tracking import TrackingParams
@@ -28,7 +30,7 @@ from yaml import YAMLError
 __all__ = ['TRAJECTORY_SPECS', 'CONTROLLER_SPECS', 'SIMULATION_SPECS', 'TrajectoryConfig',
            'ControllerConfig', 'SimulationConfig', 'Scenario', 'trajectory_config',
            'controller_config', 'simulation_config', 'load_scenario', 'apply_overrides',
-           'SECTIONS']
+           'SECTIONS', 'ESTIMATOR_SPECS', 'estimator_config']
 
 SECTIONS = ('plant', 'trajectory', 'controller', 'simulation')
 REGION_KEYS = ('radius', 'speed', 'heading', 'lead')
@@ -317,6 +319,11 @@ def simulation_config(values: Mapping[str, Any]) -> SimulationConfig:
     if not lo < hi:
         raise ConfigError('simulation.eval_window_s: expected [start, end] with start < end')
     return SimulationConfig(v['duration_s'], (lo, hi), v['convergence_tolerance'])
+
+
+def estimator_config(values: Mapping[str, Any]) -> EstimatorParams:
+    """Validate the ``estimator`` section (the state estimator, DESIGN 16)."""
+    return _built('estimator', lambda: estimator_params_from(values))
 
 
 def apply_overrides(sections: Dict[str, Dict[str, Any]], overrides: Sequence[str]) -> None:
