@@ -78,7 +78,7 @@ class Estimator:
         self._history: Optional[History] = None
         self.counts: Dict[str, Dict[str, int]] = {
             k: {'accepted': 0, 'rejected': 0, 'dropped': 0} for k in SENSORS}
-        self.last_stamps: Dict[str, Optional[float]] = {k: None for k in SENSORS}
+        self.last_stamps: Dict[str, Optional[float]] = dict.fromkeys(SENSORS)
         self.last_update: Optional[Update] = None
 
     def add(self, reading, now: Optional[float] = None) -> bool:
@@ -124,7 +124,7 @@ class Estimator:
 
     @property
     def replayed(self) -> int:
-        """Readings re-applied so far because earlier-stamped ones arrived later."""
+        """Count the readings re-applied because earlier-stamped ones arrived after them."""
         return self._history.replayed if self._history is not None else 0
 
     def filter_at(self, t: float) -> Optional[Ekf]:

@@ -45,7 +45,7 @@ class Ekf:
         self.accel_stamp = -math.inf            # its stamp [s]
 
     def copy(self) -> 'Ekf':
-        """Return an independent copy (a checkpoint)."""
+        """Return an independent duplicate (a checkpoint)."""
         e = Ekf.__new__(Ekf)
         e.p, e.t, e.x, e.P = self.p, self.t, self.x.copy(), self.P.copy()
         e.accel, e.accel_var, e.accel_stamp = self.accel, self.accel_var, self.accel_stamp

@@ -54,12 +54,12 @@ class History:
 
     @property
     def newest(self) -> Ekf:
-        """The filter after the newest reading (the prior if none)."""
+        """Return the filter after the newest reading (the prior if none)."""
         return self.entries[-1].after if self.entries else self.base
 
     @property
     def newest_stamp(self) -> Optional[float]:
-        """Stamp of the newest kept reading [s], None if none was kept."""
+        """Return the stamp of the newest kept reading [s], None if none was kept."""
         return self.entries[-1].key[0] if self.entries else None
 
     def insert(self, r, floor: float, history_s: float) -> Optional[float]:
