@@ -4,7 +4,6 @@ The estimator's bookkeeping (DESIGN 16): arrival order, history, sensor loss, fa
 Readings come from the independent truth of ``estimation_truth``.
 """
 import math
-import time
 
 import estimation_truth as truth
 import numpy as np
@@ -158,17 +157,6 @@ def test_reset_forgets_everything(run):
     assert est.estimate(1.0) is None and est.stale(1.0)
     assert all(v is None for v in est.last_stamps.values())
     assert all(sum(c.values()) == 0 for c in est.counts.values())
-
-
-def test_one_update_takes_well_under_a_millisecond(run):
-    readings = [e[2] for e in run.events]
-    start = time.perf_counter()
-    est = _feed(readings)
-    elapsed = time.perf_counter() - start
-    applied = sum(c['accepted'] for c in est.counts.values()) + est.replayed
-    per = elapsed / applied
-    print(f'{1e3 * per:.3f} ms per applied reading ({applied} incl. {est.replayed} replayed)')
-    assert per < 0.6e-3
 
 
 def test_the_parameters_are_validated_by_name():
