@@ -18,7 +18,7 @@ import numpy as np
 from wmr_adp_control.config import Scenario
 from wmr_adp_control.controllers.factory import make_controller
 from wmr_adp_control.controllers.interface import Measurement, TrackingController
-from wmr_adp_control.tracking import lumped_disturbance
+from wmr_adp_control.tracking import lumped_disturbance, tracking_state
 from wmr_adp_control.trajectories import Reference, reference
 from wmr_sim.geometry import wrap_angle
 from wmr_sim.model import evaluate
@@ -123,17 +123,21 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
     log = np.empty((steps, len(LOG_FIELDS)))
     weights = np.empty((steps, 10))
     wall0 = time.perf_counter()
+    track = sc.controller.params.tracking
     every = max(1, int(round(1.0 / dt)))
     n = 0
     for s in closed_loop_steps(sc, ctrl, duration):
         t, state, ref, tau, ev, st = s.t, s.state, s.ref, s.tau, s.ev, ctrl.status
-        x = st.x
+        # The true error coordinates (the controller's st.x is what it measured or filtered).
+        ts = tracking_state(state[0], state[1], state[2], ev.chi, ev.eta_dot, ev.omega, ref,
+                            track)
+        x = ts.x
         log[s.k] = (t, state[0], state[1], state[2], ref.x, ref.y, ref.theta, x[0], x[1], x[2],
                     x[3], math.hypot(ref.x - state[0], ref.y - state[1]),
                     wrap_angle(ref.theta - state[2]), tau[0], tau[1], st.d_hat[0], st.d_hat[1],
                     s.d_true[0], s.d_true[1], ev.chi, ev.eta_dot, ev.omega,
                     math.hypot(ref.vx, ref.vy), ref.omega, ev.delta_dot_R, ev.delta_dot_L,
-                    ev.tau_d_R, ev.tau_d_L, st.e1, st.e2)
+                    ev.tau_d_R, ev.tau_d_L, ts.e1, ts.e2)
         weights[s.k] = ctrl.critic.W if ctrl.critic is not None else 0.0
         n = s.k + 1
         if progress is not None and s.k % every == 0:

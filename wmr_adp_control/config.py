@@ -12,6 +12,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 from wmr_adp_control.controllers.params import (BaselineGains, ControllerParams, METHODS,
                                                 ProbingParams)
 from wmr_adp_control.critic import CriticParams, PAIRS
+from wmr_adp_control.kalman_observer import KalmanParams
 from wmr_adp_control.estimation.params import (ESTIMATOR_SPECS, EstimatorParams,
                                                params_from as estimator_params_from)
 from wmr_adp_control.recovery import RecoveryParams
@@ -79,6 +80,17 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
               "critic weights file (load at start, save periodically); '' = none"),
     ParamSpec('weights_save_period_s', 5.0, 'period of the weight checkpoints [s]', 0.01, 1e5),
     ParamSpec('observer.gain', 50.0, 'DOB gain l_d [1/s]; time constant 1/l_d', 1e-3, 1e4),
+    ParamSpec('observer.kalman.accel_psd', 1e-5,
+              'noisy odometry: white acceleration of x2 besides d, q_a [m^2/s^3]', 0.0, 1e6),
+    ParamSpec('observer.kalman.disturbance_psd', 0.1,
+              'noisy odometry: white rate of change of d, q_d [m^2/s^5]', 1e-12, 1e9),
+    ParamSpec('observer.kalman.disturbance_rate_psd', 3.0,
+              "noisy odometry: white rate of change of d's slope, q_r [m^2/s^7]", 0.0, 1e12),
+    ParamSpec('observer.kalman.initial_std', 1.0,
+              'noisy odometry: initial std of d [m/s^2] and its slope [m/s^3]', 1e-9, 1e6),
+    ParamSpec('encoder_speed_sigma', 0.0,
+              'white noise of the wheel speeds [rad/s] (JointState has no covariance)',
+              0.0, 1e3),
     ParamSpec('critic.Q', [40.0, 0, 0, 0, 0, 40.0, 0, 0, 0, 0, 4.0, 0, 0, 0, 0, 4.0],
               'state cost Q (4x4 row-major, SPD)', -1e6, 1e6, length=16),
     ParamSpec('critic.R', [1.0, 0.0, 0.0, 1.0], 'control cost R (2x2 row-major, SPD)',
@@ -168,7 +180,9 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
               'a_on: slip growing faster than this is a spin setting in: hold learning [m/s^2]',
               1e-3, 1e6),
     ParamSpec('traction.onset_slip', 0.05, 'slip below which no spin onset is reported [m/s]',
-              0.0, 100.0)
+              0.0, 100.0),
+    ParamSpec('traction.noise_sigmas', 3.0,
+              "thresholds raised by this many std of the slip's measurement noise", 0.0, 100.0),
 )
 
 SIMULATION_SPECS = (
@@ -280,6 +294,11 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
             method=v['method'], rate_hz=v['rate_hz'], torque_limit=v['torque_limit'],
             tracking=tracking,
             observer_gain=v['observer.gain'], critic=critic,
+            kalman=KalmanParams(accel_psd=v['observer.kalman.accel_psd'],
+                                disturbance_psd=v['observer.kalman.disturbance_psd'],
+                                disturbance_rate_psd=v['observer.kalman.disturbance_rate_psd'],
+                                initial_std=v['observer.kalman.initial_std']),
+            encoder_speed_sigma=v['encoder_speed_sigma'],
             probing=ProbingParams(amplitude=v['probing.amplitude'], until_s=v['probing.until_s'],
                                   decay_s=v['probing.decay_s']),
             learn=v['critic.learn'], safety_check_period_s=v['critic.safety_check_period_s'],
@@ -290,7 +309,7 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
                 target_slip=v['traction.target_slip'],
                 target_ratio=v['traction.target_ratio'],
                 slip_gain=v['traction.slip_gain'], onset_accel=v['traction.onset_accel'],
-                onset_slip=v['traction.onset_slip']),
+                onset_slip=v['traction.onset_slip'], noise_sigmas=v['traction.noise_sigmas']),
             baseline=BaselineGains(
                 pid_kp=v['baseline.pid.kp'], pid_ki=v['baseline.pid.ki'],
                 pid_kd=v['baseline.pid.kd'],

@@ -27,6 +27,14 @@ def convergence_time(t: np.ndarray, W: np.ndarray, tol: float = 0.05) -> Optiona
     return float(t[min(last + 1, len(t) - 1)])
 
 
+def _rms_change(tau: np.ndarray, sel: np.ndarray) -> Optional[float]:
+    """RMS [N m] of each wheel's torque change between consecutive samples in the window."""
+    both = sel[1:] & sel[:-1]
+    if not both.any():
+        return None
+    return float(np.sqrt(np.mean(np.square(np.diff(tau, axis=0)[both]))))
+
+
 def compute_metrics(t: np.ndarray, control_point_error: np.ndarray, position_error: np.ndarray,
                     heading_error: np.ndarray, tau: np.ndarray, weights: np.ndarray,
                     eval_window: Sequence[float], tol: float = 0.05,
@@ -44,7 +52,8 @@ def compute_metrics(t: np.ndarray, control_point_error: np.ndarray, position_err
     heading_error : (n,) array
         Wrapped heading error [rad].
     tau : (n, 2) array
-        Wheel torques [N m].
+        Wheel torques [N m], one row per control step (``rms_torque_change_per_step_Nm`` is
+        the RMS of the change of each wheel's torque between consecutive rows).
     weights : (m, 10) array
         Critic weights at ``weights_t``.
     eval_window : (start, end)
@@ -74,6 +83,7 @@ def compute_metrics(t: np.ndarray, control_point_error: np.ndarray, position_err
         'rms_heading_error_rad': rms(heading_error),
         'max_heading_error_rad': float(np.max(np.abs(heading_error[sel]))),
         'mean_abs_torque_Nm': float(np.mean(np.abs(tau[sel]))),
+        'rms_torque_change_per_step_Nm': _rms_change(tau, sel),
         'critic_convergence_time_s': convergence_time(wt, weights, tol) if len(weights) else None,
         'critic_weights_final': [float(w) for w in weights[-1]] if len(weights) else [],
         'duration_s': float(t[-1] - t[0]) if len(t) > 1 else 0.0,

@@ -28,6 +28,7 @@ __all__ = ['TractionParams', 'TractionGuard']
 _OFF = math.inf    # the ceiling of a wheel the guard does not limit
 _TIME_EPS = 1e-9   # [s]: a hold-off of n steps of dt ends at the n-th step despite rounding
 _TORQUE_EPS = 1e-9   # [N m]: a ramp that reached the command releases despite rounding
+_SQRT2 = math.sqrt(2.0)   # the rise of the onset test differences two noisy slips
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,9 @@ class TractionParams:
         spin setting in; :meth:`TractionGuard.spinning` reports it before the threshold trips.
     onset_slip : float
         ``s_a`` [m/s] (>= 0): the slip below which no onset is reported.
+    noise_sigmas : float
+        ``n`` (>= 0): the spin threshold and the onset's rise are raised by ``n`` standard
+        deviations of the slip's measurement noise (:meth:`TractionGuard.set_noise`).
 
     """
 
@@ -75,6 +79,7 @@ class TractionParams:
     slip_gain: float = 8.0
     onset_accel: float = 2.5
     onset_slip: float = 0.05
+    noise_sigmas: float = 3.0
 
     def __post_init__(self) -> None:
         if not self.slip_threshold > 0.0:
@@ -98,6 +103,8 @@ class TractionParams:
             raise ValueError('controller.traction.onset_accel must be > 0')
         if not self.onset_slip >= 0.0:
             raise ValueError('controller.traction.onset_slip must be >= 0')
+        if not (math.isfinite(self.noise_sigmas) and self.noise_sigmas >= 0.0):
+            raise ValueError('controller.traction.noise_sigmas must be >= 0')
 
 
 class TractionGuard:
@@ -123,8 +130,20 @@ class TractionGuard:
 
     def __init__(self, params: TractionParams, r: float, b: float, I_W: float) -> None:
         self.params = params
+        self.noise_std = 0.0      # std of the slip's measurement noise [m/s]
         self.set_robot(r, b, I_W)
         self.reset()
+
+    def set_noise(self, chi_var: float, omega_var: float, wheel_speed_var: float) -> None:
+        """
+        Take the white noise of the measurements the slip is computed from (DESIGN 13).
+
+        ``chi_var`` [m^2/s^2], ``omega_var`` [rad^2/s^2] of the odometry twist,
+        ``wheel_speed_var`` [rad^2/s^2] of each encoder: the slip ``r w - (chi +- b omega)``
+        then has the standard deviation ``sqrt(r^2 var_w + var_chi + b^2 var_omega)``.
+        """
+        v = self.r * self.r * wheel_speed_var + chi_var + self.b * self.b * omega_var
+        self.noise_std = math.sqrt(v) if v > 0.0 and math.isfinite(v) else 0.0
 
     def set_robot(self, r: float, b: float, I_W: float) -> None:
         """Take new nominal wheel radius, half axle [m] and wheel inertia [kg m^2] (all > 0)."""
@@ -160,11 +179,12 @@ class TractionGuard:
             return True
         p = self.params
         bo = self.b * omega
-        rise = p.onset_accel * self._dt
+        margin = p.noise_sigmas * self.noise_std
+        rise = p.onset_accel * self._dt + _SQRT2 * margin
         for w, v, last in ((w_R, chi + bo, self.slip[0]), (w_L, chi - bo, self.slip[1])):
             s = self.r * w - v
             size = abs(s)
-            if size > p.slip_threshold + p.slip_ratio * abs(v):
+            if size > p.slip_threshold + margin + p.slip_ratio * abs(v):
                 return True
             if (self._dt > 0.0 and size > p.onset_slip
                     and (s - last if s > 0.0 else last - s) > rise):
@@ -210,7 +230,7 @@ class TractionGuard:
 
     def _wheel(self, i: int, s: float, v: float, tau: float, dt: float) -> float:
         p = self.params
-        spin = p.slip_threshold + p.slip_ratio * abs(v)
+        spin = p.slip_threshold + p.noise_sigmas * self.noise_std + p.slip_ratio * abs(v)
         size = abs(s)
         s_prev, tau_prev = self._s_prev[i], self._tau_prev[i]
         self._s_prev[i] = s

@@ -17,7 +17,8 @@ from __future__ import annotations
 import math
 from typing import Optional, Sequence, Tuple
 
-from wmr_adp_control.controllers.interface import all_finite, ControllerStatus, Measurement
+from wmr_adp_control.controllers.interface import (all_finite, ControllerStatus, Measurement,
+                                                   NOISE_FREE)
 from wmr_adp_control.controllers.params import BaselineGains, ControllerParams
 from wmr_adp_control.observer import DisturbanceObserver
 from wmr_adp_control.tracking import model_terms, tracking_state
@@ -36,6 +37,7 @@ class _Base:
     def __init__(self, params: ControllerParams) -> None:
         self.params = params
         self.true_disturbance = (0.0, 0.0)
+        self.measurement_noise = NOISE_FREE   # these laws do not filter
         self.adapt = True                # False: integrators and estimates hold (DESIGN 14.4)
         self.gains: BaselineGains = params.baseline
         self.dt = 1.0 / params.rate_hz

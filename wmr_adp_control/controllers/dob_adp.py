@@ -3,6 +3,9 @@ Composite DOB + single-critic ADP tracking controller (DESIGN 6) and its ablatio
 
 ``tau = u_op - N^-1 d_hat`` (+ probing), saturated; ``use_observer=False`` is the ADP-only
 ablation, ``oracle=True`` replaces ``d_hat`` by the true lumped disturbance (offline only).
+With noise-free measurements ``d_hat`` comes from the lag observer (DESIGN 4); with noisy ones
+(``measurement_noise`` not zero) from its Kalman form, whose filtered ``x`` then also feeds the
+critic and the policy (DESIGN 4.4).
 ``step`` never returns a non-finite or out-of-limit torque: non-finite inputs or internal
 values give zero torque and are counted in ``status``.
 """
@@ -11,9 +14,11 @@ from __future__ import annotations
 import math
 from typing import Optional, Sequence, Tuple
 
-from wmr_adp_control.controllers.interface import all_finite, ControllerStatus, Measurement
+from wmr_adp_control.controllers.interface import (all_finite, ControllerStatus, Measurement,
+                                                   MeasurementNoise, NOISE_FREE)
 from wmr_adp_control.controllers.params import ControllerParams, ProbingParams
 from wmr_adp_control.critic import Critic, tracking_drift
+from wmr_adp_control.kalman_observer import axis_noise, KalmanObserver
 from wmr_adp_control.observer import DisturbanceObserver
 from wmr_adp_control.tracking import model_terms, tracking_state
 from wmr_adp_control.trajectories import Reference
@@ -60,23 +65,45 @@ class DobAdpController:
         self.dt = 1.0 / params.rate_hz
         self.critic = Critic(params.critic)
         self.observer = DisturbanceObserver(params.observer_gain, params.tracking.lam)
+        self.kalman = KalmanObserver(params.kalman, params.tracking.lam)
+        self._noise: MeasurementNoise = NOISE_FREE
+        self._axis_var = axis_noise(NOISE_FREE.pose_var, NOISE_FREE.twist_var,
+                                    params.tracking.lookahead, params.tracking.lam)
         self.use_observer = use_observer
         self.status = ControllerStatus()
         self.check_every = _check_period_steps(params)
         self._safe_weights = list(self.critic.W)
         self._k = 0                # steps since the (re)start: phase of the safety check
         self._observed = None      # (x, K, N, t) of the last step the observer propagated
+        self._filtered = None      # (K, N, t) of the last step the Kalman observer saw
+
+    @property
+    def measurement_noise(self) -> MeasurementNoise:
+        """Return the noise of the measurements; not zero: the Kalman observer (DESIGN 4.4)."""
+        return self._noise
+
+    @measurement_noise.setter
+    def measurement_noise(self, value: MeasurementNoise) -> None:
+        if value != self._noise:
+            tp = self.params.tracking
+            self._axis_var = axis_noise(value.pose_var, value.twist_var, tp.lookahead, tp.lam)
+            self._noise = value
 
     def reset(self) -> None:
         """Restart the observer (e.g. after a data gap); the critic keeps its weights."""
         self.observer.reset()
+        self.kalman.reset()
         self._observed = None
+        self._filtered = None
 
     def applied(self, tau: Sequence[float]) -> None:
         """Model the last interval in the observer with ``tau`` [N m], what the wheels got."""
         if self.use_observer and self._observed is not None:
             x, K, N, t = self._observed
             self.observer.propagate(x, K, N, tau, self.dt, t)
+        if self._filtered is not None:
+            K, N, t = self._filtered
+            self.kalman.propagate(K, N, tau, t)
 
     def restart(self, weights: Optional[Sequence[float]] = None) -> None:
         """
@@ -92,6 +119,8 @@ class DobAdpController:
         critic.reset(W)            # raises ValueError on bad weights, before anything changes
         self.critic = critic
         self.observer.reset()
+        self.kalman.reset()
+        self._filtered = None
         self._safe_weights = list(critic.W)
         self._k = 0
 
@@ -139,6 +168,12 @@ class DobAdpController:
         # The estimate and the step under way carry over; only the gains change.
         self.observer.gain = params.observer_gain
         self.observer.lam = params.tracking.lam
+        if params.kalman != self.kalman.params or params.tracking.lam != self.kalman.lam:
+            self.kalman = KalmanObserver(params.kalman, params.tracking.lam)
+            self._filtered = None
+        tp = params.tracking
+        self._axis_var = axis_noise(self._noise.pose_var, self._noise.twist_var, tp.lookahead,
+                                    tp.lam)
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:
         """
@@ -152,7 +187,7 @@ class DobAdpController:
         self._k += 1
         if not (all_finite(meas) and all_finite(ref) and math.isfinite(t)):
             st.rejected += 1
-            self.observer.reset()
+            self.reset()
             st.tau = (0.0, 0.0)
             return st.tau
         try:
@@ -161,7 +196,7 @@ class DobAdpController:
             # Finite but absurd inputs can still overflow or divide by zero (a singular N
             # from cancellation): refuse the step like a non-finite one.
             st.nonfinite += 1
-            self.observer.reset()
+            self.reset()
             st.tau = (0.0, 0.0)
             return st.tau
 
@@ -177,8 +212,14 @@ class DobAdpController:
         if self.check_every and self._k % self.check_every == 0:
             self._supervise(A, N)
         adapt = self.adapt
+        filtered = self.use_observer and not self._noise.is_zero()
+        if filtered:     # DESIGN 4.4: filtered x and d from the noisy state
+            r1, r2 = self._axis_var
+            x, _ = self.kalman.estimate(x, r1, r2, t, learn=adapt)
         u1, u2 = self.critic.step(x, A, N, self.dt, learn=p.learn and adapt)
-        if self.use_observer:
+        if filtered:
+            d1, d2 = self.kalman.bound(Ni, p.torque_limit)
+        elif self.use_observer:
             if adapt:
                 self.observer.estimate(x, t)
             else:   # the estimate holds; the interval under way is not differenced (DESIGN 14.4)
@@ -193,7 +234,7 @@ class DobAdpController:
         tl = u2 - (Ni[2] * d1 + Ni[3] * d2) + pl
         if not (math.isfinite(tr) and math.isfinite(tl)):
             st.nonfinite += 1
-            self.observer.reset()
+            self.reset()
             st.tau = (0.0, 0.0)
             return st.tau
         lim = p.torque_limit
@@ -205,11 +246,13 @@ class DobAdpController:
             tl = lim if tl > 0 else -lim
             sat = True
         tau = (tr, tl)
-        if self.use_observer and adapt:
+        self._observed = self._filtered = None
+        if filtered:     # the filter predicts x also while d holds
+            self.kalman.propagate(mt.K, N, tau, t)
+            self._filtered = (mt.K, N, t)
+        elif self.use_observer and adapt:
             self.observer.propagate(x, mt.K, N, tau, self.dt, t)
             self._observed = (x, mt.K, N, t)
-        else:
-            self._observed = None
         st.x = x
         st.d_hat = (d1, d2)
         st.u_op = (u1, u2)

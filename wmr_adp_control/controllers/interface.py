@@ -12,7 +12,8 @@ from wmr_adp_control.controllers.params import ControllerParams
 from wmr_adp_control.critic import Critic
 from wmr_adp_control.trajectories import Reference
 
-__all__ = ['Measurement', 'ControllerStatus', 'TrackingController', 'all_finite']
+__all__ = ['Measurement', 'MeasurementNoise', 'NOISE_FREE', 'ControllerStatus',
+           'TrackingController', 'all_finite']
 
 
 def all_finite(values: Sequence[float]) -> bool:
@@ -34,6 +35,25 @@ class Measurement(NamedTuple):
     omega: float       # yaw rate [rad/s]
     w_R: float         # wheel speeds [rad/s]
     w_L: float
+
+
+class MeasurementNoise(NamedTuple):
+    """
+    Variances of the measurement's white noise (the odometry's covariance diagonal).
+
+    ``pose_var``: (x, y, psi) [m^2, m^2, rad^2]; ``twist_var``: (chi, eta_dot, omega)
+    [m^2/s^2, m^2/s^2, rad^2/s^2]. All zero: a perfect measurement.
+    """
+
+    pose_var: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+    twist_var: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def is_zero(self) -> bool:
+        """Whether every variance is zero (the noise-free case of DESIGN 4.4)."""
+        return not (any(self.pose_var) or any(self.twist_var))
+
+
+NOISE_FREE = MeasurementNoise()
 
 
 class ControllerStatus:
@@ -82,6 +102,9 @@ class TrackingController(Protocol):
         sets ``true_disturbance`` before each step.
     true_disturbance : (float, float)
         The true lumped disturbance d [m/s^2] (read only when ``needs_true_disturbance``).
+    measurement_noise : MeasurementNoise
+        The noise of the measurements given to :meth:`step` (the caller sets it from the
+        odometry's covariance; default :data:`NOISE_FREE`). A method may use it to filter.
     adapt : bool
         True (the default): a step learns and estimates. A supervisor sets it False for steps
         whose data the model cannot explain (a wheel spinning): the critic does not learn, the
@@ -94,6 +117,7 @@ class TrackingController(Protocol):
     critic: Optional[Critic]
     needs_true_disturbance: bool
     true_disturbance: Tuple[float, float]
+    measurement_noise: MeasurementNoise
     adapt: bool
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:

@@ -2,9 +2,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 from typing import Tuple
 
 from wmr_adp_control.critic import CriticParams
+from wmr_adp_control.kalman_observer import KalmanParams
 from wmr_adp_control.supervisor import SupervisorParams
 from wmr_adp_control.tracking import TrackingParams
 from wmr_adp_control.traction import TractionParams
@@ -74,7 +76,12 @@ class ControllerParams:
         Symmetric saturation per wheel [N m] (> 0).
     tracking : TrackingParams
     observer_gain : float
-        DOB gain l_d [1/s].
+        DOB gain l_d [1/s] (noise-free states, DESIGN 4).
+    kalman : KalmanParams
+        The observer's process noise when the states are noisy (DESIGN 4.4).
+    encoder_speed_sigma : float
+        White noise of the wheel speeds [rad/s] (>= 0): the wheel-spin guard's detection
+        thresholds allow for it (DESIGN 13).
     critic : CriticParams
     probing : ProbingParams
     learn : bool
@@ -94,6 +101,8 @@ class ControllerParams:
     torque_limit: float = 20.0
     tracking: TrackingParams = field(default_factory=TrackingParams)
     observer_gain: float = 50.0
+    kalman: KalmanParams = field(default_factory=KalmanParams)
+    encoder_speed_sigma: float = 0.0
     critic: CriticParams = field(default_factory=CriticParams)
     probing: ProbingParams = field(default_factory=ProbingParams)
     learn: bool = True
@@ -112,6 +121,8 @@ class ControllerParams:
             raise ValueError(f'controller.torque_limit must be > 0, got {self.torque_limit!r}')
         if not self.observer_gain > 0.0:
             raise ValueError('controller.observer.gain must be > 0')
+        if not (math.isfinite(self.encoder_speed_sigma) and self.encoder_speed_sigma >= 0.0):
+            raise ValueError('controller.encoder_speed_sigma must be >= 0')
         t = self.tracking
         if self.supervisor.enabled and not self.supervisor.leave.lead >= t.e1_min:
             raise ValueError('controller.supervisor.leave.lead must be >= e1_min (the local '

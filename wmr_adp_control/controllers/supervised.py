@@ -14,7 +14,7 @@ import math
 from typing import Optional, Sequence, Tuple
 
 from wmr_adp_control.controllers.interface import (all_finite, Measurement,
-                                                   TrackingController)
+                                                   MeasurementNoise, TrackingController)
 from wmr_adp_control.controllers.params import ControllerParams
 from wmr_adp_control.recovery import recovery_twist, WheelSpeedLoop
 from wmr_adp_control.supervisor import BLEND, in_region, ModeMachine, RECOVER, TRACK
@@ -58,6 +58,9 @@ class SupervisedController:
         else:                           # a spin under way stays limited across new gains
             self.guard.params = params.traction
             self.guard.set_robot(n.r, n.b, n.I_W)
+        noise = self.local.measurement_noise
+        self.guard.set_noise(noise.twist_var[0], noise.twist_var[2],
+                             params.encoder_speed_sigma ** 2)
         rp = params.supervisor.recovery
         loop = getattr(self, 'loop', None)
         self.loop = WheelSpeedLoop(rp.wheel_kp, rp.wheel_ki)
@@ -83,6 +86,17 @@ class SupervisedController:
     @true_disturbance.setter
     def true_disturbance(self, value: Tuple[float, float]) -> None:
         self.local.true_disturbance = value
+
+    @property
+    def measurement_noise(self) -> MeasurementNoise:
+        """Return the noise of the measurements (the local method and the guard use it)."""
+        return self.local.measurement_noise
+
+    @measurement_noise.setter
+    def measurement_noise(self, value: MeasurementNoise) -> None:
+        self.local.measurement_noise = value
+        self.guard.set_noise(value.twist_var[0], value.twist_var[2],
+                             self.params.encoder_speed_sigma ** 2)
 
     @property
     def adapt(self) -> bool:

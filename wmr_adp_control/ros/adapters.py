@@ -13,11 +13,12 @@ from typing import Iterable, List, Optional, Sequence
 
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import PoseStamped, Transform, Twist
-from nav_msgs.msg import Path
+from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from wmr_adp_control.controllers.interface import ControllerStatus, Measurement
+from wmr_adp_control.controllers.interface import (ControllerStatus, Measurement,
+                                                   MeasurementNoise)
 from wmr_adp_control.interfaces import (CRITIC_WEIGHT_FIELDS, DISTURBANCE_FIELDS, REFERENCE_JOINT,
                                         TRACKING_ERROR_FIELDS)
 from wmr_adp_control.trajectories import Reference
@@ -25,7 +26,7 @@ from wmr_sim.interfaces import ODOM_FRAME
 from wmr_sim.ros.messages import (check_magnitudes, labelled_array, quaternion_to_yaw, Rejected,
                                   yaw_to_quaternion)
 
-__all__ = ['measurement_from', 'reference_msg', 'reference_from_msg', 'path_msg',
+__all__ = ['measurement_from', 'noise_from_odometry', 'reference_msg', 'reference_from_msg', 'path_msg',
            'tracking_error_msg', 'disturbance_msg', 'critic_weights_msg']
 
 
@@ -33,6 +34,32 @@ def measurement_from(pose_twist: Sequence[float], wheels: Sequence[float]) -> Me
     """Measurement from :func:`pose_twist_from_odometry` and :func:`wheels_from_joint_state`."""
     x, y, psi, chi, eta_dot, omega = pose_twist
     return Measurement(x, y, psi, chi, eta_dot, omega, wheels[0], wheels[1])
+
+
+# Indices of the diagonal entries (x, y, yaw) and (vx, vy, wz) in the row-major 6x6
+# covariances of nav_msgs/Odometry.
+_POSE_DIAGONAL = (0, 7, 35)
+
+
+def noise_from_odometry(msg: Odometry) -> MeasurementNoise:
+    """
+    The measurement noise an odometry message reports: its covariance diagonals (DESIGN 4.4).
+
+    Raises
+    ------
+    Rejected
+        A used diagonal entry non-finite or negative (a covariance of -1, "unknown" in some
+        drivers, included).
+
+    """
+    pc, tc = msg.pose.covariance, msg.twist.covariance
+    pose = tuple(float(pc[i]) for i in _POSE_DIAGONAL)
+    twist = tuple(float(tc[i]) for i in _POSE_DIAGONAL)
+    for v in pose + twist:
+        if not (math.isfinite(v) and v >= 0.0):
+            raise Rejected(f'odometry covariance has a diagonal entry {v!r} '
+                           '(must be finite and >= 0)')
+    return MeasurementNoise(pose, twist)
 
 
 # -- reference (trajectory_msgs/MultiDOFJointTrajectory) -------------------------------------

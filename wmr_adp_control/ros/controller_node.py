@@ -252,6 +252,13 @@ class ControllerNode(Node):
                                f'{reason}', throttle_duration_sec=1.0)
 
     def _on_odom(self, msg: Odometry) -> None:
+        try:
+            noise = ad.noise_from_odometry(msg)
+        except rm.Rejected as exc:
+            self._reject('odom', exc)
+            return
+        if noise != self.ctrl.measurement_noise:     # the filter follows the covariance
+            self.ctrl.measurement_noise = noise
         self._on_input('odom', msg, rm.pose_twist_from_odometry, self.cfg.odom_frame,
                        self.cfg.base_frame)
 
