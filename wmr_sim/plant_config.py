@@ -9,6 +9,7 @@ from wmr_sim.interfaces import BASE_FRAME, ODOM_FRAME, WHEEL_JOINTS
 from wmr_sim.model import PlantParams
 from wmr_sim.paramspec import ConfigError, ParamSpec, prefixed, validate
 from wmr_sim.robot import RobotParams
+from wmr_sim.sensors.params import SENSOR_SPECS, sensor_params, SensorParams
 from wmr_sim.slip import SlipParams
 from wmr_sim.traction_model import required_rate_hz
 from wmr_sim.tyre import ContactParams
@@ -109,12 +110,12 @@ PLANT_SPECS = prefixed('robot', ROBOT_SPECS) + (
     ParamSpec('traction.patch.edge_width', 0.05, 'logistic edge width of the patch [m]',
               1e-4, 100.0),
     ParamSpec('traction.patch.mu', 0.03, 'friction coefficient inside the patch', 1e-3, 5.0),
-)
+) + prefixed('sensors', SENSOR_SPECS)
 
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Validated plant parameters: the dynamics and how the node runs them."""
+    """Validated plant parameters: the dynamics, the sensors and how the node runs them."""
 
     params: PlantParams
     integration_rate_hz: float
@@ -129,6 +130,7 @@ class PlantConfig:
     odom_frame: str
     base_frame: str
     wheel_joints: Tuple[str, str]
+    sensors: SensorParams = SensorParams()
 
     def initial_state(self) -> Tuple[float, ...]:
         """
@@ -196,11 +198,14 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
             noise_components=v['disturbance.noise.components'],
             noise_seed=v['disturbance.noise.seed'])
         traction = _traction(v, robot) if v['traction.enabled'] else None
+        sensors = sensor_params(v, 'sensors')
     except ValueError as exc:
         msg = str(exc)
         raise ConfigError(f'plant.{msg}' if msg.startswith(('slip.', 'robot.', 'disturbance.',
                                                             'traction.', 'integration_rate_hz'))
                           else f'plant: {msg}') from exc
+    # Sensors are sampled at the plant's steps (DESIGN 15): none can be faster.
+    sensors.check_rates(1.0 / v['control_period_s'] if v['lockstep'] else v['publish_rate_hz'])
     return PlantConfig(
         params=PlantParams(robot=robot, slip=slip, disturbance=dist, traction=traction),
         integration_rate_hz=v['integration_rate_hz'], lockstep=v['lockstep'],
@@ -208,7 +213,7 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
         publish_rate_hz=v['publish_rate_hz'], command_timeout_s=v['command_timeout_s'],
         max_effort=v['max_effort'], initial_pose=v['initial_pose'],
         initial_velocity=v['initial_velocity'], odom_frame=v['odom_frame'],
-        base_frame=v['base_frame'], wheel_joints=joints)
+        base_frame=v['base_frame'], wheel_joints=joints, sensors=sensors)
 
 
 def _traction(v: Mapping[str, Any], robot: RobotParams) -> ContactParams:
