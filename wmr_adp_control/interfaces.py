@@ -11,8 +11,8 @@ from __future__ import annotations
 from typing import Dict, Tuple
 
 from wmr_sim.interfaces import (BASE_FRAME, CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOSTICS_TOPIC,
-                                GROUND_TRUTH_TOPIC, JOINT_STATES_TOPIC, ODOM_TOPIC, PLANT_NODE,
-                                private_topic)
+                                FIX_TOPIC, GROUND_TRUTH_TOPIC, IMU_TOPIC, JOINT_STATES_TOPIC,
+                                ODOM_TOPIC, PLANT_NODE, private_topic, WHEEL_ODOM_TOPIC)
 
 __all__ = ['CONTROLLER_NODE', 'TRAJECTORY_NODE', 'RECORDER_NODE', 'REFERENCE_TOPIC',
            'REFERENCE_PATH_TOPIC', 'REFERENCE_JOINT', 'CRITIC_WEIGHTS_TOPIC',
@@ -50,6 +50,10 @@ TOPICS: Dict[str, str] = {
     COMMAND_TOPIC: 'std_msgs/msg/Float64MultiArray',
     ODOM_TOPIC: 'nav_msgs/msg/Odometry',
     JOINT_STATES_TOPIC: 'sensor_msgs/msg/JointState',
+    # The optional sensors (DESIGN 15): recorded when the plant publishes them.
+    IMU_TOPIC: 'sensor_msgs/msg/Imu',
+    WHEEL_ODOM_TOPIC: 'nav_msgs/msg/Odometry',
+    FIX_TOPIC: 'geometry_msgs/msg/PoseWithCovarianceStamped',
     private_topic(PLANT_NODE, GROUND_TRUTH_TOPIC): 'std_msgs/msg/Float64MultiArray',
     REFERENCE_TOPIC: 'trajectory_msgs/msg/MultiDOFJointTrajectory',
     REFERENCE_PATH_TOPIC: 'nav_msgs/msg/Path',

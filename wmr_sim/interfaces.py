@@ -11,8 +11,9 @@ from __future__ import annotations
 
 from typing import Tuple
 
-__all__ = ['PLANT_NODE', 'COMMAND_TOPIC', 'ODOM_TOPIC', 'JOINT_STATES_TOPIC',
-           'GROUND_TRUTH_TOPIC', 'CLOCK_TOPIC', 'DIAGNOSTICS_TOPIC', 'ODOM_FRAME', 'BASE_FRAME',
+__all__ = ['PLANT_NODE', 'COMMAND_TOPIC', 'ODOM_TOPIC', 'JOINT_STATES_TOPIC', 'IMU_TOPIC',
+           'WHEEL_ODOM_TOPIC', 'FIX_TOPIC', 'GROUND_TRUTH_TOPIC', 'CLOCK_TOPIC',
+           'DIAGNOSTICS_TOPIC', 'ODOM_FRAME', 'BASE_FRAME',
            'WHEEL_JOINTS', 'COMMAND_FIELDS', 'COMMAND_STAMP_LABEL', 'GROUND_TRUTH_FIELDS',
            'layout_label', 'fields_from_label', 'private_topic']
 
@@ -24,6 +25,16 @@ COMMAND_TOPIC = 'wheel_effort_controller/commands'
 ODOM_TOPIC = 'odom'
 # sensor_msgs/JointState of the two wheels (WHEEL_JOINTS).
 JOINT_STATES_TOPIC = 'joint_states'
+# The simulated sensors (DESIGN 15), each off by default, named so that robot_localization's
+# ekf_node takes them as they are: ``imu0`` = IMU_TOPIC (sensor_msgs/Imu: yaw rate, planar
+# specific force, no orientation), ``odom0`` = WHEEL_ODOM_TOPIC (nav_msgs/Odometry of the wheel
+# encoders, as diff_drive_controller's ``~/odom`` remapped), ``pose0`` = FIX_TOPIC
+# (geometry_msgs/PoseWithCovarianceStamped, an absolute pose in ODOM_FRAME). The filter's
+# output (``odometry/filtered``) remapped to ODOM_TOPIC then replaces the plant's fused-odometry
+# stand-in (``plant.sensors.odom.publish: false``). Stamps are the measurement times.
+IMU_TOPIC = 'imu/data'
+WHEEL_ODOM_TOPIC = 'wheel/odometry'
+FIX_TOPIC = 'localization/pose'
 # The simulator's truth, for evaluation only (never for control).
 GROUND_TRUTH_TOPIC = '~/ground_truth'
 CLOCK_TOPIC = '/clock'

@@ -9,7 +9,7 @@ from wmr_sim.interfaces import BASE_FRAME, ODOM_FRAME, WHEEL_JOINTS
 from wmr_sim.model import PlantParams
 from wmr_sim.paramspec import ConfigError, ParamSpec, prefixed, validate
 from wmr_sim.robot import RobotParams
-from wmr_sim.sensors.params import SENSOR_SPECS, sensor_params, SensorParams
+from wmr_sim.sensors.params import sensor_params, SENSOR_SPECS, SensorParams
 from wmr_sim.slip import SlipParams
 from wmr_sim.traction_model import required_rate_hz
 from wmr_sim.tyre import ContactParams

@@ -3,9 +3,15 @@
 
 Integrates the model (:class:`wmr_sim.plant.Plant`) and publishes what a robot driver
 publishes: ``odom``, ``joint_states``, plus ``~/ground_truth`` for evaluation, ``/clock`` in
-lockstep and ``/diagnostics``. Subscribes the JointGroupEffortController command; a command
-that is not 2 finite values is rejected, one above ``max_effort`` is clamped
-(:func:`wmr_sim.ros.messages.command_from_msg`).
+lockstep and ``/diagnostics``. Both state topics are readings of the simulated sensors
+(:class:`wmr_sim.sensors.suite.SensorSuite`, sampled once per plant step), as are the optional
+``imu/data``, ``wheel/odometry`` and ``localization/pose`` (DESIGN 15); every message is stamped
+with its reading's measurement time, so a sensor's latency shows as an old stamp. With the
+default ``plant.sensors.*`` (perfect sensors at the step rate, the optional ones off) the node
+publishes the true state at every step, as it always did.
+
+Subscribes the JointGroupEffortController command; a command that is not 2 finite values is
+rejected, one above ``max_effort`` is clamped (:func:`wmr_sim.ros.messages.command_from_msg`).
 
 Lockstep (``lockstep: true``) is event driven and never blocks: publishing the state of step
 k arms a wall-clock timeout; the command (or the timeout) integrates one
@@ -28,26 +34,32 @@ import math  # noqa: E402, I100 - after the signal handlers
 import time  # noqa: E402
 from typing import Optional, Tuple  # noqa: E402
 
+from geometry_msgs.msg import PoseWithCovarianceStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.clock import Clock, ClockType  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rosgraph_msgs.msg import Clock as ClockMsg  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
+from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from wmr_sim.interfaces import (CLOCK_TOPIC, COMMAND_TOPIC, GROUND_TRUTH_TOPIC,  # noqa: E402
-                                JOINT_STATES_TOPIC, ODOM_TOPIC, PLANT_NODE)
+from wmr_sim.interfaces import (CLOCK_TOPIC, COMMAND_TOPIC, FIX_TOPIC,  # noqa: E402
+                                GROUND_TRUTH_TOPIC, IMU_TOPIC, JOINT_STATES_TOPIC, ODOM_TOPIC,
+                                PLANT_NODE, WHEEL_ODOM_TOPIC)
 from wmr_sim.model import evaluate  # noqa: E402
 from wmr_sim.plant import Plant  # noqa: E402
 from wmr_sim.plant_config import plant_config, PLANT_SPECS  # noqa: E402
 from wmr_sim.ros import messages as rm  # noqa: E402
+from wmr_sim.ros import sensor_messages as sm  # noqa: E402
 from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
 from wmr_sim.ros.diagnostics import Diagnostics, ERROR, OK, WARN  # noqa: E402
 from wmr_sim.ros.node_runner import run_node  # noqa: E402
 from wmr_sim.ros.params import declare_and_build  # noqa: E402
 from wmr_sim.ros.qos import (BEST_EFFORT, EVALUATION, quiet_publisher, RECORDED,  # noqa: E402
                              RELIABLE, subscription_events)
-from wmr_sim.ros.stamps import ns_to_stamp, stamp_to_seconds  # noqa: E402
+from wmr_sim.ros.stamps import ns_to_stamp, stamp_to_ns, stamp_to_seconds  # noqa: E402
+from wmr_sim.sensors.readings import (FixReading, ImuReading, OdomReading,  # noqa: E402
+                                      WheelOdomReading, WheelReading)
+from wmr_sim.sensors.suite import SensorSuite  # noqa: E402
 from wmr_sim.timebase import seconds_to_ns  # noqa: E402
 
 __all__ = ['PlantNode', 'main']
@@ -77,14 +89,30 @@ class PlantNode(Node):
         self.late = 0
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._odom_msg = self._js_msg = self._gt_msg = None
+        self._imu_msg = self._wodom_msg = self._fix_msg = None
         self._clock_msg = ClockMsg()
+        self.sensors = SensorSuite(cfg.sensors, cfg.params.robot, self.plant.state, self.plant.t)
+        self._readings = ()             # released at plant time self._sampled_t
+        self._sampled_t: Optional[float] = None
+        self._emit = {WheelReading: self._emit_wheels, OdomReading: self._emit_odom,
+                      WheelOdomReading: self._emit_wheel_odom, ImuReading: self._emit_imu,
+                      FixReading: self._emit_fix}
 
         quiet = quiet_publisher()
         # Lockstep: every sample is part of the run; a deep history lets a recorder that
         # falls behind catch up (the loop itself never has more than one step in flight).
         state_qos = RECORDED if cfg.lockstep else RELIABLE
-        self._odom_pub = self.create_publisher(Odometry, ODOM_TOPIC, state_qos, **quiet)
+        sensors = cfg.sensors
+        # Only the topics of the sensors that are on exist (the defaults: odom, joint_states).
+        self._odom_pub = (self.create_publisher(Odometry, ODOM_TOPIC, state_qos, **quiet)
+                          if sensors.odom.publish else None)
         self._js_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, state_qos, **quiet)
+        self._wodom_pub = (self.create_publisher(Odometry, WHEEL_ODOM_TOPIC, state_qos, **quiet)
+                           if sensors.wheel_odometry.enabled else None)
+        self._imu_pub = (self.create_publisher(Imu, IMU_TOPIC, state_qos, **quiet)
+                         if sensors.imu.enabled else None)
+        self._fix_pub = (self.create_publisher(PoseWithCovarianceStamped, FIX_TOPIC, state_qos,
+                                               **quiet) if sensors.fix.enabled else None)
         self._gt_pub = self.create_publisher(Float64MultiArray, GROUND_TRUTH_TOPIC, EVALUATION,
                                              **quiet)
         self._diag = Diagnostics(self, 'simulated robot', 'wmr_sim')
@@ -142,17 +170,57 @@ class PlantNode(Node):
         return self.get_clock().now().to_msg()
 
     def _publish_state(self, stamp) -> None:
-        """Publish odom and joint_states of the current state (the twist needs no torque)."""
-        cfg, plant = self.cfg, self.plant
-        s = plant.state
-        ev = plant.evaluate()
-        # Messages are refilled in place (publish serialises at once): cheaper per step.
-        self._js_msg = rm.joint_state_msg(stamp, cfg.wheel_joints, (s[3], s[4]), (s[5], s[6]),
-                                          plant.tau, self._js_msg)
+        """
+        Publish the sensor readings released at the current plant time (DESIGN 15).
+
+        The sensors are sampled once per plant time: lockstep's step 0, re-sent until its
+        command comes, re-sends the same readings. ``stamp`` is the stamp of the current time;
+        a reading measured earlier (latency) is stamped that much earlier.
+        """
+        plant = self.plant
+        if self._sampled_t != plant.t:
+            # The twist needs no torque; the accelerations (IMU) are those under the torque of
+            # the interval that ended now (the new command is not there yet).
+            self._readings = self.sensors.sample(plant.t, plant.state, plant.evaluate())
+            self._sampled_t = plant.t
+        for r in self._readings:
+            self._emit[type(r)](r, stamp if r.stamp == plant.t else self._earlier(stamp, r))
+
+    def _earlier(self, stamp, reading):
+        """
+        Return the stamp of ``reading``, measured before the current time ``stamp``.
+
+        Lockstep: the stamp of the step it was measured at (exactly). Real time: ``stamp``
+        (the node clock) less the reading's age in plant time.
+        """
+        if self.cfg.lockstep:
+            return ns_to_stamp(seconds_to_ns(reading.stamp))
+        age_ns = seconds_to_ns(self.plant.t - reading.stamp)
+        return ns_to_stamp(max(0, stamp_to_ns(stamp) - age_ns))
+
+    # Messages are refilled in place (publish serialises at once): cheaper per step.
+    def _emit_wheels(self, r: WheelReading, stamp) -> None:
+        self._js_msg = rm.joint_state_msg(stamp, self.cfg.wheel_joints, (r.phi_R, r.phi_L),
+                                          (r.w_R, r.w_L), self.plant.tau, self._js_msg)
         self._js_pub.publish(self._js_msg)
-        self._odom_msg = rm.odometry_msg(stamp, s[0], s[1], s[2], ev.chi, ev.eta_dot, ev.omega,
-                                         cfg.odom_frame, cfg.base_frame, self._odom_msg)
+
+    def _emit_odom(self, r: OdomReading, stamp) -> None:
+        self._odom_msg = sm.odom_reading_msg(stamp, r, self.cfg.odom_frame, self.cfg.base_frame,
+                                             self._odom_msg)
         self._odom_pub.publish(self._odom_msg)
+
+    def _emit_wheel_odom(self, r: WheelOdomReading, stamp) -> None:
+        self._wodom_msg = sm.wheel_odom_msg(stamp, r, self.cfg.odom_frame, self.cfg.base_frame,
+                                            self._wodom_msg)
+        self._wodom_pub.publish(self._wodom_msg)
+
+    def _emit_imu(self, r: ImuReading, stamp) -> None:
+        self._imu_msg = sm.imu_msg(stamp, r, self.cfg.base_frame, self._imu_msg)
+        self._imu_pub.publish(self._imu_msg)
+
+    def _emit_fix(self, r: FixReading, stamp) -> None:
+        self._fix_msg = sm.fix_msg(stamp, r, self.cfg.odom_frame, self._fix_msg)
+        self._fix_pub.publish(self._fix_msg)
 
     def _publish_ground_truth(self, t: float, state, tau, label_t: Optional[float] = None) -> None:
         """Truth at plant time ``t``; its 't' field is ``label_t`` (the odom stamp) if given."""
@@ -218,14 +286,28 @@ class PlantNode(Node):
     def _on_startup(self) -> None:
         """Wait for the controller, then (re-)send step 0 until its command arrives."""
         self._maybe_diagnostics()
-        if self._cmd_sub.get_publisher_count() < 1 or self._odom_pub.get_subscription_count() < 1:
-            self.get_logger().info('lockstep: waiting for a controller (commands publisher and '
-                                   'odom subscriber)', throttle_duration_sec=5.0)
+        if self._cmd_sub.get_publisher_count() < 1 or not self._state_subscribed():
+            self.get_logger().info(
+                'lockstep: waiting for a controller (commands publisher and '
+                + ('odom subscriber)' if self._odom_pub is not None else
+                   'a subscriber of a state topic)'), throttle_duration_sec=5.0)
             return
         if self._awaiting and time.monotonic() - self._waiting_since > 5.0:
             self.get_logger().info('lockstep: still no command for t = 0 (trajectory running?)',
                                    throttle_duration_sec=5.0)
         self._publish_step()
+
+    def _state_subscribed(self) -> bool:
+        """
+        Tell whether the state has a reader: odom's if published, else any state topic's.
+
+        With ``odom.publish`` false an estimator takes the sensors and publishes ``odom``;
+        the loop closes through it.
+        """
+        if self._odom_pub is not None:
+            return self._odom_pub.get_subscription_count() > 0
+        return any(p is not None and p.get_subscription_count() > 0
+                   for p in (self._js_pub, self._wodom_pub, self._imu_pub, self._fix_pub))
 
     def _on_timeout(self) -> None:
         self._maybe_diagnostics()

@@ -11,7 +11,7 @@ returns the readings (:mod:`wmr_sim.sensors.readings`) whose release time has co
   the step time at which it was measured.
 - *Latency.* A reading measured at ``t_m`` is released by the first call with
   ``t >= t_m + latency_s`` (1 ns tolerance), in stamp order for each sensor. The readings of
-  one call come sensor by sensor: odom, wheels, wheel odometry, IMU, fix.
+  one call come sensor by sensor: wheels, wheel odometry, odom, IMU, fix.
 - *Noise.* Gaussian, fresh at every sample, of standard deviation ``sigma * noise_scale``; a
   reading's variances are those of its noise (what is filled in the messages' covariances).
   Each sensor draws from its own ``random.Random`` stream, seeded from ``seed`` and its name,
@@ -185,16 +185,11 @@ class SensorSuite:
         -------
         tuple of Reading
             Readings whose release time ``stamp + latency`` is at most ``t``, sensor by
-            sensor in the order odom, wheels, wheel odometry, IMU, fix, each in stamp order.
+            sensor in the order wheels, wheel odometry, odom, IMU, fix, each in stamp order.
 
         """
         out: List[Reading] = []
         noisy = self._noisy
-        sched = self._odom
-        if sched is not None:
-            if sched.due(t):
-                sched.push(self._odom_reading(t, state, ev, noisy), out)
-            sched.release(t, out)
         sched = self._enc
         if sched.due(t):
             wheels = self._wheel_reading(t, state, noisy)
@@ -208,6 +203,11 @@ class SensorSuite:
         sched.release(t, out)
         if self._wodom is not None:
             self._wodom_sched.release(t, out)
+        sched = self._odom
+        if sched is not None:
+            if sched.due(t):
+                sched.push(self._odom_reading(t, state, ev, noisy), out)
+            sched.release(t, out)
         sched = self._imu
         if sched is not None:
             if sched.due(t):
