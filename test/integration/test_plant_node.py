@@ -59,3 +59,62 @@ def test_a_late_answer_is_not_taken_for_the_next_step(plant):
     huge.layout.dim.append(MultiArrayDimension(label='for_stamp_ns=' + '9' * 400, size=1))
     plant._on_command(huge)                             # unreadable mark: as unmarked
     assert plant.plant.k == 5 and plant.plant.tau == (6.0, 6.0)
+
+
+SENSOR_ARGS = ('sensors.imu.enabled:=true', 'sensors.wheel_odometry.enabled:=true',
+               'sensors.fix.enabled:=true', 'sensors.odom.publish:=false',
+               'sensors.noise_scale:=1.0', 'sensors.fix.latency_s:=0.05')
+
+
+def test_enabled_sensors_publish_their_topics_stamped_at_measurement():
+    """
+    imu/data, wheel/odometry, localization/pose appear with their types; odom does not.
+
+    Every message is stamped with its measurement step: the 10 Hz fix, 50 ms late, carries
+    the stamp of the step 5 before the one that published it; the others that of their own
+    step. Without odom the lockstep start waits for a reader of any state topic.
+    """
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    args = ['plant', '--ros-args', '-p', 'lockstep_timeout_s:=0.001']
+    for a in SENSOR_ARGS:
+        args += ['-p', a]
+    rclpy.init(args=args)
+    from wmr_sim.plant_node import PlantNode
+    from wmr_sim.ros.stamps import stamp_to_ns
+
+    node = PlantNode()
+    probe = rclpy.create_node('probe')
+    try:
+        topics = dict(node.get_publisher_names_and_types_by_node('plant', '/'))
+        assert topics['/imu/data'] == ['sensor_msgs/msg/Imu']
+        assert topics['/wheel/odometry'] == ['nav_msgs/msg/Odometry']
+        assert topics['/localization/pose'] == ['geometry_msgs/msg/PoseWithCovarianceStamped']
+        assert '/odom' not in topics and topics['/joint_states'] == ['sensor_msgs/msg/JointState']
+        assert not node._state_subscribed()
+        probe.create_subscription(JointState, 'joint_states', lambda m: None, 10)
+        deadline = time.monotonic() + 10.0
+        while not node._state_subscribed() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert node._state_subscribed()
+
+        seen = []
+        for pub in (node._js_pub, node._imu_pub, node._wodom_pub, node._fix_pub):
+            pub.publish = (lambda msg, name=pub.topic_name: seen.append(
+                (name, round(node.plant.t * NS), stamp_to_ns(msg.header.stamp))))
+        node._publish_step()
+        for _ in range(30):
+            node._on_command(_command((1.0, 1.0)))
+        by_topic = {}
+        for name, now_ns, stamp_ns in seen:
+            by_topic.setdefault(name, []).append((now_ns, stamp_ns))
+        for name in ('/joint_states', '/imu/data', '/wheel/odometry'):
+            assert [s for _, s in by_topic[name]] == [k * 10_000_000 for k in range(31)]
+        fixes = by_topic['/localization/pose']
+        assert [s for _, s in fixes] == [0, 100_000_000, 200_000_000]
+        assert all(now - s == 50_000_000 for now, s in fixes)
+    finally:
+        probe.destroy_node()
+        node.destroy_node()
+        rclpy.try_shutdown()

@@ -33,8 +33,8 @@ PERIOD = 0.01
 # A state that moves: forward 0.6 m/s, turning, wheels at some angle.
 STATE = (0.4, -1.2, 0.7, 3.0, 2.0, 4.5, 3.5)
 EV = evaluate(0.0, STATE, (1.0, -0.5), PlantParams())
-ALL_ON = dict(imu=ImuParams(enabled=True), fix=FixParams(enabled=True, latency_s=0.0),
-              wheel_odometry=WheelOdometryParams(enabled=True))
+ALL_ON = {'imu': ImuParams(enabled=True), 'fix': FixParams(enabled=True, latency_s=0.0),
+          'wheel_odometry': WheelOdometryParams(enabled=True)}
 
 
 def _by_type(readings, kind):
@@ -83,8 +83,8 @@ def test_noise_has_the_configured_sigma_and_the_reading_says_so():
     # x and y noise independent (the odom frame's axes): correlation within 5 / sqrt(n)
     ex = [r.x - STATE[0] for r in odom]
     ey = [r.y - STATE[1] for r in odom]
-    corr = sum(a * b for a, b in zip(ex, ey)) / math.sqrt(sum(a * a for a in ex)
-                                                           * sum(b * b for b in ey))
+    norm = math.sqrt(sum(a * a for a in ex) * sum(b * b for b in ey))
+    corr = sum(a * b for a, b in zip(ex, ey)) / norm
     assert abs(corr) < 5.0 / math.sqrt(n)
 
     wheels = _by_type(readings, WheelReading)
