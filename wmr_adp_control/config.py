@@ -33,7 +33,7 @@ __all__ = ['TRAJECTORY_SPECS', 'CONTROLLER_SPECS', 'SIMULATION_SPECS', 'Trajecto
            'controller_config', 'simulation_config', 'load_scenario', 'apply_overrides',
            'SECTIONS', 'ESTIMATOR_SPECS', 'estimator_config']
 
-SECTIONS = ('plant', 'trajectory', 'controller', 'simulation')
+SECTIONS = ('plant', 'trajectory', 'controller', 'estimator', 'simulation')
 REGION_KEYS = ('radius', 'speed', 'heading', 'lead')
 
 # Largest per-state Euler step of the concurrent law's value iteration. Measured on the default
@@ -191,6 +191,8 @@ SIMULATION_SPECS = (
               0.0, 1e6, length=2),
     ParamSpec('convergence_tolerance', 0.05, 'relative band that defines critic convergence',
               1e-6, 1.0),
+    ParamSpec('estimator', False,
+              'the controller reads the estimator (DESIGN 16) fed by the plant sensors, not odom'),
 )
 
 
@@ -219,6 +221,7 @@ class SimulationConfig:
     duration_s: float
     eval_window_s: Tuple[float, float]
     convergence_tolerance: float
+    estimator: bool = False
 
 
 @dataclass(frozen=True)
@@ -230,6 +233,7 @@ class Scenario:
     controller: ControllerConfig
     simulation: SimulationConfig
     sections: Dict[str, Dict[str, Any]]
+    estimator: EstimatorParams = EstimatorParams()
 
 
 def _built(section: str, build):
@@ -337,7 +341,8 @@ def simulation_config(values: Mapping[str, Any]) -> SimulationConfig:
     lo, hi = v['eval_window_s']
     if not lo < hi:
         raise ConfigError('simulation.eval_window_s: expected [start, end] with start < end')
-    return SimulationConfig(v['duration_s'], (lo, hi), v['convergence_tolerance'])
+    return SimulationConfig(v['duration_s'], (lo, hi), v['convergence_tolerance'],
+                            v['estimator'])
 
 
 def estimator_config(values: Mapping[str, Any]) -> EstimatorParams:
@@ -384,4 +389,5 @@ def load_scenario(path: Optional[str], overrides: Sequence[str] = ()) -> Scenari
         trajectory=trajectory_config(sections.get('trajectory', {})),
         controller=controller_config(sections.get('controller', {})),
         simulation=simulation_config(sections.get('simulation', {})),
-        sections=sections)
+        sections=sections,
+        estimator=estimator_config(sections.get('estimator', {})))
