@@ -57,6 +57,16 @@ plant:
         frequency_hz: 0.2
         phase: [0.0, 0.5]
       noise: {rms: 0.0, bandwidth_hz: 1.0, components: 16, seed: 0}
+    sensors:                     # DESIGN 15: what the simulated robot's sensors report
+      seed: 0
+      noise_scale: 0.0           # multiplies every sigma below; 0: perfect odom and encoders (the paper)
+      odom: {publish: true, position_sigma: 0.002, yaw_sigma: 0.002, forward_sigma: 0.01,
+             lateral_sigma: 0.01, yaw_rate_sigma: 0.01, rate_hz: 100.0, latency_s: 0.0}
+      encoders: {speed_sigma: 0.05, ticks_per_rev: 0, rate_hz: 100.0, latency_s: 0.0}
+      imu: {enabled: false, rate_hz: 100.0, latency_s: 0.0, gyro_sigma: 0.005, accel_sigma: 0.05,
+            gyro_bias_walk: 1.0e-4, accel_bias_walk: 1.0e-3}
+      wheel_odometry: {enabled: false, pose_sigma: [0.01, 0.01, 0.01], twist_sigma: [0.02, 0.02]}
+      fix: {enabled: false, rate_hz: 10.0, latency_s: 0.05, position_sigma: 0.01, yaw_sigma: 0.01}
     traction:                    # friction-limited tyres (DESIGN 2.6); off: the paper's kinematic slip
       enabled: false             # true needs every slip.* model off (refused otherwise)
       mu: 0.8                    # floor friction coefficient outside the patch
@@ -95,6 +105,7 @@ controller:
     base_frame: base_link
     weights_file: ""
     weights_save_period_s: 5.0
+    encoder_speed_sigma: 0.05    # wheel-speed noise [rad/s]: JointState has no covariance (the guard allows 4.5 sigma)
     nominal:                     # the controller's model of the robot (Table 1)
       m_G: 10.0
       m_W: 2.0
@@ -106,6 +117,11 @@ controller:
       r: 0.15
     observer:
       gain: 50.0                 # l_d [1/s]: 20 ms time constant (discretised in d_hat form, DESIGN 4.2)
+      kalman:                    # noisy odometry (covariance > 0): Kalman form, DESIGN 4.4
+        accel_psd: 1.0e-5        # q_a [m^2/s^3]: x2's acceleration besides d
+        disturbance_psd: 0.1     # q_d [m^2/s^5]: d's rate of change
+        disturbance_rate_psd: 3.0   # q_r [m^2/s^7]: d's slope's rate of change
+        initial_std: 1.0
     critic:
       Q: [40.0, 0.0, 0.0, 0.0,
           0.0, 40.0, 0.0, 0.0,
@@ -139,6 +155,7 @@ controller:
       slip_gain: 8.0             # k_s [N m s/m]: ceiling = transmissible - k_s (slip - target)
       onset_accel: 2.5           # [m/s^2]: slip growing faster is a spin setting in (hold learning)
       onset_slip: 0.05           # [m/s]: no onset below this slip
+      noise_sigmas: 4.5          # thresholds raised by 4.5 std of the slip's measurement noise
     supervisor:                  # start anywhere (DESIGN 14): recovery law far from the path
       enabled: true
       enter: {radius: 0.2, speed: 0.3, heading: 0.5, lead: 0.1}    # R_in: the local law may take over
@@ -152,8 +169,18 @@ controller:
         wheel_kp: 3.0            # twist loop [N m s/rad]
         wheel_ki: 20.0           # [N m/rad]
 
+estimator:                       # DESIGN 16: fuses wheel odometry, IMU and fixes into odom
+  ros__parameters:
+    use_sim_time: true
+    history_s: 1.0               # late readings within this are fused in stamp order
+    timeout_s: 0.5               # no IMU and no wheel odometry for this long: stop publishing
+    process: {angular_accel_psd: 0.5, twist_accel_psd: 1.0, gyro_bias_psd: 1.0e-6,
+              accel_bias_psd: 1.0e-5}
+    wheel_odom: {slip_speed: 0.03, slip_yaw_rate: 0.03, slip_time_s: 0.5}   # slip allowance
+
 simulation:
   ros__parameters:
     duration_s: 120.0
     eval_window_s: [60.0, 120.0]
     convergence_tolerance: 0.05
+    estimator: false             # offline: the controller reads odom (true: the estimator's fusion)

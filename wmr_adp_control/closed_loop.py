@@ -18,25 +18,20 @@ import numpy as np
 from wmr_adp_control.config import Scenario
 from wmr_adp_control.controllers.factory import make_controller
 from wmr_adp_control.controllers.interface import Measurement, TrackingController
+from wmr_adp_control.sensing import Sensing
 from wmr_adp_control.tracking import lumped_disturbance, tracking_state
 from wmr_adp_control.trajectories import Reference, reference
 from wmr_sim.geometry import wrap_angle
 from wmr_sim.model import evaluate
 from wmr_sim.plant import Plant
 
-__all__ = ['run_closed_loop', 'closed_loop_steps', 'LoopStep', 'measure', 'LOG_FIELDS']
+__all__ = ['run_closed_loop', 'closed_loop_steps', 'LoopStep', 'LOG_FIELDS']
 
 # Columns of the run log (one row per control step); 'W' is 10 columns.
 LOG_FIELDS = ('t', 'x', 'y', 'psi', 'ref_x', 'ref_y', 'ref_theta', 'x1_1', 'x1_2', 'x2_1', 'x2_2',
               'position_error', 'heading_error', 'tau_R', 'tau_L', 'd_hat_1', 'd_hat_2',
               'd_true_1', 'd_true_2', 'chi', 'eta_dot', 'omega', 'ref_v', 'ref_omega',
               'delta_dot_R', 'delta_dot_L', 'tau_d_R', 'tau_d_L', 'e1', 'e2')
-
-
-def measure(t: float, state, ev) -> Measurement:
-    """Return what a fused odometry and the wheel encoders report for the plant state."""
-    return Measurement(state[0], state[1], state[2], ev.chi, ev.eta_dot, ev.omega, state[5],
-                       state[6])
 
 
 class LoopStep(NamedTuple):
@@ -46,8 +41,9 @@ class LoopStep(NamedTuple):
     t: float                     # [s]
     state: Tuple[float, ...]     # plant state at t (before the step's integration)
     ref: Reference
-    meas: Measurement
+    meas: Optional[Measurement]
     tau_prev: Tuple[float, float]  # torque applied over the period that ended at t [N m]
+    # meas is None before the sensors delivered a first measurement (zero torque then)
     tau: Tuple[float, float]     # the controller's torque at t, held until t + dt [N m]
     ev: object                   # wmr_sim.model.evaluate at (t, state, tau): true rates
     d_true: Tuple[float, float]  # true lumped disturbance under tau
@@ -59,7 +55,9 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
     Yield the closed loop's steps: the one loop of ``run_closed_loop`` and of test graphs.
 
     The plant integrates to ``t + dt`` when the next step is asked for; the sequence ends
-    early, with a message on stderr, when the plant state goes non-finite.
+    early, with a message on stderr, when the plant state goes non-finite. The controller
+    reads the scenario's sensors (:class:`wmr_adp_control.sensing.Sensing`); until they
+    deliver a first measurement (latency) the torque is zero.
     """
     duration = sc.simulation.duration_s if duration is None else duration
     cp = sc.controller.params
@@ -72,20 +70,28 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
     track = cp.tracking
     tau = (0.0, 0.0)
     wants_truth = ctrl.needs_true_disturbance
+    sensing = Sensing(sc, sim.state, cp.rate_hz)
     for k in range(steps):
         t = k * dt
         state = sim.state
         ref = reference(t, tp)
         ev = evaluate(t, state, tau, plant)
-        meas = measure(t, state, ev)
+        seen = sensing.measure(t, state, ev)
         if wants_truth:   # the oracle: d at this state under the torque still applied
             ctrl.true_disturbance = lumped_disturbance(
-                meas.x, meas.y, meas.psi, ev.chi, ev.eta_dot, ev.omega, ev.chi_dot, ev.eta_ddot,
-                ev.omega_dot, tau, ref, track)
-        tau_prev, tau = tau, ctrl.step(t, meas, ref)
+                state[0], state[1], state[2], ev.chi, ev.eta_dot, ev.omega, ev.chi_dot,
+                ev.eta_ddot, ev.omega_dot, tau, ref, track)
+        if seen is None:
+            meas = None
+            tau_prev, tau = tau, (0.0, 0.0)
+        else:
+            meas, noise = seen
+            if noise != ctrl.measurement_noise:
+                ctrl.measurement_noise = noise
+            tau_prev, tau = tau, ctrl.step(t, meas, ref)
         # Evaluation only: the true accelerations under the torque just chosen.
         ev = evaluate(t, state, tau, plant)
-        d_true = lumped_disturbance(meas.x, meas.y, meas.psi, ev.chi, ev.eta_dot, ev.omega,
+        d_true = lumped_disturbance(state[0], state[1], state[2], ev.chi, ev.eta_dot, ev.omega,
                                     ev.chi_dot, ev.eta_ddot, ev.omega_dot, tau, ref, track)
         yield LoopStep(k, t, state, ref, meas, tau_prev, tau, ev, d_true)
         if not sim.step(tau):

@@ -181,7 +181,7 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
               1e-3, 1e6),
     ParamSpec('traction.onset_slip', 0.05, 'slip below which no spin onset is reported [m/s]',
               0.0, 100.0),
-    ParamSpec('traction.noise_sigmas', 3.0,
+    ParamSpec('traction.noise_sigmas', 4.5,
               "thresholds raised by this many std of the slip's measurement noise", 0.0, 100.0),
 )
 

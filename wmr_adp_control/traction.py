@@ -79,7 +79,7 @@ class TractionParams:
     slip_gain: float = 8.0
     onset_accel: float = 2.5
     onset_slip: float = 0.05
-    noise_sigmas: float = 3.0
+    noise_sigmas: float = 4.5
 
     def __post_init__(self) -> None:
         if not self.slip_threshold > 0.0:

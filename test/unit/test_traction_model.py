@@ -16,7 +16,7 @@ import random
 
 import pytest
 
-from wmr_adp_control.closed_loop import measure
+from wmr_adp_control.sensing import true_measurement
 from wmr_sim.integrator import rk4_step
 from wmr_sim.interfaces import GROUND_TRUTH_FIELDS
 from wmr_sim.model import body_twist, derivative, evaluate, PlantParams
@@ -256,4 +256,4 @@ def test_the_plant_reports_a_ten_entry_state_as_it_reports_seven():
     assert pose_wheels == (1.0, 2.0, 0.3, 3.0, 2.0)
     assert (truth['chi'], truth['eta_dot'], truth['omega']) == (0.4, -0.01, 0.2)
     assert truth['delta_dot_R'] == ev.delta_dot_R and truth['omega_dot'] == ev.omega_dot
-    assert tuple(measure(0.5, s, ev)) == (1.0, 2.0, 0.3, 0.4, -0.01, 0.2, 3.0, 2.0)
+    assert tuple(true_measurement(s, ev)) == (1.0, 2.0, 0.3, 0.4, -0.01, 0.2, 3.0, 2.0)
