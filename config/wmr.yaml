@@ -118,8 +118,9 @@ controller:
     observer:
       gain: 50.0                 # l_d [1/s]: 20 ms time constant (discretised in d_hat form, DESIGN 4.2)
       kalman:                    # noisy odometry (covariance > 0): Kalman form, DESIGN 4.4
+        enabled: true            # false: the lag observer on the raw states, whatever the noise
         accel_psd: 1.0e-5        # q_a [m^2/s^3]: x2's acceleration besides d
-        disturbance_psd: 0.1     # q_d [m^2/s^5]: d's rate of change
+        disturbance_psd: 0.05    # q_d [m^2/s^5]: d's rate of change
         disturbance_rate_psd: 3.0   # q_r [m^2/s^7]: d's slope's rate of change
         initial_std: 1.0
     critic:

@@ -1,23 +1,22 @@
 """
-Kalman form of the disturbance observer: filtered error coordinates and d from noisy states.
+Kalman form of the disturbance observer: filtered x2 and d from noisy states (DESIGN 4.4).
 
-DESIGN 4.4. Each axis ``i`` of the x2 equation (DESIGN 3) is modelled with the disturbance as
-an integrated random walk::
+Each axis ``i`` of the x2 equation (DESIGN 3) is modelled with the disturbance as an
+integrated random walk::
 
-    x1' = -lambda x1 + x2
     x2' = u + d + w_a          u = (K (x2 - lambda x1) + N tau)_i, known
     d'  = r + w_d
     r'  = w_r
 
-with white ``w_a, w_d, w_r`` of intensities ``q_a, q_d, q_r``. The measurement is
-``z = (x1, x2) + v`` with ``v`` white of variance ``(R1, R2)``, which follows from the
-odometry's covariance (:func:`axis_noise`). A time-varying Kalman filter per axis gives
-``x_hat`` and ``d_hat``; the coupling ``K`` between the axes enters as part of the known input,
-evaluated on the previous estimate. Zero measurement noise is the lag observer's case
+with white ``w_a, w_d, w_r`` of intensities ``q_a, q_d, q_r``, and ``x2`` measured with white
+noise of variance ``R2`` (:func:`axis_noise`, from the odometry's covariance). A
+time-varying Kalman filter per axis gives ``x2_hat`` and ``d_hat``; the coupling ``K``
+between the axes enters as part of the known input, evaluated on the previous estimate. Like
+the lag observer it reads ``x2`` only: ``x1`` (from the pose, precise) is used as measured
+(DESIGN 4.4 says why). Zero measurement noise is the lag observer's case
 (:class:`wmr_adp_control.observer.DisturbanceObserver`), which the controller runs then.
 
-Plain floats: a step is two 4-state filters (about 0.1 ms); the transition and process noise
-of an interval ``h`` are computed once per distinct ``h`` (exact discretisation, Van Loan).
+Plain floats, closed-form discretisation: a step is two 3-state filters.
 """
 from __future__ import annotations
 
@@ -25,15 +24,12 @@ from dataclasses import dataclass
 import math
 from typing import Dict, List, Optional, Sequence, Tuple
 
-import numpy as np
-from scipy.linalg import expm
-
 from wmr_adp_control.tracking import Mat2
 
 __all__ = ['KalmanParams', 'KalmanObserver', 'axis_noise', 'discretise']
 
-Vec4 = List[float]
-Mat4 = List[List[float]]
+Vec3 = List[float]
+Mat3 = List[List[float]]
 _CACHE_SIZE = 64     # distinct intervals kept (late and lost states make a few)
 
 
@@ -44,6 +40,8 @@ class KalmanParams:
 
     Parameters
     ----------
+    enabled : bool
+        Whether noisy states are filtered (False: the lag observer on the raw states always).
     accel_psd : float
         ``q_a`` [m^2/s^3] (>= 0): white acceleration of x2 besides d.
     disturbance_psd : float
@@ -55,8 +53,9 @@ class KalmanParams:
 
     """
 
+    enabled: bool = True
     accel_psd: float = 1e-5
-    disturbance_psd: float = 0.1
+    disturbance_psd: float = 0.05
     disturbance_rate_psd: float = 3.0
     initial_std: float = 1.0
 
@@ -71,97 +70,74 @@ class KalmanParams:
                 raise ValueError(f'controller.observer.kalman.{name} must be > 0')
 
 
-def discretise(lam: float, h: float, p: KalmanParams) -> Tuple[Mat4, Vec4, Mat4]:
+def discretise(h: float, p: KalmanParams) -> Tuple[Mat3, Vec3, Mat3]:
     """
     Exact discretisation ``(F, G, Q)`` of one axis over ``h`` [s] (DESIGN 4.4).
 
-    ``s_k+1 = F s_k + G u_k + w_k``, ``cov(w_k) = Q`` (Van Loan), ``u`` held over the interval.
+    ``s_k+1 = F s_k + G u_k + w_k`` for ``s = [x2, d, r]``, ``cov(w_k) = Q``, ``u`` held.
     """
-    A = np.zeros((4, 4))
-    A[0, 0], A[0, 1], A[1, 2], A[2, 3] = -lam, 1.0, 1.0, 1.0
-    Qc = np.diag([0.0, p.accel_psd, p.disturbance_psd, p.disturbance_rate_psd])
-    M = np.zeros((8, 8))
-    M[:4, :4] = -A
-    M[:4, 4:] = Qc
-    M[4:, 4:] = A.T
-    E = expm(M * h)
-    F = E[4:, 4:].T
-    Q = F @ E[:4, 4:]
-    Q = 0.5 * (Q + Q.T)
-    B = np.zeros((5, 5))
-    B[:4, :4] = A
-    B[1, 4] = 1.0
-    G = expm(B * h)[:4, 4]
-    return F.tolist(), G.tolist(), Q.tolist()
+    h2 = h * h
+    h3, h4, h5 = h2 * h, h2 * h2, h2 * h2 * h
+    qa, qd, qr = p.accel_psd, p.disturbance_psd, p.disturbance_rate_psd
+    F = [[1.0, h, 0.5 * h2], [0.0, 1.0, h], [0.0, 0.0, 1.0]]
+    G = [h, 0.0, 0.0]
+    Q = [[qa * h + qd * h3 / 3.0 + qr * h5 / 20.0, qd * h2 / 2.0 + qr * h4 / 8.0, qr * h3 / 6.0],
+         [qd * h2 / 2.0 + qr * h4 / 8.0, qd * h + qr * h3 / 3.0, qr * h2 / 2.0],
+         [qr * h3 / 6.0, qr * h2 / 2.0, qr * h]]
+    return F, G, Q
 
 
 def axis_noise(pose_var: Sequence[float], twist_var: Sequence[float], lookahead: float,
-               lam: float) -> Tuple[Tuple[float, float], Tuple[float, float]]:
+               lam: float) -> Tuple[float, float]:
     """
-    Measurement variances ``(R1, R2)`` of ``x1`` and ``x2`` per axis near the path.
+    Measurement variances ``(R2_1, R2_2)`` [m^2/s^2] of ``x2`` per axis near the path.
 
     From the odometry's variances of ``(x, y, psi)`` and ``(chi, eta_dot, omega)``, linearised
-    at the operating point ``e = (L, 0)`` (DESIGN 4.4): ``x1`` sees the position and, through
-    the look-ahead, the heading; ``x2`` sees the twist and ``lambda x1``. Position variance is
-    taken isotropic (the mean of x and y).
-
-    Returns
-    -------
-    ((R1_1, R1_2), (R2_1, R2_2)) : variances [m^2] and [m^2/s^2].
-
+    at the operating point ``e = (L, 0)`` (DESIGN 4.4): ``x2 = e_dot + lambda x1`` sees the
+    twist (the yaw rate through ``omega J e``) and ``lambda x1``, which sees the position and,
+    through the look-ahead, the heading. Position variance is taken isotropic (the mean of x
+    and y).
     """
     vp = 0.5 * (pose_var[0] + pose_var[1])
-    r1 = (vp, vp + lookahead * lookahead * pose_var[2])
-    l2 = lam * lam
-    r2 = (twist_var[0] + l2 * r1[0],
-          twist_var[1] + lookahead * lookahead * twist_var[2] + l2 * r1[1])
-    return r1, r2
+    l2, L2 = lam * lam, lookahead * lookahead
+    return (twist_var[0] + l2 * vp,
+            twist_var[1] + L2 * twist_var[2] + l2 * (vp + L2 * pose_var[2]))
 
 
 class _Axis:
-    """One axis: state ``[x1, x2, d, d_dot]`` and its covariance (plain floats)."""
+    """One axis: state ``[x2, d, d_dot]`` and its covariance (plain floats)."""
 
     __slots__ = ('s', 'P')
 
-    def __init__(self, x1: float, x2: float, r1: float, r2: float, p0: float) -> None:
-        self.s: Vec4 = [x1, x2, 0.0, 0.0]
-        self.P: Mat4 = [[r1, 0.0, 0.0, 0.0], [0.0, r2, 0.0, 0.0], [0.0, 0.0, p0, 0.0],
-                        [0.0, 0.0, 0.0, p0]]
+    def __init__(self, x2: float, r2: float, p0: float) -> None:
+        self.s: Vec3 = [x2, 0.0, 0.0]
+        self.P: Mat3 = [[r2, 0.0, 0.0], [0.0, p0, 0.0], [0.0, 0.0, p0]]
 
-    def predict(self, F: Mat4, G: Vec4, Q: Mat4, u: float) -> None:
+    def predict(self, F: Mat3, G: Vec3, Q: Mat3, u: float) -> None:
         s = self.s
-        self.s = [F[i][0] * s[0] + F[i][1] * s[1] + F[i][2] * s[2] + F[i][3] * s[3] + G[i] * u
-                  for i in range(4)]
+        self.s = [F[i][0] * s[0] + F[i][1] * s[1] + F[i][2] * s[2] + G[i] * u for i in range(3)]
         P = self.P
-        FP = [[F[i][0] * P[0][j] + F[i][1] * P[1][j] + F[i][2] * P[2][j] + F[i][3] * P[3][j]
-               for j in range(4)] for i in range(4)]
-        self.P = [[FP[i][0] * F[j][0] + FP[i][1] * F[j][1] + FP[i][2] * F[j][2]
-                   + FP[i][3] * F[j][3] + Q[i][j] for j in range(4)] for i in range(4)]
+        FP = [[F[i][0] * P[0][j] + F[i][1] * P[1][j] + F[i][2] * P[2][j] for j in range(3)]
+              for i in range(3)]
+        self.P = [[FP[i][0] * F[j][0] + FP[i][1] * F[j][1] + FP[i][2] * F[j][2] + Q[i][j]
+                   for j in range(3)] for i in range(3)]
 
-    def update(self, z1: float, z2: float, r1: float, r2: float, learn: bool) -> None:
-        """Measurement update (Joseph form); ``learn`` False leaves d and its slope."""
+    def update(self, z: float, r: float, learn: bool) -> None:
+        """Measurement update of x2 (Joseph form); ``learn`` False leaves d and its slope."""
         P, s = self.P, self.s
-        a, b, c = P[0][0] + r1, P[0][1], P[1][1] + r2
-        det = a * c - b * b
-        ia, ib, ic = c / det, -b / det, a / det
-        rows = 4 if learn else 2
-        K = [(P[i][0] * ia + P[i][1] * ib, P[i][0] * ib + P[i][1] * ic) if i < rows
-             else (0.0, 0.0) for i in range(4)]
-        n1, n2 = z1 - s[0], z2 - s[1]
-        self.s = [s[i] + K[i][0] * n1 + K[i][1] * n2 for i in range(4)]
-        # Joseph form: (I - K H) P (I - K H)^T + K R K^T, with H = [[1,0,0,0],[0,1,0,0]].
-        IKH = [[(1.0 if i == j else 0.0) - (K[i][j] if j < 2 else 0.0) for j in range(4)]
-               for i in range(4)]
-        A = [[IKH[i][0] * P[0][j] + IKH[i][1] * P[1][j] + IKH[i][2] * P[2][j]
-              + IKH[i][3] * P[3][j] for j in range(4)] for i in range(4)]
-        self.P = [[A[i][0] * IKH[j][0] + A[i][1] * IKH[j][1] + A[i][2] * IKH[j][2]
-                   + A[i][3] * IKH[j][3] + K[i][0] * K[j][0] * r1 + K[i][1] * K[j][1] * r2
-                   for j in range(4)] for i in range(4)]
+        S = P[0][0] + r
+        K = (P[0][0] / S, P[1][0] / S, P[2][0] / S) if learn else (P[0][0] / S, 0.0, 0.0)
+        n = z - s[0]
+        self.s = [s[0] + K[0] * n, s[1] + K[1] * n, s[2] + K[2] * n]
+        # Joseph form (I - K H) P (I - K H)^T + K r K^T with H = [1, 0, 0]: valid for any K.
+        A = [[P[i][j] - K[i] * P[0][j] for j in range(3)] for i in range(3)]
+        self.P = [[A[i][j] - A[i][0] * K[j] + K[i] * K[j] * r for j in range(3)]
+                  for i in range(3)]
 
 
 class KalmanObserver:
     """
-    Filtered ``x = [x1; x2]`` and matched disturbance ``d`` of DESIGN 3 from noisy states.
+    Filtered ``x2`` and matched disturbance ``d`` of DESIGN 3 from noisy states.
 
     Call :meth:`estimate` with each measured state and its noise, then :meth:`propagate` with
     the model and the torque applied until the next state, as for the lag observer. The
@@ -179,7 +155,7 @@ class KalmanObserver:
     def __init__(self, params: KalmanParams, lam: float) -> None:
         self.params = params
         self.lam = float(lam)
-        self._cache: Dict[float, Tuple[Mat4, Vec4, Mat4]] = {}
+        self._cache: Dict[float, Tuple[Mat3, Vec3, Mat3]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -190,29 +166,28 @@ class KalmanObserver:
         self.x_hat: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         self.d_hat = [0.0, 0.0]
 
-    def _model(self, h: float) -> Tuple[Mat4, Vec4, Mat4]:
+    def _model(self, h: float) -> Tuple[Mat3, Vec3, Mat3]:
         key = round(h, 9)
         m = self._cache.get(key)
         if m is None:
             if len(self._cache) >= _CACHE_SIZE:
                 self._cache.clear()
-            m = self._cache[key] = discretise(self.lam, key, self.params)
+            m = self._cache[key] = discretise(key, self.params)
         return m
 
-    def estimate(self, x: Sequence[float], r1: Sequence[float], r2: Sequence[float],
-                 t: float, learn: bool = True
+    def estimate(self, x: Sequence[float], r2: Sequence[float], t: float, learn: bool = True
                  ) -> Tuple[Tuple[float, float, float, float], Tuple[float, float]]:
         """
-        Return ``(x_hat, d_hat)`` after the measured state ``x`` at ``t`` [s].
+        Return ``(x_hat, d_hat)`` after the measured state ``x = [x1; x2]`` at ``t`` [s].
 
-        ``r1``, ``r2``: the measurement variances of x1 and x2 per axis (:func:`axis_noise`).
-        ``learn`` False holds d and its slope (a step the model cannot explain, DESIGN 14.4).
+        ``x_hat = [x1; x2_hat]``. ``r2``: the measurement variances of x2 per axis
+        (:func:`axis_noise`). ``learn`` False holds d and its slope (a step the model cannot
+        explain, DESIGN 14.4).
         """
         axes = self._axes
         if axes is None or (self._t is not None and t < self._t):
             p0 = self.params.initial_std ** 2
-            self._axes = (_Axis(x[0], x[2], r1[0], r2[0], p0),
-                          _Axis(x[1], x[3], r1[1], r2[1], p0))
+            self._axes = axes = (_Axis(x[2], r2[0], p0), _Axis(x[3], r2[1], p0))
             self._pending = None
         elif t == self._t:
             return self.x_hat, (self.d_hat[0], self.d_hat[1])
@@ -220,20 +195,20 @@ class KalmanObserver:
             if self._pending is not None:
                 u_1, u_2, t0 = self._pending
                 h = t - t0
-            else:       # no torque recorded since: the interval ran open loop as far as known
+            else:       # no torque recorded since the last state: the prediction has none
                 u_1 = u_2 = 0.0
                 h = t - self._t
             F, G, Q = self._model(h)
             axes[0].predict(F, G, Q, u_1)
             axes[1].predict(F, G, Q, u_2)
-            axes[0].update(x[0], x[2], r1[0], r2[0], learn)
-            axes[1].update(x[1], x[3], r1[1], r2[1], learn)
+            axes[0].update(x[2], r2[0], learn)
+            axes[1].update(x[3], r2[1], learn)
         self._pending = None
         self._t = t
-        a, b = self._axes
-        self.x_hat = (a.s[0], b.s[0], a.s[1], b.s[1])
-        self.d_hat[0], self.d_hat[1] = a.s[2], b.s[2]
-        return self.x_hat, (a.s[2], b.s[2])
+        a, b = axes
+        self.x_hat = (x[0], x[1], a.s[0], b.s[0])
+        self.d_hat[0], self.d_hat[1] = a.s[1], b.s[1]
+        return self.x_hat, (a.s[1], b.s[1])
 
     def bound(self, N_inv: Mat2, limit: float) -> Tuple[float, float]:
         """Scale ``d_hat`` (and its slope) so that ``|N^-1 d_hat| <= limit`` [N m] per wheel."""
@@ -244,16 +219,16 @@ class KalmanObserver:
         if c > limit and self._axes is not None:
             k = limit / c
             for i, ax in enumerate(self._axes):
+                ax.s[1] *= k
                 ax.s[2] *= k
-                ax.s[3] *= k
-                d[i] = ax.s[2]
+                d[i] = ax.s[1]
         return d[0], d[1]
 
     def propagate(self, K: Mat2, N: Mat2, tau: Sequence[float], t: float) -> None:
         """
         Record the known input of the interval from ``t`` [s] on: model ``K``, ``N``, torque.
 
-        ``u = K (x2_hat - lambda x1_hat) + N tau`` per axis, held until the next state.
+        ``u = K (x2_hat - lambda x1) + N tau`` per axis, held until the next state.
         """
         xh = self.x_hat
         lam = self.lam

@@ -212,10 +212,9 @@ class DobAdpController:
         if self.check_every and self._k % self.check_every == 0:
             self._supervise(A, N)
         adapt = self.adapt
-        filtered = self.use_observer and not self._noise.is_zero()
+        filtered = self.use_observer and p.kalman.enabled and not self._noise.is_zero()
         if filtered:     # DESIGN 4.4: filtered x and d from the noisy state
-            r1, r2 = self._axis_var
-            x, _ = self.kalman.estimate(x, r1, r2, t, learn=adapt)
+            x, _ = self.kalman.estimate(x, self._axis_var, t, learn=adapt)
         u1, u2 = self.critic.step(x, A, N, self.dt, learn=p.learn and adapt)
         if filtered:
             d1, d2 = self.kalman.bound(Ni, p.torque_limit)

@@ -4,6 +4,7 @@
     bench [--out DIR] accuracy [--scenarios GLOB] [--methods M ...] [--duration S] [--jobs N]
     bench [--out DIR] compute  [--steps N] [--config FILE]
     bench [--out DIR] sim      [--duration S] [--rates HZ ...]
+    bench [--out DIR] sensors  [--duration S] [--jobs N]
     bench [--out DIR] ros      [--duration S] [--realtime-duration S] [--pings N]
     bench [--out DIR] all      (every one above with its defaults; also ``bench`` alone)
 

@@ -17,6 +17,7 @@ from wmr_adp_control.tools.bench.accuracy import accuracy
 from wmr_adp_control.tools.bench.compute import compute
 from wmr_adp_control.tools.bench.probes import ping_main, pong_main, probe_main
 from wmr_adp_control.tools.bench.ros_graph import ros
+from wmr_adp_control.tools.bench.sensors import sensors
 from wmr_adp_control.tools.bench.sim import sim
 from wmr_adp_control.tools.bench.start import start
 from wmr_adp_control.tools.bench.traction import traction
@@ -24,9 +25,9 @@ from wmr_adp_control.tools.bench.traction import traction
 __all__ = ['main']
 
 BENCHMARKS = {'accuracy': accuracy, 'compute': compute, 'sim': sim, 'ros': ros, 'start': start,
-              'traction': traction}
+              'traction': traction, 'sensors': sensors}
 # The order of ``bench all``.
-ALL = ('compute', 'sim', 'accuracy', 'start', 'traction', 'ros')
+ALL = ('compute', 'sim', 'accuracy', 'start', 'traction', 'sensors', 'ros')
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -58,6 +59,11 @@ def _parser() -> argparse.ArgumentParser:
     tr.add_argument('--duration', type=float, default=60.0, help='simulated seconds per run')
     tr.add_argument('--methods', nargs='+', choices=METHODS, default=None, help='default: all')
     tr.add_argument('--jobs', type=int, default=None, help='worker processes (default: CPU count)')
+    se = sub.add_parser('sensors', parents=[common],
+                        help='tracking and chatter against sensor noise, odom vs estimator')
+    se.add_argument('--duration', type=float, default=None,
+                    help="simulated seconds (default: the scenario's; window: its second half)")
+    se.add_argument('--jobs', type=int, default=None, help='worker processes (default: CPU count)')
     c = sub.add_parser('compute', parents=[common], help='controller step time p50/p99')
     c.add_argument('--steps', type=int, default=20000,
                    help='timed steps per controller (default 20000)')

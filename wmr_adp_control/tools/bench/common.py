@@ -239,6 +239,26 @@ class _Recorder:
     def true_disturbance(self, value: Tuple[float, float]) -> None:
         self.inner.true_disturbance = value
 
+    @property
+    def measurement_noise(self):
+        return self.inner.measurement_noise
+
+    @measurement_noise.setter
+    def measurement_noise(self, value) -> None:
+        self.inner.measurement_noise = value
+
+    @property
+    def adapt(self) -> bool:
+        return self.inner.adapt
+
+    @adapt.setter
+    def adapt(self, value: bool) -> None:
+        self.inner.adapt = value
+
+    def applied(self, tau) -> None:
+        """Pass the applied torque on to the wrapped controller."""
+        self.inner.applied(tau)
+
     def step(self, t, meas, ref):
         """Step the wrapped controller and record the call."""
         tau = self.inner.step(t, meas, ref)

@@ -36,7 +36,7 @@ FIGURES = {
 }
 
 # matplotlib settings of every figure (set when the figures are made).
-_STYLE = {
+STYLE = {
     'figure.dpi': 150, 'savefig.dpi': 150, 'font.size': 9, 'axes.titlesize': 10,
     'axes.labelsize': 9, 'legend.fontsize': 8, 'axes.grid': True, 'grid.alpha': 0.3,
     'lines.linewidth': 1.1, 'figure.constrained_layout.use': True,
@@ -49,7 +49,7 @@ def _shade_window(ax, window):
                    label='evaluation window')
 
 
-def _legend(fig, axes, ncol=None) -> None:
+def legend_below(fig, axes, ncol=None) -> None:
     """Draw one legend for the figure, below the axes (never over the curves)."""
     seen: Dict[str, Any] = {}
     for ax in axes:
@@ -75,7 +75,7 @@ def make_figures(run: RunData, out: Path, window=None, title: str = '') -> List[
     every figure's title. Skipping the x/y or the velocity error figures (no odom or no
     reference) adds a note to ``run.notes``.
     """
-    plt.rcParams.update(_STYLE)
+    plt.rcParams.update(STYLE)
     out = Path(out)
     written: List[str] = []
     t = run.t
@@ -122,7 +122,7 @@ def make_figures(run: RunData, out: Path, window=None, title: str = '') -> List[
             ax.set_xlabel('time [s]')
             ax.set_ylabel(f'{label} [m]')
             ax.set_title(f'Tracking error in {axis}' + suffix)
-            _legend(fig, [ax])
+            legend_below(fig, [ax])
             _save(fig, out, name, written)
     else:
         run.notes.append('x/y error figures need odom and the reference')
@@ -133,7 +133,7 @@ def make_figures(run: RunData, out: Path, window=None, title: str = '') -> List[
     ax.set_xlabel('time [s]')
     ax.set_ylabel('heading error [rad]')
     ax.set_title('Heading tracking error' + suffix)
-    _legend(fig, [ax])
+    legend_below(fig, [ax])
     _save(fig, out, 'fig6_error_heading.png', written)
 
     # Fig. 7: velocity errors
@@ -151,7 +151,7 @@ def make_figures(run: RunData, out: Path, window=None, title: str = '') -> List[
         for a in (a1, a2):
             a.axhline(0.0, color='k', lw=0.6)
         a1.set_title('Velocity errors (reference minus odometry)' + suffix)
-        _legend(fig, [a1, a2])
+        legend_below(fig, [a1, a2])
         _save(fig, out, 'fig7_velocity_errors.png', written)
     else:
         run.notes.append('velocity error figure needs odom and the reference')
@@ -197,7 +197,7 @@ def make_figures(run: RunData, out: Path, window=None, title: str = '') -> List[
                        label=r'observer estimate $\hat d_i$')
             a.set_ylabel(f'$d_{k + 1}$ [m/s$^2$]')
         axs[1].set_xlabel('time [s]')
-        _legend(fig, axs, ncol=3)
+        legend_below(fig, axs, ncol=3)
         axs[0].set_title('Lumped disturbance: observer estimate and truth' + suffix)
         _save(fig, out, 'fig9_disturbance.png', written)
 
@@ -226,7 +226,7 @@ def make_figures(run: RunData, out: Path, window=None, title: str = '') -> List[
         ax.set_xlabel('time [s]')
         ax.set_ylabel('wheel torque [N m]')
         ax.set_title('Wheel torque commands' + suffix)
-        _legend(fig, [ax], ncol=2)
+        legend_below(fig, [ax], ncol=2)
         _save(fig, out, 'fig10_torques.png', written)
 
     # Fig. 11: control-point and position error
@@ -238,6 +238,6 @@ def make_figures(run: RunData, out: Path, window=None, title: str = '') -> List[
     ax.set_ylabel('error [m]')
     ax.set_ylim(bottom=0.0)
     ax.set_title('Control-point and position error' + suffix)
-    _legend(fig, [ax])
+    legend_below(fig, [ax])
     _save(fig, out, 'fig11_control_point_error.png', written)
     return written
