@@ -54,6 +54,12 @@ def log_metrics(sc: Scenario, out: Dict[str, np.ndarray]) -> Dict[str, Any]:
         metrics['critic_time_to_5pct_of_wstar_s'] = (
             None if err[-1] > 0.05 else float(t[within[-1] + 1]) if len(within) else float(t[0]))
     metrics['method'] = cp.method
+    # What the controller was given against the truth: the sensors' (or estimator's) error.
+    mx, my = col['meas_x'][sel], col['meas_y'][sel]
+    seen = np.isfinite(mx)
+    metrics['rms_measured_position_error_m'] = float(np.sqrt(np.mean(
+        (mx[seen] - col['x'][sel][seen]) ** 2 + (my[seen] - col['y'][sel][seen]) ** 2))
+    ) if seen.any() else None
     metrics['rms_d_hat_error'] = float(np.sqrt(np.mean(
         (col['d_hat_1'][sel] - col['d_true_1'][sel]) ** 2
         + (col['d_hat_2'][sel] - col['d_true_2'][sel]) ** 2))) if sel.any() else None

@@ -120,7 +120,8 @@ def sensors(args, argv=None) -> Dict[str, Any]:
                      fmt(r['at_limit_s'], 3), fmt(m.get('critic_time_to_5pct_of_wstar_s'), 3)])
     series = [dict(r['series'], label=f"noise {r['scale']:g}, {r['observer']} observer")
               for r in results if 'series' in r and r['scale'] in (0.0, 1.0)]
-    series.sort(key=lambda s: (s['label'] != 'noise 0, lag observer', s['label']))
+    order = ('noise 1, lag observer', 'noise 1, kalman observer', 'noise 0, lag observer')
+    series.sort(key=lambda s: order.index(s['label']) if s['label'] in order else -1)
     os.makedirs(args.out, exist_ok=True)
     if series:
         noise_figure(series, Path(args.out) / 'sensors.png',
