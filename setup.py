@@ -32,6 +32,7 @@ setup(
             'trajectory = wmr_adp_control.ros.trajectory_node:main',
             'controller = wmr_adp_control.ros.controller_node:main',
             'recorder = wmr_adp_control.ros.recorder_node:main',
+            'estimator = wmr_adp_control.ros.estimator_node:main',
             'demo = wmr_adp_control.tools.demo.cli:main',
             'report = wmr_adp_control.tools.report.cli:main',
             'simulate = wmr_adp_control.tools.simulate:main',

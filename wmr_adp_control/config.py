@@ -12,9 +12,9 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 from wmr_adp_control.controllers.params import (BaselineGains, ControllerParams, METHODS,
                                                 ProbingParams)
 from wmr_adp_control.critic import CriticParams, PAIRS
-from wmr_adp_control.kalman_observer import KalmanParams
 from wmr_adp_control.estimation.params import (ESTIMATOR_SPECS, EstimatorParams,
                                                params_from as estimator_params_from)
+from wmr_adp_control.kalman_observer import KalmanParams
 from wmr_adp_control.recovery import RecoveryParams
 from wmr_adp_control.supervisor import Region, SupervisorParams
 from wmr_adp_control.tracking import TrackingParams
@@ -31,7 +31,8 @@ from yaml import YAMLError
 __all__ = ['TRAJECTORY_SPECS', 'CONTROLLER_SPECS', 'SIMULATION_SPECS', 'TrajectoryConfig',
            'ControllerConfig', 'SimulationConfig', 'Scenario', 'trajectory_config',
            'controller_config', 'simulation_config', 'load_scenario', 'apply_overrides',
-           'SECTIONS', 'ESTIMATOR_SPECS', 'estimator_config']
+           'SECTIONS', 'ESTIMATOR_SPECS', 'estimator_config', 'ESTIMATOR_NODE_SPECS',
+           'EstimatorNodeConfig', 'estimator_node_config']
 
 SECTIONS = ('plant', 'trajectory', 'controller', 'estimator', 'simulation')
 REGION_KEYS = ('radius', 'speed', 'heading', 'lead')
@@ -195,6 +196,16 @@ SIMULATION_SPECS = (
               'the controller reads the estimator (DESIGN 16) fed by the plant sensors, not odom'),
 )
 
+# The estimator node's parameters (section ``estimator``): the filter's table and the node's.
+ESTIMATOR_NODE_SPECS = ESTIMATOR_SPECS + (
+    ParamSpec('lockstep', True, 'lockstep graph: reliable inputs, deep odom history (DESIGN 8.2)'),
+    ParamSpec('odom_frame', ODOM_FRAME,
+              'frame of the published odom pose; wheel odometry and fixes must name it'),
+    ParamSpec('base_frame', BASE_FRAME,
+              'child frame of the published odom; wheel odometry and IMU must name it'),
+)
+_NODE_ONLY = tuple(s.name for s in ESTIMATOR_NODE_SPECS[len(ESTIMATOR_SPECS):])
+
 
 @dataclass(frozen=True)
 class TrajectoryConfig:
@@ -222,6 +233,14 @@ class SimulationConfig:
     eval_window_s: Tuple[float, float]
     convergence_tolerance: float
     estimator: bool = False
+
+
+@dataclass(frozen=True)
+class EstimatorNodeConfig:
+    params: EstimatorParams
+    lockstep: bool = True
+    odom_frame: str = ODOM_FRAME
+    base_frame: str = BASE_FRAME
 
 
 @dataclass(frozen=True)
@@ -345,9 +364,30 @@ def simulation_config(values: Mapping[str, Any]) -> SimulationConfig:
                             v['estimator'])
 
 
+def estimator_node_config(values: Mapping[str, Any]) -> EstimatorNodeConfig:
+    """Validate the ``estimator`` section: the filter's and the node's parameters (DESIGN 16)."""
+    v = validate(values, ESTIMATOR_NODE_SPECS, 'estimator')
+    params = _built('estimator', lambda: estimator_params_from(
+        {k: x for k, x in v.items() if k not in _NODE_ONLY}))
+    return EstimatorNodeConfig(params, v['lockstep'], v['odom_frame'], v['base_frame'])
+
+
 def estimator_config(values: Mapping[str, Any]) -> EstimatorParams:
-    """Validate the ``estimator`` section (the state estimator, DESIGN 16)."""
-    return _built('estimator', lambda: estimator_params_from(values))
+    """Validate the ``estimator`` section (the state estimator, DESIGN 16); the filter's part."""
+    return estimator_node_config(values).params
+
+
+def _check_estimator_graph(plant: PlantConfig, simulation: SimulationConfig) -> None:
+    """Refuse ``simulation.estimator`` with a second odom publisher or no wheel odometry."""
+    if not simulation.estimator:
+        return
+    if plant.sensors.odom.publish:
+        raise ConfigError('plant.sensors.odom.publish: must be false with simulation.estimator: '
+                          'true (the estimator publishes odom; two publishers would clash)')
+    if not plant.sensors.wheel_odometry.enabled:
+        raise ConfigError('plant.sensors.wheel_odometry.enabled: must be true with '
+                          'simulation.estimator: true (the estimator publishes odom on each '
+                          'wheel-odometry message)')
 
 
 def apply_overrides(sections: Dict[str, Dict[str, Any]], overrides: Sequence[str]) -> None:
@@ -384,10 +424,13 @@ def load_scenario(path: Optional[str], overrides: Sequence[str] = ()) -> Scenari
                           f"expected {', '.join(SECTIONS)}")
     sections = {k: dict(v) for k, v in sections.items()}
     apply_overrides(sections, overrides)
+    plant = plant_config(sections.get('plant', {}))
+    simulation = simulation_config(sections.get('simulation', {}))
+    _check_estimator_graph(plant, simulation)
     return Scenario(
-        plant=plant_config(sections.get('plant', {})),
+        plant=plant,
         trajectory=trajectory_config(sections.get('trajectory', {})),
         controller=controller_config(sections.get('controller', {})),
-        simulation=simulation_config(sections.get('simulation', {})),
+        simulation=simulation,
         sections=sections,
         estimator=estimator_config(sections.get('estimator', {})))

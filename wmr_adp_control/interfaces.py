@@ -14,14 +14,16 @@ from wmr_sim.interfaces import (BASE_FRAME, CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOST
                                 FIX_TOPIC, GROUND_TRUTH_TOPIC, IMU_TOPIC, JOINT_STATES_TOPIC,
                                 ODOM_TOPIC, PLANT_NODE, private_topic, WHEEL_ODOM_TOPIC)
 
-__all__ = ['CONTROLLER_NODE', 'TRAJECTORY_NODE', 'RECORDER_NODE', 'REFERENCE_TOPIC',
-           'REFERENCE_PATH_TOPIC', 'REFERENCE_JOINT', 'CRITIC_WEIGHTS_TOPIC',
+__all__ = ['CONTROLLER_NODE', 'TRAJECTORY_NODE', 'RECORDER_NODE', 'ESTIMATOR_NODE',
+           'REFERENCE_TOPIC', 'REFERENCE_PATH_TOPIC', 'REFERENCE_JOINT', 'CRITIC_WEIGHTS_TOPIC',
            'DISTURBANCE_TOPIC', 'TRACKING_ERROR_TOPIC', 'TRACKING_ERROR_FIELDS',
            'DISTURBANCE_FIELDS', 'CRITIC_WEIGHT_FIELDS', 'TOPICS', 'DEFAULT_RECORD_TOPICS']
 
 CONTROLLER_NODE = 'controller'
 TRAJECTORY_NODE = 'trajectory'
 RECORDER_NODE = 'recorder'
+# The state estimator (DESIGN 16): imu/data, wheel/odometry, localization/pose -> odom.
+ESTIMATOR_NODE = 'estimator'
 
 # trajectory_msgs/MultiDOFJointTrajectory: one point, the desired motion of M at its stamp.
 REFERENCE_TOPIC = 'reference'

@@ -25,7 +25,7 @@ LAYERS: Dict[str, Tuple[Tuple[str, ...], Tuple[str, ...]]] = {
     'ctl.ros': (('wmr_adp_control.ros',), ('sim.core', 'sim.ros', 'ctl.core', 'ctl.io',
                                            'ctl.ros')),
     'ctl.node': (('wmr_adp_control.ros.controller_node', 'wmr_adp_control.ros.trajectory_node',
-                  'wmr_adp_control.ros.recorder_node'),
+                  'wmr_adp_control.ros.recorder_node', 'wmr_adp_control.ros.estimator_node'),
                  ('sim.core', 'sim.ros', 'ctl.core', 'ctl.io', 'ctl.ros')),
     'tools': (('wmr_adp_control.tools',), ('sim.core', 'sim.ros', 'ctl.core', 'ctl.io',
                                            'ctl.ros', 'tools')),

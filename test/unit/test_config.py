@@ -232,3 +232,33 @@ def test_malformed_override_value_is_refused_by_the_yaml_parser():
     for text in ('[1, 2', '{a: [}'):
         with pytest.raises(yaml.YAMLError):
             yaml.safe_load(text)
+
+
+SENSORS_SCENARIO = 'config/scenarios/eight_slippery_patch_sensors.yaml'
+
+
+def test_the_estimator_graph_needs_one_odom_publisher_and_wheel_odometry(source_root):
+    """simulation.estimator: the plant must leave odom to it and publish its trigger."""
+    path = str(source_root / SENSORS_SCENARIO)
+    assert load_scenario(path).simulation.estimator
+    with pytest.raises(ConfigError, match=r'^plant\.sensors\.odom\.publish: must be false'):
+        load_scenario(path, ['plant.sensors.odom.publish=true'])
+    with pytest.raises(ConfigError, match=r'^plant\.sensors\.wheel_odometry\.enabled: must be'):
+        load_scenario(path, ['plant.sensors.wheel_odometry.enabled=false'])
+    # Without the estimator the same plant settings are the plant's own business.
+    sc = load_scenario(path, ['simulation.estimator=false', 'plant.sensors.odom.publish=true'])
+    assert not sc.simulation.estimator and sc.plant.sensors.odom.publish
+
+
+def test_the_estimator_section_takes_the_node_keys(source_root):
+    """The node's lockstep and frames sit next to the filter's keys and are validated too."""
+    from wmr_adp_control.config import estimator_config, estimator_node_config
+
+    cfg = estimator_node_config({'odom_frame': 'map', 'lockstep': False, 'timeout_s': 0.2})
+    assert (cfg.odom_frame, cfg.base_frame, cfg.lockstep) == ('map', 'base_link', False)
+    assert cfg.params.timeout_s == 0.2
+    assert estimator_config({'odom_frame': 'map'}).timeout_s == 0.5
+    with pytest.raises(ConfigError, match=r'^estimator\.lockstep:'):
+        estimator_node_config({'lockstep': 'yes'})
+    with pytest.raises(ConfigError, match=r'^estimator\.frame: unknown parameter'):
+        estimator_node_config({'frame': 'map'})
