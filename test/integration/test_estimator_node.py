@@ -147,3 +147,158 @@ def test_lockstep_graph_closes_through_the_estimator(launcher, probe, scenario, 
     assert track.max() < TRACKING_MAX_BOUND
     # The reported std is of the order of the actual error (not zero, not metres).
     assert 1e-4 < float(np.median(pos_std)) < 0.05
+
+
+# --- the node alone, fed by the test ---------------------------------------------------------
+
+class _Sensors:
+    """Publishes a robot at rest at (1, 2, 0.5): wheel odometry, IMU and fixes, stamped now."""
+
+    POSE = (1.0, 2.0, 0.5)
+
+    def __init__(self, probe):
+        from geometry_msgs.msg import PoseWithCovarianceStamped
+        from nav_msgs.msg import Odometry
+        from sensor_msgs.msg import Imu
+
+        from wmr_sim.ros.qos import RELIABLE
+
+        self.probe = probe
+        node = probe.node
+        self.pubs = {'wheel_odom': node.create_publisher(Odometry, 'wheel/odometry', RELIABLE),
+                     'imu': node.create_publisher(Imu, 'imu/data', RELIABLE),
+                     'fix': node.create_publisher(PoseWithCovarianceStamped, 'localization/pose',
+                                                  RELIABLE)}
+        self.sent = {k: [] for k in self.pubs}   # stamps [ns] of the valid messages
+
+    def message(self, kind, stamp):
+        from wmr_sim.ros import sensor_messages as sm
+        from wmr_sim.sensors.readings import FixReading, ImuReading, WheelOdomReading
+
+        x, y, psi = self.POSE
+        if kind == 'wheel_odom':
+            return sm.wheel_odom_msg(stamp, WheelOdomReading(0.0, x, y, psi, 0.0, 0.0,
+                                                             (1e-4,) * 3, (4e-4,) * 3))
+        if kind == 'imu':
+            return sm.imu_msg(stamp, ImuReading(0.0, 0.0, 0.0, 0.0, 2.5e-5, 2.5e-3))
+        return sm.fix_msg(stamp, FixReading(0.0, x, y, psi, (1e-4, 1e-4, 1e-4)))
+
+    def pump(self, seconds, kinds, bad=None):
+        """
+        Publish ``kinds`` for ``seconds`` of wall time: IMU 100, wheel odometry 50, fix 10 Hz.
+
+        ``bad``: ``{tick: (kind, spoil)}``, at that tick a message of ``kind`` spoiled by
+        ``spoil(msg)`` instead of the valid one.
+        """
+        import time
+
+        from wmr_sim.ros.stamps import stamp_to_ns
+
+        every = {'imu': 1, 'wheel_odom': 2, 'fix': 10}
+        start = time.monotonic()
+        tick = 0
+        while time.monotonic() - start < seconds:
+            stamp = self.probe.node.get_clock().now().to_msg()
+            for kind in kinds:
+                if tick % every[kind]:
+                    continue
+                msg = self.message(kind, stamp)
+                spoilt = bad.get(tick) if bad else None
+                if spoilt is not None and spoilt[0] == kind:
+                    spoilt[1](msg)
+                else:
+                    self.sent[kind].append(stamp_to_ns(stamp))
+                self.pubs[kind].publish(msg)
+            tick += 1
+            end = start + tick * 0.01
+            while time.monotonic() < end:
+                self.probe.executor.spin_once(timeout_sec=max(0.0, end - time.monotonic()))
+
+
+def _nan_position(msg):
+    msg.pose.pose.position.x = float('nan')
+
+
+def _negative_variance(msg):
+    msg.pose.covariance[0] = -1e-4
+
+
+def _nan_yaw_rate(msg):
+    msg.angular_velocity.z = float('nan')
+
+
+def test_estimator_node_alone(launcher, probe, record_property):
+    """
+    Feed the node alone in real time (wall clock) and check what it publishes.
+
+    Fixes stop -> the position variance grows; a spoilt message is rejected and never
+    reaches odom; IMU and wheel odometry stop -> odom stops and the node reports stale; a
+    wheel-odometry message older than timeout_s at the node's clock is not published, a fresh
+    one is again.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from nav_msgs.msg import Odometry
+
+    from wmr_sim.ros.stamps import ns_to_stamp
+
+    odom, odom_sub = probe.subscribe(Odometry, '/odom', _odom)
+    diags, _ = probe.subscribe(DiagnosticArray, '/diagnostics', _diag)
+    sensors = _Sensors(probe)
+    est = launcher.start('estimator', '--ros-args', '-p', 'lockstep:=false',
+                         '-p', 'use_sim_time:=false', '-p', 'timeout_s:=0.3')
+    pubs = sensors.pubs.values()
+    assert probe.spin_until(lambda: odom_sub.get_publisher_count() > 0
+                            and all(p.get_subscription_count() > 0 for p in pubs),
+                            START_TIMEOUT), est.output()
+    every = ('imu', 'wheel_odom', 'fix')
+    # 1. Everything, with spoilt messages among them (ticks are 10 ms).
+    bad = {50: ('wheel_odom', _nan_position), 60: ('wheel_odom', _negative_variance),
+           70: ('imu', _nan_yaw_rate), 80: ('fix', _negative_variance),
+           90: ('fix', _nan_position)}
+    sensors.pump(2.0, every, bad)
+    last_wheel = sensors.sent['wheel_odom'][-1]
+    assert probe.spin_until(lambda: bool(odom) and odom[-1][1][0] == last_wheel, 5.0), \
+        est.output()
+    with_fixes = max(odom[-1][1][4:6])
+    n_fused = len(odom)
+    # 2. No fixes for 2 s: dead reckoning.
+    sensors.pump(2.0, ('imu', 'wheel_odom'))
+    assert probe.spin_until(lambda: odom[-1][1][0] == sensors.sent['wheel_odom'][-1], 5.0)
+    dead = [o for _, o in odom[n_fused:]]
+    without = [max(o[4:6]) for o in dead]
+    record_property('position_var_with_fixes_m2', with_fixes)
+    record_property('position_var_after_2s_without_m2', without[-1])
+    print(f'\nposition variance: {with_fixes:.3g} m^2 with fixes, {without[-1]:.3g} m^2 after '
+          '2 s without')
+    assert without[-1] > 5.0 * with_fixes
+    assert without[-1] > without[len(without) // 2] > without[0]      # grows while they are out
+    assert all(abs(o[1] - 1.0) < 0.1 and abs(o[2] - 2.0) < 0.1 for o in dead)   # at rest
+
+    # Every odom is at the stamp of a valid wheel-odometry message, finite, in stamp order.
+    stamps = [o[0] for _, o in odom]
+    assert set(stamps) <= set(sensors.sent['wheel_odom']) and stamps == sorted(stamps)
+    assert all(math.isfinite(v) for _, o in odom for v in o)
+    assert len(stamps) >= 0.8 * len(sensors.sent['wheel_odom'])   # best effort on localhost
+
+    # 3. IMU and wheel odometry stop: no odom after the last one; the node reports stale.
+    n = len(odom)
+    assert probe.spin_until(lambda: (lambda d: d is not None and d['stale'] == 'True')(
+        _latest(diags, 'estimator')), 10.0), est.output()
+    assert len(odom) == n
+    d = _latest(diags, 'estimator')
+    assert d['level'] == DiagnosticStatus.WARN, d
+    assert (d['rejected_wheel_odom'], d['rejected_imu'], d['rejected_fix']) == ('2', '1', '2'), d
+    assert 'not publishing odom' in est.output() and 'rejected a wheel_odom message' in \
+        est.output()
+
+    # 4. A wheel-odometry message 1 s old at the node's clock (> timeout_s): not published;
+    # a fresh one: published.
+    now_ns = probe.node.get_clock().now().nanoseconds
+    sensors.pubs['wheel_odom'].publish(sensors.message('wheel_odom', ns_to_stamp(now_ns - 10**9)))
+    probe.spin_for(1.0)
+    assert len(odom) == n
+    sensors.pump(0.2, ('imu', 'wheel_odom'))
+    assert probe.spin_until(lambda: len(odom) > n, 5.0)
+    assert odom[-1][1][0] in sensors.sent['wheel_odom']
+    assert est.stop(signal.SIGINT) == 0, est.stderr()
+    _no_traceback(est)

@@ -1,4 +1,4 @@
-"""launch/sim.launch.py describes the three nodes (needs launch_ros: an apt ROS install)."""
+"""launch/sim.launch.py describes the graph (needs launch_ros: an apt ROS install)."""
 import importlib.util
 
 import pytest
@@ -18,9 +18,12 @@ def test_launch_file_describes_the_graph(source_root):
     ld = module.generate_launch_description()
     assert isinstance(ld, LaunchDescription)
     args = [e for e in ld.entities if isinstance(e, DeclareLaunchArgument)]
-    assert [a.name for a in args] == ['params_file']
+    assert [a.name for a in args] == ['params_file', 'estimator']
     nodes = [e for e in ld.entities if isinstance(e, Node)]
-    assert sorted(n.node_executable for n in nodes) == ['controller', 'plant', 'trajectory']
+    assert sorted(n.node_executable for n in nodes) == ['controller', 'estimator', 'plant',
+                                                        'trajectory']
+    # The estimator only on request (estimator:=true), the others always.
+    assert [n.node_executable for n in nodes if n.condition is not None] == ['estimator']
     assert all(n.node_package == 'wmr_adp_control' for n in nodes)
 
 

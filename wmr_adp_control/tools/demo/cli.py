@@ -21,7 +21,8 @@ from ament_index_python.packages import get_package_prefix
 from wmr_adp_control.bag.reader import read_bag
 from wmr_adp_control.bag.storage import STORAGES
 from wmr_adp_control.config import load_scenario, Scenario
-from wmr_adp_control.interfaces import CONTROLLER_NODE, DEFAULT_RECORD_TOPICS, TRACKING_ERROR_TOPIC
+from wmr_adp_control.interfaces import (CONTROLLER_NODE, DEFAULT_RECORD_TOPICS, ESTIMATOR_NODE,
+                                        TRACKING_ERROR_TOPIC)
 from wmr_adp_control.tools import demo as demo_package
 from wmr_adp_control.tools.demo.config_file import write_config
 from wmr_adp_control.tools.demo.monitor import Monitor, Progress
@@ -36,8 +37,9 @@ from wmr_sim.paramspec import ConfigError
 __all__ = ['main']
 
 # The installed executables (setup.py), each running the node of the same name.
-EXECUTABLES = ('recorder', 'trajectory', 'controller', 'plant')
-STOP_ORDER = (('plant',), ('controller', 'trajectory'), ('recorder',))
+EXECUTABLES = ('recorder', 'trajectory', 'controller', 'plant', 'estimator')
+# The estimator runs only with simulation.estimator: true (it then publishes odom).
+STOP_ORDER = (('plant',), ('estimator', 'controller', 'trajectory'), ('recorder',))
 # The recorded topics that must be among those the recorder matched before the trajectory
 # starts: when they are not even published yet, the plant's and the controller's endpoints are
 # not all discovered.
@@ -80,6 +82,9 @@ def _scenario(config: str, a: argparse.Namespace) -> Scenario:
                       'plant.use_sim_time=false', 'trajectory.use_sim_time=false',
                       'controller.use_sim_time=false']
     sc = load_scenario(config, overrides)
+    if a.realtime and sc.simulation.estimator:
+        overrides += ['estimator.lockstep=false', 'estimator.use_sim_time=false']
+        sc = load_scenario(config, overrides)
     duration = sc.simulation.duration_s
     lo, hi = sc.simulation.eval_window_s
     if hi > duration + 1e-9:
@@ -101,10 +106,10 @@ class _Stop:
         cls.count += 1
 
 
-def _matched_all(monitor: Monitor, rec: Process) -> bool:
-    """Tell whether the recorder matched every recorded topic the plant and controller publish."""
+def _matched_all(monitor: Monitor, rec: Process, nodes: Sequence[str]) -> bool:
+    """Tell whether the recorder matched every recorded topic that ``nodes`` publish."""
     topics = set()
-    for node in (PLANT_NODE, CONTROLLER_NODE):
+    for node in nodes:
         published = monitor.published_topics(node)
         if published is None:
             return False
@@ -194,14 +199,18 @@ def _run(a: argparse.Namespace, sc: Scenario, exe_dir: Path, run: Path, lockstep
         # (no exogenous disturbance, zero torque) until the controller's first command, which
         # needs the reference: the trajectory starts once the plant is seen waiting un-armed
         # and the controller has its state. Nothing here relies on a latched message.
+        # With simulation.estimator the estimator comes up with them: it publishes odom, and the
+        # plant waits for a reader of its sensors, the controller for odom.
+        nodes = (PLANT_NODE, ESTIMATOR_NODE, CONTROLLER_NODE) if sc.simulation.estimator else (
+            PLANT_NODE, CONTROLLER_NODE)
         if error is None:
-            start('plant')
-            start('controller')
-            error = _wait_until(lambda: _matched_all(monitor, rec), 30.0,
+            for node in nodes:
+                start(node)
+            error = _wait_until(lambda: _matched_all(monitor, rec, nodes), 30.0,
                                 list(children.values()), step=0.1)
             if error == 'timed out':
-                print('demo: warning: the recorder has not matched every topic of the plant and '
-                      'the controller within 30 s; starting anyway', file=sys.stderr)
+                print('demo: warning: the recorder has not matched every topic of '
+                      f"{', '.join(nodes)} within 30 s; starting anyway", file=sys.stderr)
                 error = None
         if error is None and not lockstep:
             error = _wait_until(lambda: _state_side_up(monitor), 30.0, list(children.values()),

@@ -10,7 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Dict
 
-from wmr_adp_control.config import CONTROLLER_SPECS, SIMULATION_SPECS, TRAJECTORY_SPECS
+from wmr_adp_control.config import (CONTROLLER_SPECS, ESTIMATOR_NODE_SPECS, SIMULATION_SPECS,
+                                    TRAJECTORY_SPECS)
 from wmr_sim.plant_config import PLANT_SPECS
 
 import yaml
@@ -21,7 +22,8 @@ __all__ = ['write_config']
 def _specs() -> Dict[str, Dict[str, Any]]:
     return {sec: {s.name: s for s in specs} for sec, specs in (
         ('plant', PLANT_SPECS), ('trajectory', TRAJECTORY_SPECS),
-        ('controller', CONTROLLER_SPECS), ('simulation', SIMULATION_SPECS))}
+        ('controller', CONTROLLER_SPECS), ('estimator', ESTIMATOR_NODE_SPECS),
+        ('simulation', SIMULATION_SPECS))}
 
 
 def _unflatten(flat: Dict[str, Any]) -> Dict[str, Any]:
