@@ -120,7 +120,8 @@ def test_lockstep_graph_closes_through_the_estimator(launcher, probe, scenario, 
     e = status['estimator']
     assert e is not None and e['stale'] == 'False' and e['nonfinite_estimates'] == '0', e
     assert all(e[f'rejected_{k}'] == '0' for k in ('imu', 'wheel_odom', 'fix')), e
-    assert int(e['accepted_fix']) >= 10 * (DURATION - 1.0), e
+    # Every 10 Hz fix up to the newest one was fused (none dropped as too late, none lost).
+    assert int(e['accepted_fix']) == round(10 * float(e['last_stamp_fix'])) + 1 > 10, e
 
     # The estimate against the truth, and its covariance.
     late = [o for _, o in odom if o[0] >= SETTLED * 1e9]
