@@ -23,8 +23,8 @@ from scipy.linalg import expm, solve_discrete_are
 from scipy.stats import chi2
 
 from wmr_adp_control.kalman_observer import axis_noise, discretise, KalmanObserver, KalmanParams
-from wmr_adp_control.trajectories import Reference
 from wmr_adp_control.tracking import tracking_state, TrackingParams
+from wmr_adp_control.trajectories import Reference
 
 LAM = 1.0
 DT = 0.01

@@ -17,8 +17,8 @@ import random
 
 import pytest
 
-from wmr_adp_control.config import load_scenario
 from wmr_adp_control.closed_loop import run_closed_loop
+from wmr_adp_control.config import load_scenario
 from wmr_adp_control.tools.simulate import log_metrics
 from wmr_adp_control.traction import TractionGuard, TractionParams
 

@@ -26,8 +26,8 @@ from wmr_sim.interfaces import ODOM_FRAME
 from wmr_sim.ros.messages import (check_magnitudes, labelled_array, quaternion_to_yaw, Rejected,
                                   yaw_to_quaternion)
 
-__all__ = ['measurement_from', 'noise_from_odometry', 'reference_msg', 'reference_from_msg', 'path_msg',
-           'tracking_error_msg', 'disturbance_msg', 'critic_weights_msg']
+__all__ = ['measurement_from', 'noise_from_odometry', 'reference_msg', 'reference_from_msg',
+           'path_msg', 'tracking_error_msg', 'disturbance_msg', 'critic_weights_msg']
 
 
 def measurement_from(pose_twist: Sequence[float], wheels: Sequence[float]) -> Measurement:
@@ -43,7 +43,9 @@ _POSE_DIAGONAL = (0, 7, 35)
 
 def noise_from_odometry(msg: Odometry) -> MeasurementNoise:
     """
-    The measurement noise an odometry message reports: its covariance diagonals (DESIGN 4.4).
+    Return the measurement noise an odometry message reports: its covariance diagonals.
+
+    DESIGN 4.4: the controller's observer filters by it.
 
     Raises
     ------

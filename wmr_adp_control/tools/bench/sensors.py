@@ -17,8 +17,8 @@ the torque limit. Writes ``sensors.md``, ``sensors.json`` and ``sensors.png`` (t
 from __future__ import annotations
 
 import os
-import time
 from pathlib import Path
+import time
 from typing import Any, Dict, List, Tuple
 
 import numpy as np
