@@ -120,8 +120,8 @@ controller:
       kalman:                    # noisy odometry (covariance > 0): Kalman form, DESIGN 4.4
         enabled: true            # false: the lag observer on the raw states, whatever the noise
         accel_psd: 1.0e-5        # q_a [m^2/s^3]: x2's acceleration besides d
-        disturbance_psd: 0.05    # q_d [m^2/s^5]: d's rate of change
-        disturbance_rate_psd: 3.0   # q_r [m^2/s^7]: d's slope's rate of change
+        disturbance_psd: 1.0     # q_d [m^2/s^5]: d a random walk (robust; DESIGN 4.4)
+        disturbance_rate_psd: 0.0   # q_r [m^2/s^7]: > 0 adds a slope (more accurate, less robust)
         initial_std: 1.0
     critic:
       Q: [40.0, 0.0, 0.0, 0.0,

@@ -1,8 +1,8 @@
 """
 Kalman form of the disturbance observer: filtered x2 and d from noisy states (DESIGN 4.4).
 
-Each axis ``i`` of the x2 equation (DESIGN 3) is modelled with the disturbance as an
-integrated random walk::
+Each axis ``i`` of the x2 equation (DESIGN 3) is modelled with the disturbance as a random walk
+with an optional slope ``r`` (``q_r = 0``, the default: ``r`` stays zero)::
 
     x2' = u + d + w_a          u = (K (x2 - lambda x1) + N tau)_i, known
     d'  = r + w_d
@@ -55,8 +55,8 @@ class KalmanParams:
 
     enabled: bool = True
     accel_psd: float = 1e-5
-    disturbance_psd: float = 0.05
-    disturbance_rate_psd: float = 3.0
+    disturbance_psd: float = 1.0
+    disturbance_rate_psd: float = 0.0
     initial_std: float = 1.0
 
     def __post_init__(self) -> None:
@@ -109,9 +109,9 @@ class _Axis:
 
     __slots__ = ('s', 'P')
 
-    def __init__(self, x2: float, r2: float, p0: float) -> None:
+    def __init__(self, x2: float, r2: float, p0: float, p0_slope: float) -> None:
         self.s: Vec3 = [x2, 0.0, 0.0]
-        self.P: Mat3 = [[r2, 0.0, 0.0], [0.0, p0, 0.0], [0.0, 0.0, p0]]
+        self.P: Mat3 = [[r2, 0.0, 0.0], [0.0, p0, 0.0], [0.0, 0.0, p0_slope]]
 
     def predict(self, F: Mat3, G: Vec3, Q: Mat3, u: float) -> None:
         s = self.s
@@ -187,7 +187,9 @@ class KalmanObserver:
         axes = self._axes
         if axes is None or (self._t is not None and t < self._t):
             p0 = self.params.initial_std ** 2
-            self._axes = axes = (_Axis(x[2], r2[0], p0), _Axis(x[3], r2[1], p0))
+            # q_r = 0: d a random walk, its slope held at zero (not a constant to estimate).
+            ps = p0 if self.params.disturbance_rate_psd > 0.0 else 0.0
+            self._axes = axes = (_Axis(x[2], r2[0], p0, ps), _Axis(x[3], r2[1], p0, ps))
             self._pending = None
         elif t == self._t:
             return self.x_hat, (self.d_hat[0], self.d_hat[1])

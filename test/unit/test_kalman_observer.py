@@ -28,7 +28,7 @@ from wmr_adp_control.trajectories import Reference
 
 LAM = 1.0
 DT = 0.01
-P = KalmanParams()
+P = KalmanParams(disturbance_psd=0.05, disturbance_rate_psd=3.0)   # all three states live
 
 
 def axis_A():
