@@ -17,7 +17,8 @@ import numpy as np
 
 from wmr_adp_control.config import Scenario
 from wmr_adp_control.controllers.factory import make_controller
-from wmr_adp_control.controllers.interface import Measurement, TrackingController
+from wmr_adp_control.controllers.interface import (Measurement, NOISE_FREE,
+                                                   TrackingController)
 from wmr_adp_control.sensing import Sensing
 from wmr_adp_control.tracking import lumped_disturbance, tracking_state
 from wmr_adp_control.trajectories import Reference, reference
@@ -91,8 +92,8 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
             tau_prev, tau = tau, (0.0, 0.0)
         else:
             meas, noise = seen
-            if noise != ctrl.measurement_noise:
-                ctrl.measurement_noise = noise
+            if noise != getattr(ctrl, 'measurement_noise', NOISE_FREE):
+                ctrl.measurement_noise = noise      # a controller may filter by it (DESIGN 4.4)
             tau_prev, tau = tau, ctrl.step(t, meas, ref)
         # Evaluation only: the true accelerations under the torque just chosen.
         ev = evaluate(t, state, tau, plant)

@@ -54,7 +54,7 @@ def test_default_scenario_loads(default_yaml):
     assert (guard.target_slip, guard.target_ratio, guard.slip_gain) == (0.04, 0.0, 8.0)
     assert (guard.onset_accel, guard.onset_slip) == (2.5, 0.05)
     assert (sc.simulation.duration_s, sc.simulation.eval_window_s) == (120.0, (60.0, 120.0))
-    assert set(sc.sections) == set(SECTIONS) - {'estimator'}    # the default runs none
+    assert set(sc.sections) == set(SECTIONS)
 
 
 def test_dataclass_defaults_are_the_parameter_table_defaults():

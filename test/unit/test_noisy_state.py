@@ -80,8 +80,8 @@ def test_kalman_observer_cuts_chatter(noisy_runs):
 def _skid_run(source_root, extra):
     path = str(source_root / 'config' / 'scenarios' / 'circle_lateral_skid.yaml')
     sc = load_scenario(path, ['plant.sensors.noise_scale=3', 'controller.encoder_speed_sigma=0.15',
-                              'simulation.duration_s=60.0', 'simulation.eval_window_s=[30.0, 60.0]']
-                       + extra)
+                              'simulation.duration_s=60.0',
+                              'simulation.eval_window_s=[30.0, 60.0]'] + extra)
     ctrl = make_controller(sc.controller.params)
     out = run_closed_loop(sc, controller=ctrl)
     m = log_metrics(sc, out)
