@@ -12,7 +12,8 @@ from __future__ import annotations
 import math
 import signal
 
-from nodes_harness import data as _data, no_traceback as _no_traceback, params as _params
+from nodes_harness import (data as _data, diagnostics as _diag, no_traceback as _no_traceback,
+                           params as _params)
 import numpy as np
 import pytest
 
@@ -31,16 +32,6 @@ ESTIMATE_MAX_BOUND = 0.05    # m
 # eight_slippery_patch: max 0.83 mm over [10, 20] s) plus the response to the estimate's noise.
 TRACKING_MAX_BOUND = 0.06    # m
 SCENARIO = 'eight_slippery_patch_sensors.yaml'
-
-
-def _diag(msg):
-    """Return ``[{key: value, plus 'name' and 'level'}]`` of a DiagnosticArray."""
-    out = []
-    for s in msg.status:
-        d = {kv.key: kv.value for kv in s.values}
-        d['name'], d['level'] = s.name, s.level
-        out.append(d)
-    return out
 
 
 def _latest(diags, node):

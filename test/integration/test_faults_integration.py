@@ -22,23 +22,13 @@ import math
 import signal
 import time
 
-from nodes_harness import data, no_traceback, params
+from nodes_harness import data, diagnostics as _diag, no_traceback, params
 import pytest
 
 pytestmark = pytest.mark.integration
 
 START_TIMEOUT = 30.0     # s: process start + discovery on a loaded 2-core machine
 NAN, INF, HUGE = float('nan'), float('inf'), 1e300
-
-
-def _diag(msg):
-    """[{key: value, plus 'name' and 'level'}] of a DiagnosticArray."""
-    out = []
-    for s in msg.status:
-        d = {kv.key: kv.value for kv in s.values}
-        d['name'], d['level'] = s.name, s.level
-        out.append(d)
-    return out
 
 
 def _latest_diag(diags, node, **match):

@@ -176,6 +176,16 @@ def data(msg) -> list:
     return list(msg.data)
 
 
+def diagnostics(msg) -> List[dict]:
+    """Return ``[{key: value, plus 'name' and 'level'}]`` of a DiagnosticArray."""
+    out = []
+    for s in msg.status:
+        d = {kv.key: kv.value for kv in s.values}
+        d['name'], d['level'] = s.name, s.level
+        out.append(d)
+    return out
+
+
 def no_traceback(*procs: Proc) -> None:
     """Assert that no process printed a Python traceback."""
     for p in procs:
