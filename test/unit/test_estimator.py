@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from wmr_adp_control.config import estimator_config
-from wmr_adp_control.estimation import Estimator, ESTIMATOR_SPECS, EstimatorParams
+from wmr_adp_control.estimation.estimator import Estimator
+from wmr_adp_control.estimation.params import ESTIMATOR_SPECS, EstimatorParams
 from wmr_sim.paramspec import ConfigError
 from wmr_sim.sensors.readings import FixReading, ImuReading, WheelOdomReading
 

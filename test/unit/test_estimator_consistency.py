@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from wmr_adp_control.estimation import Estimator, EstimatorParams
+from wmr_adp_control.estimation.estimator import Estimator
 from wmr_adp_control.estimation.model import N
+from wmr_adp_control.estimation.params import EstimatorParams
 
 RUNS = 25
 DURATION_S = 20.0

@@ -38,7 +38,7 @@ from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
 from wmr_adp_control.config import estimator_node_config, ESTIMATOR_NODE_SPECS  # noqa: E402
-from wmr_adp_control.estimation import Estimator, SENSORS  # noqa: E402
+from wmr_adp_control.estimation.estimator import Estimator, SENSORS  # noqa: E402
 from wmr_adp_control.interfaces import ESTIMATOR_NODE  # noqa: E402
 from wmr_sim.interfaces import FIX_TOPIC, IMU_TOPIC, ODOM_TOPIC, WHEEL_ODOM_TOPIC  # noqa: E402
 from wmr_sim.ros import sensor_messages as sm  # noqa: E402
