@@ -17,8 +17,7 @@ import numpy as np
 
 from wmr_adp_control.config import Scenario
 from wmr_adp_control.controllers.factory import make_controller
-from wmr_adp_control.controllers.interface import (Measurement, NOISE_FREE,
-                                                   TrackingController)
+from wmr_adp_control.controllers.interface import Measurement, TrackingController
 from wmr_adp_control.sensing import Sensing
 from wmr_adp_control.tracking import lumped_disturbance, tracking_state
 from wmr_adp_control.trajectories import Reference, reference
@@ -63,7 +62,8 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
     The plant integrates to ``t + dt`` when the next step is asked for; the sequence ends
     early, with a message on stderr, when the plant state goes non-finite. The controller
     reads the scenario's sensors (:class:`wmr_adp_control.sensing.Sensing`); until they
-    deliver a first measurement (latency) the torque is zero.
+    deliver a first measurement (latency) the torque is zero, and a step without a new one
+    holds the torque (the controller node steps once per new state).
     """
     duration = sc.simulation.duration_s if duration is None else duration
     cp = sc.controller.params
@@ -77,6 +77,7 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
     tau = (0.0, 0.0)
     wants_truth = ctrl.needs_true_disturbance
     sensing = Sensing(sc, sim.state, cp.rate_hz)
+    last_stamp = None
     for k in range(steps):
         t = k * dt
         state = sim.state
@@ -90,11 +91,16 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
         if seen is None:
             meas = None
             tau_prev, tau = tau, (0.0, 0.0)
+        elif seen[2] == last_stamp:       # nothing new (odom slower or late): the torque holds
+            meas = seen[0]
+            tau_prev = tau
         else:
-            meas, noise = seen
-            if noise != getattr(ctrl, 'measurement_noise', NOISE_FREE):
-                ctrl.measurement_noise = noise      # a controller may filter by it (DESIGN 4.4)
-            tau_prev, tau = tau, ctrl.step(t, meas, ref)
+            meas, noise, last_stamp = seen
+            if noise != ctrl.measurement_noise:
+                ctrl.measurement_noise = noise      # the observer filters by it (DESIGN 4.4)
+            # Stepped at the measurement's stamp with the reference there, as the node matches.
+            r = ref if last_stamp == t else reference(last_stamp, tp)
+            tau_prev, tau = tau, ctrl.step(last_stamp, meas, r)
         # Evaluation only: the true accelerations under the torque just chosen.
         ev = evaluate(t, state, tau, plant)
         d_true = lumped_disturbance(state[0], state[1], state[2], ev.chi, ev.eta_dot, ev.omega,

@@ -383,6 +383,9 @@ def estimator_config(values: Mapping[str, Any]) -> EstimatorParams:
 def _check_estimator_graph(plant: PlantConfig, simulation: SimulationConfig) -> None:
     """Refuse ``simulation.estimator`` with a second odom publisher or no wheel odometry."""
     if not simulation.estimator:
+        if not plant.sensors.odom.publish:
+            raise ConfigError('plant.sensors.odom.publish: false needs simulation.estimator: '
+                              'true (nothing else gives the controller odom)')
         return
     if plant.sensors.odom.publish:
         raise ConfigError('plant.sensors.odom.publish: must be false with simulation.estimator: '

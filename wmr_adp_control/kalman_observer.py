@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 from wmr_adp_control.tracking import Mat2
 
@@ -30,7 +30,6 @@ __all__ = ['KalmanParams', 'KalmanObserver', 'axis_noise', 'discretise']
 
 Vec3 = List[float]
 Mat3 = List[List[float]]
-_CACHE_SIZE = 64     # distinct intervals kept (late and lost states make a few)
 
 
 @dataclass(frozen=True)
@@ -88,20 +87,22 @@ def discretise(h: float, p: KalmanParams) -> Tuple[Mat3, Vec3, Mat3]:
 
 
 def axis_noise(pose_var: Sequence[float], twist_var: Sequence[float], lookahead: float,
-               lam: float) -> Tuple[float, float]:
+               lam: float, speed: float = 0.0) -> Tuple[float, float]:
     """
     Measurement variances ``(R2_1, R2_2)`` [m^2/s^2] of ``x2`` per axis near the path.
 
     From the odometry's variances of ``(x, y, psi)`` and ``(chi, eta_dot, omega)``, linearised
-    at the operating point ``e = (L, 0)`` (DESIGN 4.4): ``x2 = e_dot + lambda x1`` sees the
-    twist (the yaw rate through ``omega J e``) and ``lambda x1``, which sees the position and,
-    through the look-ahead, the heading. Position variance is taken isotropic (the mean of x
-    and y).
+    at the operating point ``e = (L, 0)`` with the target moving at ``speed`` [m/s] along the
+    heading (DESIGN 4.4): ``x2 = e_dot + lambda x1`` sees the twist (the yaw rate through
+    ``omega J e``), the position through ``lambda x1``, and the heading through both
+    ``H(psi) T_dot`` (``speed``) and ``lambda x1`` (``lambda L``), which add. Position
+    variance is taken isotropic (the mean of x and y).
     """
     vp = 0.5 * (pose_var[0] + pose_var[1])
     l2, L2 = lam * lam, lookahead * lookahead
+    g = speed + lam * lookahead
     return (twist_var[0] + l2 * vp,
-            twist_var[1] + L2 * twist_var[2] + l2 * (vp + L2 * pose_var[2]))
+            twist_var[1] + L2 * twist_var[2] + l2 * vp + g * g * pose_var[2])
 
 
 class _Axis:
@@ -155,7 +156,6 @@ class KalmanObserver:
     def __init__(self, params: KalmanParams, lam: float) -> None:
         self.params = params
         self.lam = float(lam)
-        self._cache: Dict[float, Tuple[Mat3, Vec3, Mat3]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -165,15 +165,6 @@ class KalmanObserver:
         self._t: Optional[float] = None
         self.x_hat: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         self.d_hat = [0.0, 0.0]
-
-    def _model(self, h: float) -> Tuple[Mat3, Vec3, Mat3]:
-        key = round(h, 9)
-        m = self._cache.get(key)
-        if m is None:
-            if len(self._cache) >= _CACHE_SIZE:
-                self._cache.clear()
-            m = self._cache[key] = discretise(key, self.params)
-        return m
 
     def estimate(self, x: Sequence[float], r2: Sequence[float], t: float, learn: bool = True
                  ) -> Tuple[Tuple[float, float, float, float], Tuple[float, float]]:
@@ -200,7 +191,7 @@ class KalmanObserver:
             else:       # no torque recorded since the last state: the prediction has none
                 u_1 = u_2 = 0.0
                 h = t - self._t
-            F, G, Q = self._model(h)
+            F, G, Q = discretise(h, self.params)
             axes[0].predict(F, G, Q, u_1)
             axes[1].predict(F, G, Q, u_2)
             axes[0].update(x[2], r2[0], learn)

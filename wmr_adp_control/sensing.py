@@ -67,15 +67,17 @@ class Sensing:
         self._wheels: Optional[WheelReading] = None
 
     def measure(self, t: float, state: Sequence[float], ev
-                ) -> Optional[Tuple[Measurement, MeasurementNoise]]:
+                ) -> Optional[Tuple[Measurement, MeasurementNoise, float]]:
         """
-        Return the measurement at ``t`` [s] and its noise, or None before the first one.
+        Return the newest measurement at ``t`` [s], its noise and its stamp [s].
 
-        ``state`` and ``ev`` (:func:`wmr_sim.model.evaluate` there) are the truth the sensors
-        sample; readings still under way (latency) are not yet seen.
+        None before the first one. ``state`` and ``ev`` (:func:`wmr_sim.model.evaluate` there)
+        are the truth the sensors sample; readings still under way (latency) are not yet seen.
+        The stamp is the odom reading's (older than ``t`` with latency or a lower rate; the
+        same stamp again: nothing new) or ``t`` for the estimator's prediction.
         """
         if self.perfect:
-            return true_measurement(state, ev), NOISE_FREE
+            return true_measurement(state, ev), NOISE_FREE, t
         est = self.estimator
         for r in self.suite.sample(t, state, ev):
             if isinstance(r, WheelReading):
@@ -89,4 +91,4 @@ class Sensing:
         if od is None or w is None:
             return None
         return (Measurement(od.x, od.y, od.psi, od.chi, od.eta_dot, od.omega, w.w_R, w.w_L),
-                MeasurementNoise(od.pose_var, od.twist_var))
+                MeasurementNoise(od.pose_var, od.twist_var), od.stamp)

@@ -142,22 +142,54 @@ def test_constant_disturbance_estimated_within_its_variance():
     assert errs.std() < 1.5 * sd          # the process noise makes the reported std larger
 
 
-def test_axis_noise_against_monte_carlo_of_the_error_coordinates():
-    """The variance of x2 from noisy odometry at the steady point e = (L, 0), slow reference."""
+@pytest.mark.parametrize('speed', [0.0, 0.5])
+def test_axis_noise_against_monte_carlo_of_the_error_coordinates(speed):
+    """The variance of x2 from noisy odometry at the steady point e = (L, 0), moving or not."""
     rng = random.Random(5)
     tp = TrackingParams()
-    sp, sy, sv, sw = 0.002, 0.002, 0.01, 0.01
-    r21, r22 = axis_noise((sp ** 2, sp ** 2, sy ** 2), (sv ** 2, sv ** 2, sw ** 2),
-                          tp.lookahead, tp.lam)
-    # M at the origin heading 0.3 rad, the reference on M (T = M + L heading), at rest.
+    sp, sy, sv, se, sw = 0.002, 0.01, 0.01, 0.02, 0.01     # heading noise of an estimator
+    r21, r22 = axis_noise((sp ** 2, sp ** 2, sy ** 2), (sv ** 2, se ** 2, sw ** 2),
+                          tp.lookahead, tp.lam, speed)
+    # M at the origin heading 0.3 rad, on the reference (T = M + L heading), both moving at
+    # ``speed`` along the heading.
     psi = 0.3
-    ref = Reference(0.0, 0.0, psi, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    c, s = math.cos(psi), math.sin(psi)
+    ref = Reference(0.0, 0.0, psi, speed * c, speed * s, 0.0, 0.0, 0.0, 0.0)
     x2 = []
-    for _ in range(20000):
+    for _ in range(40000):
         ts = tracking_state(rng.gauss(0, sp), rng.gauss(0, sp), psi + rng.gauss(0, sy),
-                            rng.gauss(0, sv), rng.gauss(0, sv), rng.gauss(0, sw), ref, tp)
+                            speed + rng.gauss(0, sv), rng.gauss(0, se), rng.gauss(0, sw), ref,
+                            tp)
         x2.append(ts.x[2:])
     v = np.var(np.array(x2), axis=0)
-    print(f'x2 variance: Monte Carlo {v}, axis_noise {(r21, r22)}')
+    print(f'speed {speed}: x2 variance Monte Carlo {v}, axis_noise {(r21, r22)}')
     assert v[0] == pytest.approx(r21, rel=0.05)
     assert v[1] == pytest.approx(r22, rel=0.05)
+
+
+def test_default_is_a_random_walk_whose_nees_is_in_band():
+    """The default (q_r = 0): d a random walk, the slope stays 0; NEES of [x2, d] in band."""
+    p = KalmanParams()
+    assert p.disturbance_rate_psd == 0.0
+    F3, G3, Q3 = discretise(DT, p)
+    F, G, Q = np.array(F3)[:2, :2], np.array(G3)[:2], np.array(Q3)[:2, :2]
+    r2, runs, steps, burn = 0.01 ** 2, 40, 400, 100
+    Lq = np.linalg.cholesky(Q)
+    nees = np.zeros(steps - burn)
+    for seed in range(runs):
+        rng = np.random.default_rng(200 + seed)
+        s_true = np.array([0.02, 0.3 + rng.normal()])
+        obs = KalmanObserver(p, LAM)
+        for k in range(steps):
+            z = s_true[0] + 0.01 * rng.normal()
+            obs.estimate((0.0, 0.0, z, 0.0), (r2, r2), k * DT)
+            ax = obs._axes[0]
+            assert ax.s[2] == 0.0
+            if k >= burn:
+                e = np.array(ax.s[:2]) - s_true
+                nees[k - burn] += e @ np.linalg.solve(np.array(ax.P)[:2, :2], e)
+            obs.propagate((0.0, 0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 1.0), (0.3, 0.0), k * DT)
+            s_true = F @ s_true + G * 0.3 + Lq @ rng.normal(size=2)
+    lo, hi = chi2.ppf([0.025, 0.975], 2 * runs) / runs
+    print(f'random walk: mean NEES {(nees / runs).mean():.3f} (2 dof), band [{lo:.2f}, {hi:.2f}]')
+    assert lo < (nees / runs).mean() < hi

@@ -160,6 +160,7 @@ class _Zero:
     """A controller that commands zero torque (enough for the loop's plant)."""
 
     needs_true_disturbance = False
+    measurement_noise = None      # set by the loop (the Protocol's attribute)
 
     def step(self, t, meas, ref):
         return (0.0, 0.0)

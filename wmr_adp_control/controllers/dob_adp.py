@@ -67,8 +67,6 @@ class DobAdpController:
         self.observer = DisturbanceObserver(params.observer_gain, params.tracking.lam)
         self.kalman = KalmanObserver(params.kalman, params.tracking.lam)
         self._noise: MeasurementNoise = NOISE_FREE
-        self._axis_var = axis_noise(NOISE_FREE.pose_var, NOISE_FREE.twist_var,
-                                    params.tracking.lookahead, params.tracking.lam)
         self.use_observer = use_observer
         self.status = ControllerStatus()
         self.check_every = _check_period_steps(params)
@@ -84,10 +82,9 @@ class DobAdpController:
 
     @measurement_noise.setter
     def measurement_noise(self, value: MeasurementNoise) -> None:
-        if value != self._noise:
-            tp = self.params.tracking
-            self._axis_var = axis_noise(value.pose_var, value.twist_var, tp.lookahead, tp.lam)
-            self._noise = value
+        if value.is_zero() != self._noise.is_zero():
+            self.reset()          # the other observer takes over: it starts afresh
+        self._noise = value
 
     def reset(self) -> None:
         """Restart the observer (e.g. after a data gap); the critic keeps its weights."""
@@ -168,12 +165,8 @@ class DobAdpController:
         # The estimate and the step under way carry over; only the gains change.
         self.observer.gain = params.observer_gain
         self.observer.lam = params.tracking.lam
-        if params.kalman != self.kalman.params or params.tracking.lam != self.kalman.lam:
-            self.kalman = KalmanObserver(params.kalman, params.tracking.lam)
-            self._filtered = None
-        tp = params.tracking
-        self._axis_var = axis_noise(self._noise.pose_var, self._noise.twist_var, tp.lookahead,
-                                    tp.lam)
+        self.kalman.params = params.kalman
+        self.kalman.lam = params.tracking.lam
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> Tuple[float, float]:
         """
@@ -214,7 +207,10 @@ class DobAdpController:
         adapt = self.adapt
         filtered = self.use_observer and p.kalman.enabled and not self._noise.is_zero()
         if filtered:     # DESIGN 4.4: filtered x and d from the noisy state
-            x, _ = self.kalman.estimate(x, self._axis_var, t, learn=adapt)
+            noise = self._noise
+            r2 = axis_noise(noise.pose_var, noise.twist_var, tp.lookahead, tp.lam,
+                            math.hypot(ref.vx, ref.vy))
+            x, _ = self.kalman.estimate(x, r2, t, learn=adapt)
         u1, u2 = self.critic.step(x, A, N, self.dt, learn=p.learn and adapt)
         if filtered:
             d1, d2 = self.kalman.bound(Ni, p.torque_limit)

@@ -25,6 +25,7 @@ from wmr_adp_control.trajectories import Reference
 from wmr_sim.interfaces import ODOM_FRAME
 from wmr_sim.ros.messages import (check_magnitudes, labelled_array, quaternion_to_yaw, Rejected,
                                   yaw_to_quaternion)
+from wmr_sim.ros.sensor_messages import covariance_diagonal
 
 __all__ = ['measurement_from', 'noise_from_odometry', 'reference_msg', 'reference_from_msg',
            'path_msg', 'tracking_error_msg', 'disturbance_msg', 'critic_weights_msg']
@@ -34,11 +35,6 @@ def measurement_from(pose_twist: Sequence[float], wheels: Sequence[float]) -> Me
     """Measurement from :func:`pose_twist_from_odometry` and :func:`wheels_from_joint_state`."""
     x, y, psi, chi, eta_dot, omega = pose_twist
     return Measurement(x, y, psi, chi, eta_dot, omega, wheels[0], wheels[1])
-
-
-# Indices of the diagonal entries (x, y, yaw) and (vx, vy, wz) in the row-major 6x6
-# covariances of nav_msgs/Odometry.
-_POSE_DIAGONAL = (0, 7, 35)
 
 
 def noise_from_odometry(msg: Odometry) -> MeasurementNoise:
@@ -54,14 +50,8 @@ def noise_from_odometry(msg: Odometry) -> MeasurementNoise:
         drivers, included).
 
     """
-    pc, tc = msg.pose.covariance, msg.twist.covariance
-    pose = tuple(float(pc[i]) for i in _POSE_DIAGONAL)
-    twist = tuple(float(tc[i]) for i in _POSE_DIAGONAL)
-    for v in pose + twist:
-        if not (math.isfinite(v) and v >= 0.0):
-            raise Rejected(f'odometry covariance has a diagonal entry {v!r} '
-                           '(must be finite and >= 0)')
-    return MeasurementNoise(pose, twist)
+    return MeasurementNoise(covariance_diagonal(msg.pose.covariance, 'odometry pose'),
+                            covariance_diagonal(msg.twist.covariance, 'odometry twist'))
 
 
 # -- reference (trajectory_msgs/MultiDOFJointTrajectory) -------------------------------------

@@ -255,8 +255,10 @@ class ControllerNode(Node):
         try:
             noise = ad.noise_from_odometry(msg)
         except rm.Rejected as exc:
-            self._reject('odom', exc)
-            return
+            # An unusable covariance is no reason to drop the pose: the noise last known holds.
+            self.get_logger().warn(f'odom covariance ignored ({exc}); keeping the measurement '
+                                   'noise last known', throttle_duration_sec=5.0)
+            noise = self.ctrl.measurement_noise
         if noise != self.ctrl.measurement_noise:     # the filter follows the covariance
             self.ctrl.measurement_noise = noise
         self._on_input('odom', msg, rm.pose_twist_from_odometry, self.cfg.odom_frame,

@@ -31,9 +31,9 @@ from wmr_sim.sensors.readings import (FixReading, ImuReading, OdomReading, Var3,
                                       WheelOdomReading, WheelReading)
 from wmr_sim.tyre import GRAVITY
 
-__all__ = ['POSE_DIAGONAL', 'odom_reading_msg', 'odom_reading_from_msg', 'wheel_odom_msg',
-           'wheel_odom_reading_from_msg', 'imu_msg', 'imu_reading_from_msg', 'fix_msg',
-           'fix_reading_from_msg', 'wheel_reading_from_joint_state']
+__all__ = ['POSE_DIAGONAL', 'covariance_diagonal', 'odom_reading_msg', 'odom_reading_from_msg',
+           'wheel_odom_msg', 'wheel_odom_reading_from_msg', 'imu_msg', 'imu_reading_from_msg',
+           'fix_msg', 'fix_reading_from_msg', 'wheel_reading_from_joint_state']
 
 # Indices of x, y, yaw on the diagonal of a row-major 6x6 covariance.
 POSE_DIAGONAL = (0, 7, 35)
@@ -43,9 +43,13 @@ _XYZ = (0, 4, 8)
 
 def _fill(cov, variances: Var3) -> None:
     """Write ``(x, y, yaw)`` variances on the 6x6 diagonal (the other entries are kept)."""
-    cov[0] = variances[0]
-    cov[7] = variances[1]
-    cov[35] = variances[2]
+    for i, v in zip(POSE_DIAGONAL, variances):
+        cov[i] = v
+
+
+def covariance_diagonal(cov, what: str) -> Var3:
+    """Return the ``(x, y, yaw)`` variances of a 6x6 covariance; Rejected unless finite, >= 0."""
+    return _variances(cov, POSE_DIAGONAL, what)
 
 
 def _variances(cov, indices: Sequence[int], what: str):
