@@ -78,16 +78,20 @@ def run_filter(z, r2, u=0.3):
     return np.array(est), np.array(cov)
 
 
-def test_nees_in_the_chi_square_band():
-    r2 = 0.01 ** 2
-    runs, steps, burn = 40, 400, 100
+def mean_nees(runs, filter_r2, r2=0.01 ** 2, steps=400, burn=100):
+    """Return the NEES per step, averaged over ``runs`` seeded runs of the filter's own model."""
     nees = np.zeros(steps - burn)
     for seed in range(runs):
         truth, z = simulate_axis(np.random.default_rng(seed), steps, r2)
-        est, cov = run_filter(z, r2)
+        est, cov = run_filter(z, filter_r2)
         e = (est - truth)[burn:]
         nees += np.einsum('ki,kij,kj->k', e, np.linalg.inv(cov[burn:]), e)
-    mean = nees / runs
+    return nees / runs
+
+
+def test_nees_in_the_chi_square_band():
+    runs = 40
+    mean = mean_nees(runs, 0.01 ** 2)
     lo, hi = chi2.ppf([0.025, 0.975], 3 * runs) / runs
     inside = np.mean((mean > lo) & (mean < hi))
     print(f'mean NEES {mean.mean():.3f} (3 dof), band [{lo:.2f}, {hi:.2f}], {inside:.0%} inside')
@@ -97,15 +101,8 @@ def test_nees_in_the_chi_square_band():
 
 def test_a_wrong_noise_model_fails_the_nees_band():
     """The same check with the measurement variance understated tenfold: outside the band."""
-    r2 = 0.01 ** 2
-    runs, steps, burn = 20, 400, 100
-    nees = np.zeros(steps - burn)
-    for seed in range(runs):
-        truth, z = simulate_axis(np.random.default_rng(seed), steps, r2)
-        est, cov = run_filter(z, r2 / 10.0)
-        e = (est - truth)[burn:]
-        nees += np.einsum('ki,kij,kj->k', e, np.linalg.inv(cov[burn:]), e)
-    assert (nees / runs).mean() > chi2.ppf(0.975, 3 * runs) / runs
+    runs = 20
+    assert mean_nees(runs, 0.01 ** 2 / 10.0).mean() > chi2.ppf(0.975, 3 * runs) / runs
 
 
 def test_covariance_converges_to_the_riccati_solution():
