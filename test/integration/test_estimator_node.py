@@ -88,9 +88,14 @@ def test_lockstep_graph_closes_through_the_estimator(launcher, probe, scenario, 
     last_t = DURATION - 0.01 - 1e-9
     assert probe.spin_until(lambda: bool(gt) and gt[-1][1][0] >= last_t, 120.0), \
         f'did not reach t = {DURATION} s:\n{plant.output()[-2000:]}\n{est.output()[-2000:]}'
-    probe.spin_for(1.5)     # the last odom and one more diagnostics round
+    probe.spin_for(1.5)     # one more diagnostics round
     status = {n: _latest(diags, n) for n in ('plant', 'estimator', 'controller')}
-    for proc in (plant, traj, ctrl, est):
+    # The plant first: no truth after it stops. The probe takes truth, odom and commands from
+    # three writers in whatever order DDS delivers them, so drain what is in flight before
+    # counting (command k is sent before truth k, but may arrive after it).
+    assert plant.stop(signal.SIGINT) == 0, plant.stderr()[-2000:]
+    probe.spin_for(1.0)
+    for proc in (traj, ctrl, est):
         assert proc.stop(signal.SIGINT) == 0, proc.stderr()[-2000:]
     _no_traceback(plant, traj, ctrl, est)
 
