@@ -81,6 +81,11 @@ def test_lockstep_demo_report_equals_simulate(demo_exe, install_prefix, tmp_path
     assert cfg['simulation']['ros__parameters']['duration_s'] == 6.0
     assert cfg['simulation']['ros__parameters']['eval_window_s'] == [3.0, 6.0]
     assert bag_storage.bag_is_complete(run / 'bag')
+    # MCAP by default, as rosbag2 since Iron: the metadata says so and the file is one.
+    meta = yaml.safe_load((run / 'bag' / 'metadata.yaml').read_text())
+    assert meta['rosbag2_bagfile_information']['storage_identifier'] == 'mcap'
+    sid, bag_file = bag_storage.storage_file(run / 'bag')
+    assert sid == 'mcap' and bag_file.read_bytes()[:8] == b'\x89MCAP0\r\n'
     for name in ('recorder', 'plant', 'controller', 'trajectory'):
         assert (run / 'logs' / f'{name}.log').is_file()
     report = run / 'report'

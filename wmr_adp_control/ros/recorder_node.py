@@ -43,7 +43,8 @@ RECORDER_SPECS = (
               "topics to record (relative names resolve in the recorder's namespace)"),
     ParamSpec('output', '', "bag directory to create (must not exist); '' = "
               'rosbag2_<date>-<time> in the working directory'),
-    ParamSpec('storage', 'sqlite3', 'storage plugin', choices=STORAGES),
+    ParamSpec('storage', 'mcap', 'storage plugin (mcap: the rosbag2 default since Iron)',
+              choices=STORAGES),
     ParamSpec('flush_period_s', 1.0,
               'wall-clock period of the flush to disk [s]: what a SIGKILL can lose', 0.01, 3600.0),
     ParamSpec('discovery_period_s', 0.2,

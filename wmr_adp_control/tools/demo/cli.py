@@ -58,8 +58,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument('--set', dest='overrides', action='append', default=[],
                     metavar='SECTION.KEY=VALUE', help='override a parameter (repeatable)')
     ap.add_argument('--runs', default='runs', help='parent directory of the runs (default: runs)')
-    ap.add_argument('--storage', default='sqlite3', choices=STORAGES,
-                    help='bag storage (default: sqlite3)')
+    ap.add_argument('--storage', default='mcap', choices=STORAGES,
+                    help='bag storage (default: mcap, as rosbag2 since Iron)')
     ap.add_argument('--no-report', action='store_true', help='record only')
     ap.add_argument('--quiet', action='store_true', help='no progress line')
     return ap
