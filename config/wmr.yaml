@@ -17,6 +17,12 @@ plant:
     publish_rate_hz: 100.0       # real-time mode only
     command_timeout_s: 0.1       # zero torque when the last command is older than this
     max_effort: 40.0             # actuator limit [N m]
+    wheels:                      # DESIGN 17.1: the driver's joints (names, command order, signs)
+      right_joint: right_wheel_joint
+      left_joint: left_wheel_joint
+      right_sign: 1.0            # -1.0: a mirrored motor (positive velocity drives backwards)
+      left_sign: 1.0
+      command_joints: [right_wheel_joint, left_wheel_joint]   # the effort controller's joints
     initial_pose: [0.0, -2.1, 0.0]   # M starts 10 cm outside the circle
     initial_velocity: [0.0, 0.0]     # at rest: forward [m/s], yaw rate [rad/s]
     robot:                       # the plant's true robot: paper Table 1
@@ -103,6 +109,12 @@ controller:
     lockstep: true
     odom_frame: odom             # odometry and reference must name these frames (else rejected)
     base_frame: base_link
+    wheels:                      # as the robot's driver names and turns them (DESIGN 17.1)
+      right_joint: right_wheel_joint
+      left_joint: left_wheel_joint
+      right_sign: 1.0
+      left_sign: 1.0
+      command_joints: [right_wheel_joint, left_wheel_joint]   # wheel_effort_controller joints
     weights_file: ""
     weights_save_period_s: 5.0
     encoder_speed_sigma: 0.05    # wheel-speed noise [rad/s]: JointState has no covariance (the guard allows 4.5 sigma)

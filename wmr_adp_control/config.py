@@ -22,9 +22,10 @@ from wmr_adp_control.traction import TractionParams
 from wmr_adp_control.trajectories import (CircleParams, FigureEightParams, LineTurnParams,
                                           TrajectoryParams)
 from wmr_sim.interfaces import BASE_FRAME, ODOM_FRAME
-from wmr_sim.paramspec import (ConfigError, load_ros_yaml, ParamSpec, parse_yaml_value, prefixed,
-                               validate)
+from wmr_sim.paramspec import (AUTOSTART, ConfigError, load_ros_yaml, ParamSpec,
+                               parse_yaml_value, prefixed, validate)
 from wmr_sim.plant_config import plant_config, PlantConfig, robot_from, ROBOT_SPECS
+from wmr_sim.wheels import WHEEL_SPECS, wheel_map, WheelMap
 
 from yaml import YAMLError
 
@@ -186,7 +187,7 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
               0.0, 100.0),
     ParamSpec('traction.noise_sigmas', 4.5,
               "thresholds raised by this many std of the slip's measurement noise", 0.0, 100.0),
-)
+) + WHEEL_SPECS + (AUTOSTART,)
 
 SIMULATION_SPECS = (
     ParamSpec('duration_s', 120.0, 'simulated time of a run [s]', 0.01, 1e6),
@@ -227,6 +228,7 @@ class ControllerConfig:
     weights_save_period_s: float
     odom_frame: str = ODOM_FRAME
     base_frame: str = BASE_FRAME
+    wheels: WheelMap = WheelMap()
 
 
 @dataclass(frozen=True)
@@ -354,7 +356,8 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
 
     params = _built('controller', build)
     return ControllerConfig(params, v['state_timeout_s'], v['lockstep'], v['weights_file'],
-                            v['weights_save_period_s'], v['odom_frame'], v['base_frame'])
+                            v['weights_save_period_s'], v['odom_frame'], v['base_frame'],
+                            wheel_map(v, 'controller'))
 
 
 def simulation_config(values: Mapping[str, Any]) -> SimulationConfig:
@@ -433,10 +436,15 @@ def load_scenario(path: Optional[str], overrides: Sequence[str] = ()) -> Scenari
     plant = plant_config(sections.get('plant', {}))
     simulation = simulation_config(sections.get('simulation', {}))
     _check_estimator_graph(plant, simulation)
+    controller = controller_config(sections.get('controller', {}))
+    if controller.wheels != plant.wheels:
+        raise ConfigError('controller.wheels: must equal plant.wheels (in a scenario the '
+                          f'simulated plant is the driver): {controller.wheels} against '
+                          f'{plant.wheels}')
     return Scenario(
         plant=plant,
         trajectory=trajectory_config(sections.get('trajectory', {})),
-        controller=controller_config(sections.get('controller', {})),
+        controller=controller,
         simulation=simulation,
         sections=sections,
         estimator=estimator_config(sections.get('estimator', {})))

@@ -16,6 +16,7 @@ from typing import Any, Dict, Iterable, Mapping, Optional, Sequence, Tuple
 import yaml
 
 __all__ = ['ParamSpec', 'ConfigError', 'flatten', 'validate', 'load_ros_yaml', 'ROS_BUILTIN_KEYS',
+           'AUTOSTART',
            'YamlLoader', 'parse_yaml_value', 'prefixed']
 
 
@@ -133,6 +134,12 @@ class ParamSpec:
             raise ConfigError(f'{where}: must be finite, got {v!r}')
         if (self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi):
             raise ConfigError(f'{where}: {v!r} is out of range ({self.range_text()})')
+
+
+# The managed nodes' own parameter (DESIGN 17.2), in their tables; the offline tools ignore it.
+AUTOSTART = ParamSpec('autostart', True,
+                      "configure and activate at start-up, as Nav2's lifecycle manager's autostart;"
+                      ' false: wait in unconfigured for change_state')
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = '') -> Dict[str, Any]:

@@ -5,14 +5,15 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Tuple
 
 from wmr_sim.disturbance import DisturbanceParams
-from wmr_sim.interfaces import BASE_FRAME, ODOM_FRAME, WHEEL_JOINTS
+from wmr_sim.interfaces import BASE_FRAME, ODOM_FRAME
 from wmr_sim.model import PlantParams
-from wmr_sim.paramspec import ConfigError, ParamSpec, prefixed, validate
+from wmr_sim.paramspec import AUTOSTART, ConfigError, ParamSpec, prefixed, validate
 from wmr_sim.robot import RobotParams
 from wmr_sim.sensors.params import sensor_params, SENSOR_SPECS, SensorParams
 from wmr_sim.slip import SlipParams
 from wmr_sim.traction_model import required_rate_hz
 from wmr_sim.tyre import ContactParams
+from wmr_sim.wheels import WHEEL_SPECS, wheel_map, WheelMap
 
 __all__ = ['ROBOT_SPECS', 'PLANT_SPECS', 'PlantConfig', 'plant_config', 'robot_from']
 
@@ -49,8 +50,6 @@ PLANT_SPECS = prefixed('robot', ROBOT_SPECS) + (
               -100.0, 100.0, length=2),
     ParamSpec('odom_frame', ODOM_FRAME, 'frame of the odometry pose'),
     ParamSpec('base_frame', BASE_FRAME, 'child frame of the odometry'),
-    ParamSpec('wheel_joints', ','.join(WHEEL_JOINTS),
-              'joint names, right then left, comma separated'),
     ParamSpec('payload.mass', 0.0, 'extra body mass carried at G, plant only [kg]', 0.0, 1e4),
     ParamSpec('payload.inertia', 0.0, 'extra body inertia at G, plant only [kg m^2]', 0.0, 1e4),
     ParamSpec('slip.ratio', [0.0, 0.0], 'uniform slip ratio [right, left]', 0.0, 1.0, length=2),
@@ -110,7 +109,7 @@ PLANT_SPECS = prefixed('robot', ROBOT_SPECS) + (
     ParamSpec('traction.patch.edge_width', 0.05, 'logistic edge width of the patch [m]',
               1e-4, 100.0),
     ParamSpec('traction.patch.mu', 0.03, 'friction coefficient inside the patch', 1e-3, 5.0),
-) + prefixed('sensors', SENSOR_SPECS)
+) + WHEEL_SPECS + (AUTOSTART,) + prefixed('sensors', SENSOR_SPECS)
 
 
 @dataclass(frozen=True)
@@ -129,7 +128,7 @@ class PlantConfig:
     initial_velocity: Tuple[float, float]
     odom_frame: str
     base_frame: str
-    wheel_joints: Tuple[str, str]
+    wheels: WheelMap = WheelMap()
     sensors: SensorParams = SensorParams()
 
     def initial_state(self) -> Tuple[float, ...]:
@@ -168,9 +167,7 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
 
     """
     v = validate(values, PLANT_SPECS, 'plant')
-    joints = tuple(j.strip() for j in v['wheel_joints'].split(','))
-    if len(joints) != 2 or not all(joints):
-        raise ConfigError("plant.wheel_joints: expected two names 'right,left'")
+    wheels = wheel_map(v, 'plant')
     try:
         robot = robot_from(v, 'robot').with_payload(v['payload.mass'], v['payload.inertia'])
         slip = SlipParams(
@@ -213,7 +210,7 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
         publish_rate_hz=v['publish_rate_hz'], command_timeout_s=v['command_timeout_s'],
         max_effort=v['max_effort'], initial_pose=v['initial_pose'],
         initial_velocity=v['initial_velocity'], odom_frame=v['odom_frame'],
-        base_frame=v['base_frame'], wheel_joints=joints, sensors=sensors)
+        base_frame=v['base_frame'], wheels=wheels, sensors=sensors)
 
 
 def _traction(v: Mapping[str, Any], robot: RobotParams) -> ContactParams:

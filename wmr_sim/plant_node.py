@@ -200,8 +200,10 @@ class PlantNode(Node):
 
     # Messages are refilled in place (publish serialises at once): cheaper per step.
     def _emit_wheels(self, r: WheelReading, stamp) -> None:
-        self._js_msg = rm.joint_state_msg(stamp, self.cfg.wheel_joints, (r.phi_R, r.phi_L),
-                                          (r.w_R, r.w_L), self.plant.tau, self._js_msg)
+        w = self.cfg.wheels         # the driver's names, order and signs (DESIGN 17.1)
+        self._js_msg = rm.joint_state_msg(stamp, w.command_joints, w.to_driver(r.phi_R, r.phi_L),
+                                          w.to_driver(r.w_R, r.w_L), w.to_driver(*self.plant.tau),
+                                          self._js_msg)
         self._js_pub.publish(self._js_msg)
 
     def _emit_odom(self, r: OdomReading, stamp) -> None:
@@ -232,7 +234,7 @@ class PlantNode(Node):
     # -- commands -------------------------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray) -> None:
         try:
-            tau, clamped = rm.command_from_msg(msg, self.cfg.max_effort)
+            efforts, clamped = rm.command_from_msg(msg, self.cfg.max_effort)
         except rm.Rejected as exc:
             self.rejected += 1
             self.get_logger().warn(f'rejected command ({self.rejected} so far): {exc}',
@@ -242,6 +244,7 @@ class PlantNode(Node):
             self.clamped += 1
             self.get_logger().warn(f'command clamped to +-{self.cfg.max_effort} N m '
                                    f'({self.clamped} so far)', throttle_duration_sec=1.0)
+        tau = self.cfg.wheels.from_driver(*efforts)
         if not self.cfg.lockstep:
             self._cmd = tau
             self._cmd_time = time.monotonic()

@@ -34,7 +34,9 @@ def make_controller_node():
         started.append(True)
         from wmr_adp_control.ros.controller_node import ControllerNode
 
-        return ControllerNode()
+        node = ControllerNode()
+        node.start_up()         # autostart, as run_node does: configured and active
+        return node
 
     yield make
     if started:

@@ -108,7 +108,14 @@ def test_no_file_gives_the_defaults():
     # + patch ratio 0.3 > 1: beyond full slip
     ('plant.slip.ratio=[0.8, 0.8]', r'plant\.slip'),
     ('simulation.eval_window_s=[100.0, 50.0]', r'simulation\.eval_window_s'),
-    ('plant.wheel_joints=left_only', r'plant\.wheel_joints'),
+    # wheels (DESIGN 17.1): the command lists the two wheel joints, signs are +-1
+    ('plant.wheels.command_joints=[right_wheel_joint, caster]', r'plant\.wheels\.command_joints'),
+    ('controller.wheels.command_joints=[left_wheel_joint, left_wheel_joint]',
+     r'controller\.wheels\.command_joints'),
+    ('controller.wheels.left_joint=right_wheel_joint', r'controller\.wheels\.left_joint'),
+    ('controller.wheels.right_sign=0.5', r'controller\.wheels\.right_sign: must be 1\.0 or -1\.0'),
+    ('plant.wheels.left_sign=-2.0', r'plant\.wheels\.left_sign: .* out of range'),
+    ('plant.wheels.left_sign=-1.0', r'controller\.wheels: must equal plant\.wheels'),
     # traction: the default floor's kinematic patch must be off with the tyre model
     ('plant.traction.enabled=true',
      r'plant\.traction\.enabled: the kinematic slip models \(slip\.patch\.enabled\)'),

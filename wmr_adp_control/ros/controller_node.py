@@ -21,10 +21,17 @@ returns:
   first command arms the plant (its exogenous disturbances), and only a controller that has
   its inputs may do that (DESIGN 8.4).
 
-Critic weights persist to ``weights_file`` (atomic JSON) every ``weights_save_period_s`` of
-wall time and on shutdown, and load at start-up when the file exists. Gains change at run
-time (set_parameters): the whole new set is validated with ``controller_config`` and applied
-with ``set_params`` (learned weights kept), or refused with the reason.
+A managed node (DESIGN 17.2, :class:`wmr_sim.ros.managed.ManagedNode`): ``configure``
+validates the parameters, creates the topics and loads the critic weights from
+``weights_file`` when it exists; ``activate`` starts commanding; ``deactivate`` publishes one
+zero command (if this activation commanded; in lockstep it answers the pending or the next
+state, as the plant takes no other) and nothing after, and saves the weights; ``cleanup``
+drops the controller; an error goes through ErrorProcessing (zero torque) to
+``unconfigured``. ``autostart`` (default true) configures and activates at start-up. The
+weights are also saved every ``weights_save_period_s`` of wall time. Gains change at run time
+(set_parameters): the whole new set is validated with ``controller_config`` and applied with
+``set_params`` (learned weights kept), or refused with the reason. The wheel joints, their
+order in the command and their signs are ``wheels.*`` (DESIGN 17.1).
 """
 from __future__ import annotations
 
@@ -33,16 +40,13 @@ from wmr_sim.ros import signals  # noqa: E402
 
 signals.install()
 
-import datetime  # noqa: E402, I100 - after the signal handlers
-import math  # noqa: E402
-import os  # noqa: E402
-import time  # noqa: E402
-from typing import Optional  # noqa: E402
+import time  # noqa: E402, I100 - after the signal handlers
+from typing import List, Optional  # noqa: E402
 
 from nav_msgs.msg import Odometry  # noqa: E402
 from rcl_interfaces.msg import SetParametersResult  # noqa: E402
 from rclpy.clock import Clock, ClockType  # noqa: E402
-from rclpy.node import Node  # noqa: E402
+from rclpy.publisher import Publisher  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
@@ -55,192 +59,245 @@ from wmr_adp_control.inputs import (Hold, LockstepInputs, RealtimeInputs, Restar
 from wmr_adp_control.interfaces import (CONTROLLER_NODE, CRITIC_WEIGHTS_TOPIC,  # noqa: E402
                                         DISTURBANCE_TOPIC, REFERENCE_TOPIC, TRACKING_ERROR_TOPIC)
 from wmr_adp_control.ros import adapters as ad  # noqa: E402
-from wmr_adp_control.weights_io import load_weights, save_weights, WeightsFileError  # noqa: E402
-from wmr_sim.interfaces import (COMMAND_TOPIC, JOINT_STATES_TOPIC, ODOM_TOPIC,  # noqa: E402
-                                WHEEL_JOINTS)
-from wmr_sim.paramspec import ConfigError  # noqa: E402
+from wmr_adp_control.ros.controller_status import controller_status  # noqa: E402
+from wmr_adp_control.ros.weights_checkpoint import SAVE_ERRORS, WeightsCheckpoint  # noqa: E402
+from wmr_sim.interfaces import COMMAND_TOPIC, JOINT_STATES_TOPIC, ODOM_TOPIC  # noqa: E402
+from wmr_sim.loop_stats import LoopStats  # noqa: E402
+from wmr_sim.paramspec import ConfigError, validate  # noqa: E402
 from wmr_sim.ros import messages as rm  # noqa: E402
 from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
-from wmr_sim.ros.diagnostics import Diagnostics, ERROR, OK, WARN  # noqa: E402
+from wmr_sim.ros.diagnostics import Diagnostics  # noqa: E402
+from wmr_sim.ros.managed import ManagedNode  # noqa: E402
 from wmr_sim.ros.node_runner import run_node  # noqa: E402
-from wmr_sim.ros.params import declare_and_build, values_with  # noqa: E402
+from wmr_sim.ros.params import values_with  # noqa: E402
 from wmr_sim.ros.qos import (BEST_EFFORT, EVALUATION, quiet_publisher, RECORDED,  # noqa: E402
                              RELIABLE, subscription_events)
 from wmr_sim.ros.stamps import stamp_to_ns  # noqa: E402
 
 __all__ = ['ControllerNode', 'main', 'FIXED_AT_START']
 
-# Parameters that cannot change while the node runs.
+# Parameters that cannot change while the node is configured.
 FIXED_AT_START = ('method', 'rate_hz', 'lockstep', 'weights_file')
 HOUSEKEEPING_S = 0.05       # wall period of the watchdog / diagnostics / checkpoint timer
 
 
-class ControllerNode(Node):
+class ControllerNode(ManagedNode):
     """Tracking controller; see the module docstring."""
 
     def __init__(self) -> None:
-        super().__init__(CONTROLLER_NODE)
-        self.cfg, self._values = declare_and_build(self, CONTROLLER_SPECS, 'controller',
-                                                   controller_config)
-        cfg = self.cfg
-        if cfg.params.method in OFFLINE_ONLY_METHODS:
-            raise ConfigError(f"controller.method: '{cfg.params.method}' needs the true "
-                              'disturbance, which only the offline simulator knows (simulate)')
-        self.ctrl = make_controller(cfg.params)
-        self._loaded_from: Optional[str] = None
-        self._load_weights()
-        self.lockstep = LockstepInputs(cfg.state_timeout_s)
-        self.realtime = RealtimeInputs(cfg.state_timeout_s)
-
-        # counters (diagnostics)
+        super().__init__(CONTROLLER_NODE, CONTROLLER_SPECS, 'controller')
+        # counters (diagnostics), over the node's life
         self.steps = 0
         self.rejected = {'odom': 0, 'joint_states': 0, 'reference': 0}
         self.saturated = 0
         self.e1_clamped = 0
         self.stale_events = 0
         self.stale_steps = 0
-        self._plant_gone = False
-        self._stale = False
-        self._stale_reason = ''
-        self._steps_at_save = 0
-        self._last_t = 0.0
-        self._last_odom_wall: Optional[float] = None
-
-        self._cmd_msg = self._e_msg = self._d_msg = self._w_msg = None   # refilled in place
-        quiet = quiet_publisher()
-        # Lockstep: a deep history for recorders (as the plant's state topics).
-        self._cmd_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC,
-                                              RECORDED if cfg.lockstep else RELIABLE, **quiet)
-        self._w_pub = self.create_publisher(Float64MultiArray, CRITIC_WEIGHTS_TOPIC, EVALUATION,
-                                            **quiet)
-        self._d_pub = self.create_publisher(Float64MultiArray, DISTURBANCE_TOPIC, EVALUATION,
-                                            **quiet)
-        self._e_pub = self.create_publisher(Float64MultiArray, TRACKING_ERROR_TOPIC, EVALUATION,
-                                            **quiet)
+        self.cfg = None
+        self.ctrl = None
+        self.weights: Optional[WeightsCheckpoint] = None
+        self._reset_run_state()
+        self._subs: List = []
+        self._pubs: List = []
+        self._timer = None
+        self.loop_stats = LoopStats()
         self._diag = Diagnostics(self, 'tracking controller', 'wmr_adp_control')
-        # Real time: best effort takes reliable and best-effort drivers alike. Lockstep:
-        # reliable, lossless input is part of determinism (the plant is ours and reliable).
-        qos = RELIABLE if cfg.lockstep else BEST_EFFORT
-        ev = subscription_events(cfg.lockstep)
-        self._odom_sub = self.create_subscription(Odometry, ODOM_TOPIC, self._on_odom, qos, **ev)
-        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states, qos,
-                                 **ev)
-        self.create_subscription(MultiDOFJointTrajectory, REFERENCE_TOPIC, self._on_reference,
-                                 qos, **ev)
-
-        if not cfg.lockstep:
-            self.create_timer(1.0 / cfg.params.rate_hz, self._on_control_timer)
-        # One wall-clock timer for the lockstep watchdog, diagnostics and checkpoints
-        # (few entities keep the executor's per-message cost low).
-        now = time.monotonic()
-        self._created = now
-        self._next_save = now + cfg.weights_save_period_s
+        # One wall-clock timer in every state for the lockstep watchdog, diagnostics and
+        # checkpoints (few entities keep the executor's per-message cost low).
+        self._created = time.monotonic()
         self.create_timer(HOUSEKEEPING_S, self._housekeeping,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._clock_guard = guard_time_source(self)     # sim time: a negative /clock is dropped
-        self.get_logger().info(
-            f'{cfg.params.method} at {cfg.params.rate_hz} Hz, '
-            f"{'lockstep' if cfg.lockstep else 'real time'}"
-            + (f', weights from {self._loaded_from}' if self._loaded_from else ''))
 
     @property
     def restarts(self) -> int:
         """Count the new runs begun (lockstep: the state time went back)."""
-        return self.lockstep.restarts
+        return self.lockstep.restarts if self.ctrl is not None else 0
 
     @property
     def held_ticks(self) -> int:
         """Real time: control ticks that re-sent the last command (no new state)."""
-        return self.realtime.held_ticks
+        return self.realtime.held_ticks if self.ctrl is not None else 0
+
+    @property
+    def rejected_clock(self) -> int:
+        """Count the /clock messages dropped by the time-source guard."""
+        return self._clock_guard.rejected
+
+    def waiting_for(self) -> List[str]:
+        """Real time: the inputs missing or stale now."""
+        return self.realtime.missing(self.get_clock().now().nanoseconds)
+
+    # -- lifecycle (DESIGN 17.2) ----------------------------------------------------------------
+    def _configure(self, values) -> None:
+        cfg = controller_config(values)
+        if cfg.params.method in OFFLINE_ONLY_METHODS:
+            raise ConfigError(f"controller.method: '{cfg.params.method}' needs the true "
+                              'disturbance, which only the offline simulator knows (simulate)')
+        self.cfg, self.values = cfg, values
+        self.ctrl = make_controller(cfg.params)
+        self.weights = WeightsCheckpoint(cfg.weights_file, cfg.weights_save_period_s)
+        self.weights.load_into(self.ctrl, cfg.params.method)
+        self.lockstep = LockstepInputs(cfg.state_timeout_s)
+        self.realtime = RealtimeInputs(cfg.state_timeout_s)
+        self._reset_run_state()
+        self._cmd_msg = self._e_msg = self._d_msg = self._w_msg = None   # refilled in place
+        quiet = quiet_publisher()
+        pub = self.create_lifecycle_publisher
+        # Lockstep: a deep history for recorders (as the plant's state topics).
+        self._cmd_pub = pub(Float64MultiArray, COMMAND_TOPIC,
+                            RECORDED if cfg.lockstep else RELIABLE, **quiet)
+        self._w_pub = pub(Float64MultiArray, CRITIC_WEIGHTS_TOPIC, EVALUATION, **quiet)
+        self._d_pub = pub(Float64MultiArray, DISTURBANCE_TOPIC, EVALUATION, **quiet)
+        self._e_pub = pub(Float64MultiArray, TRACKING_ERROR_TOPIC, EVALUATION, **quiet)
+        self._pubs = [self._cmd_pub, self._w_pub, self._d_pub, self._e_pub]
+        # Real time: best effort takes reliable and best-effort drivers alike. Lockstep:
+        # reliable, lossless input is part of determinism (the plant is ours and reliable).
+        qos = RELIABLE if cfg.lockstep else BEST_EFFORT
+        ev = subscription_events(cfg.lockstep)
+        sub = self.create_subscription
+        self._odom_sub = sub(Odometry, ODOM_TOPIC, self._on_odom, qos, **ev)
+        self._subs = [self._odom_sub,
+                      sub(JointState, JOINT_STATES_TOPIC, self._on_joint_states, qos, **ev),
+                      sub(MultiDOFJointTrajectory, REFERENCE_TOPIC, self._on_reference, qos,
+                          **ev)]
+        if not cfg.lockstep:
+            self._timer = self.create_timer(1.0 / cfg.params.rate_hz, self._on_control_timer)
+        self.loop_stats = LoopStats(None if cfg.lockstep else 1.0 / cfg.params.rate_hz)
+        self.get_logger().info(
+            f'configured: {cfg.params.method} at {cfg.params.rate_hz} Hz, '
+            f"{'lockstep' if cfg.lockstep else 'real time'}"
+            + (f', weights from {self.weights.loaded_from}' if self.weights.loaded_from else ''))
+
+    def _reset_run_state(self) -> None:
+        self._plant_gone = False
+        self.stale = False
+        self.stale_reason = ''
+        self._last_t = 0.0
+        self._last_odom_wall: Optional[float] = None
+        self._commanded = False         # a command went out since activation
+        self._owe_zero = False          # lockstep: answer the next state with zero, once
+
+    def _activate(self) -> None:
+        if self.steps > 0:
+            self.ctrl.reset()           # the observer restarts from the new data: no spike
+        self.lockstep = LockstepInputs(self.cfg.state_timeout_s)
+        self.realtime = RealtimeInputs(self.cfg.state_timeout_s)
+        self._reset_run_state()
+        self.loop_stats.restart()
+
+    def _deactivate(self) -> None:
+        """One zero command if this activation commanded, then nothing; save the weights."""
+        if self._commanded and self.context.ok():     # not after a signal: no middleware
+            if not self.cfg.lockstep:
+                self._publish_zero(None)
+            else:
+                # Lockstep: the zero must answer a state, or the plant would not take it.
+                pending = max(self.lockstep.buffers['odom'], default=-1)
+                if pending > self.lockstep.last_step_ns:
+                    self._publish_zero(pending)
+                else:
+                    self._owe_zero = True   # the next state, already on its way
+        self._final_save()
+
+    def _publish_zero(self, stamp_ns: Optional[int], force: bool = False) -> None:
+        self._cmd_msg = rm.command_msg((0.0, 0.0), self._cmd_msg, stamp_ns,
+                                       self.cfg.wheels.command_fields)
+        if force:       # ErrorProcessing: whatever the publisher's lifecycle state
+            Publisher.publish(self._cmd_pub, self._cmd_msg)
+        else:
+            self._cmd_pub.publish(self._cmd_msg)
+        self.get_logger().info('zero torque sent')
+
+    def _cleanup(self) -> None:
+        for s in self._subs:
+            self.destroy_subscription(s)
+        for p in self._pubs:
+            self.destroy_lifecycle_publisher(p)
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+        self._subs, self._pubs, self._timer = [], [], None
+        self.ctrl = None
+
+    def _make_safe(self) -> None:
+        """ErrorProcessing: zero torque if this activation commanded (weights not saved)."""
+        if self.ctrl is not None and self._pubs and self._commanded:
+            self._publish_zero(-1 if self.cfg.lockstep else None, force=True)
+
+    def close(self) -> None:
+        """Shutdown hook (run_node): the lifecycle shutdown saves the weights."""
+        super().close()
 
     # -- weights file ---------------------------------------------------------------------------
-    def _load_weights(self) -> None:
-        path = self.cfg.weights_file
-        if not path:
-            return
-        directory = os.path.dirname(os.path.abspath(path))
-        if not os.path.isdir(directory):
-            raise ConfigError(f'controller.weights_file: directory {directory} does not exist')
-        if not os.path.exists(path):
-            return
-        try:
-            weights, _ = load_weights(path)
-        except WeightsFileError as exc:
-            raise ConfigError(f'controller.weights_file: {exc}') from exc
-        if self.ctrl.critic is None:
-            raise ConfigError(f'controller.weights_file: method {self.cfg.params.method} '
-                              'has no critic to load weights into')
-        self.ctrl.restart(weights)     # as if configured with these initial weights
-        self._loaded_from = path
+    def _meta(self):
+        return {'method': self.cfg.params.method, 'node': self.get_fully_qualified_name(),
+                'controller_steps': self.steps, 'time_s': self._last_t}
 
     def save_weights(self) -> bool:
         """Write the weights file now (if configured); True when written."""
-        path = self.cfg.weights_file
-        critic = self.ctrl.critic
-        if not path or critic is None:
-            return False
-        save_weights(path, critic.W, {
-            'method': self.cfg.params.method, 'node': self.get_fully_qualified_name(),
-            'controller_steps': self.steps, 'critic_updates': critic.updates,
-            'time_s': self._last_t,
-            'saved_at': datetime.datetime.now(datetime.timezone.utc).isoformat(),
-            'loaded_from': self._loaded_from})
-        self._steps_at_save = self.steps
-        return True
+        return self.weights.save(self.ctrl, self._meta())
+
+    def _final_save(self) -> None:
+        if self.weights.worth_saving(self.steps):
+            try:
+                if self.save_weights():
+                    self.get_logger().info(f'saved critic weights to {self.weights.path}')
+            except SAVE_ERRORS as exc:
+                self.get_logger().error(f'cannot save weights to {self.weights.path}: {exc}')
 
     def _housekeeping(self) -> None:
-        now = time.monotonic()
-        if (self.steps == 0 and now - self._created > 5.0 and not self.cfg.lockstep
-                and self.get_clock().now().nanoseconds == 0):
-            self.get_logger().warn('real-time mode, but the node clock stands at 0 (sim time '
-                                   'without a running /clock): run with use_sim_time:=false, or '
-                                   'with lockstep:=true next to a lockstep plant',
-                                   throttle_duration_sec=10.0)
-        if self.cfg.lockstep:
-            self._lockstep_watchdog()
+        if self.active:
+            if (self.steps == 0 and time.monotonic() - self._created > 5.0
+                    and not self.cfg.lockstep and self.get_clock().now().nanoseconds == 0):
+                self.get_logger().warn('real-time mode, but the node clock stands at 0 (sim '
+                                       'time without a running /clock): run with use_sim_time:='
+                                       'false, or with lockstep:=true next to a lockstep plant',
+                                       throttle_duration_sec=10.0)
+            if self.cfg.lockstep:
+                self._lockstep_watchdog()
+            if self.weights.due(self.steps):
+                try:
+                    self.save_weights()
+                except SAVE_ERRORS as exc:
+                    self.get_logger().error(f'cannot save weights to {self.weights.path}: {exc}',
+                                            throttle_duration_sec=10.0)
         if self._diag.due():
             self._publish_diagnostics()
-        if now >= self._next_save:
-            self._next_save = now + self.cfg.weights_save_period_s
-            self._periodic_save()
-
-    def _periodic_save(self) -> None:
-        if not self.cfg.weights_file or self.steps == self._steps_at_save:
-            return
-        try:
-            self.save_weights()
-        except (OSError, WeightsFileError) as exc:
-            self.get_logger().error(f'cannot save weights to {self.cfg.weights_file}: {exc}',
-                                    throttle_duration_sec=10.0)
-
-    def close(self) -> None:
-        """Shutdown hook (run_node): final weights checkpoint."""
-        if self.cfg.weights_file and (self.steps > 0 or self._loaded_from):
-            if self.save_weights():
-                self.get_logger().info(f'saved critic weights to {self.cfg.weights_file}')
 
     # -- runtime parameters ---------------------------------------------------------------------
     def _on_set_parameters(self, parameters) -> SetParametersResult:
-        new = values_with(self._values, parameters, CONTROLLER_SPECS)
+        new = values_with(self.values, parameters, CONTROLLER_SPECS)
         if new is None:          # not ours (use_sim_time, qos overrides)
             return SetParametersResult(successful=True)
+        if new['autostart'] != self.values['autostart']:
+            return SetParametersResult(successful=False,
+                                       reason='controller.autostart acts at start-up only')
+        if not self.configured:
+            # Unconfigured: any valid value; configure checks the whole set (DESIGN 17.2).
+            try:
+                validate(new, CONTROLLER_SPECS, 'controller')
+            except ConfigError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            self.values = new
+            return SetParametersResult(successful=True)
         for name in FIXED_AT_START:
-            if new[name] != self._values[name]:
+            if new[name] != self.values[name]:
                 return SetParametersResult(
                     successful=False,
-                    reason=f'controller.{name} cannot change at run time (restart the node)')
+                    reason=f'controller.{name} cannot change while configured (cleanup, set '
+                           'it, configure again)')
         try:
             cfg = controller_config(new)
             self.ctrl.set_params(cfg.params)
         except (ConfigError, ValueError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         old = self.cfg
-        self.cfg, self._values = cfg, new
+        self.cfg, self.values = cfg, new
         self.lockstep.set_timeout(cfg.state_timeout_s)
         self.realtime.set_timeout(cfg.state_timeout_s)
         if cfg.weights_save_period_s != old.weights_save_period_s:
-            self._next_save = time.monotonic() + cfg.weights_save_period_s
+            self.weights.set_period(cfg.weights_save_period_s)
         self.get_logger().info('parameters updated: ' + ', '.join(
             f'{p.name}={p.value}' for p in parameters))
         return SetParametersResult(successful=True)
@@ -252,6 +309,13 @@ class ControllerNode(Node):
                                f'{reason}', throttle_duration_sec=1.0)
 
     def _on_odom(self, msg: Odometry) -> None:
+        if not self.active:
+            if self._owe_zero:          # lockstep, just deactivated: this state's answer
+                ns = stamp_to_ns(msg.header.stamp)
+                if ns > self.lockstep.last_step_ns:
+                    self._owe_zero = False
+                    self._publish_zero(ns, force=True)
+            return
         try:
             noise = ad.noise_from_odometry(msg)
         except rm.Rejected as exc:
@@ -265,13 +329,20 @@ class ControllerNode(Node):
                        self.cfg.base_frame)
 
     def _on_joint_states(self, msg: JointState) -> None:
-        self._on_input('joint_states', msg, rm.wheels_from_joint_state, WHEEL_JOINTS)
+        self._on_input('joint_states', msg, self._wheel_speeds)
+
+    def _wheel_speeds(self, msg: JointState):
+        """Return the model's ``(w_R, w_L)``: joints matched by name, signs applied."""
+        w = self.cfg.wheels
+        return w.from_joints(*rm.wheels_from_joint_state(msg, w.by_name))
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
         self._on_input('reference', msg, ad.reference_from_msg, self.cfg.odom_frame)
 
     def _on_input(self, topic: str, msg, convert, *args) -> None:
         """Parse (or reject and count) one input, then hand it to the input matching."""
+        if not self.active:
+            return
         try:
             value = convert(msg, *args)
         except rm.Rejected as exc:
@@ -321,7 +392,8 @@ class ControllerNode(Node):
             self._zero('no odom publisher (plant gone)')
 
     def _on_control_timer(self) -> None:
-        self._apply(self.realtime.tick(self.get_clock().now().nanoseconds))
+        if self.active:
+            self._apply(self.realtime.tick(self.get_clock().now().nanoseconds))
 
     # -- output ---------------------------------------------------------------------------------
     def _answers(self, stamp_ns: int) -> Optional[int]:
@@ -340,25 +412,35 @@ class ControllerNode(Node):
         The default, -1, answers no step: the plant-gone command must not be taken by a restarted
         plant for its step 0.
         """
-        if not self._stale:
-            self._stale = True
+        if not self.stale:
+            self.stale = True
             self.stale_events += 1
-        self._stale_reason = reason
+        self.stale_reason = reason
         self.stale_steps += 1
-        self._cmd_msg = rm.command_msg((0.0, 0.0), self._cmd_msg, self._answers(stamp_ns))
+        self._cmd_msg = rm.command_msg((0.0, 0.0), self._cmd_msg, self._answers(stamp_ns),
+                                       self.cfg.wheels.command_fields)
         self._cmd_pub.publish(self._cmd_msg)
+        self._commanded = True
         self.get_logger().warn(f'zero torque: {reason}', throttle_duration_sec=1.0)
 
     def _step(self, step: Step) -> None:
-        if self._stale:
-            self._stale = False
+        if self.stale:
+            self.stale = False
             self.ctrl.reset()     # observer restarts from the new data: no spike
             self.get_logger().info('state and reference back: control resumed')
         meas = ad.measurement_from(step.odom, step.wheels)
         ref = step.ref
-        tau = self.ctrl.step(step.t, meas, ref)
-        self._cmd_msg = rm.command_msg(tau, self._cmd_msg, self._answers(step.stamp_ns))
+        try:
+            tau = self.ctrl.step(step.t, meas, ref)
+        except Exception as exc:  # noqa: B902 - a bug must leave zero torque, not a dead node
+            self.fail(f'controller step raised {type(exc).__name__}: {exc}')
+            return
+        w = self.cfg.wheels
+        self._cmd_msg = rm.command_msg(w.to_driver(*tau), self._cmd_msg,
+                                       self._answers(step.stamp_ns), w.command_fields)
         self._cmd_pub.publish(self._cmd_msg)
+        self._commanded = True
+        self.loop_stats.tick(time.monotonic())
         st = self.ctrl.status
         self.steps += 1
         self._last_t = step.t
@@ -375,42 +457,8 @@ class ControllerNode(Node):
             self._w_pub.publish(self._w_msg)
 
     def _publish_diagnostics(self) -> None:
-        st = self.ctrl.status
-        critic = self.ctrl.critic
-        wnorm = math.sqrt(sum(w * w for w in critic.W)) if critic else 0.0
-        level, message = OK, 'tracking'
-        if st.nonfinite:
-            level, message = ERROR, 'non-finite values in the controller'
-        elif self._stale:
-            level, message = WARN, f'zero torque: {self._stale_reason}'
-        elif self.steps == 0:
-            level, message = WARN, 'waiting for state and reference'
-        elif st.traction_limited:
-            level, message = WARN, 'wheel spin: torque limited (DESIGN 13)'
-        elif st.mode == 'recover':
-            level, message = WARN, 'far from the path: recovery law (DESIGN 14)'
-        self._diag.publish(level, message, {
-            'mode': 'lockstep' if self.cfg.lockstep else 'real time',
-            'method': self.cfg.params.method, 'steps': self.steps,
-            'rejected_odom': self.rejected['odom'],
-            'rejected_joint_states': self.rejected['joint_states'],
-            'rejected_reference': self.rejected['reference'],
-            'rejected_nonfinite_input': st.rejected, 'nonfinite_internal': st.nonfinite,
-            'saturated_steps': self.saturated, 'e1_clamped_steps': self.e1_clamped,
-            'stale_events': self.stale_events, 'zero_torque_steps': self.stale_steps,
-            'rejected_clock': self._clock_guard.rejected, 'restarts': self.restarts,
-            'held_ticks': self.held_ticks,
-            'waiting_for': 'n/a' if self.cfg.lockstep else ', '.join(
-                self.realtime.missing(self.get_clock().now().nanoseconds)),
-            'critic_unsafe_events': st.unsafe_events,
-            'weight_norm': f'{wnorm:.6g}',
-            'hjb_residual': f'{critic.last_residual:.6g}' if critic else 'n/a',
-            'tau': f'{st.tau[0]:.4g}, {st.tau[1]:.4g}',
-            'd_hat': f'{st.d_hat[0]:.4g}, {st.d_hat[1]:.4g}',
-            'supervisor_mode': st.mode or 'none',
-            'handovers': st.handovers, 'fallbacks': st.fallbacks,
-            'traction_limited': st.traction_limited,
-        }, self.get_clock().now().to_msg())
+        level, message, values = controller_status(self)
+        self._diag.publish(level, message, values, self.get_clock().now().to_msg())
 
 
 def main(args=None) -> int:

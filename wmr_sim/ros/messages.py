@@ -138,13 +138,16 @@ def array_as_dict(msg: Float64MultiArray) -> Dict[str, float]:
 # -- wheel effort command (std_msgs/Float64MultiArray [tau_R, tau_L]) --------------------
 
 def command_msg(tau: Sequence[float], out: Optional[Float64MultiArray] = None,
-                stamp_ns: Optional[int] = None) -> Float64MultiArray:
+                stamp_ns: Optional[int] = None,
+                fields: Sequence[str] = COMMAND_FIELDS) -> Float64MultiArray:
     """
-    Build the command of a JointGroupEffortController: ``[tau_R, tau_L]`` [N m], labelled.
+    Build the command of a JointGroupEffortController: two efforts [N m], labelled.
 
+    ``tau`` and ``fields`` are in the controller's joint order (by default ``[tau_R, tau_L]``;
+    :meth:`wmr_sim.wheels.WheelMap.to_driver` and ``command_fields`` give another robot's).
     With ``stamp_ns``, the command also carries the stamp of the state it answers (lockstep).
     """
-    msg = labelled_array(COMMAND_FIELDS, tau, out)
+    msg = labelled_array(fields, tau, out)
     dims = msg.layout.dim
     if stamp_ns is None:
         if len(dims) > 1:
@@ -180,9 +183,11 @@ def command_stamp(msg: Float64MultiArray) -> Optional[int]:
 def command_from_msg(msg: Float64MultiArray, max_effort: Optional[float] = None
                      ) -> Tuple[Tuple[float, float], bool]:
     """
-    ``((tau_R, tau_L), clamped)`` from a command, clamped to ``+-max_effort``.
+    ``((tau_0, tau_1), clamped)`` from a command, clamped to ``+-max_effort``.
 
-    The layout is not required (ros2_control commanders send bare data).
+    The two efforts in the command's joint order (``[tau_R, tau_L]`` by default;
+    :meth:`wmr_sim.wheels.WheelMap.from_driver` maps another order back). The layout is not
+    required (ros2_control commanders send bare data).
 
     Raises
     ------

@@ -63,8 +63,9 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
 
     0 on a signal or external shutdown (no traceback), 2 when the configuration is
     refused (fatal message naming the parameter), 1 on an unexpected error.
-    ``make_node()`` may return a node with a ``close()`` method, called before the
-    node is destroyed (e.g. to save state).
+    ``make_node()`` may return a node with a ``start_up()`` method, called before spinning
+    (a managed node's autostart), and a ``close()`` method, called before the node is
+    destroyed (e.g. to save state).
     """
     signals.install()     # normally done already by the node module, before its imports
     argv = list(sys.argv if args is None else args)
@@ -84,6 +85,9 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
             return 0
         executor = SingleThreadedExecutor()
         node = make_node()
+        start_up = getattr(node, 'start_up', None)
+        if start_up is not None:     # a managed node: autostart (DESIGN 17.2)
+            start_up()
         executor.add_node(node)
         # Not executor.spin(): rclpy's signal handler does not always wake a wait that has no
         # timer. A bounded wait lets the recorded signal end the loop in any case; with
