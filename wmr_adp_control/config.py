@@ -25,7 +25,7 @@ from wmr_sim.interfaces import BASE_FRAME, ODOM_FRAME
 from wmr_sim.paramspec import (AUTOSTART, ConfigError, load_ros_yaml, ParamSpec,
                                parse_yaml_value, prefixed, validate)
 from wmr_sim.plant_config import plant_config, PlantConfig, robot_from, ROBOT_SPECS
-from wmr_sim.wheels import WHEEL_SPECS, wheel_map, WheelMap
+from wmr_sim.wheels import wheel_map, WHEEL_SPECS, WheelMap
 
 from yaml import YAMLError
 

@@ -138,8 +138,8 @@ class ParamSpec:
 
 # The managed nodes' own parameter (DESIGN 17.2), in their tables; the offline tools ignore it.
 AUTOSTART = ParamSpec('autostart', True,
-                      "configure and activate at start-up, as Nav2's lifecycle manager's autostart;"
-                      ' false: wait in unconfigured for change_state')
+                      'configure and activate at start-up (as the autostart of the Nav2 '
+                      'lifecycle manager); false: wait in unconfigured for change_state')
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = '') -> Dict[str, Any]:

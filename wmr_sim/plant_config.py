@@ -13,7 +13,7 @@ from wmr_sim.sensors.params import sensor_params, SENSOR_SPECS, SensorParams
 from wmr_sim.slip import SlipParams
 from wmr_sim.traction_model import required_rate_hz
 from wmr_sim.tyre import ContactParams
-from wmr_sim.wheels import WHEEL_SPECS, wheel_map, WheelMap
+from wmr_sim.wheels import wheel_map, WHEEL_SPECS, WheelMap
 
 __all__ = ['ROBOT_SPECS', 'PLANT_SPECS', 'PlantConfig', 'plant_config', 'robot_from']
 

@@ -22,6 +22,14 @@ time at ``publish_rate_hz``.
 
 The first command taken arms the plant (:meth:`wmr_sim.plant.Plant.arm`): until then the robot
 is integrated without its exogenous disturbances, under zero torque (DESIGN 8.4).
+
+A managed node (DESIGN 17.2, :class:`wmr_sim.ros.managed.ManagedNode`): ``configure`` builds the
+robot from the parameters (refused with the key named), ``activate`` starts integrating
+(lockstep: the handshake re-sends the current step until its command comes), ``deactivate``
+stops integrating and drops the held command (zero torque when it resumes), ``cleanup``
+drops the robot; ``autostart`` (default true) configures and activates at start-up. The
+parameters can change while unconfigured only. The wheel joints' names, order and signs in
+``joint_states`` and in the command are ``wheels.*`` (DESIGN 17.1).
 """
 from __future__ import annotations
 
@@ -32,135 +40,192 @@ signals.install()
 
 import math  # noqa: E402, I100 - after the signal handlers
 import time  # noqa: E402
-from typing import Optional, Tuple  # noqa: E402
+from typing import List, Optional, Tuple  # noqa: E402
 
-from geometry_msgs.msg import PoseWithCovarianceStamped  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
+from rcl_interfaces.msg import SetParametersResult  # noqa: E402
 from rclpy.clock import Clock, ClockType  # noqa: E402
-from rclpy.node import Node  # noqa: E402
 from rosgraph_msgs.msg import Clock as ClockMsg  # noqa: E402
-from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from wmr_sim.interfaces import (CLOCK_TOPIC, COMMAND_TOPIC, FIX_TOPIC,  # noqa: E402
-                                GROUND_TRUTH_TOPIC, IMU_TOPIC, JOINT_STATES_TOPIC, ODOM_TOPIC,
-                                PLANT_NODE, WHEEL_ODOM_TOPIC)
+from wmr_sim.interfaces import (CLOCK_TOPIC, COMMAND_TOPIC, GROUND_TRUTH_TOPIC,  # noqa: E402
+                                PLANT_NODE)
+from wmr_sim.loop_stats import LoopStats  # noqa: E402
 from wmr_sim.model import evaluate  # noqa: E402
 from wmr_sim.plant import Plant  # noqa: E402
 from wmr_sim.plant_config import plant_config, PLANT_SPECS  # noqa: E402
 from wmr_sim.ros import messages as rm  # noqa: E402
-from wmr_sim.ros import sensor_messages as sm  # noqa: E402
 from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
-from wmr_sim.ros.diagnostics import Diagnostics, ERROR, OK, WARN  # noqa: E402
+from wmr_sim.ros.diagnostics import Diagnostics, ERROR, OK, PERIOD_S, WARN  # noqa: E402
+from wmr_sim.ros.managed import ManagedNode  # noqa: E402
 from wmr_sim.ros.node_runner import run_node  # noqa: E402
-from wmr_sim.ros.params import declare_and_build  # noqa: E402
+from wmr_sim.ros.params import values_with  # noqa: E402
 from wmr_sim.ros.qos import (BEST_EFFORT, EVALUATION, quiet_publisher, RECORDED,  # noqa: E402
                              RELIABLE, subscription_events)
-from wmr_sim.ros.stamps import ns_to_stamp, stamp_to_ns, stamp_to_seconds  # noqa: E402
-from wmr_sim.sensors.readings import (FixReading, ImuReading, OdomReading,  # noqa: E402
-                                      WheelOdomReading, WheelReading)
-from wmr_sim.sensors.suite import SensorSuite  # noqa: E402
+from wmr_sim.ros.sensor_publishers import SensorPublishers  # noqa: E402
+from wmr_sim.ros.stamps import ns_to_stamp, stamp_to_seconds  # noqa: E402
 from wmr_sim.timebase import seconds_to_ns  # noqa: E402
 
 __all__ = ['PlantNode', 'main']
 
-HANDSHAKE_PERIOD_S = 0.1     # lockstep: re-send step 0 until the loop is closed
+HANDSHAKE_PERIOD_S = 0.1     # lockstep: re-send the current step until the loop is closed
 MAX_REALTIME_STEP_PERIODS = 10  # real-time mode: longest catch-up per tick, in periods
 
 
-class PlantNode(Node):
+class PlantNode(ManagedNode):
     """Simulated robot; see the module docstring."""
 
     def __init__(self) -> None:
-        super().__init__(PLANT_NODE)
-        self.cfg, _ = declare_and_build(self, PLANT_SPECS, 'plant', plant_config,
-                                        read_only=lambda s: True)
-        cfg = self.cfg
+        super().__init__(PLANT_NODE, PLANT_SPECS, 'plant')
+        self.cfg = None
+        self.plant: Optional[Plant] = None
+        self.rejected = 0
+        self.clamped = 0
+        self.timeouts = 0
+        self.unsolicited = 0
+        self.late = 0
+        self.inactive_commands = 0
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._entities: List = []       # what configure made, destroyed by cleanup
+        self._timers: List = []         # what activate made, destroyed by deactivate
+        self._idle_timer = None
+        self._timeout_timer = self._startup_timer = None
+        self._handshake = False
+        self.loop_stats = LoopStats()
+        self._diag = Diagnostics(self, 'simulated robot', 'wmr_sim')
+        self._idle()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._clock_guard = guard_time_source(self)     # only with use_sim_time
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        if values_with(self.values, parameters, PLANT_SPECS) is None:
+            return SetParametersResult(successful=True)     # not ours (use_sim_time, ...)
+        if self.configured:
+            return SetParametersResult(successful=False, reason=(
+                'plant parameters apply at configure: deactivate, cleanup, set them, '
+                'configure again'))
+        self.values = values_with(self.values, parameters, PLANT_SPECS)
+        return SetParametersResult(successful=True)
+
+    # -- lifecycle (DESIGN 17.2) ----------------------------------------------------------------
+    def _configure(self, values) -> None:
+        cfg = self.cfg = plant_config(values)
         self._period = cfg.control_period_s if cfg.lockstep else 1.0 / cfg.publish_rate_hz
         self.plant = Plant(cfg, cfg.control_period_s)
         self._cmd: Optional[Tuple[float, float]] = None
         self._cmd_time = -math.inf      # lockstep: sim time; real time: steady seconds
         self._awaiting = False
         self._published_at = 0.0
-        self.rejected = 0
-        self.clamped = 0
-        self.timeouts = 0
-        self.unsolicited = 0
-        self.late = 0
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._odom_msg = self._js_msg = self._gt_msg = None
-        self._imu_msg = self._wodom_msg = self._fix_msg = None
+        self._fresh = False             # real time: the applied command is a fresh one
+        self._gt_msg = None
         self._clock_msg = ClockMsg()
-        self.sensors = SensorSuite(cfg.sensors, cfg.params.robot, self.plant.state, self.plant.t)
-        self._readings = ()             # released at plant time self._sampled_t
-        self._sampled_t: Optional[float] = None
-        self._emit = {WheelReading: self._emit_wheels, OdomReading: self._emit_odom,
-                      WheelOdomReading: self._emit_wheel_odom, ImuReading: self._emit_imu,
-                      FixReading: self._emit_fix}
-
         quiet = quiet_publisher()
         # Lockstep: every sample is part of the run; a deep history lets a recorder that
         # falls behind catch up (the loop itself never has more than one step in flight).
-        state_qos = RECORDED if cfg.lockstep else RELIABLE
-        sensors = cfg.sensors
-        # Only the topics of the sensors that are on exist (the defaults: odom, joint_states).
-        self._odom_pub = (self.create_publisher(Odometry, ODOM_TOPIC, state_qos, **quiet)
-                          if sensors.odom.publish else None)
-        self._js_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, state_qos, **quiet)
-        self._wodom_pub = (self.create_publisher(Odometry, WHEEL_ODOM_TOPIC, state_qos, **quiet)
-                           if sensors.wheel_odometry.enabled else None)
-        self._imu_pub = (self.create_publisher(Imu, IMU_TOPIC, state_qos, **quiet)
-                         if sensors.imu.enabled else None)
-        self._fix_pub = (self.create_publisher(PoseWithCovarianceStamped, FIX_TOPIC, state_qos,
-                                               **quiet) if sensors.fix.enabled else None)
-        self._gt_pub = self.create_publisher(Float64MultiArray, GROUND_TRUTH_TOPIC, EVALUATION,
-                                             **quiet)
-        self._diag = Diagnostics(self, 'simulated robot', 'wmr_sim')
-        self._fresh = False             # real time: the applied command is a fresh one
+        self.sensors = SensorPublishers(self, cfg, self.plant,
+                                        RECORDED if cfg.lockstep else RELIABLE)
+        self._gt_pub = self.create_lifecycle_publisher(Float64MultiArray, GROUND_TRUTH_TOPIC,
+                                                       EVALUATION, **quiet)
         # A lockstep command must never be lost: reliable. Real time: best effort accepts
         # reliable and best-effort commanders alike.
         self._cmd_sub = self.create_subscription(
             Float64MultiArray, COMMAND_TOPIC, self._on_command,
             RELIABLE if cfg.lockstep else BEST_EFFORT, **subscription_events(cfg.lockstep))
-
+        self._entities = self.sensors.publishers + [self._gt_pub, self._cmd_sub]
         if cfg.lockstep:
-            self._clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, RECORDED, **quiet)
-            self._timeout_timer = self.create_timer(
-                cfg.lockstep_timeout_s, self._on_timeout, clock=self._steady, autostart=False)
-            self._startup_timer = self.create_timer(
-                HANDSHAKE_PERIOD_S, self._on_startup, clock=self._steady)
-            self._waiting_since = time.monotonic()
+            self._clock_pub = self.create_lifecycle_publisher(ClockMsg, CLOCK_TOPIC, RECORDED,
+                                                              **quiet)
+            self._entities.append(self._clock_pub)
             self.get_logger().info(
-                f'lockstep: {self._period} s per step, {self.plant.substeps} RK4 substeps; '
-                f"waiting for the controller on '{self._cmd_sub.topic_name}'")
+                f'configured: lockstep, {self._period} s per step, {self.plant.substeps} RK4 '
+                f"substeps; commands on '{self._cmd_sub.topic_name}'")
+        else:
+            self.get_logger().info(f'configured: real time, publishing at '
+                                   f'{cfg.publish_rate_hz} Hz')
+        self.loop_stats = LoopStats(None if cfg.lockstep else self._period)
+
+    def _activate(self) -> None:
+        self._destroy(self._idle_timer)
+        self._idle_timer = None
+        self.loop_stats.restart()
+        if self.cfg.lockstep:
+            self._timeout_timer = self.create_timer(self.cfg.lockstep_timeout_s,
+                                                    self._on_timeout, clock=self._steady,
+                                                    autostart=False)
+            self._startup_timer = self.create_timer(HANDSHAKE_PERIOD_S, self._on_startup,
+                                                    clock=self._steady)
+            self._timers = [self._timeout_timer, self._startup_timer]
+            self._handshake = True
+            self._awaiting = False
+            self._waiting_since = time.monotonic()
         else:
             self._last_tick: Optional[float] = None
-            self._timer = self.create_timer(self._period, self._on_tick, clock=self._steady)
-            self.get_logger().info(f'real time: publishing at {cfg.publish_rate_hz} Hz')
-        self._clock_guard = guard_time_source(self)     # only with use_sim_time
+            self._timers = [self.create_timer(self._period, self._on_tick, clock=self._steady)]
+
+    def _deactivate(self) -> None:
+        """Stop integrating; the held command is dropped (zero torque when resumed)."""
+        self._make_safe()
+
+    def _make_safe(self) -> None:
+        for t in self._timers:
+            self._destroy(t)
+        self._timers = []
+        self._timeout_timer = self._startup_timer = None
+        self._handshake = self._awaiting = False
+        self._cmd, self._fresh = None, False
+        if self._idle_timer is None:
+            self._idle()
+
+    def _cleanup(self) -> None:
+        for e in self._entities:
+            if hasattr(e, 'publish'):
+                self.destroy_lifecycle_publisher(e)
+            else:
+                self.destroy_subscription(e)
+        self._entities = []
+        self.plant = None
+
+    def _destroy(self, timer) -> None:
+        if timer is not None:
+            self.destroy_timer(timer)     # not cancel: one entity less to wait on
+
+    def _idle(self) -> None:
+        """While not active: a timer for the diagnostics only."""
+        self._idle_timer = self.create_timer(PERIOD_S, self._maybe_diagnostics,
+                                             clock=self._steady)
 
     # -- diagnostics ----------------------------------------------------------------------------
     def _maybe_diagnostics(self) -> None:
         if not self._diag.due():
             return
+        state = self.lifecycle_state
+        if self.plant is None:
+            self._diag.publish(WARN, f'{state}: not integrating' + (
+                f' (configure refused: {self.config_error})' if self.config_error else ''),
+                {'lifecycle': state, 'error_transitions': self.errors},
+                self.get_clock().now().to_msg())
+            return
         cfg, plant = self.cfg, self.plant
         level, message = OK, 'running'
         if plant.halted:
             level, message = ERROR, 'state went non-finite: halted'
-        elif cfg.lockstep and plant.k == 0:
+        elif not self.active:
+            level, message = WARN, f'{state}: not integrating'
+        elif cfg.lockstep and self._handshake:
             level, message = WARN, 'lockstep: waiting for the controller'
         elif not plant.armed:
             level, message = WARN, 'not armed: waiting for the first command (zero torque)'
         elif not cfg.lockstep and not self._fresh:
             level, message = WARN, 'no fresh command: zero torque'
         self._diag.publish(level, message, {
+            'lifecycle': state, 'error_transitions': self.errors,
             'mode': 'lockstep' if cfg.lockstep else 'real time', 't': f'{plant.t:.3f}',
             'steps': plant.k, 'rejected_commands': self.rejected,
             'clamped_commands': self.clamped, 'lockstep_timeouts': self.timeouts,
             'unsolicited_commands': self.unsolicited, 'late_commands': self.late,
+            'inactive_commands': self.inactive_commands,
             'halted': plant.halted, 'armed': plant.armed,
             'armed_at': 'no' if plant.armed_at is None else f'{plant.armed_at:.3f}',
-            'tau': f'{plant.tau[0]:.4g}, {plant.tau[1]:.4g}',
+            'tau': f'{plant.tau[0]:.4g}, {plant.tau[1]:.4g}', **self.loop_stats.report(),
         }, self._stamp())
 
     # -- publishing ---------------------------------------------------------------------------
@@ -168,61 +233,6 @@ class PlantNode(Node):
         if self.cfg.lockstep:
             return ns_to_stamp(seconds_to_ns(self.plant.t))
         return self.get_clock().now().to_msg()
-
-    def _publish_state(self, stamp) -> None:
-        """
-        Publish the sensor readings released at the current plant time (DESIGN 15).
-
-        The sensors are sampled once per plant time: lockstep's step 0, re-sent until its
-        command comes, re-sends the same readings. ``stamp`` is the stamp of the current time;
-        a reading measured earlier (latency) is stamped that much earlier.
-        """
-        plant = self.plant
-        if self._sampled_t != plant.t:
-            # The twist needs no torque; the accelerations (IMU) are those under the torque of
-            # the interval that ended now (the new command is not there yet).
-            self._readings = self.sensors.sample(plant.t, plant.state, plant.evaluate())
-            self._sampled_t = plant.t
-        for r in self._readings:
-            self._emit[type(r)](r, stamp if r.stamp == plant.t else self._earlier(stamp, r))
-
-    def _earlier(self, stamp, reading):
-        """
-        Return the stamp of ``reading``, measured before the current time ``stamp``.
-
-        Lockstep: the stamp of the step it was measured at (exactly). Real time: ``stamp``
-        (the node clock) less the reading's age in plant time.
-        """
-        if self.cfg.lockstep:
-            return ns_to_stamp(seconds_to_ns(reading.stamp))
-        age_ns = seconds_to_ns(self.plant.t - reading.stamp)
-        return ns_to_stamp(max(0, stamp_to_ns(stamp) - age_ns))
-
-    # Messages are refilled in place (publish serialises at once): cheaper per step.
-    def _emit_wheels(self, r: WheelReading, stamp) -> None:
-        w = self.cfg.wheels         # the driver's names, order and signs (DESIGN 17.1)
-        self._js_msg = rm.joint_state_msg(stamp, w.command_joints, w.to_driver(r.phi_R, r.phi_L),
-                                          w.to_driver(r.w_R, r.w_L), w.to_driver(*self.plant.tau),
-                                          self._js_msg)
-        self._js_pub.publish(self._js_msg)
-
-    def _emit_odom(self, r: OdomReading, stamp) -> None:
-        self._odom_msg = sm.odom_reading_msg(stamp, r, self.cfg.odom_frame, self.cfg.base_frame,
-                                             self._odom_msg)
-        self._odom_pub.publish(self._odom_msg)
-
-    def _emit_wheel_odom(self, r: WheelOdomReading, stamp) -> None:
-        self._wodom_msg = sm.wheel_odom_msg(stamp, r, self.cfg.odom_frame, self.cfg.base_frame,
-                                            self._wodom_msg)
-        self._wodom_pub.publish(self._wodom_msg)
-
-    def _emit_imu(self, r: ImuReading, stamp) -> None:
-        self._imu_msg = sm.imu_msg(stamp, r, self.cfg.base_frame, self._imu_msg)
-        self._imu_pub.publish(self._imu_msg)
-
-    def _emit_fix(self, r: FixReading, stamp) -> None:
-        self._fix_msg = sm.fix_msg(stamp, r, self.cfg.odom_frame, self._fix_msg)
-        self._fix_pub.publish(self._fix_msg)
 
     def _publish_ground_truth(self, t: float, state, tau, label_t: Optional[float] = None) -> None:
         """Truth at plant time ``t``; its 't' field is ``label_t`` (the odom stamp) if given."""
@@ -233,6 +243,12 @@ class PlantNode(Node):
 
     # -- commands -------------------------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray) -> None:
+        if not self.active:
+            self.inactive_commands += 1
+            self.get_logger().warn(f'{self.lifecycle_state}: ignored a command '
+                                   f'({self.inactive_commands} so far)',
+                                   throttle_duration_sec=5.0)
+            return
         try:
             efforts, clamped = rm.command_from_msg(msg, self.cfg.max_effort)
         except rm.Rejected as exc:
@@ -280,41 +296,29 @@ class PlantNode(Node):
     # -- lockstep -------------------------------------------------------------------------------
     def _publish_step(self) -> None:
         stamp = self._stamp()
-        self._publish_state(stamp)          # what the controller waits for, first
+        self.sensors.publish(stamp, True)   # what the controller waits for, first
         self._clock_msg.clock = stamp
         self._clock_pub.publish(self._clock_msg)
         self._awaiting = True
         self._published_at = time.monotonic()
 
     def _on_startup(self) -> None:
-        """Wait for the controller, then (re-)send step 0 until its command arrives."""
+        """Wait for the controller, then (re-)send the current step until its command arrives."""
         self._maybe_diagnostics()
-        if self._cmd_sub.get_publisher_count() < 1 or not self._state_subscribed():
+        if self._cmd_sub.get_publisher_count() < 1 or not self.sensors.subscribed():
             self.get_logger().info(
                 'lockstep: waiting for a controller (commands publisher and '
-                + ('odom subscriber)' if self._odom_pub is not None else
+                + ('odom subscriber)' if self.sensors.odom_pub is not None else
                    'a subscriber of a state topic)'), throttle_duration_sec=5.0)
             return
         if self._awaiting and time.monotonic() - self._waiting_since > 5.0:
-            self.get_logger().info('lockstep: still no command for t = 0 (trajectory running?)',
-                                   throttle_duration_sec=5.0)
+            self.get_logger().info(f'lockstep: still no command for t = {self.plant.t:.3f} s '
+                                   '(trajectory running?)', throttle_duration_sec=5.0)
         self._publish_step()
-
-    def _state_subscribed(self) -> bool:
-        """
-        Tell whether the state has a reader: odom's if published, else any state topic's.
-
-        With ``odom.publish`` false an estimator takes the sensors and publishes ``odom``;
-        the loop closes through it.
-        """
-        if self._odom_pub is not None:
-            return self._odom_pub.get_subscription_count() > 0
-        return any(p is not None and p.get_subscription_count() > 0
-                   for p in (self._js_pub, self._wodom_pub, self._imu_pub, self._fix_pub))
 
     def _on_timeout(self) -> None:
         self._maybe_diagnostics()
-        if not self._awaiting or self.plant.k == 0:
+        if not self._awaiting or self._handshake:
             return
         if time.monotonic() - self._published_at < 0.999 * self.cfg.lockstep_timeout_s:
             return
@@ -335,16 +339,19 @@ class PlantNode(Node):
         if plant.halted:
             return
         self._awaiting = False
-        if plant.k == 0 and self._startup_timer is not None:
-            self.destroy_timer(self._startup_timer)   # not cancel: one entity less to wait on
+        if self._handshake:
+            self._handshake = False
+            self._timers.remove(self._startup_timer)
+            self._destroy(self._startup_timer)
             self._startup_timer = None
-            self.get_logger().info('lockstep: loop closed, running')
+            self.get_logger().info(f'lockstep: loop closed at t = {plant.t:.3f} s, running')
         t0, s0 = plant.t, plant.state
         if not plant.step(tau):
             self.get_logger().error(f'plant state went non-finite at t = {t0:.3f} s; halted')
             return
         self._publish_step()
         self._timeout_timer.reset()
+        self.loop_stats.tick(time.monotonic())
         self._publish_ground_truth(t0, s0, tau)     # step k's truth, off the critical path
         self._maybe_diagnostics()
 
@@ -354,7 +361,7 @@ class PlantNode(Node):
         now = time.monotonic()
         if self._last_tick is None:
             self._last_tick = now
-            self._publish_state(self._stamp())
+            self.sensors.publish(self._stamp(), False)
             return
         dt = now - self._last_tick
         self._last_tick = now
@@ -378,7 +385,8 @@ class PlantNode(Node):
             self.get_logger().error(f'plant state went non-finite at t = {t0:.3f} s; halted')
             return
         stamp = self._stamp()
-        self._publish_state(stamp)
+        self.sensors.publish(stamp, False)
+        self.loop_stats.tick(now)
         self._publish_ground_truth(plant.t, plant.state, tau, stamp_to_seconds(stamp))
 
 

@@ -28,6 +28,7 @@ def plant():
     from wmr_sim.plant_node import PlantNode
 
     node = PlantNode()
+    node.start_up()         # autostart, as run_node does: configured and active
     yield node
     node.destroy_node()
     rclpy.try_shutdown()
@@ -85,22 +86,29 @@ def test_enabled_sensors_publish_their_topics_stamped_at_measurement():
     from wmr_sim.ros.stamps import stamp_to_ns
 
     node = PlantNode()
+    node.start_up()
     probe = rclpy.create_node('probe')
     try:
-        topics = dict(node.get_publisher_names_and_types_by_node('plant', '/'))
+        # The graph may still list the previous test's node of the same name for a moment.
+        deadline = time.monotonic() + 10.0
+        topics = {}
+        while '/imu/data' not in topics and time.monotonic() < deadline:
+            topics = dict(node.get_publisher_names_and_types_by_node('plant', '/'))
+            time.sleep(0.01)
         assert topics['/imu/data'] == ['sensor_msgs/msg/Imu']
         assert topics['/wheel/odometry'] == ['nav_msgs/msg/Odometry']
         assert topics['/localization/pose'] == ['geometry_msgs/msg/PoseWithCovarianceStamped']
         assert '/odom' not in topics and topics['/joint_states'] == ['sensor_msgs/msg/JointState']
-        assert not node._state_subscribed()
+        assert not node.sensors.subscribed()
         probe.create_subscription(JointState, 'joint_states', lambda m: None, 10)
         deadline = time.monotonic() + 10.0
-        while not node._state_subscribed() and time.monotonic() < deadline:
+        while not node.sensors.subscribed() and time.monotonic() < deadline:
             time.sleep(0.01)
-        assert node._state_subscribed()
+        assert node.sensors.subscribed()
 
         seen = []
-        for pub in (node._js_pub, node._imu_pub, node._wodom_pub, node._fix_pub):
+        for pub in (node.sensors.js_pub, node.sensors.imu_pub, node.sensors.wodom_pub,
+                    node.sensors.fix_pub):
             pub.publish = (lambda msg, name=pub.topic_name: seen.append(
                 (name, round(node.plant.t * NS), stamp_to_ns(msg.header.stamp))))
         node._publish_step()
