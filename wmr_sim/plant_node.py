@@ -151,12 +151,19 @@ class PlantNode(ManagedNode):
             self._timeout_timer = self.create_timer(self.cfg.lockstep_timeout_s,
                                                     self._on_timeout, clock=self._steady,
                                                     autostart=False)
-            self._startup_timer = self.create_timer(HANDSHAKE_PERIOD_S, self._on_startup,
-                                                    clock=self._steady)
-            self._timers = [self._timeout_timer, self._startup_timer]
-            self._handshake = True
+            self._timers = [self._timeout_timer]
             self._awaiting = False
             self._waiting_since = time.monotonic()
+            if self.plant.k == 0:       # the loop closes with step 0's command (DESIGN 8.4)
+                self._startup_timer = self.create_timer(HANDSHAKE_PERIOD_S, self._on_startup,
+                                                        clock=self._steady)
+                self._timers.append(self._startup_timer)
+                self._handshake = True
+            else:
+                # Resumed mid-run: the current step once; unanswered (the controller took it
+                # already), it times out into a zero-torque step and the loop goes on.
+                self._publish_step()
+                self._timeout_timer.reset()
         else:
             self._last_tick: Optional[float] = None
             self._timers = [self.create_timer(self._period, self._on_tick, clock=self._steady)]
@@ -201,7 +208,8 @@ class PlantNode(ManagedNode):
         if self.plant is None:
             self._diag.publish(WARN, f'{state}: not integrating' + (
                 f' (configure refused: {self.config_error})' if self.config_error else ''),
-                {'lifecycle': state, 'error_transitions': self.errors},
+                {'lifecycle': state, 'error_transitions': self.errors,
+                 'configure_error': self.config_error or ''},
                 self.get_clock().now().to_msg())
             return
         cfg, plant = self.cfg, self.plant

@@ -163,3 +163,42 @@ def test_lockstep_restart_keeps_the_new_runs_early_inputs(make_controller_node):
         assert list(fresh.critic.W) == list(node.ctrl.critic.W)
     finally:
         node.destroy_node()
+
+
+def test_a_step_that_raises_goes_through_error_processing_to_zero_torque(
+        make_controller_node, monkeypatch):
+    """A bug in a step: ErrorProcessing publishes zero torque and leaves it unconfigured."""
+    from rclpy.publisher import Publisher
+
+    node = make_controller_node('lockstep:=false', 'use_sim_time:=false', 'state_timeout_s:=1.5')
+    sent = []
+    real_publish = Publisher.publish
+
+    def record(pub, msg):
+        if pub.topic_name.endswith('wheel_effort_controller/commands'):
+            sent.append(list(msg.data))
+        real_publish(pub, msg)
+
+    monkeypatch.setattr(Publisher, 'publish', record)
+    try:
+        now = node.get_clock().now().nanoseconds
+        odom, js, ref = _inputs(now - S // 100)
+        node._on_odom(odom), node._on_joint_states(js), node._on_reference(ref)
+        node._on_control_timer()
+        assert node.steps == 1 and len(sent) == 1 and sent[0] != [0.0, 0.0]
+
+        def broken(*args):
+            raise ZeroDivisionError('a bug')
+
+        monkeypatch.setattr(node.ctrl, 'step', broken)
+        odom2, _, _ = _inputs(now)
+        node._on_odom(odom2)
+        node._on_control_timer()
+        assert node.lifecycle_state == 'unconfigured' and node.errors == 1
+        assert sent[1:] == [[0.0, 0.0]]          # one zero command, from ErrorProcessing
+        assert node.ctrl is None and not node.active
+        # A configure after the error starts afresh; nothing is commanded until activated.
+        assert node.trigger_configure().to_label() == 'success'
+        assert node.lifecycle_state == 'inactive' and sent[1:] == [[0.0, 0.0]]
+    finally:
+        node.destroy_node()

@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 
 from wmr_sim.paramspec import validate
 from wmr_sim.ros import messages as rm
-from wmr_sim.wheels import WHEEL_SPECS, wheel_map, WheelMap
+from wmr_sim.wheels import wheel_map, WHEEL_SPECS, WheelMap
 
 TURTLEBOT = ('wheel_left_joint', 'wheel_right_joint')
 MAPS = [WheelMap('wheel_right_joint', 'wheel_left_joint', sr, sl, rf)

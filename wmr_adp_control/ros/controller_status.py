@@ -25,7 +25,8 @@ def controller_status(node) -> Tuple[int, str, Dict[str, Any]]:
     if node.ctrl is None:
         refused = f' (configure refused: {node.config_error})' if node.config_error else ''
         return WARN, f'{state}: no command{refused}', {
-            'lifecycle': state, 'steps': node.steps, 'error_transitions': node.errors}
+            'lifecycle': state, 'steps': node.steps, 'error_transitions': node.errors,
+            'configure_error': node.config_error or ''}
     cfg, st, critic = node.cfg, node.ctrl.status, node.ctrl.critic
     wnorm = math.sqrt(sum(w * w for w in critic.W)) if critic else 0.0
     level, message = OK, 'tracking'

@@ -29,6 +29,7 @@ from wmr_sim.ros import signals  # noqa: E402
 signals.install()
 
 import math  # noqa: E402, I100 - after the signal handlers
+import time  # noqa: E402
 from typing import Callable, Dict, Optional  # noqa: E402
 
 from geometry_msgs.msg import PoseWithCovarianceStamped  # noqa: E402
@@ -41,6 +42,7 @@ from wmr_adp_control.config import estimator_node_config, ESTIMATOR_NODE_SPECS  
 from wmr_adp_control.estimation.estimator import Estimator, SENSORS  # noqa: E402
 from wmr_adp_control.interfaces import ESTIMATOR_NODE  # noqa: E402
 from wmr_sim.interfaces import FIX_TOPIC, IMU_TOPIC, ODOM_TOPIC, WHEEL_ODOM_TOPIC  # noqa: E402
+from wmr_sim.loop_stats import LoopStats  # noqa: E402
 from wmr_sim.ros import sensor_messages as sm  # noqa: E402
 from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
 from wmr_sim.ros.diagnostics import Diagnostics, ERROR, OK, PERIOD_S, WARN  # noqa: E402
@@ -80,6 +82,7 @@ class EstimatorNode(Node):
                                           RECORDED if cfg.lockstep else RELIABLE,
                                           **quiet_publisher())
         self._diag = Diagnostics(self, 'state estimator', 'wmr_adp_control')
+        self.loop_stats = LoopStats()     # one per odom published (DESIGN 17.3)
         qos = RELIABLE if cfg.lockstep else BEST_EFFORT
         ev = subscription_events(cfg.lockstep)
         # The IMU first: of two ready messages of one step the executor takes it before the
@@ -170,6 +173,7 @@ class EstimatorNode(Node):
         self._last_ns = ns
         self._last_var = r.pose_var
         self.published += 1
+        self.loop_stats.tick(time.monotonic())
 
     def _check_stale(self) -> bool:
         """Tell whether the estimator is stale at the node's clock (warn when it becomes so)."""
@@ -190,7 +194,7 @@ class EstimatorNode(Node):
         values = {'mode': 'lockstep' if self.cfg.lockstep else 'real time',
                   'published': self.published, 'stale': stale,
                   'stale_events': self.stale_events, 'restarts': self.restarts,
-                  'nonfinite_estimates': self.nonfinite}
+                  'nonfinite_estimates': self.nonfinite, **self.loop_stats.report()}
         for kind in SENSORS:
             for outcome in OUTCOMES:
                 values[f'{outcome}_{kind}'] = self.counts[kind][outcome]

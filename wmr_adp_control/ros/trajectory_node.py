@@ -18,7 +18,8 @@ from wmr_sim.ros import signals  # noqa: E402
 
 signals.install()
 
-from typing import Optional  # noqa: E402, I100 - after the signal handlers
+import time  # noqa: E402, I100 - after the signal handlers
+from typing import Optional  # noqa: E402
 
 from nav_msgs.msg import Path  # noqa: E402
 from rclpy.node import Node  # noqa: E402
@@ -32,6 +33,7 @@ from wmr_adp_control.reference_grid import ReferenceGrid  # noqa: E402
 from wmr_adp_control.ros import adapters as ad  # noqa: E402
 from wmr_adp_control.trajectories import reference  # noqa: E402
 from wmr_sim.interfaces import CLOCK_TOPIC  # noqa: E402
+from wmr_sim.loop_stats import LoopStats  # noqa: E402
 from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
 from wmr_sim.ros.diagnostics import Diagnostics, OK, WARN  # noqa: E402
 from wmr_sim.ros.node_runner import run_node  # noqa: E402
@@ -67,6 +69,7 @@ class TrajectoryNode(Node):
                                           **quiet_publisher())
         self._path_pub = self.create_publisher(Path, REFERENCE_PATH_TOPIC, LATCHED)
         self._diag = Diagnostics(self, 'reference', 'wmr_adp_control')
+        self.loop_stats = LoopStats(None if self._sim_time else 1.0 / cfg.rate_hz)   # DESIGN 17.3
         if self._sim_time:
             # Reliable and ordered: in lockstep a lost clock tick would cost the step.
             self._clock_sub = self.create_subscription(ClockMsg, CLOCK_TOPIC, self._on_clock,
@@ -92,6 +95,7 @@ class TrajectoryNode(Node):
                                      self._msg)
         self._pub.publish(self._msg)
         self.published += 1
+        self.loop_stats.tick(time.monotonic())
 
     def _maybe_diagnostics(self) -> None:
         if not self._diag.due():
@@ -101,7 +105,8 @@ class TrajectoryNode(Node):
             'publishing' if self.published else 'waiting for /clock',
             {'mode': 'following /clock' if self._sim_time else 'wall clock',
              'published': self.published, 'restarts': self.restarts,
-             'rejected_clock': self.rejected_clock, 'off_grid_clock': self.off_grid},
+             'rejected_clock': self.rejected_clock, 'off_grid_clock': self.off_grid,
+             **self.loop_stats.report()},
             self.get_clock().now().to_msg())
 
     def _on_clock(self, msg: ClockMsg) -> None:

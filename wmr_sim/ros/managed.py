@@ -89,6 +89,11 @@ class ManagedNode(LifecycleNode):
         state_id, label = self._state_machine.current_state   # rclpy has no public getter
         return _PRIMARY.get(state_id, label)
 
+    @property
+    def finalized(self) -> bool:
+        """Tell whether the node is shut down (run_node then ends the process)."""
+        return self._state_machine.current_state[0] == State.PRIMARY_STATE_FINALIZED
+
     def current_values(self) -> Dict[str, Any]:
         """Return the current value of every declared spec (set_parameters included)."""
         return {s.name: plain_value(self.get_parameter(s.name).value) for s in self._specs}

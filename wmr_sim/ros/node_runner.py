@@ -61,8 +61,9 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
     """
     Init rclpy, build the node, spin until SIGINT/SIGTERM; return the exit code.
 
-    0 on a signal or external shutdown (no traceback), 2 when the configuration is
-    refused (fatal message naming the parameter), 1 on an unexpected error.
+    0 on a signal, an external shutdown or a managed node's shutdown transition (no
+    traceback), 2 when the configuration is refused (fatal message naming the parameter), 1
+    on an unexpected error.
     ``make_node()`` may return a node with a ``start_up()`` method, called before spinning
     (a managed node's autostart), and a ``close()`` method, called before the node is
     destroyed (e.g. to save state).
@@ -92,7 +93,7 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
         # Not executor.spin(): rclpy's signal handler does not always wake a wait that has no
         # timer. A bounded wait lets the recorded signal end the loop in any case; with
         # traffic it never times out.
-        while rclpy.ok() and not signals.SIGNALLED:
+        while rclpy.ok() and not signals.SIGNALLED and not getattr(node, 'finalized', False):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     except ConfigError as exc:
         rclpy.logging.get_logger(name).fatal(f'invalid configuration: {exc}')
