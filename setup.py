@@ -15,6 +15,11 @@ setup(
         ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
         ('share/' + package_name + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
         ('share/' + package_name + '/launch', sorted(glob('launch/*.py'))),
+        # The robot description (DESIGN 18): URDF, ros2_control controllers, RViz view.
+        ('share/' + package_name + '/description/urdf', sorted(glob('description/urdf/*.urdf'))),
+        ('share/' + package_name + '/description/config',
+         sorted(glob('description/config/*.yaml'))),
+        ('share/' + package_name + '/rviz', sorted(glob('rviz/*.rviz'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
