@@ -24,6 +24,19 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
 
+  <!-- launch/*.launch.py (apt route): launch, launch_ros, and robot_state_publisher for
+       description:=true; all three are part of ros-jazzy-ros-base. -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>robot_state_publisher</exec_depend>
+  <!--
+    Deliberately not declared, so that `rosdep install` on a robot computer pulls in neither a
+    GUI nor a simulator: rviz2 (rviz:=true; ros-jazzy-rviz2, on the viewing machine), the
+    ros2_control side of the bring-up (controller_manager, joint_state_broadcaster,
+    effort_controllers: the robot's driver runs them) and gz_ros2_control (gz sim only). The
+    README's "Bring-up on a real robot" lists the apt packages.
+  -->
+
   <!-- Python libraries (rosdep keys) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -52,6 +52,11 @@ def test_package_xml_validates(source_root):
     assert {'rclpy', 'std_msgs', 'nav_msgs', 'sensor_msgs', 'geometry_msgs', 'trajectory_msgs',
             'diagnostic_msgs', 'rosgraph_msgs', 'builtin_interfaces',
             'ament_index_python'} <= exec_deps
+    # The launch files' own (all in ros-base); no GUI, no simulator, no ros2_control: a
+    # robot computer's `rosdep install` must not pull those in (DESIGN 18).
+    assert {'launch', 'launch_ros', 'robot_state_publisher'} <= exec_deps
+    assert not exec_deps & {'rviz2', 'gz_ros2_control', 'controller_manager',
+                            'joint_state_broadcaster', 'effort_controllers'}
 
 
 def test_setup_cfg_puts_scripts_where_ros2_run_looks(source_root):
@@ -116,6 +121,13 @@ def test_config_files_installed(source_root, install_prefix):
 
 def test_launch_files_installed(source_root, install_prefix):
     _installed_data(source_root, install_prefix, 'launch/*.py')
+
+
+def test_description_files_installed(source_root, install_prefix):
+    # Where the launch files and the URDF's $(find wmr_adp_control) look (DESIGN 18).
+    for pattern in ('description/urdf/*.urdf', 'description/config/*.yaml', 'rviz/*.rviz'):
+        assert list(source_root.glob(pattern)), pattern
+        _installed_data(source_root, install_prefix, pattern)
 
 
 def test_python_packages_installed(install_prefix):
