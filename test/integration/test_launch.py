@@ -49,9 +49,14 @@ def _parameters(context, node):
     """Return the node's parameters as launch_ros evaluates them: files and dicts."""
     from launch_ros.utilities import evaluate_parameters
 
-    # Jazzy's Node has no accessor (later releases have ``parameters``).
-    params = getattr(node, 'parameters', None)
-    return evaluate_parameters(context, node._Node__parameters if params is None else params)
+    return evaluate_parameters(context, _attribute(node, 'parameters'))
+
+
+def _attribute(node, name):
+    """Return a launch_ros Node's normalized ``parameters`` or ``remappings``."""
+    # Jazzy's Node has no accessor for them (later releases have properties).
+    value = getattr(node, name, None)
+    return getattr(node, f'_Node__{name}') if value is None else value
 
 
 def _nodes(ld):
@@ -106,12 +111,12 @@ def test_robot_launch_file_starts_the_controller_side_only(source_root):
     ld = _load(source_root, 'robot.launch.py')
     args = {a.name: a for a in _args(ld)}
     assert list(args) == ['params_file', 'namespace', 'use_sim_time', 'autostart',
-                          'description']
+                          'odom_topic', 'description']
     context = _context(ld)
     defaults = {name: context.launch_configurations[name] for name in args}
     assert pathlib.Path(defaults.pop('params_file')).parts[-2:] == ('config', 'wmr.yaml')
     assert defaults == {'namespace': '', 'use_sim_time': 'false', 'autostart': 'true',
-                        'description': 'false'}
+                        'odom_topic': 'odom', 'description': 'false'}
     nodes = _nodes(ld)
     # The robot's driver replaces the plant (and publishes odom, joint_states).
     assert sorted(nodes) == ['controller', 'robot_state_publisher', 'trajectory']
@@ -134,6 +139,18 @@ def test_robot_launch_runs_the_controller_in_real_time_with_autostart(source_roo
         with open(path, encoding='utf-8') as fh:
             assert f'/**/{name}' in yaml.load(fh, Loader=YamlLoader)
         os.unlink(path)
+
+
+def test_robot_launch_remaps_the_controllers_odom_only(source_root):
+    ld = _load(source_root, 'robot.launch.py')
+    from launch.utilities import perform_substitutions
+
+    context = _context(ld, odom_topic='odometry/filtered')
+    nodes = _nodes(ld)
+    remaps = [(perform_substitutions(context, src), perform_substitutions(context, dst))
+              for src, dst in _attribute(nodes['controller'], 'remappings')]
+    assert remaps == [('odom', 'odometry/filtered')]
+    assert list(_attribute(nodes['trajectory'], 'remappings')) == []
 
 
 def test_robot_launch_publishes_the_resolved_urdf(source_root):
