@@ -34,6 +34,9 @@
     standard rosdep key: install it with pip (`pip install "rosbags==0.11.9"`, as pinned in
     requirements.txt). It is deliberately not declared here, so that `rosdep install` does not
     fail on an unknown key.
+    foxglove-sdk (the viewer node's Foxglove WebSocket server, DESIGN 19) likewise has no rosdep
+    key: `pip install "foxglove-sdk==0.30.3"`; websockets (its test client) `pip install
+    "websockets==17.4"`. Neither is declared here, for the same reason.
   -->
 
   <test_depend>ament_flake8</test_depend>

@@ -14,6 +14,7 @@ setup(
         # glob() returns [] for an empty folder; setuptools accepts an empty file list.
         ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
         ('share/' + package_name + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
+        ('share/' + package_name + '/config/foxglove', sorted(glob('config/foxglove/*.json'))),
         ('share/' + package_name + '/launch', sorted(glob('launch/*.py'))),
     ],
     install_requires=['setuptools'],
@@ -33,6 +34,7 @@ setup(
             'controller = wmr_adp_control.ros.controller_node:main',
             'recorder = wmr_adp_control.ros.recorder_node:main',
             'estimator = wmr_adp_control.ros.estimator_node:main',
+            'viewer = wmr_adp_control.ros.viewer_node:main',
             'demo = wmr_adp_control.tools.demo.cli:main',
             'report = wmr_adp_control.tools.report.cli:main',
             'simulate = wmr_adp_control.tools.simulate:main',

@@ -19,6 +19,7 @@ EXECUTABLES = {
     'controller': 'wmr_adp_control.ros.controller_node:main',
     'recorder': 'wmr_adp_control.ros.recorder_node:main',
     'estimator': 'wmr_adp_control.ros.estimator_node:main',
+    'viewer': 'wmr_adp_control.ros.viewer_node:main',
     'demo': 'wmr_adp_control.tools.demo.cli:main',
     'report': 'wmr_adp_control.tools.report.cli:main',
     'simulate': 'wmr_adp_control.tools.simulate:main',
@@ -112,6 +113,7 @@ def test_config_files_installed(source_root, install_prefix):
     assert (install_prefix / 'share' / PACKAGE_NAME / 'config').is_dir()
     _installed_data(source_root, install_prefix, 'config/*.yaml')
     _installed_data(source_root, install_prefix, 'config/scenarios/*.yaml')
+    _installed_data(source_root, install_prefix, 'config/foxglove/*.json')
 
 
 def test_launch_files_installed(source_root, install_prefix):

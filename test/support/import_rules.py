@@ -22,17 +22,20 @@ LAYERS: Dict[str, Tuple[Tuple[str, ...], Tuple[str, ...]]] = {
     'sim.node': (('wmr_sim.plant_node',), ('sim.core', 'sim.ros')),
     'ctl.core': (('wmr_adp_control',), ('sim.core', 'ctl.core')),
     'ctl.io': (('wmr_adp_control.bag',), ('sim.core', 'ctl.core', 'ctl.io')),
+    # The live view's conversions (DESIGN 19): pure, but they import foxglove-sdk.
+    'ctl.live': (('wmr_adp_control.live',), ('sim.core', 'ctl.core', 'ctl.live')),
     'ctl.ros': (('wmr_adp_control.ros',), ('sim.core', 'sim.ros', 'ctl.core', 'ctl.io',
                                            'ctl.ros')),
     'ctl.node': (('wmr_adp_control.ros.controller_node', 'wmr_adp_control.ros.trajectory_node',
-                  'wmr_adp_control.ros.recorder_node', 'wmr_adp_control.ros.estimator_node'),
-                 ('sim.core', 'sim.ros', 'ctl.core', 'ctl.io', 'ctl.ros')),
+                  'wmr_adp_control.ros.recorder_node', 'wmr_adp_control.ros.estimator_node',
+                  'wmr_adp_control.ros.viewer_node'),
+                 ('sim.core', 'sim.ros', 'ctl.core', 'ctl.io', 'ctl.live', 'ctl.ros')),
     'tools': (('wmr_adp_control.tools',), ('sim.core', 'sim.ros', 'ctl.core', 'ctl.io',
-                                           'ctl.ros', 'tools')),
+                                           'ctl.live', 'ctl.ros', 'tools')),
 }
 
 # Layers that must not import the ROS runtime (rclpy, messages, middleware).
-PURE_LAYERS = ('sim.core', 'ctl.core', 'ctl.io')
+PURE_LAYERS = ('sim.core', 'ctl.core', 'ctl.io', 'ctl.live')
 ROS_RUNTIME = ('rclpy', 'rcl_interfaces', 'builtin_interfaces', 'rosgraph_msgs',
                'rosidl_runtime_py', 'rmw', 'std_msgs', 'geometry_msgs', 'nav_msgs', 'sensor_msgs',
                'trajectory_msgs', 'diagnostic_msgs', 'lifecycle_msgs')

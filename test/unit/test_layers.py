@@ -28,7 +28,9 @@ def test_every_module_is_in_a_layer_and_the_nodes_are_leaves():
     assert layers['wmr_adp_control.controllers.dob_adp'] == 'ctl.core'
     assert layers['wmr_adp_control.ros.controller_node'] == 'ctl.node'
     nodes = [m for m, layer in layers.items() if layer.endswith('.node')]
-    assert len(nodes) == 5
+    assert len(nodes) == 6
+    assert layers['wmr_adp_control.ros.viewer_node'] == 'ctl.node'
+    assert layers['wmr_adp_control.live.scene'] == 'ctl.live'
     assert not [(m, t) for m, ts in edges.items() for t in ts if t in nodes]
 
 

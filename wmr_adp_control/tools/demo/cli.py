@@ -24,6 +24,7 @@ from wmr_adp_control.config import load_scenario, Scenario
 from wmr_adp_control.interfaces import (CONTROLLER_NODE, DEFAULT_RECORD_TOPICS, ESTIMATOR_NODE,
                                         TRACKING_ERROR_TOPIC)
 from wmr_adp_control.tools import demo as demo_package
+from wmr_adp_control.tools.demo import live
 from wmr_adp_control.tools.demo.config_file import write_config
 from wmr_adp_control.tools.demo.monitor import Monitor, Progress
 from wmr_adp_control.tools.paths import default_config, PACKAGE
@@ -39,7 +40,8 @@ __all__ = ['main']
 # The installed executables (setup.py), each running the node of the same name.
 EXECUTABLES = ('recorder', 'trajectory', 'controller', 'plant', 'estimator')
 # The estimator runs only with simulation.estimator: true (it then publishes odom).
-STOP_ORDER = (('plant',), ('estimator', 'controller', 'trajectory'), ('recorder',))
+STOP_ORDER = (('plant',), ('estimator', 'controller', 'trajectory'), ('recorder',),
+              ('viewer',))
 # The recorded topics that must be among those the recorder matched before the trajectory
 # starts: when they are not even published yet, the plant's and the controller's endpoints are
 # not all discovered.
@@ -62,6 +64,7 @@ def _parser() -> argparse.ArgumentParser:
                     help='bag storage (default: sqlite3)')
     ap.add_argument('--no-report', action='store_true', help='record only')
     ap.add_argument('--quiet', action='store_true', help='no progress line')
+    live.add_arguments(ap)
     return ap
 
 
@@ -189,6 +192,12 @@ def _run(a: argparse.Namespace, sc: Scenario, exe_dir: Path, run: Path, lockstep
         rec = start('recorder', ['-p', f"output:={run / 'bag'}", '-p', f'storage:={a.storage}',
                                  '-p', f"use_sim_time:={'true' if lockstep else 'false'}"])
         error = _wait_until(lambda: 'recording' in rec.output(), 60.0, [rec])
+        view = start('viewer', live.viewer_args(a, lockstep)) if a.live and not error else None
+        if view is not None:
+            error = _wait_until(lambda: live.served_url(view.output()), 60.0, [view])
+            if error is None:
+                print(f'demo: live view on {live.served_url(view.output())}: open it in '
+                      f'Foxglove, layout {live.LAYOUT}', flush=True)
         # Start order (DESIGN 8.2, 8.4). DDS matches a new process's endpoints only after
         # ~1-2 s, and the plant starts stepping as soon as it has matched the controller. So
         # the plant and the controller start first and the trajectory last: the loop cannot
@@ -206,8 +215,10 @@ def _run(a: argparse.Namespace, sc: Scenario, exe_dir: Path, run: Path, lockstep
         if error is None:
             for node in nodes:
                 start(node)
-            error = _wait_until(lambda: _matched_all(monitor, rec, nodes), 30.0,
-                                list(children.values()), step=0.1)
+            error = _wait_until(lambda: _matched_all(monitor, rec, nodes) and (
+                view is None or live.viewer_matched(view.output(), set().union(
+                    *(monitor.published_topics(n) or () for n in nodes)))), 30.0,
+                list(children.values()), step=0.1)
             if error == 'timed out':
                 print('demo: warning: the recorder has not matched every topic of '
                       f"{', '.join(nodes)} within 30 s; starting anyway", file=sys.stderr)
@@ -220,6 +231,11 @@ def _run(a: argparse.Namespace, sc: Scenario, exe_dir: Path, run: Path, lockstep
                       'controller having its state, within 30 s; starting anyway',
                       file=sys.stderr)
                 error = None
+        if error is None and view is not None and a.live_wait > 0:
+            print(f'demo: waiting up to {a.live_wait:g} s for a Foxglove client', flush=True)
+            error = _wait_until(lambda: live.client_subscribed(view.output()), a.live_wait,
+                                list(children.values()), step=0.1)
+            error = None if error == 'timed out' else error
         if error is None:
             start('trajectory')
             t_start = time.monotonic()
