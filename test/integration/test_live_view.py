@@ -121,8 +121,8 @@ def _collapse(messages):
 def _run_demo(demo_exe, runs):
     p = subprocess.Popen([demo_exe, '--runs', str(runs), '--name', 'live',
                           '--duration', str(DURATION_S), '--live', '--live-port', '0',
-                          '--live-wait', '120', '--no-report', '--quiet'], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                         text=True)
+                          '--live-wait', '120', '--no-report', '--quiet'],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
     reader = threading.Thread(target=lambda: lines.extend(iter(p.stdout.readline, '')),
                               daemon=True)
