@@ -22,6 +22,7 @@ The layout file's plots and 3D topics name channels and fields the server advert
 import json
 import pathlib
 import re
+import socket
 import subprocess
 import threading
 import time
@@ -46,6 +47,11 @@ END_NS = round((DURATION_S - DT) * 1e9)
 @pytest.fixture(autouse=True)
 def own_domain(private_ros_domain):
     """Run the demo's processes in a ROS domain of their own."""
+
+
+@pytest.fixture
+def demo_exe(installed_exe):
+    return installed_exe('demo')
 
 
 def _ns(stamp):
@@ -220,6 +226,19 @@ def test_the_live_view_carries_the_bag_of_the_same_run(demo_exe, install_prefix,
             assert topic in chans, (panel, topic)
 
 
-@pytest.fixture
-def demo_exe(installed_exe):
-    return installed_exe('demo')
+
+def test_the_viewer_refuses_an_unknown_channel_and_a_busy_port(installed_exe):
+    viewer = installed_exe('viewer')
+    r = subprocess.run([viewer, '--ros-args', '-p', 'channels:=[tf, nope]'],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert 'viewer.channels: unknown nope' in r.stderr
+    with socket.socket() as busy:
+        busy.bind(('127.0.0.1', 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        r = subprocess.run([viewer, '--ros-args', '-p', f'port:={port}'],
+                           capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f'viewer.port: cannot serve on 127.0.0.1:{port}' in r.stderr
+    assert 'Traceback' not in r.stderr
