@@ -226,7 +226,6 @@ def test_the_live_view_carries_the_bag_of_the_same_run(demo_exe, install_prefix,
             assert topic in chans, (panel, topic)
 
 
-
 def test_the_viewer_refuses_an_unknown_channel_and_a_busy_port(installed_exe):
     viewer = installed_exe('viewer')
     r = subprocess.run([viewer, '--ros-args', '-p', 'channels:=[tf, nope]'],

@@ -108,9 +108,9 @@ def test_a_path_keeps_every_pose_in_order_and_negative_times_become_zero():
              for k in range(50)]
     got = _decode(PosesInFrame, scene.poses_in_frame(-5, ODOM_FRAME, poses))
     assert got['timestamp'] == {'seconds': 0, 'nanos': 0}
+    want = [(p[0], p[1], p[4], p[5]) for p in poses]
     assert [(g['position']['x'], g['position']['y'], g['orientation']['z'],
-             g['orientation']['w']) for g in got['poses']] == [(p[0], p[1], p[4], p[5])
-                                                              for p in poses]
+             g['orientation']['w']) for g in got['poses']] == want
     assert scene.timestamp(2_000_000_001).sec == 2 and scene.timestamp(2_000_000_001).nsec == 1
 
 
