@@ -22,9 +22,12 @@
    bounded wait. A Ctrl-C of the demo does the same (a second one hurries it).
 5. Runs ``report`` on ``runs/<name>/bag`` into ``runs/<name>/report/`` and prints the metrics.
 
+With ``--live`` the ``viewer`` (a Foxglove WebSocket server, DESIGN 19) runs next to the graph
+and the demo prints its URL (:mod:`.live`).
+
 DDS discovery stays on this host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless set.
 
 Modules: :mod:`.config_file` (the scenario as a parameter file), :mod:`.monitor` (the rclpy
-node that follows the run, and the progress line), :mod:`.cli` (the orchestration and the
-entry point ``main``).
+node that follows the run, and the progress line), :mod:`.live` (``--live``), :mod:`.cli` (the
+orchestration and the entry point ``main``).
 """
