@@ -163,6 +163,7 @@ def test_the_live_view_carries_the_bag_of_the_same_run(demo_exe, install_prefix,
     assert 'needed SIG' not in out, out           # the viewer ended on SIGINT, cleanly
     log = (runs / 'live' / 'logs' / 'viewer.log').read_text()
     assert 'Traceback' not in log and 'ignored a message' not in log, log
+    assert 'Failed to publish log message' not in log, log      # nothing logged after shutdown
 
     chans = client.by_topic()
     expected = _expected(bag_reader.read_bag(runs / 'live' / 'bag'))

@@ -70,12 +70,17 @@ class _Listener:
 
     def __init__(self, logger) -> None:
         self._logger = logger
+        # Off once the node closes: the server's unsubscribe calls then come after rclpy's
+        # shutdown, whose logger can no longer publish to rosout.
+        self.active = True
 
     def on_subscribe(self, client, channel) -> None:
-        self._logger.info(f'client {client.id} subscribed to {channel.topic}')
+        if self.active:
+            self._logger.info(f'client {client.id} subscribed to {channel.topic}')
 
     def on_unsubscribe(self, client, channel) -> None:
-        self._logger.info(f'client {client.id} unsubscribed from {channel.topic}')
+        if self.active:
+            self._logger.info(f'client {client.id} unsubscribed from {channel.topic}')
 
 
 class ViewerNode(Node):
@@ -126,10 +131,11 @@ class ViewerNode(Node):
         self._timer = self.create_timer(MATCH_PERIOD_S, self._check_matches,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._clock_guard = guard_time_source(self)     # only with use_sim_time
+        self._listener = _Listener(self.get_logger())
         try:
             self.server = foxglove.start_server(
                 name='wmr_adp_control', host=p['host'], port=p['port'], context=self._ctx,
-                server_listener=_Listener(self.get_logger()),
+                server_listener=self._listener,
                 message_backlog_size=p['message_backlog'])
         except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types
             raise ConfigError(f"viewer.port: cannot serve on {p['host']}:{p['port']}: "
@@ -226,6 +232,7 @@ class ViewerNode(Node):
 
     def close(self) -> None:
         """Stop the WebSocket server (the clients see the connection close)."""
+        self._listener.active = False
         self.server.stop()
 
 
