@@ -316,8 +316,11 @@ def test_the_controllers_file_drives_the_urdfs_joints_in_command_order(robot_xml
     assert controller == 'wheel_effort_controller'
     assert cm[controller]['type'] == 'effort_controllers/JointGroupEffortController'
     assert cm['joint_state_broadcaster']['type'] == 'joint_state_broadcaster/JointStateBroadcaster'
-    # The command is [tau_R, tau_L] (DESIGN 8.1): the joints in that order, the URDF's.
-    assert doc[controller]['ros__parameters']['joints'] == list(WHEEL_JOINTS)
+    # The command's order is the controller's wheels.command_joints (DESIGN 17.1): the
+    # effort controller's joints must be those, and the URDF's wheels.
+    wheels = scenario.controller.wheels
+    assert doc[controller]['ros__parameters']['joints'] == list(wheels.command_joints)
+    assert sorted(wheels.by_name) == sorted(WHEEL_JOINTS)
     assert [j.get('name') for j in robot_xml.find('ros2_control').findall('joint')] == list(
         WHEEL_JOINTS)
     # Every command the controller sends is applied at the next update.
