@@ -198,7 +198,8 @@ def test_a_step_that_raises_goes_through_error_processing_to_zero_torque(
         assert sent[1:] == [[0.0, 0.0]]          # one zero command, from ErrorProcessing
         assert node.ctrl is None and not node.active
         # A configure after the error starts afresh; nothing is commanded until activated.
-        assert node.trigger_configure().to_label() == 'success'
+        from rclpy.lifecycle import TransitionCallbackReturn
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
         assert node.lifecycle_state == 'inactive' and sent[1:] == [[0.0, 0.0]]
     finally:
         node.destroy_node()

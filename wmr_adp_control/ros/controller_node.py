@@ -108,7 +108,7 @@ class ControllerNode(ManagedNode):
         self.create_timer(HOUSEKEEPING_S, self._housekeeping,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._clock_guard = guard_time_source(self)     # sim time: a negative /clock is dropped
+        self.clock_guard = guard_time_source(self)     # sim time: a negative /clock is dropped
 
     @property
     def restarts(self) -> int:
@@ -119,15 +119,6 @@ class ControllerNode(ManagedNode):
     def held_ticks(self) -> int:
         """Real time: control ticks that re-sent the last command (no new state)."""
         return self.realtime.held_ticks if self.ctrl is not None else 0
-
-    @property
-    def rejected_clock(self) -> int:
-        """Count the /clock messages dropped by the time-source guard."""
-        return self._clock_guard.rejected
-
-    def waiting_for(self) -> List[str]:
-        """Real time: the inputs missing or stale now."""
-        return self.realtime.missing(self.get_clock().now().nanoseconds)
 
     # -- lifecycle (DESIGN 17.2) ----------------------------------------------------------------
     def _configure(self, values) -> None:
@@ -208,6 +199,7 @@ class ControllerNode(ManagedNode):
             Publisher.publish(self._cmd_pub, self._cmd_msg)
         else:
             self._cmd_pub.publish(self._cmd_msg)
+        self._commanded = False         # nothing but zero since
         self.get_logger().info('zero torque sent')
 
     def _cleanup(self) -> None:
@@ -225,18 +217,12 @@ class ControllerNode(ManagedNode):
         if self.ctrl is not None and self._pubs and self._commanded:
             self._publish_zero(-1 if self.cfg.lockstep else None, force=True)
 
-    def close(self) -> None:
-        """Shutdown hook (run_node): the lifecycle shutdown saves the weights."""
-        super().close()
-
     # -- weights file ---------------------------------------------------------------------------
-    def _meta(self):
-        return {'method': self.cfg.params.method, 'node': self.get_fully_qualified_name(),
-                'controller_steps': self.steps, 'time_s': self._last_t}
-
     def save_weights(self) -> bool:
         """Write the weights file now (if configured); True when written."""
-        return self.weights.save(self.ctrl, self._meta())
+        return self.weights.save(self.ctrl, {
+            'method': self.cfg.params.method, 'node': self.get_fully_qualified_name(),
+            'controller_steps': self.steps, 'time_s': self._last_t})
 
     def _final_save(self) -> None:
         if self.weights.worth_saving(self.steps):
@@ -381,8 +367,7 @@ class ControllerNode(ManagedNode):
         Plant gone: no odom publisher and no odom for state_timeout_s of wall time.
 
         Only after a step (a controller that never controlled sends nothing). One zero command
-        per loss: a lockstep plant takes the first command after each state as
-        that step's, so repeating it could answer a restarted plant's first step.
+        per loss: repeating it could answer a restarted plant's first step.
         """
         if (self._last_odom_wall is None or self._plant_gone or self.steps == 0
                 or self._odom_sub.get_publisher_count() > 0):
@@ -397,12 +382,7 @@ class ControllerNode(ManagedNode):
 
     # -- output ---------------------------------------------------------------------------------
     def _answers(self, stamp_ns: int) -> Optional[int]:
-        """
-        Return the stamp a command carries: the state's in lockstep, none in real time.
-
-        The lockstep plant refuses late answers by it; in real time commands are not tied to
-        a state.
-        """
+        """Return the stamp a command carries: the state's in lockstep (8.3), none in real time."""
         return stamp_ns if self.cfg.lockstep else None
 
     def _zero(self, reason: str, stamp_ns: int = -1) -> None:

@@ -52,9 +52,10 @@ def controller_status(node) -> Tuple[int, str, Dict[str, Any]]:
         'rejected_nonfinite_input': st.rejected, 'nonfinite_internal': st.nonfinite,
         'saturated_steps': node.saturated, 'e1_clamped_steps': node.e1_clamped,
         'stale_events': node.stale_events, 'zero_torque_steps': node.stale_steps,
-        'rejected_clock': node.rejected_clock, 'restarts': node.restarts,
+        'rejected_clock': node.clock_guard.rejected, 'restarts': node.restarts,
         'held_ticks': node.held_ticks,
-        'waiting_for': 'n/a' if cfg.lockstep else ', '.join(node.waiting_for()),
+        'waiting_for': 'n/a' if cfg.lockstep else ', '.join(
+            node.realtime.missing(node.get_clock().now().nanoseconds)),
         'critic_unsafe_events': st.unsafe_events,
         'weight_norm': f'{wnorm:.6g}',
         'hjb_residual': f'{critic.last_residual:.6g}' if critic else 'n/a',

@@ -28,6 +28,7 @@ from typing import Any, Dict, Optional, Sequence
 
 from lifecycle_msgs.msg import State
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle.node import LifecycleNodeMixin
 
 from wmr_sim.paramspec import ConfigError, ParamSpec
 from wmr_sim.ros.params import declare_specs, plain_value
@@ -144,6 +145,21 @@ class ManagedNode(LifecycleNode):
         self.trigger_deactivate()       # on_deactivate reports ERROR for the fault
 
     # -- transitions ----------------------------------------------------------------------------
+    def _LifecycleNodeMixin__change_state(self, transition_id: int):  # noqa: N802
+        """
+        Refuse a transition the current state does not have (FAILURE, a warning).
+
+        rclpy's change_state service and ``trigger_*`` would raise inside the executor on
+        one (an RCLError: the node would die of ``ros2 lifecycle set`` with a wrong
+        transition); this override of the mixin's private dispatcher answers instead.
+        """
+        allowed = {t[0] for t in self._state_machine.available_transitions}
+        if transition_id not in allowed:
+            self.get_logger().warn(f'transition {transition_id} is not available in '
+                                   f'{self.lifecycle_state}: refused')
+            return FAILURE
+        return LifecycleNodeMixin._LifecycleNodeMixin__change_state(self, transition_id)
+
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.config_error = None
         try:

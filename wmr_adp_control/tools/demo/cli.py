@@ -17,12 +17,13 @@ import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from ament_index_python.packages import get_package_prefix
+from lifecycle_msgs.msg import Transition
 
 from wmr_adp_control.bag.reader import read_bag
 from wmr_adp_control.bag.storage import STORAGES
 from wmr_adp_control.config import load_scenario, Scenario
 from wmr_adp_control.interfaces import (CONTROLLER_NODE, DEFAULT_RECORD_TOPICS, ESTIMATOR_NODE,
-                                        TRACKING_ERROR_TOPIC)
+                                        TRACKING_ERROR_TOPIC, TRAJECTORY_NODE)
 from wmr_adp_control.tools import demo as demo_package
 from wmr_adp_control.tools.demo import live
 from wmr_adp_control.tools.demo.config_file import write_config
@@ -198,13 +199,14 @@ def _run(a: argparse.Namespace, sc: Scenario, exe_dir: Path, run: Path, lockstep
             if error is None:
                 print(f'demo: live view on {live.served_url(view.output())}: open it in '
                       f'Foxglove, layout {live.LAYOUT}', flush=True)
-        # Start order (DESIGN 8.2, 8.4). DDS matches a new process's endpoints only after
-        # ~1-2 s, and the plant starts stepping as soon as it has matched the controller. So
-        # the plant and the controller start first and the trajectory last: the loop cannot
-        # close before the trajectory's first reference, and by then the recorder has matched
-        # every topic of the plant and the controller (it logs each match; waited for here).
-        # Only the first references can still be missed, and the report then takes them from
-        # the config. In real time the plant integrates from its start, but it is not armed
+        # Start order (DESIGN 8.2, 8.4, 17.2). DDS matches a new process's endpoints only after
+        # ~1-2 s. Lockstep: the controller starts unconfigured (autostart:=false) and is
+        # configured at once (its topics appear, it commands nothing), the trajectory starts
+        # too, and the controller is activated only once the recorder (and the viewer) have
+        # matched every topic of the plant, the controller and the trajectory (the recorder
+        # logs each match; waited for here): the loop closes with that activation, so nothing
+        # of the run is missed. In real time the plant integrates from its start, but it is
+        # not armed
         # (no exogenous disturbance, zero torque) until the controller's first command, which
         # needs the reference: the trajectory starts once the plant is seen waiting un-armed
         # and the controller has its state. Nothing here relies on a latched message.
@@ -214,7 +216,16 @@ def _run(a: argparse.Namespace, sc: Scenario, exe_dir: Path, run: Path, lockstep
             PLANT_NODE, CONTROLLER_NODE)
         if error is None:
             for node in nodes:
-                start(node)
+                gated = lockstep and node == CONTROLLER_NODE
+                start(node, ['-p', 'autostart:=false'] if gated else ())
+            if lockstep:
+                if not monitor.change_state(CONTROLLER_NODE, Transition.TRANSITION_CONFIGURE):
+                    error = _died(list(children.values())) or (
+                        f"the controller did not configure (see {run / 'logs'})")
+                else:
+                    start(TRAJECTORY_NODE)
+                    nodes = nodes + (TRAJECTORY_NODE,)
+        if error is None:
             error = _wait_until(lambda: _matched_all(monitor, rec, nodes) and (
                 view is None or live.viewer_matched(view.output(), set().union(
                     *(monitor.published_topics(n) or () for n in nodes)))), 30.0,
@@ -237,9 +248,14 @@ def _run(a: argparse.Namespace, sc: Scenario, exe_dir: Path, run: Path, lockstep
                                 list(children.values()), step=0.1)
             error = None if error == 'timed out' else error
         if error is None:
-            start('trajectory')
+            if lockstep:
+                if not monitor.change_state(CONTROLLER_NODE, Transition.TRANSITION_ACTIVATE):
+                    error = f"the controller did not activate (see {run / 'logs'})"
+            else:
+                start(TRAJECTORY_NODE)
             t_start = time.monotonic()
-            # Lockstep: the loop closes with the first reference, then runs as fast as it goes.
+        if error is None:
+            # Lockstep: the loop closes with the activation, then runs as fast as it goes.
             error = _wait_until(lambda: (monitor.poll(), monitor.t is not None)[1], 120.0,
                                 list(children.values()), step=0.02)
             if error == 'timed out':

@@ -12,9 +12,12 @@ from __future__ import annotations
 import collections
 import math
 import sys
+import time
 from typing import Dict, List, Optional, Set
 
 from diagnostic_msgs.msg import DiagnosticArray
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -97,6 +100,29 @@ class Monitor:
         if t1 <= t0:
             return math.nan
         return math.sqrt(sum((a - b) ** 2 for a, b in zip(w1, w0))) / (t1 - t0)
+
+    def change_state(self, node: str, transition_id: int, timeout: float = 30.0) -> bool:
+        """
+        Ask the managed ``node`` for a transition (DESIGN 17.2); True when it succeeded.
+
+        Waits at most ``timeout`` s for the service and as long again for the answer,
+        handling the other callbacks meanwhile.
+        """
+        client = self.node.create_client(ChangeState, f'/{node}/change_state')
+        try:
+            end = time.monotonic() + timeout
+            while not client.service_is_ready() and time.monotonic() < end:
+                self.executor.spin_once(timeout_sec=0.05)
+            if not client.service_is_ready():
+                return False
+            future = client.call_async(ChangeState.Request(
+                transition=Transition(id=transition_id)))
+            end = time.monotonic() + timeout
+            while not future.done() and time.monotonic() < end:
+                self.executor.spin_once(timeout_sec=0.05)
+            return future.done() and future.result().success
+        finally:
+            self.node.destroy_client(client)
 
     def published_topics(self, node: str) -> Optional[Set[str]]:
         """Return the topics ``node`` (root namespace) publishes, None if not discovered yet."""
