@@ -9,12 +9,10 @@ from, in order: payload values exactly (floats bit for bit) and the log time wit
 The one exception, stated: consecutive identical messages count as one. Those are the plant's
 step-0 handshake (DESIGN 8.3: the state stamped 0, re-sent every 0.1 s until the first command)
 and what answers it; a subscriber that matched the plant a little after the recorder gets fewer
-of the re-sends, which carry nothing new. And the trajectory starts last, once both have matched
-the plant and the controller (DESIGN 8.2): each misses the references the trajectory sent before
-it matched it (the lockstep loop is quick; in one 4 s run the recorder got only the last 63 of
-400), so of ``reference`` the messages both have are compared (at least one), and the viewer's
-must be an unbroken run of the trajectory's grid up to the run's end. The
-run ends with its last step, ``duration - dt``: what the plant still publishes while it is being
+of the re-sends, which carry nothing new (the trajectory's path, sent again to each new reader,
+DESIGN 17.2, likewise). The demo activates the controller only once both have matched
+every topic of the plant, the controller and the trajectory (DESIGN 17.2), so neither misses a
+message of the run, references included. The run ends with its last step, ``duration - dt``: what the plant still publishes while it is being
 stopped reaches one subscriber and not the other, so the comparison ends there.
 The layout file's plots and 3D topics name channels and fields the server advertises.
 """
@@ -197,17 +195,6 @@ def test_the_live_view_carries_the_bag_of_the_same_run(demo_exe, install_prefix,
         got, want = _collapse(got), _collapse(want)
         report[topic] = (len(got), len(want))
         assert len(want) > 0, topic
-        if topic == '/reference':
-            mine, theirs = dict(got), dict(want)
-            both = sorted(set(mine) & set(theirs))
-            assert both and all(mine[t] == theirs[t] for t in both), (len(got), len(want))
-            # (the handshake re-sends instants 0 and dt: stamps repeat, but with the same message)
-            assert all(mine[t] == m for t, m in got) and all(theirs[t] == m for t, m in want)
-            stamps = sorted(mine)
-            assert stamps == [stamps[0] + round(k * DT * 1e9) for k in range(len(stamps))]
-            assert stamps[-1] == END_NS
-            report[topic] = (len(got), len(want), len(both))
-            continue
         # Every message of the bag, in order, with its values and stamp.
         assert got == want, (topic, len(got), len(want))
     # The series' stamps are the steps' (those of the odometry they answer).

@@ -22,6 +22,7 @@ import time  # noqa: E402, I100 - after the signal handlers
 from typing import Optional  # noqa: E402
 
 from nav_msgs.msg import Path  # noqa: E402
+from rclpy.event_handler import PublisherEventCallbacks  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rosgraph_msgs.msg import Clock as ClockMsg  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
@@ -67,7 +68,13 @@ class TrajectoryNode(Node):
         self._pub = self.create_publisher(MultiDOFJointTrajectory, REFERENCE_TOPIC,
                                           RECORDED if self._sim_time else RELIABLE,
                                           **quiet_publisher())
-        self._path_pub = self.create_publisher(Path, REFERENCE_PATH_TOPIC, LATCHED)
+        # Latched, and sent again to each new reader: Fast DDS does not always deliver
+        # transient-local history to a late joiner (eProsima/Fast-DDS#3822). The same message
+        # each time (stamp included), so a reader that got both sees one path twice.
+        self._path_msg: Optional[Path] = None
+        self._path_pub = self.create_publisher(
+            Path, REFERENCE_PATH_TOPIC, LATCHED, event_callbacks=PublisherEventCallbacks(
+                matched=self._on_path_matched, use_default_callbacks=False))
         self._diag = Diagnostics(self, 'reference', 'wmr_adp_control')
         self.loop_stats = LoopStats(None if self._sim_time else 1.0 / cfg.rate_hz)   # DESIGN 17.3
         if self._sim_time:
@@ -88,7 +95,12 @@ class TrajectoryNode(Node):
         cfg = self.cfg
         n = cfg.path_samples
         refs = (reference(i * cfg.path_duration_s / (n - 1), self._params) for i in range(n))
-        self._path_pub.publish(ad.path_msg(self.get_clock().now().to_msg(), cfg.frame_id, refs))
+        self._path_msg = ad.path_msg(self.get_clock().now().to_msg(), cfg.frame_id, refs)
+        self._path_pub.publish(self._path_msg)
+
+    def _on_path_matched(self, status) -> None:
+        if status.current_count_change > 0 and self._path_msg is not None:
+            self._path_pub.publish(self._path_msg)
 
     def _publish(self, t: float, stamp) -> None:
         self._msg = ad.reference_msg(stamp, reference(t, self._params), self.cfg.frame_id,
