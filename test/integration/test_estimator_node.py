@@ -52,6 +52,39 @@ def _odom(msg):
     return (stamp_to_ns(msg.header.stamp), r.x, r.y, r.psi) + r.pose_var + r.twist_var
 
 
+def _check_loop_rates(diags, node, count_key, min_iterations=50, span=3, rel=0.25) -> int:
+    """
+    Check ``loop_rate_hz`` of ``node`` against the iterations and wall time between reports.
+
+    Over ``span`` consecutive windows in which the loop ran throughout (at least
+    ``min_iterations`` in each and in the one before: not the start, whose window also holds
+    the wait for the loop to close): the windows' wall time from their rates, sum(n / rate),
+    against the arrival times of the statuses here. The probe takes thousands of messages a
+    second, so an arrival can lag by a good part of a second: hence ``span`` and ``rel``; a
+    loop counted twice per step, or not at all, still fails. Returns the spans checked.
+    """
+    rows = [(arrival, d) for arrival, arr in diags for d in arr
+            if d['name'].split(':')[0] == node]
+    counts = [int(d[count_key]) for _, d in rows]
+    running = [k for k in range(1, len(rows)) if counts[k] - counts[k - 1] >= min_iterations
+               and rows[k][1].get('loop_rate_hz', 'n/a') != 'n/a']
+    checked = 0
+    for k in range(len(rows) - span):
+        window = range(k + 1, k + span + 1)
+        if k not in running or not all(w in running for w in window):
+            continue
+        n = counts[k + span] - counts[k]
+        wall = sum((counts[w] - counts[w - 1]) / float(rows[w][1]['loop_rate_hz'])
+                   for w in window)
+        assert wall == pytest.approx(rows[k + span][0] - rows[k][0], rel=rel), (node, n, wall)
+        for w in window:
+            d = rows[w][1]
+            assert float(d['loop_jitter_ms']) >= 0.0
+            assert float(d['loop_interval_max_ms']) >= 1e3 / float(d['loop_rate_hz']) * 0.999
+        checked += 1
+    return checked
+
+
 @pytest.fixture
 def scenario(install_prefix):
     path = install_prefix / 'share' / 'wmr_adp_control' / 'config' / 'scenarios' / SCENARIO
@@ -116,6 +149,13 @@ def test_lockstep_graph_closes_through_the_estimator(launcher, probe, scenario, 
     e = status['estimator']
     assert e is not None and e['stale'] == 'False' and e['nonfinite_estimates'] == '0', e
     assert all(e[f'rejected_{k}'] == '0' for k in ('imu', 'wheel_odom', 'fix')), e
+    # Loop rate (DESIGN 17.3): each status's rate is its loop's iterations over the wall time
+    # since the node's previous status (the steps counted, over the arrival times here).
+    for node, count in (('plant', 'steps'), ('controller', 'steps'),
+                        ('estimator', 'published')):
+        checked = _check_loop_rates(diags, node, count)
+        print(f'loop-rate spans checked for {node}: {checked}')
+        assert checked >= 1, (node, checked)
     # Every 10 Hz fix up to the newest one was fused (none dropped as too late, none lost).
     assert int(e['accepted_fix']) == round(10 * float(e['last_stamp_fix'])) + 1 > 10, e
 

@@ -176,3 +176,22 @@ def test_plant_configure_validates_and_deactivate_freezes_the_robot(launcher, pr
     for proc in (traj, ctrl):
         assert proc.stop(signal.SIGINT) == 0, proc.output()[-2000:]
     _no_traceback(plant, traj, ctrl)
+
+
+def test_an_unconfigured_controller_reports_itself_and_shuts_down_cleanly(
+        launcher, probe, config_file):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from lifecycle_msgs.msg import Transition as T
+
+    from nodes_harness import diagnostics as _diag
+
+    diags, _ = probe.subscribe(DiagnosticArray, '/diagnostics', _diag)
+    ctrl = launcher.start('controller', *_params(config_file), '-p', 'autostart:=false')
+    assert _state(probe, 'controller') == 'unconfigured'
+    assert probe.spin_until(lambda: any(d.get('lifecycle') == 'unconfigured' and
+                                        d['name'].startswith('controller')
+                                        for _, arr in diags for d in arr), 10.0)
+    assert not _transition(probe, 'controller', T.TRANSITION_DEACTIVATE)   # not from here
+    assert _transition(probe, 'controller', T.TRANSITION_UNCONFIGURED_SHUTDOWN)
+    assert ctrl.wait(20.0) == 0, ctrl.output()[-2000:]
+    _no_traceback(ctrl)
