@@ -16,7 +16,7 @@ from typing import Any, Dict, Iterable, Mapping, Optional, Sequence, Tuple
 import yaml
 
 __all__ = ['ParamSpec', 'ConfigError', 'flatten', 'validate', 'load_ros_yaml', 'ROS_BUILTIN_KEYS',
-           'AUTOSTART',
+           'AUTOSTART', 'read_yaml',
            'YamlLoader', 'parse_yaml_value', 'prefixed']
 
 
@@ -178,6 +178,25 @@ def validate(values: Mapping[str, Any], specs: Sequence[ParamSpec], section: str
     return out
 
 
+def read_yaml(path: str) -> Any:
+    """
+    Return the document of the YAML file ``path``, read as the rcl parser reads numbers.
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be read, or is not YAML (the message names the file).
+
+    """
+    try:
+        with open(path, 'r', encoding='utf-8') as fh:
+            return yaml.load(fh, Loader=YamlLoader)
+    except OSError as exc:
+        raise ConfigError(f'cannot read {path}: {exc.strerror}') from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'{path}: malformed YAML: {exc}') from exc
+
+
 def load_ros_yaml(path: str) -> Dict[str, Dict[str, Any]]:
     """
     Read a ROS 2 parameter file into ``{section: {dotted.key: value}}``.
@@ -186,13 +205,7 @@ def load_ros_yaml(path: str) -> Dict[str, Dict[str, Any]]:
     ``/**: {section: ...}`` is not used here. Raises :class:`ConfigError` on
     malformed YAML or layout.
     """
-    try:
-        with open(path, 'r', encoding='utf-8') as fh:
-            doc = yaml.load(fh, Loader=YamlLoader)
-    except OSError as exc:
-        raise ConfigError(f'cannot read {path}: {exc.strerror}') from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: malformed YAML: {exc}') from exc
+    doc = read_yaml(path)
     if not isinstance(doc, dict):
         raise ConfigError(f"{path}: expected sections 'plant:', 'trajectory:', 'controller:'")
     sections: Dict[str, Dict[str, Any]] = {}

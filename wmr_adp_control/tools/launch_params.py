@@ -16,7 +16,7 @@ import os
 import tempfile
 from typing import Any, Dict, Optional
 
-from wmr_sim.paramspec import ConfigError, YamlLoader
+from wmr_sim.paramspec import ConfigError, read_yaml
 import yaml
 
 __all__ = ['PACKAGE_TOKEN', 'any_namespace', 'any_namespace_params', 'resolve_description']
@@ -34,13 +34,7 @@ def any_namespace(doc: Any) -> Dict[str, Any]:
 
 def any_namespace_params(path: str, out_dir: Optional[str] = None) -> str:
     """Write :func:`any_namespace` of the file ``path`` to a new file; return its path."""
-    try:
-        with open(path, 'r', encoding='utf-8') as fh:
-            doc = yaml.load(fh, Loader=YamlLoader)
-    except OSError as exc:
-        raise ConfigError(f'cannot read {path}: {exc.strerror}') from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: malformed YAML: {exc}') from exc
+    doc = read_yaml(path)
     base = os.path.splitext(os.path.basename(path))[0]
     fd, out = tempfile.mkstemp(prefix=f'{base}_any_ns_', suffix='.yaml', dir=out_dir)
     with os.fdopen(fd, 'w', encoding='utf-8') as fh:
