@@ -123,14 +123,16 @@ class PlantNode(ManagedNode):
         # falls behind catch up (the loop itself never has more than one step in flight).
         self.sensors = SensorPublishers(self, cfg, self.plant,
                                         RECORDED if cfg.lockstep else RELIABLE)
+        self._entities = list(self.sensors.publishers)    # each one as soon as it exists
         self._gt_pub = self.create_lifecycle_publisher(Float64MultiArray, GROUND_TRUTH_TOPIC,
                                                        EVALUATION, **quiet)
+        self._entities.append(self._gt_pub)
         # A lockstep command must never be lost: reliable. Real time: best effort accepts
         # reliable and best-effort commanders alike.
         self._cmd_sub = self.create_subscription(
             Float64MultiArray, COMMAND_TOPIC, self._on_command,
             RELIABLE if cfg.lockstep else BEST_EFFORT, **subscription_events(cfg.lockstep))
-        self._entities = self.sensors.publishers + [self._gt_pub, self._cmd_sub]
+        self._entities.append(self._cmd_sub)
         if cfg.lockstep:
             self._clock_pub = self.create_lifecycle_publisher(ClockMsg, CLOCK_TOPIC, RECORDED,
                                                               **quiet)
@@ -179,7 +181,7 @@ class PlantNode(ManagedNode):
         self._timeout_timer = self._startup_timer = None
         self._handshake = self._awaiting = False
         self._cmd, self._fresh = None, False
-        if self._idle_timer is None:
+        if self._idle_timer is None and self.context.ok():
             self._idle()
 
     def _cleanup(self) -> None:

@@ -203,3 +203,41 @@ def test_a_step_that_raises_goes_through_error_processing_to_zero_torque(
         assert node.lifecycle_state == 'inactive' and sent[1:] == [[0.0, 0.0]]
     finally:
         node.destroy_node()
+
+
+def test_lockstep_a_step_that_raises_answers_its_step_with_zero_and_keeps_no_weights(
+        make_controller_node, monkeypatch, tmp_path):
+    """Lockstep: the plant takes only the answer to the step it waits on, so the zero is that."""
+    from rclpy.publisher import Publisher
+
+    from wmr_sim.ros import messages as rm
+
+    weights = tmp_path / 'w.json'
+    node = make_controller_node('lockstep:=true', 'use_sim_time:=false',
+                                f'weights_file:={weights}')
+    sent = []
+    real_publish = Publisher.publish
+
+    def record(pub, msg):
+        if pub.topic_name.endswith('wheel_effort_controller/commands'):
+            sent.append((rm.command_stamp(msg), list(msg.data)))
+        real_publish(pub, msg)
+
+    monkeypatch.setattr(Publisher, 'publish', record)
+    try:
+        for k in range(3):
+            odom, js, ref = _inputs(k * S // 100)
+            node._on_odom(odom), node._on_joint_states(js), node._on_reference(ref)
+        assert [s for s, _ in sent] == [0, S // 100, 2 * S // 100]
+
+        def broken(*args):
+            raise FloatingPointError('a bug')
+
+        monkeypatch.setattr(node.ctrl, 'step', broken)
+        odom, js, ref = _inputs(3 * S // 100)
+        node._on_odom(odom), node._on_joint_states(js), node._on_reference(ref)
+        assert sent[3:] == [(3 * S // 100, [0.0, 0.0])]     # the waiting step's answer, zero
+        assert node.lifecycle_state == 'unconfigured' and node.errors == 1
+        assert not weights.exists()                         # a faulting critic is not kept
+    finally:
+        node.destroy_node()

@@ -107,6 +107,7 @@ def _expected(bag):
         assert mark.startswith(COMMAND_STAMP_LABEL)      # lockstep commands carry their step
         if int(mark[len(COMMAND_STAMP_LABEL):]) < 0:
             continue     # the zero command once the plant is gone (DESIGN 8.3): after the run
+        # (the shutdown zero answers the step after the last, DESIGN 17.2: also after it)
         cmds.append((int(mark[len(COMMAND_STAMP_LABEL):]),
                      dict(zip(COMMAND_FIELDS, (float(v) for v in c.data)))))
     exp['/wheel_effort_controller/commands'] = cmds
@@ -201,7 +202,7 @@ def test_the_live_view_carries_the_bag_of_the_same_run(demo_exe, install_prefix,
     # The series' stamps are the steps' (those of the odometry they answer).
     for topic in ('/controller/tracking_error', '/controller/disturbance_estimate',
                   '/wheel_effort_controller/commands'):
-        assert {t for t, _ in expected[topic]} <= odom_stamps, topic
+        assert {t for t, _ in expected[topic] if t <= END_NS} <= odom_stamps, topic
     assert report['/odom'] == (steps, steps)
     print('live view vs bag, messages received / in the bag:', report)
 

@@ -116,11 +116,12 @@ def test_lockstep_graph_reproduces_offline_run(launcher, probe, config_file, rec
 def test_plant_applies_zero_torque_when_the_controller_stops(launcher, probe, config_file,
                                                              tmp_path):
     """
-    Lockstep: after the controller stops, the plant holds its last command, then zero torque.
+    Lockstep: a controller stopped by SIGTERM leaves zero torque from the next step on.
 
-    The last command is held for command_timeout_s of sim time (steps bounded by
-    lockstep_timeout_s), then the torque is zero. Also: the controller checkpoints its weights
-    periodically and on SIGTERM.
+    Its lifecycle shutdown answers the next step with zero (DESIGN 17.2); the plant then steps
+    on its lockstep timeout with that zero held. (A controller that dies without shutting
+    down, kill -9, leaves the last command held for command_timeout_s: test_faults.) Also:
+    the controller checkpoints its weights periodically and on SIGTERM.
     """
     from std_msgs.msg import Float64MultiArray
 
@@ -155,19 +156,16 @@ def test_plant_applies_zero_torque_when_the_controller_stops(launcher, probe, co
     # The last published weights are the saved ones, unless the probe lost the tail
     # (the controller's DDS writer is gone before a lagging reader got everything).
     assert received[-1] == saved or saved not in received[:-1], (saved, received[-3:])
-    # The plant goes on stepping with timeouts: a few held steps, then exactly zero.
+    # The plant goes on stepping with timeouts, at exactly zero torque from the next step.
     assert probe.spin_until(lambda: sum(r[0] > t_stop for _, r in gt) >= 15, 30.0), \
         plant.output()[-2000:]
     taus = [(r[11], r[12]) for _, r in gt if r[0] > t_stop - 1.0]
     first_zero = next(i for i, tau in enumerate(taus) if tau == (0.0, 0.0))
     assert all(tau == (0.0, 0.0) for tau in taus[first_zero:])
-    # Before it: the last fresh command, then held (identical) while younger than
-    # command_timeout_s = 0.05 s = 5 steps of 0.01 s: 6 identical values (+-1 for the tie).
-    run = 1
-    while run < first_zero and taus[first_zero - run - 1] == taus[first_zero - 1]:
-        run += 1
-    assert 5 <= run <= 7, taus[max(0, first_zero - 10):first_zero + 2]
-    assert 'no command for' in plant.stderr()
+    # Before it: the last fresh command, once (not held: the zero answered the next step).
+    assert first_zero > 0 and taus[first_zero - 1] != taus[first_zero - 2], \
+        taus[max(0, first_zero - 10):first_zero + 2]
+    assert 'zero torque sent' in ctrl.stderr()
     assert plant.stop(signal.SIGINT) == 0
     _no_traceback(plant, ctrl)
 

@@ -59,5 +59,5 @@ def test_a_mirrored_left_motor_reads_negative_when_driving_forward():
     # Both wheels forward at 4 rad/s: the mirrored joint turns the other way.
     msg = JointState(name=list(TURTLEBOT), velocity=[-4.0, 4.0], position=[0.0, 0.0])
     assert w.from_joints(*rm.wheels_from_joint_state(msg, w.by_name)) == (4.0, 4.0)
-    # A forward torque on both wheels: the left motor is driven negative, listed first.
-    assert w.to_driver(2.0, 2.0) == (-2.0, 2.0)
+    # Forward torques (right 2, left 3): the left motor is driven negative, listed first.
+    assert w.to_driver(2.0, 3.0) == (-3.0, 2.0)

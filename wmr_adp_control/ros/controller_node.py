@@ -59,25 +59,23 @@ from wmr_adp_control.inputs import (Hold, LockstepInputs, RealtimeInputs, Restar
 from wmr_adp_control.interfaces import (CONTROLLER_NODE, CRITIC_WEIGHTS_TOPIC,  # noqa: E402
                                         DISTURBANCE_TOPIC, REFERENCE_TOPIC, TRACKING_ERROR_TOPIC)
 from wmr_adp_control.ros import adapters as ad  # noqa: E402
+from wmr_adp_control.ros.controller_parameters import apply_parameters  # noqa: E402
 from wmr_adp_control.ros.controller_status import controller_status  # noqa: E402
 from wmr_adp_control.ros.weights_checkpoint import SAVE_ERRORS, WeightsCheckpoint  # noqa: E402
 from wmr_sim.interfaces import COMMAND_TOPIC, JOINT_STATES_TOPIC, ODOM_TOPIC  # noqa: E402
 from wmr_sim.loop_stats import LoopStats  # noqa: E402
-from wmr_sim.paramspec import ConfigError, validate  # noqa: E402
+from wmr_sim.paramspec import ConfigError  # noqa: E402
 from wmr_sim.ros import messages as rm  # noqa: E402
 from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
 from wmr_sim.ros.diagnostics import Diagnostics  # noqa: E402
 from wmr_sim.ros.managed import ManagedNode  # noqa: E402
 from wmr_sim.ros.node_runner import run_node  # noqa: E402
-from wmr_sim.ros.params import values_with  # noqa: E402
 from wmr_sim.ros.qos import (BEST_EFFORT, EVALUATION, quiet_publisher, RECORDED,  # noqa: E402
                              RELIABLE, subscription_events)
 from wmr_sim.ros.stamps import stamp_to_ns  # noqa: E402
 
-__all__ = ['ControllerNode', 'main', 'FIXED_AT_START']
+__all__ = ['ControllerNode', 'main']
 
-# Parameters that cannot change while the node is configured.
-FIXED_AT_START = ('method', 'rate_hz', 'lockstep', 'weights_file')
 HOUSEKEEPING_S = 0.05       # wall period of the watchdog / diagnostics / checkpoint timer
 
 
@@ -173,8 +171,9 @@ class ControllerNode(ManagedNode):
     def _activate(self) -> None:
         if self.steps > 0:
             self.ctrl.reset()           # the observer restarts from the new data: no spike
-        self.lockstep = LockstepInputs(self.cfg.state_timeout_s)
-        self.realtime = RealtimeInputs(self.cfg.state_timeout_s)
+        # The inputs' run (last step, time origin) carries over; what came meanwhile does not.
+        for buf in self.lockstep.buffers.values():
+            buf.clear()
         self._reset_run_state()
         self.loop_stats.restart()
 
@@ -190,7 +189,8 @@ class ControllerNode(ManagedNode):
                     self._publish_zero(pending)
                 else:
                     self._owe_zero = True   # the next state, already on its way
-        self._final_save()
+        if not self.faulted:            # a faulting controller's weights are not kept
+            self._final_save()
 
     def _publish_zero(self, stamp_ns: Optional[int], force: bool = False) -> None:
         self._cmd_msg = rm.command_msg((0.0, 0.0), self._cmd_msg, stamp_ns,
@@ -203,6 +203,12 @@ class ControllerNode(ManagedNode):
         self.get_logger().info('zero torque sent')
 
     def _cleanup(self) -> None:
+        if self._owe_zero and self._pubs and self.context.ok():
+            # The next state will not be heard: answer it ahead, by its stamp (the lockstep
+            # plant's steps are 1 / rate_hz apart, 8.3); a restarted plant ignores it.
+            self._publish_zero(self.lockstep.last_step_ns + round(1e9 / self.cfg.params.rate_hz),
+                               force=True)
+        self._owe_zero = False
         for s in self._subs:
             self.destroy_subscription(s)
         for p in self._pubs:
@@ -253,40 +259,7 @@ class ControllerNode(ManagedNode):
 
     # -- runtime parameters ---------------------------------------------------------------------
     def _on_set_parameters(self, parameters) -> SetParametersResult:
-        new = values_with(self.values, parameters, CONTROLLER_SPECS)
-        if new is None:          # not ours (use_sim_time, qos overrides)
-            return SetParametersResult(successful=True)
-        if new['autostart'] != self.values['autostart']:
-            return SetParametersResult(successful=False,
-                                       reason='controller.autostart acts at start-up only')
-        if not self.configured:
-            # Unconfigured: any valid value; configure checks the whole set (DESIGN 17.2).
-            try:
-                validate(new, CONTROLLER_SPECS, 'controller')
-            except ConfigError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-            self.values = new
-            return SetParametersResult(successful=True)
-        for name in FIXED_AT_START:
-            if new[name] != self.values[name]:
-                return SetParametersResult(
-                    successful=False,
-                    reason=f'controller.{name} cannot change while configured (cleanup, set '
-                           'it, configure again)')
-        try:
-            cfg = controller_config(new)
-            self.ctrl.set_params(cfg.params)
-        except (ConfigError, ValueError) as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        old = self.cfg
-        self.cfg, self.values = cfg, new
-        self.lockstep.set_timeout(cfg.state_timeout_s)
-        self.realtime.set_timeout(cfg.state_timeout_s)
-        if cfg.weights_save_period_s != old.weights_save_period_s:
-            self.weights.set_period(cfg.weights_save_period_s)
-        self.get_logger().info('parameters updated: ' + ', '.join(
-            f'{p.name}={p.value}' for p in parameters))
-        return SetParametersResult(successful=True)
+        return apply_parameters(self, parameters)
 
     # -- input ----------------------------------------------------------------------------------
     def _reject(self, topic: str, reason) -> None:
@@ -343,6 +316,12 @@ class ControllerNode(ManagedNode):
         if topic == 'odom':
             self._last_odom_wall = time.monotonic()
             self._plant_gone = False
+            if (ns == self.lockstep.last_step_ns and self._cmd_msg is not None
+                    and rm.command_stamp(self._cmd_msg) == ns):
+                # A state answered already, sent again (a plant re-activated, DESIGN 17.2):
+                # the same answer again; the plant takes one.
+                self._cmd_pub.publish(self._cmd_msg)
+                return
         for event in self.lockstep.add(topic, ns, value):
             self._apply(event)
 
@@ -356,6 +335,7 @@ class ControllerNode(ManagedNode):
                                    f'restarting ({self.restarts} restarts)',
                                    throttle_duration_sec=1.0)
             self.ctrl.restart()
+            self._commanded = False     # nothing commanded in the new run yet (8.4)
         elif isinstance(event, Hold):
             self._cmd_pub.publish(self._cmd_msg)
         elif isinstance(event, Wait):
@@ -378,6 +358,7 @@ class ControllerNode(ManagedNode):
 
     def _on_control_timer(self) -> None:
         if self.active:
+            self.loop_stats.tick(time.monotonic())
             self._apply(self.realtime.tick(self.get_clock().now().nanoseconds))
 
     # -- output ---------------------------------------------------------------------------------
@@ -413,6 +394,7 @@ class ControllerNode(ManagedNode):
         try:
             tau = self.ctrl.step(step.t, meas, ref)
         except Exception as exc:  # noqa: B902 - a bug must leave zero torque, not a dead node
+            self._publish_zero(self._answers(step.stamp_ns))    # this step's answer
             self.fail(f'controller step raised {type(exc).__name__}: {exc}')
             return
         w = self.cfg.wheels
@@ -420,7 +402,8 @@ class ControllerNode(ManagedNode):
                                        self._answers(step.stamp_ns), w.command_fields)
         self._cmd_pub.publish(self._cmd_msg)
         self._commanded = True
-        self.loop_stats.tick(time.monotonic())
+        if self.cfg.lockstep:           # real time: the timer's ticks are the loop (17.3)
+            self.loop_stats.tick(time.monotonic())
         st = self.ctrl.status
         self.steps += 1
         self._last_t = step.t

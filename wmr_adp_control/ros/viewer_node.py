@@ -36,7 +36,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 from wmr_adp_control.interfaces import REFERENCE_PATH_TOPIC, REFERENCE_TOPIC  # noqa: E402
 from wmr_adp_control.live import channels as lc  # noqa: E402
 from wmr_adp_control.live import scene  # noqa: E402
-from wmr_sim.interfaces import COMMAND_TOPIC, ODOM_TOPIC  # noqa: E402
+from wmr_sim.interfaces import COMMAND_FIELDS, COMMAND_TOPIC, ODOM_TOPIC  # noqa: E402
 from wmr_sim.paramspec import ConfigError, ParamSpec  # noqa: E402
 from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
 from wmr_sim.ros.messages import array_fields, command_from_msg, command_stamp  # noqa: E402
@@ -212,6 +212,9 @@ class ViewerNode(Node):
         except ValueError as exc:     # Rejected
             self._reject(COMMAND_TOPIC, str(exc))
             return
+        fields = array_fields(msg)
+        if fields == COMMAND_FIELDS[::-1]:    # a left-first driver's order (DESIGN 17.1)
+            tau = tau[::-1]
         mark = command_stamp(msg)     # lockstep: the stamp of the state it answers
         series, channel = self._series['torques']
         channel.log(lc.series_message(series, tau), log_time=lc.clamp_log_time(

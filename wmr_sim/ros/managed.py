@@ -60,7 +60,8 @@ class ManagedNode(LifecycleNode):
         super().__init__(name, **kwargs)
         self._specs = tuple(specs)
         self._section = section
-        self.values: Dict[str, Any] = declare_specs(self, self._specs, section)
+        self.values: Dict[str, Any] = declare_specs(self, self._specs, section,
+                                                    read_only=lambda s: s.name == 'autostart')
         self.active = False
         self.configured = False
         self.config_error: Optional[str] = None
@@ -89,6 +90,11 @@ class ManagedNode(LifecycleNode):
         """Return the label of the current state (``unconfigured``, ``active``, ...)."""
         state_id, label = self._state_machine.current_state   # rclpy has no public getter
         return _PRIMARY.get(state_id, label)
+
+    @property
+    def faulted(self) -> bool:
+        """Tell whether a fault is being processed (``fail()`` on the way to ErrorProcessing)."""
+        return self._fault is not None
 
     @property
     def finalized(self) -> bool:
@@ -127,9 +133,9 @@ class ManagedNode(LifecycleNode):
         """
         Shut down from any primary state (run_node calls this before destroying the node).
 
-        After SIGINT / SIGTERM the rclpy context is already shut down and the state machine
-        cannot publish its transition: the shutdown work (deactivate, cleanup) then runs
-        without it, and the hooks skip what needs the middleware.
+        Should the rclpy context be shut down already (an external shutdown), the state
+        machine cannot publish its transition: the shutdown work (deactivate, cleanup) then
+        runs without it, and the hooks skip what needs the middleware.
         """
         if self.lifecycle_state not in ('unconfigured', 'inactive', 'active'):
             return
@@ -140,6 +146,9 @@ class ManagedNode(LifecycleNode):
 
     def fail(self, reason: str) -> None:
         """Handle a fault while active: through ErrorProcessing (zero torque) to unconfigured."""
+        if not self.active:
+            self.get_logger().error(f'{reason} (while {self.lifecycle_state})')
+            return
         self.get_logger().error(f'{reason}: going to ErrorProcessing (zero torque)')
         self._fault = reason
         self.trigger_deactivate()       # on_deactivate reports ERROR for the fault

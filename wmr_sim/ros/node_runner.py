@@ -8,10 +8,12 @@ traceback.
 from __future__ import annotations
 
 import sys
+import time
 from typing import Any, Callable, List, Mapping, Optional, Sequence
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 from wmr_sim.paramspec import ConfigError, load_ros_yaml
 from wmr_sim.ros import signals
@@ -22,6 +24,8 @@ __all__ = ['EXIT_CONFIG', 'SPIN_TIMEOUT_S', 'explain_init_failure', 'run_node']
 EXIT_CONFIG = 2
 # Longest executor wait [s]: bounds how long a recorded signal can go unnoticed.
 SPIN_TIMEOUT_S = 0.25
+# Wall time a finalized managed node still spins, for its last service response [s].
+FINAL_SPIN_S = 0.5
 
 
 def _params_files(argv: Sequence[str]) -> List[str]:
@@ -73,7 +77,10 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
     if signals.SIGNALLED:
         return 0
     try:
-        rclpy.init(args=argv)
+        # No rclpy signal handlers: a signal is recorded (signals.SIGNALLED) and ends the loop
+        # below, so close() still has the middleware (a managed node's shutdown then sends its
+        # zero command, DESIGN 17.2).
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # rclpy raises RCLError (not exported) on a bad params file
         print(f'[FATAL] [{name}]: cannot start: {explain_init_failure(exc, argv)}',
               file=sys.stderr, flush=True)
@@ -95,6 +102,12 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
         # traffic it never times out.
         while rclpy.ok() and not signals.SIGNALLED and not getattr(node, 'finalized', False):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        if getattr(node, 'finalized', False):
+            # Shut down by a change_state request: let its response (and the transition
+            # event) leave before the node goes.
+            end = time.monotonic() + FINAL_SPIN_S
+            while rclpy.ok() and time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.05)
     except ConfigError as exc:
         rclpy.logging.get_logger(name).fatal(f'invalid configuration: {exc}')
         rc = EXIT_CONFIG

@@ -200,6 +200,25 @@ def _odom_series(bag, t: np.ndarray, tol: float):
     return P, V
 
 
+def _model_commands(table, sc):
+    """
+    Return the command table with its rows as the model's ``[tau_R, tau_L]`` (DESIGN 17.1).
+
+    The columns are taken by their labels (a left-first driver's command is labelled
+    ``tau_L,tau_R``) and, with a scenario, its ``controller.wheels`` signs undo a mirrored
+    motor's.
+    """
+    if table is None:
+        return None
+    stamps, cols, arr = table
+    if set(cols) == set(COMMAND_FIELDS):
+        wheels = sc.controller.wheels if sc is not None else None
+        signs = (wheels.right_sign, wheels.left_sign) if wheels is not None else (1.0, 1.0)
+        arr = np.column_stack([s * cols[f] for s, f in zip(signs, COMMAND_FIELDS)])
+        cols = dict(zip(COMMAND_FIELDS, arr.T))
+    return stamps, cols, arr
+
+
 def _per_step(name: str, table, t: np.ndarray, dt: float, notes: List[str], width: int):
     """
     Return the values of a per-step topic without its own stamp at the control instants.
@@ -337,7 +356,7 @@ def extract(bag, sc=None, until: Optional[float] = None) -> RunData:
 
     # Per-step topics without stamps are paired before cropping (their counts match the
     # control steps of the whole recording).
-    cmd = _table(bag, COMMAND_TOPIC, COMMAND_FIELDS)
+    cmd = _model_commands(_table(bag, COMMAND_TOPIC, COMMAND_FIELDS), sc)
     gt_tau = (_ground_truth_tau(bag, t, tol, keep)
               if cmd is None or len(cmd[2]) != len(t) else None)
     if gt_tau is not None:
