@@ -6,11 +6,11 @@ protobuf decoder that takes the field names from the FileDescriptorSets the serv
 subscribes to every channel before the loop starts (``--live-wait``), records until the viewer
 closes, and each channel's messages are compared with the bag's messages of the topic it comes
 from, in order: payload values exactly (floats bit for bit) and the log time with the ROS stamp.
-The one exception, stated: consecutive identical messages count as one. Those are the plant's
-step-0 handshake (DESIGN 8.3: the state stamped 0, re-sent every 0.1 s until the first command)
-and what answers it; a subscriber that matched the plant a little after the recorder gets fewer
-of the re-sends, which carry nothing new (the trajectory's path, sent again to each new reader,
-DESIGN 17.2, likewise). The demo activates the controller only once both have matched
+The one exception, stated: a message repeating an earlier one (same stamp, same values) counts
+once. Those are the plant's step-0 handshake (DESIGN 8.3: the state stamped 0, re-sent every
+0.1 s until the first command) and what answers it; a subscriber that matched the plant a
+little after the recorder gets fewer of the re-sends, which carry nothing new (the trajectory's
+path, sent again to each new reader, DESIGN 17.2, likewise). The demo activates the controller only once both have matched
 every topic of the plant, the controller and the trajectory (DESIGN 17.2), so neither misses a
 message of the run, references included. The run ends with its last step, ``duration - dt``:
 what the plant still publishes while it is being stopped reaches one subscriber and not the
@@ -120,8 +120,24 @@ def _expected(bag):
 
 
 def _collapse(messages):
-    """Drop each message equal to the one before it (the handshake's re-sends)."""
-    return [m for i, m in enumerate(messages) if i == 0 or m != messages[i - 1]]
+    """
+    Drop each message that repeats an earlier one: the same stamp and the same values.
+
+    Those are the step-0 handshake's re-sends and their answers (the trajectory answers each
+    re-sent ``/clock`` 0 with its instants 0 and dt again, so they alternate). Unstamped
+    messages (the weights) drop only a repeat of the one just before.
+    """
+    seen, out = set(), []
+    for i, (stamp, payload) in enumerate(messages):
+        if stamp is None:
+            if i == 0 or (stamp, payload) != messages[i - 1]:
+                out.append((stamp, payload))
+            continue
+        key = (stamp, json.dumps(payload, sort_keys=True))
+        if key not in seen:
+            seen.add(key)
+            out.append((stamp, payload))
+    return out
 
 
 def _run_demo(demo_exe, runs):
