@@ -9,12 +9,12 @@ from, in order: payload values exactly (floats bit for bit) and the log time wit
 The one exception, stated: a message repeating an earlier one (same stamp, same values) counts
 once. Those are the plant's step-0 handshake (DESIGN 8.3: the state stamped 0, re-sent every
 0.1 s until the first command) and what answers it; a subscriber that matched the plant a
-little after the recorder gets fewer of the re-sends, which carry nothing new (the trajectory's
-path, sent again to each new reader, DESIGN 17.2, likewise). The demo activates the controller
-only once both have matched every topic of the plant, the controller and the trajectory (DESIGN
-17.2), so neither misses a message of the run, references included. The run ends with its last step, ``duration - dt``:
-what the plant still publishes while it is being stopped reaches one subscriber and not the
-other, so the comparison ends there.
+little after the recorder gets fewer of the re-sends, which carry nothing new (the
+trajectory's path, sent again to each new reader, DESIGN 17.2, likewise). The demo activates
+the controller only once both have matched every topic of the plant, the controller and the
+trajectory (DESIGN 17.2), so neither misses a message of the run, references included. The
+run ends with its last step, ``duration - dt``: what the plant still publishes while it is
+being stopped reaches one subscriber and not the other, so the comparison ends there.
 The layout file's plots and 3D topics name channels and fields the server advertises.
 """
 
