@@ -46,14 +46,16 @@ def test_turtlebot_style_driver_with_a_mirrored_motor_tracks_as_the_model(
     from wmr_sim.ros import messages as rm
 
     gt, gt_sub = probe.subscribe(Float64MultiArray, '/plant/ground_truth', _data)
-    js, _ = probe.subscribe(JointState, '/joint_states',
-                            lambda m: (list(m.name), list(m.velocity), m.header.stamp))
-    cmds, _ = probe.subscribe(Float64MultiArray, '/wheel_effort_controller/commands',
-                              lambda m: (rm.array_fields(m), list(m.data)))
+    js, js_sub = probe.subscribe(JointState, '/joint_states',
+                                 lambda m: (list(m.name), list(m.velocity), m.header.stamp))
+    cmds, cmd_sub = probe.subscribe(Float64MultiArray, '/wheel_effort_controller/commands',
+                                    lambda m: (rm.array_fields(m), list(m.data)))
     plant = launcher.start('plant', *_params(config_file), *_wheels_args())
     ctrl = launcher.start('controller', *_params(config_file), *_wheels_args())
-    assert probe.spin_until(lambda: gt_sub.get_publisher_count() > 0, START_TIMEOUT), \
-        plant.output()
+    # The probe matches every writer it compares before the loop can close (DESIGN 8.2).
+    assert probe.spin_until(lambda: min(s.get_publisher_count()
+                                        for s in (gt_sub, js_sub, cmd_sub)) > 0,
+                            START_TIMEOUT), plant.output() + ctrl.output()
     traj = launcher.start('trajectory', *_params(config_file))
     last_t = DURATION - 0.01 - 1e-9
     assert probe.spin_until(lambda: bool(gt) and gt[-1][1][0] >= last_t, 120.0), \
