@@ -22,37 +22,20 @@ launch_ros (an apt install of ROS 2).
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription, Substitution
+from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
-from launch.utilities import normalize_to_list_of_substitutions, perform_substitutions
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
-from wmr_adp_control.tools.launch_params import any_namespace_params, resolve_description
+from wmr_adp_control.tools.launch_params import resolve_description
+from wmr_adp_control.tools.launch_substitutions import AnyNamespaceParams
 from wmr_sim.interfaces import ODOM_TOPIC
 
 PACKAGE = 'wmr_adp_control'
 NODES = ('trajectory', 'controller')
 URDF = os.path.join('description', 'urdf', 'wmr.urdf')
-
-
-class AnyNamespaceParams(Substitution):
-    """The path of a copy of a params file whose node keys match in any namespace."""
-
-    def __init__(self, path):
-        """Take the original file's path (a substitution or text)."""
-        super().__init__()
-        self._path = normalize_to_list_of_substitutions(path)
-
-    def describe(self):
-        """Return a description of this substitution."""
-        return f'AnyNamespaceParams({" + ".join(s.describe() for s in self._path)})'
-
-    def perform(self, context):
-        """Write the copy and return its path."""
-        return any_namespace_params(perform_substitutions(context, self._path))
 
 
 def generate_launch_description():
