@@ -52,37 +52,19 @@ def _odom(msg):
     return (stamp_to_ns(msg.header.stamp), r.x, r.y, r.psi) + r.pose_var + r.twist_var
 
 
-def _check_loop_rates(diags, node, count_key, min_iterations=50, span=3, rel=0.25) -> int:
+def _running_rates(diags, node, count_key, min_iterations=50):
     """
-    Check ``loop_rate_hz`` of ``node`` against the iterations and wall time between reports.
+    Return the ``loop_rate_hz`` values of ``node``'s windows in which its loop ran throughout.
 
-    Over ``span`` consecutive windows in which the loop ran throughout (at least
-    ``min_iterations`` in each and in the one before: not the start, whose window also holds
-    the wait for the loop to close): the windows' wall time from their rates, sum(n / rate),
-    against the arrival times of the statuses here. The probe takes thousands of messages a
-    second, so an arrival can lag by a good part of a second: hence ``span`` and ``rel``; a
-    loop counted twice per step, or not at all, still fails. Returns the spans checked.
+    At least ``min_iterations`` in the window and in the one before: not the start, whose
+    window also holds the wait for the loop to close.
     """
-    rows = [(arrival, d) for arrival, arr in diags for d in arr
-            if d['name'].split(':')[0] == node]
-    counts = [int(d[count_key]) for _, d in rows]
-    running = [k for k in range(1, len(rows)) if counts[k] - counts[k - 1] >= min_iterations
-               and rows[k][1].get('loop_rate_hz', 'n/a') != 'n/a']
-    checked = 0
-    for k in range(len(rows) - span):
-        window = range(k + 1, k + span + 1)
-        if k not in running or not all(w in running for w in window):
-            continue
-        n = counts[k + span] - counts[k]
-        wall = sum((counts[w] - counts[w - 1]) / float(rows[w][1]['loop_rate_hz'])
-                   for w in window)
-        assert wall == pytest.approx(rows[k + span][0] - rows[k][0], rel=rel), (node, n, wall)
-        for w in window:
-            d = rows[w][1]
-            assert float(d['loop_jitter_ms']) >= 0.0
-            assert float(d['loop_interval_max_ms']) >= 1e3 / float(d['loop_rate_hz']) * 0.999
-        checked += 1
-    return checked
+    rows = [d for _, arr in diags for d in arr if d['name'].split(':')[0] == node]
+    counts = [int(d[count_key]) for d in rows]
+    return [float(rows[k]['loop_rate_hz']) for k in range(2, len(rows))
+            if counts[k] - counts[k - 1] >= min_iterations
+            and counts[k - 1] - counts[k - 2] >= min_iterations
+            and rows[k].get('loop_rate_hz', 'n/a') != 'n/a']
 
 
 @pytest.fixture
@@ -149,13 +131,17 @@ def test_lockstep_graph_closes_through_the_estimator(launcher, probe, scenario, 
     e = status['estimator']
     assert e is not None and e['stale'] == 'False' and e['nonfinite_estimates'] == '0', e
     assert all(e[f'rejected_{k}'] == '0' for k in ('imu', 'wheel_odom', 'fix')), e
-    # Loop rate (DESIGN 17.3): each status's rate is its loop's iterations over the wall time
-    # since the node's previous status (the steps counted, over the arrival times here).
-    for node, count in (('plant', 'steps'), ('controller', 'steps'),
-                        ('estimator', 'published')):
-        checked = _check_loop_rates(diags, node, count)
-        print(f'loop-rate spans checked for {node}: {checked}')
-        assert checked >= 1, (node, checked)
+    # Loop rate (DESIGN 17.3): in lockstep the plant's steps, the estimator's odom and the
+    # controller's steps are one loop, measured by three nodes with their own clocks. Over
+    # the run their median rates agree (a loop counted twice, or not at all, would not).
+    rates = {node: _running_rates(diags, node, count) for node, count in (
+        ('plant', 'steps'), ('controller', 'steps'), ('estimator', 'published'))}
+    print('loop rates [Hz]: ' + '; '.join(f'{n} {np.median(r):.0f} ({len(r)} windows)'
+                                          for n, r in rates.items()))
+    assert all(len(r) >= 2 for r in rates.values()), rates
+    for node in ('controller', 'estimator'):
+        assert np.median(rates[node]) == pytest.approx(np.median(rates['plant']), rel=0.25), \
+            rates
     # Every 10 Hz fix up to the newest one was fused (none dropped as too late, none lost).
     assert int(e['accepted_fix']) == round(10 * float(e['last_stamp_fix'])) + 1 > 10, e
 

@@ -89,16 +89,16 @@ def test_enabled_sensors_publish_their_topics_stamped_at_measurement():
     node.start_up()
     probe = rclpy.create_node('probe')
     try:
-        # The graph may still list the previous test's node of the same name for a moment.
-        deadline = time.monotonic() + 10.0
-        topics = {}
-        while '/imu/data' not in topics and time.monotonic() < deadline:
-            topics = dict(node.get_publisher_names_and_types_by_node('plant', '/'))
-            time.sleep(0.01)
-        assert topics['/imu/data'] == ['sensor_msgs/msg/Imu']
-        assert topics['/wheel/odometry'] == ['nav_msgs/msg/Odometry']
-        assert topics['/localization/pose'] == ['geometry_msgs/msg/PoseWithCovarianceStamped']
-        assert '/odom' not in topics and topics['/joint_states'] == ['sensor_msgs/msg/JointState']
+        # The node's own publishers (the DDS graph may still list an earlier test's 'plant').
+        from geometry_msgs.msg import PoseWithCovarianceStamped
+        from nav_msgs.msg import Odometry
+        from sensor_msgs.msg import Imu
+
+        topics = {p.topic_name: p.msg_type for p in node.publishers}
+        assert topics['/imu/data'] is Imu
+        assert topics['/wheel/odometry'] is Odometry
+        assert topics['/localization/pose'] is PoseWithCovarianceStamped
+        assert '/odom' not in topics and topics['/joint_states'] is JointState
         assert not node.sensors.subscribed()
         probe.create_subscription(JointState, 'joint_states', lambda m: None, 10)
         deadline = time.monotonic() + 10.0
