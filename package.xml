@@ -50,6 +50,10 @@
     foxglove-sdk (the viewer node's Foxglove WebSocket server, DESIGN 19) likewise has no rosdep
     key: `pip install "foxglove-sdk==0.30.3"`; websockets (its test client) `pip install
     "websockets==17.4"`. Neither is declared here, for the same reason.
+    numba (the compiled plant, DESIGN 20) and dask + distributed (sweep's cluster executor,
+    DESIGN 21) are installed with pip at the versions pinned in requirements.txt
+    (`pip install "numba==0.68.1" "dask==2026.11.0" "distributed==2026.11.0"`): the
+    distributions' packages lag the numpy these are built against.
   -->
 
   <test_depend>ament_flake8</test_depend>
