@@ -46,8 +46,14 @@ $(VENV_STAMP): requirements.txt requirements-dev.txt
 	touch $@
 
 # colcon is incremental and quick: always run it so source changes are installed.
+# Then compile the numba kernels (DESIGN 20) once into their on-disk caches, for the install
+# (python -P: from PYTHONPATH, not the working directory) and for the source tree the tests
+# import, so that no node or tool pays the compilation at start-up.
+WARM_UP := import wmr_sim.compiled_model as m, wmr_adp_control.critic_kernel as k; \
+	m.warm_up(); k.warm_up()
 build: $(VENV_STAMP)
 	$(WITH_VENV) && colcon build --base-paths . --build-base $(BUILD_BASE) --install-base $(INSTALL_BASE)
+	$(WITH_INSTALL) && python -P -c '$(WARM_UP)' && python -c '$(WARM_UP)'
 
 # A per-run ROS_DOMAIN_ID (1..100, from the shell's PID) unless the caller set one.
 # WMR_ADP_CONTROL_REQUIRE_INSTALL=1 turns "package not built" skips into failures.

@@ -22,7 +22,6 @@ from wmr_adp_control.sensing import Sensing
 from wmr_adp_control.tracking import lumped_disturbance, tracking_state
 from wmr_adp_control.trajectories import Reference, reference
 from wmr_sim.geometry import wrap_angle
-from wmr_sim.model import evaluate
 from wmr_sim.plant import Plant
 
 __all__ = ['run_closed_loop', 'closed_loop_steps', 'LoopStep', 'LOG_FIELDS']
@@ -67,7 +66,6 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
     """
     duration = sc.simulation.duration_s if duration is None else duration
     cp = sc.controller.params
-    plant = sc.plant.params
     dt = 1.0 / cp.rate_hz
     steps = int(round(duration / dt))
     sim = Plant(sc.plant, dt)
@@ -77,12 +75,13 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
     tau = (0.0, 0.0)
     wants_truth = ctrl.needs_true_disturbance
     sensing = Sensing(sc, sim.state, cp.rate_hz)
+    evaluate = sim.model.evaluate     # the armed plant's model (compiled: DESIGN 20)
     last_stamp = None
     for k in range(steps):
         t = k * dt
         state = sim.state
         ref = reference(t, tp)
-        ev = evaluate(t, state, tau, plant)
+        ev = evaluate(t, state, tau)
         seen = sensing.measure(t, state, ev)
         if wants_truth:   # the oracle: d at this state under the torque still applied
             ctrl.true_disturbance = lumped_disturbance(
@@ -102,7 +101,7 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
             r = ref if last_stamp == t else reference(last_stamp, tp)
             tau_prev, tau = tau, ctrl.step(last_stamp, meas, r)
         # Evaluation only: the true accelerations under the torque just chosen.
-        ev = evaluate(t, state, tau, plant)
+        ev = evaluate(t, state, tau)
         d_true = lumped_disturbance(state[0], state[1], state[2], ev.chi, ev.eta_dot, ev.omega,
                                     ev.chi_dot, ev.eta_ddot, ev.omega_dot, tau, ref, track)
         yield LoopStep(k, t, state, ref, meas, tau_prev, tau, ev, d_true)

@@ -33,6 +33,9 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from wmr_adp_control.critic_kernel import (closed_loop_margin as kernel_margin, critic_step,
+                                           pack_constants)
+
 __all__ = ['CriticParams', 'Critic', 'PAIRS', 'weights_to_matrix', 'matrix_to_weights',
            'tracking_drift']
 
@@ -148,6 +151,13 @@ class Critic:
         # Gamma Phi(x_j) per stored state: the step then costs 10 multiply-adds per state.
         self._gamma_phi = (self._least_squares_directions(self._samples)
                            if params.update_law == 'concurrent' else ())
+        # The compiled law (critic_kernel, DESIGN 20): constants and stored states as arrays.
+        concurrent = params.update_law == 'concurrent'
+        self._constants = pack_constants(params.Q, params.R, self._Rinv, params.alpha_c,
+                                         params.alpha_s, params.alpha_cl, params.weight_bound,
+                                         params.samples_per_step, concurrent)
+        self._sample_array = np.array(self._samples, dtype=float).reshape(-1, 4)
+        self._direction_array = np.array(self._gamma_phi, dtype=float).reshape(-1, 10)
         self.last_residual = 0.0
         self.updates = 0
         self.rejected_updates = 0
@@ -172,31 +182,6 @@ class Critic:
         directions = phi @ np.linalg.inv(gram)      # row j = (Gamma Phi_j)^T, Gamma symmetric
         return tuple(tuple(float(v) for v in row) for row in directions)
 
-    def _extrapolate(self, A, N, dW: List[float]) -> None:
-        """
-        Value-iteration term from the HJB residual at stored states.
-
-        ``W_dot += alpha_cl Gamma sum_j Phi(x_j) e_c(x_j) (n / m)`` over the m states
-        visited this step (cycling through all n). With every state visited this is
-        the least-squares fit of ``Phi^T W_dot = e_c``, i.e. ``P_dot = A^T P + P A + Q -
-        P B R^-1 B^T P``: the Riccati flow from P = 0 converges to the stabilising
-        solution, so zero weights need no initial stabilising policy and no excitation.
-        """
-        p = self.params
-        m = p.samples_per_step
-        samples = self._samples
-        directions = self._gamma_phi
-        n = len(samples)
-        k = p.alpha_cl * n / m
-        j = self._next_sample
-        for _ in range(m):
-            ke = k * self._residual(samples[j], A, N)[2]
-            g = directions[j]
-            for i in range(10):
-                dW[i] += ke * g[i]
-            j = (j + 1) % n
-        self._next_sample = j
-
     def closed_loop_margin(self, A: Sequence[float], N: Sequence[float]) -> Tuple[float, float,
                                                                                   float]:
         """
@@ -205,18 +190,15 @@ class Critic:
         Returns ``(max Re eig(A - B R^-1 B^T P), max Re eig(A), min eig(P))`` with
         B = [0; N]: the greedy policy must not destabilise the nominal tracking model beyond
         what no control does, and ``V = x^T P x`` is a Lyapunov function of it only if
-        P > 0. Uses numpy: call it every so often, not every step.
+        P > 0. Compiled (critic_kernel); still a few eigenvalue problems: call it every so
+        often, not every step.
         """
-        open_loop = float(np.max(np.linalg.eigvals(np.asarray(A, float).reshape(4, 4)).real))
         if not all(math.isfinite(w) for w in self.W):
+            open_loop = float(np.max(np.linalg.eigvals(np.asarray(A, float).reshape(4, 4)).real))
             return math.inf, open_loop, -math.inf
-        P = weights_to_matrix(self.W)
-        B = np.zeros((4, 2))
-        B[2:, :] = np.asarray(N, float).reshape(2, 2)
-        Rinv = np.asarray(self._Rinv).reshape(2, 2)
-        Acl = np.asarray(A, float).reshape(4, 4) - B @ Rinv @ B.T @ P
-        return (float(np.max(np.linalg.eigvals(Acl).real)), open_loop,
-                float(np.linalg.eigvalsh(P).min()))
+        margin, open_loop, p_min = kernel_margin(tuple(map(float, A)), tuple(map(float, N)),
+                                                 tuple(map(float, self.W)), self._Rinv)
+        return float(margin), float(open_loop), float(p_min)
 
     # -- closed-form pieces ------------------------------------------------------------------
     def grad_value(self, x: Sequence[float]) -> Tuple[float, float, float, float]:
@@ -238,45 +220,6 @@ class Critic:
         b = N[1] * g[2] + N[3] * g[3]
         ri = self._Rinv
         return -0.5 * (ri[0] * a + ri[1] * b), -0.5 * (ri[2] * a + ri[3] * b)
-
-    def _cost(self, x, u) -> float:
-        q = self.params.Q
-        x0, x1, x2, x3 = x
-        qx = 0.0
-        for i, xi in enumerate(x):
-            row = 4 * i
-            qx += xi * (q[row] * x0 + q[row + 1] * x1 + q[row + 2] * x2 + q[row + 3] * x3)
-        r = self.params.R
-        return qx + u[0] * (r[0] * u[0] + r[1] * u[1]) + u[1] * (r[2] * u[0] + r[3] * u[1])
-
-    @staticmethod
-    def _basis_derivative(x, v) -> Tuple[float, ...]:
-        """grad(Phi)(x) v: d/dt of the basis along v."""
-        x0, x1, x2, x3 = x
-        v0, v1, v2, v3 = v
-        return (2.0 * x0 * v0, x0 * v1 + v0 * x1, x0 * v2 + v0 * x2, x0 * v3 + v0 * x3,
-                2.0 * x1 * v1, x1 * v2 + v1 * x2, x1 * v3 + v1 * x3,
-                2.0 * x2 * v2, x2 * v3 + v2 * x3, 2.0 * x3 * v3)
-
-    @staticmethod
-    def _matvec(A, x) -> Tuple[float, float, float, float]:
-        x0, x1, x2, x3 = x
-        return (A[0] * x0 + A[1] * x1 + A[2] * x2 + A[3] * x3,
-                A[4] * x0 + A[5] * x1 + A[6] * x2 + A[7] * x3,
-                A[8] * x0 + A[9] * x1 + A[10] * x2 + A[11] * x3,
-                A[12] * x0 + A[13] * x1 + A[14] * x2 + A[15] * x3)
-
-    def _residual(self, x, A, N):
-        """(u_op, sigma_c, e_c) at the state x for the drift A x."""
-        u = self.policy(x, N)
-        f = self._matvec(A, x)
-        xd = (f[0], f[1], f[2] + N[0] * u[0] + N[1] * u[1], f[3] + N[2] * u[0] + N[3] * u[1])
-        sig = self._basis_derivative(x, xd)
-        W = self.W
-        ec = (sig[0] * W[0] + sig[1] * W[1] + sig[2] * W[2] + sig[3] * W[3] + sig[4] * W[4]
-              + sig[5] * W[5] + sig[6] * W[6] + sig[7] * W[7] + sig[8] * W[8] + sig[9] * W[9]
-              + self._cost(x, u))
-        return u, sig, ec
 
     # -- the law -------------------------------------------------------------------------------
     def step(self, x: Sequence[float], A: Sequence[float], N: Sequence[float], dt: float,
@@ -302,40 +245,22 @@ class Critic:
         (u1, u2) : the control ``u_op`` of the weights before the update [N m].
 
         """
-        p = self.params
         if not learn:
             return self.policy(x, N)
-        (u1, u2), sig, ec = self._residual(x, A, N)
+        if type(x) is not tuple:
+            x = tuple(x)
+        if type(A) is not tuple:
+            A = tuple(A)
+        if type(N) is not tuple:
+            N = tuple(N)
+        u1, u2, ec, new, self._next_sample, ok = critic_step(
+            x, A, N, tuple(self.W), dt, self.rate_scale, self._constants, self._sample_array,
+            self._direction_array, self._next_sample)
         self.last_residual = ec
-        ss = sum(v * v for v in sig)
-        k = -p.alpha_c * ec / ((1.0 + ss) * (1.0 + ss))
-        dW = [k * v for v in sig]
-        # Stabilising term: active while V_s = |x|^2/2 is not decreasing under u_op.
-        f = self._matvec(A, x)
-        xd2 = f[2] + N[0] * u1 + N[1] * u2
-        xd3 = f[3] + N[2] * u1 + N[3] * u2
-        if p.alpha_s > 0.0 and x[0] * f[0] + x[1] * f[1] + x[2] * xd2 + x[3] * xd3 >= 0.0:
-            ri = self._Rinv
-            a = N[0] * x[2] + N[2] * x[3]
-            b = N[1] * x[2] + N[3] * x[3]
-            ra, rb = ri[0] * a + ri[1] * b, ri[2] * a + ri[3] * b
-            v = (0.0, 0.0, N[0] * ra + N[1] * rb, N[2] * ra + N[3] * rb)
-            grad = self._basis_derivative(x, v)
-            k = 0.5 * p.alpha_s
-            for i in range(10):
-                dW[i] += k * grad[i]
-        if p.update_law == 'concurrent':
-            self._extrapolate(A, N, dW)
-        h = dt * self.rate_scale
-        new = [w + h * d for w, d in zip(self.W, dW)]
-        norm = math.sqrt(sum(w * w for w in new))
-        if not math.isfinite(norm):
+        if not ok:
             # An absurd (finite) state overflowed the update: keep the weights, count it.
             self.rejected_updates += 1
             return u1, u2
-        if norm > p.weight_bound:   # projection onto the ball ||W|| <= bound
-            k = p.weight_bound / norm
-            new = [w * k for w in new]
         self.W[:] = new
         self.updates += 1
         return u1, u2

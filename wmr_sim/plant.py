@@ -18,8 +18,8 @@ import math
 from typing import Optional, Sequence, Tuple
 
 from wmr_sim.disturbance import DisturbanceParams
-from wmr_sim.integrator import integrate
-from wmr_sim.model import evaluate, PlantEval, PlantParams
+from wmr_sim.dynamics import Dynamics, dynamics_model
+from wmr_sim.model import PlantEval, PlantParams
 from wmr_sim.plant_config import PlantConfig
 
 __all__ = ['Plant', 'without_exogenous']
@@ -76,11 +76,18 @@ class Plant:
         self.armed = False
         self.armed_at: Optional[float] = None
         self._unarmed = without_exogenous(self.params)
+        # The compiled model where there is one (DESIGN 20), armed and not.
+        self._models = (dynamics_model(self._unarmed), dynamics_model(self.params))
 
     @property
     def dynamics(self) -> PlantParams:
         """Return the parameters integrated now: without the exogenous inputs until armed."""
         return self.params if self.armed else self._unarmed
+
+    @property
+    def model(self) -> Dynamics:
+        """Return the model of :attr:`dynamics`: ``integrate`` and ``evaluate`` bound to it."""
+        return self._models[self.armed]
 
     def arm(self) -> bool:
         """
@@ -97,7 +104,7 @@ class Plant:
 
     def evaluate(self) -> PlantEval:
         """Evaluate the dynamics at the current state under the last applied torque."""
-        return evaluate(self.t, self.state, self.tau, self.dynamics)
+        return self._models[self.armed].evaluate(self.t, self.state, self.tau)
 
     def step(self, tau: Sequence[float]) -> bool:
         """
@@ -106,7 +113,8 @@ class Plant:
         Returns False (and halts, keeping the last finite state) when the state goes
         non-finite.
         """
-        state = integrate(self.t, self.state, tau, self.period, self.substeps, self.dynamics)
+        state = self._models[self.armed].integrate(self.t, self.state, tau, self.period,
+                                                   self.substeps)
         self.k += 1
         self.t = self.k * self.period
         self.tau = (float(tau[0]), float(tau[1]))     # also when the step halts the plant
@@ -119,7 +127,8 @@ class Plant:
         Substeps are at most ``1 / integration_rate_hz`` long. Returns False (and halts,
         keeping the last finite state) when the state goes non-finite.
         """
-        state = integrate(self.t, self.state, tau, dt, self.cfg.substeps(dt), self.dynamics)
+        state = self._models[self.armed].integrate(self.t, self.state, tau, dt,
+                                                   self.cfg.substeps(dt))
         if not self._accept(state):
             return False
         self.t += dt

@@ -50,7 +50,6 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 from wmr_sim.interfaces import (CLOCK_TOPIC, COMMAND_TOPIC, GROUND_TRUTH_TOPIC,  # noqa: E402
                                 PLANT_NODE)
 from wmr_sim.loop_stats import LoopStats  # noqa: E402
-from wmr_sim.model import evaluate  # noqa: E402
 from wmr_sim.plant import Plant  # noqa: E402
 from wmr_sim.plant_config import plant_config, PLANT_SPECS  # noqa: E402
 from wmr_sim.ros import messages as rm  # noqa: E402
@@ -246,7 +245,7 @@ class PlantNode(ManagedNode):
 
     def _publish_ground_truth(self, t: float, state, tau, label_t: Optional[float] = None) -> None:
         """Truth at plant time ``t``; its 't' field is ``label_t`` (the odom stamp) if given."""
-        ev = evaluate(t, state, tau, self.plant.dynamics)
+        ev = self.plant.model.evaluate(t, state, tau)
         self._gt_msg = rm.ground_truth_msg(t if label_t is None else label_t, state, ev, tau,
                                            self._gt_msg)
         self._gt_pub.publish(self._gt_msg)

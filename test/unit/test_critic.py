@@ -393,3 +393,21 @@ def test_reset():
     for bad in ([1.0] * 9, [math.nan] + [0.0] * 9):
         with pytest.raises(ValueError, match='10 finite'):
             cr.reset(bad)
+
+
+def test_closed_loop_margin_matches_numpy_eigenvalues():
+    """The compiled Lyapunov check (critic_kernel) against LAPACK through numpy (DESIGN 5)."""
+    rng = np.random.default_rng(5)
+    cr = Critic(CriticParams(R=(2.0, 0.3, 0.3, 1.0)))
+    R = np.array(cr.params.R).reshape(2, 2)
+    for _ in range(50):
+        A = rng.normal(size=(4, 4))
+        N = rng.normal(size=(2, 2))
+        cr.W[:] = list(rng.normal(size=10) * 3.0)
+        P = weights_to_matrix(cr.W)
+        B = np.vstack([np.zeros((2, 2)), N])
+        acl = A - B @ np.linalg.solve(R, B.T) @ P
+        expected = (np.linalg.eigvals(acl).real.max(), np.linalg.eigvals(A).real.max(),
+                    np.linalg.eigvalsh(P).min())
+        got = cr.closed_loop_margin(tuple(A.ravel()), tuple(N.ravel()))
+        assert got == pytest.approx(expected, rel=1e-9, abs=1e-9)

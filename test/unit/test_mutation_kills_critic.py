@@ -17,8 +17,8 @@ grad(Phi) by central differences of the basis (exact for a quadratic up to round
 safety supervisor's ``rate_scale`` multiplies every learning rate (critic.py,
 controllers/dob_adp.py), so the Euler step is ``W + dt rate_scale W_dot``. The concurrent term
 visiting every stored state is the Riccati flow
-``P_dot = alpha_cl (A^T P + P A + Q - P B R^-1 B^T P)`` (DESIGN 5.3; Critic._extrapolate
-docstring) for any A, B.
+``P_dot = alpha_cl (A^T P + P A + Q - P B R^-1 B^T P)`` (DESIGN 5.3; the docstring of
+wmr_adp_control.critic_kernel) for any A, B.
 """
 
 import numpy as np
