@@ -142,11 +142,19 @@ def test_compute_smoke(tmp_path):
 
 def test_sim_smoke(tmp_path):
     rc = cli.main(['--out', str(tmp_path), 'sim', '--duration', '1', '--rates', '100',
-                   '--repeat', '1'])
+                   '--repeat', '1', '--e2e-duration', '1', '--e2e-repeat', '1',
+                   '--prototype-duration', '0.5'])
     assert rc == 0
     data = json.loads((tmp_path / 'sim.json').read_text())
-    assert data['runs'][0]['real_time_factor'] > 0.0
-    assert data['components_us_per_call']['derivative'] > 0.0
+    rates = {r['integration_rate_hz']: r for r in data['runs']}
+    assert set(rates) == {100.0, 1000.0}        # the 1 kHz reference is always run
+    assert rates[1000.0]['max_path_difference_to_1khz_m'] == 0.0
+    # 100 Hz RK4 against 1 kHz on the default scenario: round-off-level, not zero (2e-10 m
+    # over 120 s; one second here).
+    assert 0.0 < rates[100.0]['max_path_difference_to_1khz_m'] < 1e-8
+    assert data['end_to_end'][0]['real_time_factor'] > 0.0
+    assert data['prototype']['real_time_factor'] > 0.0
+    assert data['components_us_per_call']['plant_period_compiled'] > 0.0
 
 
 def test_percentiles():

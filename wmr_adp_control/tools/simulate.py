@@ -4,9 +4,10 @@
     simulate --config FILE [--set section.key=value ...] [--duration S] --out DIR
 
 Runs plant + trajectory + controller with the objects the nodes use, writes
-``DIR/metrics.json`` (DESIGN 9 keys), ``DIR/log.npz`` (compressed run log) and
-``DIR/config.yaml`` (the sections as run, overrides applied). An invalid
-configuration stops it before it runs: message naming the parameter, exit 2.
+``DIR/metrics.json`` (DESIGN 9 keys), ``DIR/log.npz`` (the run log, uncompressed: float logs
+shrink by only a fifth and compressing them took longer than the run, DESIGN 20) and
+``DIR/config.yaml`` (the sections as run, overrides applied). An invalid configuration stops
+it before it runs: message naming the parameter, exit 2.
 """
 from __future__ import annotations
 
@@ -97,10 +98,16 @@ def main(argv: Optional[List[str]] = None) -> int:
         sc = load_scenario(path, args.overrides)
         if args.duration is not None and not args.duration > 0:
             raise ConfigError('--duration must be > 0')
+        duration = sc.simulation.duration_s if args.duration is None else args.duration
+        start = sc.simulation.eval_window_s[0]
+        if start >= duration:
+            raise ConfigError(
+                f'the run ({duration:g} s) ends before simulation.eval_window_s starts '
+                f'({start:g} s): nothing to evaluate; set a window inside the run, e.g. '
+                f'--set simulation.eval_window_s=[{0.5 * duration:g},{duration:g}]')
     except ConfigError as exc:
         print(f'simulate: invalid configuration: {exc}', file=sys.stderr)
         return 2
-    duration = sc.simulation.duration_s if args.duration is None else args.duration
     os.makedirs(args.out, exist_ok=True)
     try:
         out = run_closed_loop(sc, duration, progress=None if args.quiet else _progress(duration))
@@ -111,7 +118,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(file=sys.stderr)
     metrics = log_metrics(sc, out)
     metrics['config'] = os.path.abspath(path)
-    np.savez_compressed(os.path.join(args.out, 'log.npz'), **out)
+    np.savez(os.path.join(args.out, 'log.npz'), **out)
     with open(os.path.join(args.out, 'config.yaml'), 'w', encoding='utf-8') as fh:
         yaml.safe_dump({name: {'ros__parameters': values} for name, values in sc.sections.items()},
                        fh,

@@ -74,6 +74,11 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument('--warmup', type=int, default=500, help='untimed steps first')
     s = sub.add_parser('sim', parents=[common], help='offline simulation real-time factor')
     s.add_argument('--duration', type=float, default=30.0, help='simulated seconds per rate')
+    s.add_argument('--e2e-duration', type=float, default=600.0,
+                   help='simulated seconds of the end-to-end simulate runs (default 600)')
+    s.add_argument('--e2e-repeat', type=int, default=2, help='end-to-end simulate runs')
+    s.add_argument('--prototype-duration', type=float, default=20.0,
+                   help='simulated seconds of the numpy prototype')
     s.add_argument('--rates', type=float, nargs='+', default=[100.0, 500.0, 1000.0],
                    help='RK4 rates [Hz]')
     s.add_argument('--config', default=None, help='scenario (default config/wmr.yaml)')
