@@ -70,8 +70,9 @@ def run_prototype(sc: Scenario, duration: float) -> Dict[str, float]:
     Run the prototype on the scenario's floor, robot and reference; return speed and error.
 
     Perfect measurements, the plant armed from ``t = 0``, control at ``rate_hz``, RK4 at
-    ``integration_rate_hz``. Returns ``wall_s``, ``real_time_factor`` and the RMS
-    control-point-free position error ``rms_position_error_m`` over the second half.
+    ``integration_rate_hz``. Returns ``wall_s``, ``real_time_factor``, ``cpu_s``,
+    ``real_time_factor_cpu`` and the RMS position error ``rms_position_error_m`` over the
+    second half.
     """
     cp = sc.controller.params
     p = sc.plant.params
@@ -83,7 +84,7 @@ def run_prototype(sc: Scenario, duration: float) -> Dict[str, float]:
     tau = (0.0, 0.0)
     steps = int(round(duration / dt))
     errors = []
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     for k in range(steps):
         t = k * dt
         _, (chi, eta_dot, omega) = matrix_rates(t, s, tau, p)
@@ -97,7 +98,8 @@ def run_prototype(sc: Scenario, duration: float) -> Dict[str, float]:
             s = _rk4(t + i * h, s, tau, h, p)
         if not np.all(np.isfinite(s)):
             break
-    wall = time.perf_counter() - wall0
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     return {'simulated_s': duration, 'wall_s': wall, 'real_time_factor': duration / wall,
+            'cpu_s': cpu, 'real_time_factor_cpu': duration / cpu if cpu > 0 else float('nan'),
             'rms_position_error_m': float(np.sqrt(np.mean(np.square(errors))))
             if errors else float('nan')}

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -116,15 +117,19 @@ def _end_to_end(config: str, duration: float, repeat: int) -> List[Dict[str, Any
     for _ in range(repeat):
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             proc = subprocess.run(cmd + ['--config', config, '--duration', repr(duration),
                                          '--set', _window(duration), '--out', out, '--quiet'],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                                   check=False)
             wall = time.perf_counter() - t0
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
         if proc.returncode != 0:
             raise RuntimeError(f'simulate failed ({proc.returncode}): {proc.stderr[-2000:]}')
         runs.append({'simulated_s': duration, 'wall_s': wall,
-                     'real_time_factor': duration / wall})
+                     'real_time_factor': duration / wall, 'cpu_s': cpu,
+                     'real_time_factor_cpu': duration / cpu if cpu > 0 else None})
     return runs
 
 
@@ -214,7 +219,8 @@ def sim(args, argv=None) -> Dict[str, Any]:
     crows.append([f'total: one control step of run_closed_loop ({loop_s:g} s runs)', '', '',
                   f'{per_step:.1f}', '100 %'])
     budget = 1e6 / cp.rate_hz / TARGET_RTF
-    e2e_txt = ', '.join(f"{r['real_time_factor']:.0f}x ({r['wall_s']:.2f} s)" for r in e2e)
+    e2e_txt = ', '.join(f"{r['real_time_factor']:.0f}x ({r['wall_s']:.2f} s; "
+                        f"{_fx(r['real_time_factor_cpu'])} per CPU second)" for r in e2e)
     verdict = [
         f'`simulate` end to end, {args.e2e_duration:g} s simulated, start-up and outputs '
         f"included: {e2e_txt} ({'meets' if best_e2e >= TARGET_RTF else 'misses'} the target "
@@ -241,11 +247,14 @@ def sim(args, argv=None) -> Dict[str, Any]:
               f"{r['wall_s']:.2f}", _fx(r['real_time_factor']), f"{r['us_per_control_step']:.0f}",
               _fx(r['real_time_factor_cpu']), f"{r['max_path_difference_to_1khz_m']:.2g}",
               f"{r['rms_error_change_to_1khz_m']:.2g}"] for r in runs]
-    eheader = ['run', 'simulated s', 'wall s', 'real-time factor']
+    eheader = ['run', 'simulated s', 'wall s', 'real-time factor', 'CPU s',
+               'real-time factor (CPU)']
     erows = [[f'simulate (new process) #{i}', f"{r['simulated_s']:g}", f"{r['wall_s']:.2f}",
-              _fx(r['real_time_factor'])] for i, r in enumerate(e2e, 1)]
+              _fx(r['real_time_factor']), f"{r['cpu_s']:.2f}", _fx(r['real_time_factor_cpu'])]
+             for i, r in enumerate(e2e, 1)]
     erows.append(['numpy prototype (in process)', f"{proto['simulated_s']:g}",
-                  f"{proto['wall_s']:.2f}", f"{proto['real_time_factor']:.1f}x"])
+                  f"{proto['wall_s']:.2f}", f"{proto['real_time_factor']:.1f}x",
+                  f"{proto['cpu_s']:.2f}", f"{proto['real_time_factor_cpu']:.1f}x"])
     cheader = ['component', 'calls / control step', 'us / call', 'us / control step',
                f'share at {default_rate:g} Hz']
     cmd = command_line(argv)
