@@ -142,16 +142,24 @@ def command_line(argv: Optional[Sequence[str]]) -> str:
 
 
 class Progress:
-    """done/total with an ETA: one updating line on a tty, plain lines otherwise."""
+    """
+    done/total with an ETA: one updating line on a tty, plain lines otherwise.
 
-    def __init__(self, label: str, total: int, stream=None, every_s: float = 5.0) -> None:
+    Plain lines come at most every ``every_s`` seconds, or, with ``every_fraction``, each time
+    another such fraction of the total is done (and at the first and the last).
+    """
+
+    def __init__(self, label: str, total: int, stream=None, every_s: float = 5.0,
+                 every_fraction: Optional[float] = None) -> None:
         self.label, self.total = label, total
         self.stream = sys.stderr if stream is None else stream
         self.tty = hasattr(self.stream, 'isatty') and self.stream.isatty()
         self.t0 = time.perf_counter()
         self.done = 0
         self.every_s = every_s
+        self.every_fraction = every_fraction
         self._last_plain = -1e9
+        self._last_step = -1
 
     def update(self, done: int, note: str = '') -> None:
         """Report ``done`` of the total (plain lines at most every ``every_s`` s)."""
@@ -163,7 +171,14 @@ class Progress:
                 f'ETA {eta_s}' + (f'  [{note}]' if note else ''))
         if self.tty:
             print('\r' + line[:150].ljust(150), end='', file=self.stream, flush=True)
-        elif done == self.total or done == 1 or elapsed - self._last_plain >= self.every_s:
+            return
+        if self.every_fraction:
+            step = int(done / max(1, self.total) / self.every_fraction + 1e-9)
+            due = step != self._last_step
+            self._last_step = step
+        else:
+            due = elapsed - self._last_plain >= self.every_s
+        if done == self.total or done == 1 or due:
             self._last_plain = elapsed
             print(line, file=self.stream, flush=True)
 
