@@ -57,7 +57,7 @@ def run_dask(fn: Callable[[Any], Any], jobs: Sequence[Any], address: str,
     The workers need this package installed (the same version); the jobs carry the scenario.
     """
     out: List[Any] = [None] * len(jobs)
-    with distributed.Client(address, timeout='30s', set_as_default=False) as client:
+    with distributed.Client(address, timeout='30s') as client:
         futures = client.map(fn, list(jobs), pure=False)
         where = {f.key: i for i, f in enumerate(futures)}
         try:

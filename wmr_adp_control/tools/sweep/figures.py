@@ -15,7 +15,7 @@ import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 
-from wmr_adp_control.tools.report.figures import legend_below, STYLE
+from wmr_adp_control.tools.report.figures import STYLE
 
 # Files, not a display (pyplot is imported, no figure exists yet).
 matplotlib.use('Agg')
@@ -39,7 +39,8 @@ def make_figures(runs: Sequence[Dict[str, Any]], methods: Sequence[str], bound: 
 
     ``bound`` [m] is the failure bound on the RMS error, drawn as a line.
     """
-    plt.rcParams.update(STYLE)
+    # The report's style without its constrained layout, which takes seconds on the grid.
+    plt.rcParams.update({**STYLE, 'figure.constrained_layout.use': False})
     colours = {m: f'C{i}' for i, m in enumerate(methods)}
     fig, ax = plt.subplots(figsize=(6.0, 4.0))
     for m in methods:
@@ -55,7 +56,8 @@ def make_figures(runs: Sequence[Dict[str, Any]], methods: Sequence[str], bound: 
     ax.set_ylabel('fraction of runs')
     ax.set_ylim(0.0, 1.02)
     ax.set_title('Error CDF per method')
-    legend_below(fig, [ax])
+    ax.legend(loc='lower right')
+    fig.tight_layout()
     fig.savefig(os.path.join(out_dir, FIGURES[0]))
     plt.close(fig)
 
@@ -78,7 +80,11 @@ def make_figures(runs: Sequence[Dict[str, Any]], methods: Sequence[str], bound: 
     for ax in list(axes.flat)[len(names):]:
         ax.set_visible(False)
     fig.suptitle('RMS control-point error against each drawn parameter')
-    legend_below(fig, list(axes.flat)[:max(1, len(names))])
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc='lower center', ncol=min(4, max(1, len(labels))),
+               frameon=False)
+    fig.subplots_adjust(left=0.08, right=0.98, top=1.0 - 0.5 / (2.6 * rows),
+                        bottom=0.7 / (2.6 * rows), hspace=0.55, wspace=0.35)
     fig.savefig(os.path.join(out_dir, FIGURES[1]))
     plt.close(fig)
     return list(FIGURES)

@@ -77,17 +77,7 @@ def plan(spec: SweepSpec, base_path: str, runs: int, duration: float, seed: int,
     fixed = [f'simulation.eval_window_s={window}']
     base_sc = load_scenario(base_path, list(spec.fixed) + fixed)
     base = base_values(base_sc, [p.key for p in spec.params])
-    for p in spec.params:
-        for end in (p.lo, p.hi):
-            drawn = {q.name: (end if q is p else q.lo) for q in spec.params}
-            try:
-                ov = overrides(spec, drawn, base)
-                load_scenario(base_path, ov + fixed)
-            except ConfigError as exc:
-                msg = str(exc)
-                if msg.startswith('sweep.'):
-                    raise
-                raise ConfigError(f'sweep.parameters.{p.name}: at {end:g}: {msg}') from exc
+    _check_ends(spec, base_path, base, fixed)
     jobs = []
     for index in range(runs):
         drawn = draw(spec, seed, index)
@@ -95,6 +85,29 @@ def plan(spec: SweepSpec, base_path: str, runs: int, duration: float, seed: int,
         jobs.extend(Job(index, m, drawn, ov + (f'controller.method={m}',), duration, text,
                         spec.failure) for m in methods)
     return jobs
+
+
+def _check_ends(spec: SweepSpec, base_path: str, base: Dict[str, Any],
+                fixed: List[str]) -> None:
+    """Load the scenario with every range at its low ends, then at its high ends."""
+    def load(drawn: Dict[str, float]) -> None:
+        load_scenario(base_path, overrides(spec, drawn, base) + fixed)
+
+    for side in ('lo', 'hi'):
+        try:
+            load({p.name: getattr(p, side) for p in spec.params})
+        except ConfigError:
+            # Which one: each range at this end, the others at their low ends.
+            for p in spec.params:
+                end = getattr(p, side)
+                try:
+                    load({q.name: (end if q is p else q.lo) for q in spec.params})
+                except ConfigError as exc:
+                    msg = str(exc)
+                    if msg.startswith('sweep.'):
+                        raise
+                    raise ConfigError(f'sweep.parameters.{p.name}: at {end:g}: {msg}') from exc
+            raise
 
 
 _FILES: Dict[str, str] = {}
