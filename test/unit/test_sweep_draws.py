@@ -4,12 +4,11 @@ import json
 import pathlib
 
 import pytest
-import yaml
-
 from wmr_adp_control.config import load_scenario
 from wmr_adp_control.tools.sweep.draws import draw, overrides, parse_spec
 from wmr_adp_control.tools.sweep.runner import base_values, plan
 from wmr_sim.paramspec import ConfigError
+import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SWEEP = ROOT / 'config' / 'sweep.yaml'
@@ -120,12 +119,14 @@ def _bad(doc, path, value):
      'sweep.parameters.payload_mass.uniform'),
     (('sweep', 'parameters', 'payload_mass', 'uniform'), 'wide',
      'sweep.parameters.payload_mass.uniform'),
-    (('sweep', 'parameters', 'payload_mass', 'spread'), 1.0, 'sweep.parameters.payload_mass.spread'),
+    (('sweep', 'parameters', 'payload_mass', 'spread'), 1.0,
+     'sweep.parameters.payload_mass.spread'),
     (('sweep', 'parameters', 'payload_mass', 'key'), 'payload.mass',
      'sweep.parameters.payload_mass.key'),
     (('sweep', 'parameters', 'sensor_seed', 'integer'), [0, 2.5],
      'sweep.parameters.sensor_seed.integer'),
-    (('sweep', 'parameters', 'start_heading', 'index'), -1, 'sweep.parameters.start_heading.index'),
+    (('sweep', 'parameters', 'start_heading', 'index'), -1,
+     'sweep.parameters.start_heading.index'),
     (('sweep', 'failure', 'saturation_s'), -1.0, 'sweep.failure.saturation_s'),
     (('sweep', 'failure', 'saturation'), 1.0, 'sweep.failure.saturation'),
     (('sweep', 'methods'), ['dob_adp', 'mpc'], 'sweep.methods'),
