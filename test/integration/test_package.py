@@ -24,6 +24,7 @@ EXECUTABLES = {
     'report': 'wmr_adp_control.tools.report.cli:main',
     'simulate': 'wmr_adp_control.tools.simulate:main',
     'bench': 'wmr_adp_control.tools.bench.cli:main',
+    'sweep': 'wmr_adp_control.tools.sweep.cli:main',
 }
 
 
