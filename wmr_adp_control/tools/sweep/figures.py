@@ -76,6 +76,7 @@ def make_figures(runs: Sequence[Dict[str, Any]], methods: Sequence[str], bound: 
         ax.axhline(bound, color='k', ls='--', lw=0.8)
         ax.set_yscale('log')
         ax.set_xlabel(name)
+        ax.ticklabel_format(axis='x', style='sci', scilimits=(-3, 4))   # seeds: 1e6, not 7 digits
         ax.set_ylabel('RMS error [m]')
     for ax in list(axes.flat)[len(names):]:
         ax.set_visible(False)
