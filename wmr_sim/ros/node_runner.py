@@ -1,9 +1,10 @@
 """
-Start-up and shutdown policy of every node of the package (DESIGN 8.6).
+Start-up and shutdown policy of every node of the package (DESIGN 8.6, 23).
 
 :func:`run_node` is each executable's ``main``: a refused configuration exits with code 2 and a
 fatal message naming the parameter; SIGINT / SIGTERM end the node with exit code 0 and no
-traceback.
+traceback. :func:`run_nodes` applies the same policy to several nodes composed in one process
+on one executor (DESIGN 23); it takes the node constructors, so it knows no node class.
 """
 from __future__ import annotations
 
@@ -18,7 +19,8 @@ from rclpy.signals import SignalHandlerOptions
 from wmr_sim.paramspec import ConfigError, load_ros_yaml
 from wmr_sim.ros import signals
 
-__all__ = ['EXIT_CONFIG', 'SPIN_TIMEOUT_S', 'explain_init_failure', 'run_node']
+__all__ = ['EXECUTORS', 'EXIT_CONFIG', 'SPIN_TIMEOUT_S', 'explain_init_failure',
+           'make_executor', 'run_node', 'run_nodes']
 
 # Exit code of a node that refused its configuration.
 EXIT_CONFIG = 2
@@ -26,6 +28,9 @@ EXIT_CONFIG = 2
 SPIN_TIMEOUT_S = 0.25
 # Wall time a finalized managed node still spins, for its last service response [s].
 FINAL_SPIN_S = 0.5
+# Executors of run_nodes: rclpy's EventsExecutor (rclpy.experimental, C++ event queue; much
+# less per-message overhead than the wait-set executor) and the SingleThreadedExecutor.
+EXECUTORS = ('events', 'single')
 
 
 def _params_files(argv: Sequence[str]) -> List[str]:
@@ -131,5 +136,109 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
                 node.destroy_node()
             except Exception:
                 pass
+        rclpy.try_shutdown()
+    return rc
+
+
+def make_executor(kind: str = 'events'):
+    """
+    Return a new executor of ``kind`` (:data:`EXECUTORS`) and the kind it is.
+
+    ``events`` falls back to the SingleThreadedExecutor where rclpy has no EventsExecutor.
+    """
+    if kind not in EXECUTORS:
+        raise ValueError(f'executor must be one of {EXECUTORS}, got {kind!r}')
+    if kind == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:
+            return SingleThreadedExecutor(), 'single'
+        return EventsExecutor(), 'events'
+    return SingleThreadedExecutor(), 'single'
+
+
+def _close(nodes: Sequence[Any], name: str) -> int:
+    """Close (managed: shut down) and destroy ``nodes`` in the order given; 1 if a close failed."""
+    rc = 0
+    for node in nodes:
+        close = getattr(node, 'close', None)
+        if close is not None:
+            try:
+                close()
+            except Exception as exc:  # shutdown must not hide behind a traceback
+                rclpy.logging.get_logger(name).error(
+                    f'error while closing {node.get_name()}: {exc}')
+                rc = 1
+        try:
+            node.destroy_node()
+        except Exception:
+            pass
+    return rc
+
+
+def run_nodes(makers: Sequence[Callable[[], Any]], name: str, args: Optional[List[str]] = None,
+              executor: str = 'events') -> int:
+    """
+    Run the nodes ``makers`` build in one process on one executor; return the exit code.
+
+    The policy of :func:`run_node` for each node (DESIGN 23): all are built first, in order
+    (rclpy's global arguments, e.g. ``--params-file``, reach each by its name), then each
+    managed node's ``start_up()`` runs (autostart), then one executor spins them all. A node
+    finalized by a ``change_state`` request leaves the executor after its last response; the
+    process ends on SIGINT/SIGTERM, on an external shutdown, or when every managed node is
+    finalized. The nodes are then closed and destroyed in reverse order. Exit codes as
+    :func:`run_node`: 0, 2 on a refused configuration (before spinning), 1 on an error.
+    """
+    signals.install()
+    argv = list(sys.argv if args is None else args)
+    if signals.SIGNALLED:
+        return 0
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # RCLError on a bad params file
+        print(f'[FATAL] [{name}]: cannot start: {explain_init_failure(exc, argv)}',
+              file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+    nodes: List[Any] = []
+    rc = 0
+    try:
+        if signals.SIGNALLED:
+            return 0
+        spinner, _ = make_executor(executor)
+        for make in makers:
+            nodes.append(make())
+        for node in nodes:
+            start_up = getattr(node, 'start_up', None)
+            if start_up is not None:
+                start_up()
+        for node in nodes:
+            spinner.add_node(node)
+        managed = [n for n in nodes if hasattr(n, 'finalized')]
+        ending: dict = {}           # finalized node -> end of its last spin [monotonic s]
+        while rclpy.ok() and not signals.SIGNALLED:
+            spinner.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            for node in managed:
+                if node.finalized and node not in ending:
+                    ending[node] = time.monotonic() + FINAL_SPIN_S
+            if ending:
+                for node, end in list(ending.items()):
+                    if end is not None and time.monotonic() >= end:
+                        spinner.remove_node(node)
+                        node.destroy_node()
+                        nodes.remove(node)
+                        ending[node] = None
+                if all(end is None for end in ending.values()) and len(ending) == len(managed):
+                    break
+    except ConfigError as exc:
+        rclpy.logging.get_logger(name).fatal(f'invalid configuration: {exc}')
+        rc = EXIT_CONFIG
+    except (KeyboardInterrupt, ExternalShutdownException):
+        rc = 0
+    except Exception:
+        if rclpy.ok() and not signals.SIGNALLED:
+            raise
+        rc = 0
+    finally:
+        rc = rc or _close(list(reversed(nodes)), name)
         rclpy.try_shutdown()
     return rc
