@@ -1,14 +1,16 @@
 """
 ``bench ros``: the installed ROS graph's loop figures next to a bare rclpy ping-pong (DESIGN 11).
 
-Runs the installed plant, trajectory and controller executables twice, in lockstep and in real
-time (free-running 100 Hz timers), with a probe process (:mod:`.probes`) that keeps the
+Runs the installed plant, trajectory and controller executables in lockstep and in real time
+(free-running 100 Hz timers), and the same three nodes composed in one process (``composed``,
+DESIGN 23) in lockstep, each lockstep graph at the scenario's RK4 rate and at 100 Hz (one
+substep: the middleware's share), with a probe process (:mod:`.probes`) that keeps the
 middleware's publish and reception timestamps of the state and the command. From those:
-lockstep round trip, controller turnaround and step time [us] and the real-time factor; real-
-time command latency [us] and deadline misses (an interval over 1.5 periods). Writes ``ros.md``
-and ``ros.json``; without the nodes it writes a skip record (with the ping-pong if rclpy
-imports). Child processes run in a localhost-only, private ROS domain unless the environment
-sets one.
+lockstep round trip, controller turnaround and step time [us], steps/s and the real-time factor;
+real-time command latency [us] and deadline misses (an interval over 1.5 periods). Writes
+``ros.md`` and ``ros.json``; without the nodes it writes a skip record (with the ping-pong if
+rclpy imports). Child processes run in a localhost-only, private ROS domain unless the
+environment sets one.
 """
 from __future__ import annotations
 
@@ -29,8 +31,8 @@ from wmr_adp_control.tools.bench.common import (command_line, fmt, machine_info,
 from wmr_adp_control.tools.paths import default_config
 from wmr_adp_control.tools.processes import Process, stop_all
 
-__all__ = ['ros', 'NODE_MODULES', 'ros_environment', 'nodes_available', 'ping_pong',
-           'lockstep_statistics', 'realtime_statistics']
+__all__ = ['ros', 'NODE_MODULES', 'LOCKSTEP_GRAPHS', 'ros_environment', 'nodes_available',
+           'ping_pong', 'lockstep_statistics', 'realtime_statistics']
 
 NODE_MODULES = ('wmr_sim.plant_node', 'wmr_adp_control.ros.trajectory_node',
                 'wmr_adp_control.ros.controller_node')
@@ -38,6 +40,13 @@ NODE_MODULES = ('wmr_sim.plant_node', 'wmr_adp_control.ros.trajectory_node',
 _BENCH = [sys.executable, '-m', 'wmr_adp_control.tools.bench']
 # stop_all's waits [s]: SIGINT and a 5 s grace, then SIGKILL (the SIGTERM step cut to nothing).
 _STOP_WAITS = (5.0, 0.0, 5.0)
+# The lockstep runs: (key, label, composed, RK4 rate [Hz] or None for the scenario's).
+LOCKSTEP_GRAPHS = (
+    ('lockstep', 'separate processes', False, None),
+    ('lockstep_composed', 'composed, one process', True, None),
+    ('lockstep_rk4_100', 'separate processes, RK4 100 Hz', False, 100.0),
+    ('lockstep_composed_rk4_100', 'composed, one process, RK4 100 Hz', True, 100.0),
+)
 
 
 def ros_environment() -> Dict[str, str]:
@@ -94,7 +103,7 @@ def _executables() -> Tuple[Optional[Dict[str, str]], str]:
     except Exception as exc:  # noqa: BLE001 - not installed / no ament index
         return None, f'wmr_adp_control is not in the ament index ({exc}); run `make build`'
     exes = {n: os.path.join(prefix, 'lib', 'wmr_adp_control', n)
-            for n in ('plant', 'trajectory', 'controller')}
+            for n in ('plant', 'trajectory', 'controller', 'composed')}
     missing = [p for p in exes.values() if not os.access(p, os.X_OK)]
     if missing:
         return None, 'not installed: ' + ', '.join(missing)
@@ -211,10 +220,24 @@ def ros(args, argv=None) -> Dict[str, Any]:
     return _ros_graph(args, env, exes, data, info, cmd)
 
 
-def _run_graph(exes: Dict[str, str], config: str, env: Dict[str, str], extra: Sequence[str],
-               duration: float, wall_limit: float, log_dir: str, tag: str,
-               reliable: bool) -> Dict[str, Any]:
-    """Start the probe, then plant, trajectory and controller; return the probe's records."""
+def _graph_commands(exes: Dict[str, str], config: str, extra: Sequence[str], composed: bool,
+                    rk4_hz: Optional[float]) -> List[Tuple[str, List[str]]]:
+    """Return the processes of one graph: ``(name, command)``, in start order."""
+    params = ['--ros-args', '--params-file', config, *extra]
+    if composed:
+        rate = ['--param', f'plant:integration_rate_hz:={rk4_hz!r}'] if rk4_hz else []
+        return [('composed', [exes['composed'], '--nodes', 'trajectory', 'controller', 'plant',
+                              *rate, *params])]
+    cmds = []
+    for name in ('trajectory', 'controller', 'plant'):
+        rate = ['-p', f'integration_rate_hz:={rk4_hz!r}'] if rk4_hz and name == 'plant' else []
+        cmds.append((name, [exes[name], *params, *rate]))
+    return cmds
+
+
+def _run_graph(commands: Sequence[Tuple[str, List[str]]], env: Dict[str, str], duration: float,
+               wall_limit: float, log_dir: str, tag: str, reliable: bool) -> Dict[str, Any]:
+    """Start the probe, then the graph's ``commands``; return the probe's records."""
     procs: List[Process] = []
     try:
         probe = Process('bench_probe', _BENCH + ['_probe', '--duration', str(duration),
@@ -222,15 +245,30 @@ def _run_graph(exes: Dict[str, str], config: str, env: Dict[str, str], extra: Se
                         + (['--reliable'] if reliable else []), env=env, pipe=True)
         procs.append(probe)
         time.sleep(1.0)    # the probe subscribes before the plant publishes step 0
-        for name in ('trajectory', 'controller', 'plant'):
-            procs.append(Process(name, [exes[name], '--ros-args', '--params-file', config,
-                                        *extra],
-                                 log=os.path.join(log_dir, f'{tag}_{name}.log'), env=env))
+        for name, command in commands:
+            procs.append(Process(name, command, log=os.path.join(log_dir, f'{tag}_{name}.log'),
+                                 env=env))
         out = probe.communicate(timeout=wall_limit + 60.0)
     finally:
         stop_all(procs, waits=_STOP_WAITS)
     lines = [ln for ln in out.splitlines() if ln.startswith('{')]
     return json.loads(lines[-1]) if lines else {'odom': [], 'commands': [], 'clock': []}
+
+
+def _lockstep_run(exes, config, env, args, log_dir, key, composed, rk4_hz, period):
+    """Run one lockstep graph; return its figures (lockstep_statistics, timeout warnings)."""
+    rec = _run_graph(_graph_commands(exes, config, [], composed, rk4_hz), env, args.duration,
+                     args.duration * 20 + 60, log_dir, key, reliable=True)
+    lock = lockstep_statistics(rec['odom'], rec['commands'], rec['clock'], period)
+    log = os.path.join(log_dir, f"{key}_{'composed' if composed else 'plant'}.log")
+    try:   # the plant logs each step it had to take without a command (throttled: a lower bound)
+        with open(log, encoding='utf-8', errors='replace') as fh:
+            lock['plant_timeout_warnings'] = sum(1 for ln in fh if 'no command for t' in ln)
+    except OSError:
+        lock['plant_timeout_warnings'] = None
+    sim, wall = lock.get('simulated_s'), lock.get('wall_s')
+    lock['steps_per_s'] = sim / period / wall if sim and wall else None
+    return lock
 
 
 def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
@@ -241,24 +279,21 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
     period = 1.0 / load_scenario(config).controller.params.rate_hz
     print(f'bench ros: ping-pong ({args.pings} round trips) ...', file=sys.stderr, flush=True)
     pp = ping_pong(args.pings, env)
-    print(f'bench ros: lockstep graph, {args.duration:g} simulated s ...', file=sys.stderr,
-          flush=True)
-    rec = _run_graph(exes, config, env, [], args.duration, args.duration * 20 + 60, log_dir,
-                     'lockstep', reliable=True)
-    lock = lockstep_statistics(rec['odom'], rec['commands'], rec['clock'], period)
-    try:   # the plant logs each step it had to take without a command (throttled: a lower bound)
-        with open(os.path.join(log_dir, 'lockstep_plant.log'), encoding='utf-8',
-                  errors='replace') as fh:
-            lock['plant_timeout_warnings'] = sum(1 for ln in fh if 'no command for t' in ln)
-    except OSError:
-        lock['plant_timeout_warnings'] = None
+    graphs = {}
+    for key, label, composed, rk4_hz in LOCKSTEP_GRAPHS:
+        print(f'bench ros: lockstep graph ({label}), {args.duration:g} simulated s ...',
+              file=sys.stderr, flush=True)
+        graphs[key] = _lockstep_run(exes, config, env, args, log_dir, key, composed, rk4_hz,
+                                    period)
+    lock = graphs['lockstep']
     print(f'bench ros: real-time graph at 100 Hz, {args.realtime_duration:g} s ...',
           file=sys.stderr, flush=True)
     rt_extra = ['-p', 'lockstep:=false', '-p', 'use_sim_time:=false']
-    rec = _run_graph(exes, config, env, rt_extra, args.realtime_duration + 1.0,
-                     args.realtime_duration + 60, log_dir, 'realtime', reliable=False)
+    rec = _run_graph(_graph_commands(exes, config, rt_extra, False, None), env,
+                     args.realtime_duration + 1.0, args.realtime_duration + 60, log_dir,
+                     'realtime', reliable=False)
     rt = realtime_statistics(rec['odom'], rec['commands'], period, skip_s=1.0)
-    data.update(config=config, ping_pong=pp, lockstep=lock, realtime=rt)
+    data.update(config=config, ping_pong=pp, realtime=rt, **graphs)
 
     def p(d, k):
         return fmt(d[k]) if d and d.get(k) is not None else '–'
@@ -288,8 +323,21 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
          f"{rt.get('states', 0)} states, {rt.get('command_deadline_misses', '–')} of "
          f"{rt.get('commands', 0)} commands over {args.realtime_duration:g} s"],
     ]
+    g_header = ['lockstep graph', 'steps/s', 'real-time factor', 'step p50 [us]',
+                'step p99 [us]', 'round trip p50 [us]', 'states without command']
+    g_rows = []
+    for key, label, _, _ in LOCKSTEP_GRAPHS:
+        g = graphs[key]
+        g_rows.append([label, fmt(g.get('steps_per_s')),
+                       f"{g.get('real_time_factor') or 0:.2f}x",
+                       p(g.get('step_wall_us'), 'p50'), p(g.get('step_wall_us'), 'p99'),
+                       p(g.get('round_trip_us'), 'p50'),
+                       f"{g.get('states_without_command', '–')} of {g.get('states', 0)}"])
     ratio = (lr.get('p50') / ppr['p50']) if lr.get('p50') and ppr.get('p50') else None
-    verdict = [f"lockstep real-time factor {lock.get('real_time_factor') or 0:.2f}x",
+    best = graphs['lockstep_composed'].get('real_time_factor') or 0.0
+    verdict = [f"lockstep real-time factor {lock.get('real_time_factor') or 0:.2f}x (separate "
+               f"processes), {best:.2f}x composed in one process (target 10x: "
+               f"{'met' if best >= 10.0 else 'missed'})",
                f'lockstep round trip p50 / ping-pong p50 = {ratio:.1f}' if ratio
                else 'no round trips measured',
                f"real time: {rt.get('state_deadline_misses', '–')} plant and "
@@ -307,10 +355,18 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
                     f'{args.duration:g} simulated s; real-time run: plant and controller '
                     f'timers at {1 / period:g} Hz (`lockstep:=false`, `use_sim_time:=false`), '
                     'the first second after the first state left out.\n',
-                    md_table(header, rows, 'lrrl'), '', *(f'- {v}' for v in verdict)])
+                    md_table(header, rows, 'lrrl'), '',
+                    'Lockstep graphs, each over the same simulated time: the three nodes as '
+                    'separate processes, and composed in one process on one EventsExecutor '
+                    '(`composed`, DESIGN 23); at the scenario\'s RK4 rate and at 100 Hz (one '
+                    'RK4 substep per step: what is left is mostly middleware and node code). '
+                    'Steps/s from the plant\'s `/clock` publish times.\n',
+                    md_table(g_header, g_rows, 'lrrrrrr'), '',
+                    *(f'- {v}' for v in verdict)])
     data['verdict'] = verdict
     md_path, json_path = write_outputs(args.out, 'ros', md, data)
     print(text_table(header, rows))
+    print(text_table(g_header, g_rows))
     print('\n'.join(verdict))
     print(f'wrote {md_path}, {json_path}')
     return data
