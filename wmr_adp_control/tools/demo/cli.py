@@ -41,7 +41,7 @@ __all__ = ['main']
 # The installed executables (setup.py), each running the node of the same name.
 EXECUTABLES = ('recorder', 'trajectory', 'controller', 'plant', 'estimator')
 # The estimator runs only with simulation.estimator: true (it then publishes odom).
-STOP_ORDER = (('plant',), ('estimator', 'controller', 'trajectory'), ('recorder',),
+STOP_ORDER = (('plant', 'composed'), ('estimator', 'controller', 'trajectory'), ('recorder',),
               ('viewer',))
 # The recorded topics that must be among those the recorder matched before the trajectory
 # starts: when they are not even published yet, the plant's and the controller's endpoints are
@@ -58,6 +58,9 @@ def _parser() -> argparse.ArgumentParser:
                     'simulation.duration_s)')
     ap.add_argument('--realtime', action='store_true',
                     help='run in real time (lockstep off, use_sim_time off)')
+    ap.add_argument('--composed', action='store_true',
+                    help='run the plant, controller (and estimator) and, in lockstep, the '
+                    'trajectory composed in one process on one executor (DESIGN 23)')
     ap.add_argument('--set', dest='overrides', action='append', default=[],
                     metavar='SECTION.KEY=VALUE', help='override a parameter (repeatable)')
     ap.add_argument('--runs', default='runs', help='parent directory of the runs (default: runs)')
@@ -215,15 +218,23 @@ def _run(a: argparse.Namespace, sc: Scenario, exe_dir: Path, run: Path, lockstep
         nodes = (PLANT_NODE, ESTIMATOR_NODE, CONTROLLER_NODE) if sc.simulation.estimator else (
             PLANT_NODE, CONTROLLER_NODE)
         if error is None:
-            for node in nodes:
-                gated = lockstep and node == CONTROLLER_NODE
-                start(node, ['-p', 'autostart:=false'] if gated else ())
+            if a.composed:      # one process, the same order (DESIGN 23)
+                members = nodes + ((TRAJECTORY_NODE,) if lockstep else ())
+                gate = ['--param', f'{CONTROLLER_NODE}:autostart:=false'] if lockstep else []
+                children['composed'] = Process('composed', [
+                    str(exe_dir / 'composed'), '--nodes', *members, *gate] + params,
+                    log=run / 'logs' / 'composed.log')
+            else:
+                for node in nodes:
+                    gated = lockstep and node == CONTROLLER_NODE
+                    start(node, ['-p', 'autostart:=false'] if gated else ())
             if lockstep:
                 if not monitor.change_state(CONTROLLER_NODE, Transition.TRANSITION_CONFIGURE):
                     error = _died(list(children.values())) or (
                         f"the controller did not configure (see {run / 'logs'})")
                 else:
-                    start(TRAJECTORY_NODE)
+                    if not a.composed:
+                        start(TRAJECTORY_NODE)
                     nodes = nodes + (TRAJECTORY_NODE,)
         if error is None:
             error = _wait_until(lambda: _matched_all(monitor, rec, nodes) and (
@@ -370,7 +381,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f'demo: the package is not installed or not on AMENT_PREFIX_PATH ({exc}); '
               'build it and source install/setup.bash (make demo does both)', file=sys.stderr)
         return 1
-    missing = [n for n in EXECUTABLES if not (exe_dir / n).is_file()]
+    missing = [n for n in EXECUTABLES + (('composed',) if a.composed else ())
+               if not (exe_dir / n).is_file()]
     if missing:
         print(f"demo: executables missing in {exe_dir}: {', '.join(missing)}", file=sys.stderr)
         return 1
@@ -380,7 +392,8 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     signal.signal(signal.SIGINT, _Stop.handler)
     signal.signal(signal.SIGTERM, _Stop.handler)
-    mode = 'lockstep (simulated time)' if lockstep else 'real time'
+    mode = ('lockstep (simulated time)' if lockstep else 'real time') + (
+        ', composed in one process' if a.composed else '')
     print(f'demo: {name}: {duration:g} s {mode}, config {config}; results in {run}', flush=True)
 
     error, sim_t, run_wall = _run(a, sc, exe_dir, run, lockstep)
