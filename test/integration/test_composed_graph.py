@@ -110,6 +110,24 @@ def test_composed_refuses_a_configuration_with_exit_code_2(launcher, config_file
     _no_traceback(graph, unknown)
 
 
+def test_a_node_shut_down_leaves_and_the_last_one_ends_the_process(launcher, probe,
+                                                                   config_file):
+    from lifecycle_msgs.msg import Transition as T
+    from lifecycle_msgs.srv import GetState
+
+    graph = launcher.start('composed', '--nodes', 'plant', 'controller',
+                           '--param', 'plant:autostart:=false',
+                           '--param', 'controller:autostart:=false', *_params(config_file))
+    assert _transition(probe, 'plant', T.TRANSITION_UNCONFIGURED_SHUTDOWN), graph.output()
+    # The plant has left; the controller still answers, and the process runs on.
+    state = probe.call(GetState, '/controller/get_state', GetState.Request(), timeout=20.0)
+    assert state.current_state.label == 'unconfigured'
+    assert graph.alive()
+    assert _transition(probe, 'controller', T.TRANSITION_UNCONFIGURED_SHUTDOWN)
+    assert graph.wait(START_TIMEOUT) == 0, graph.output()[-3000:]
+    _no_traceback(graph)
+
+
 def test_node_parameters_are_parsed_per_node():
     from wmr_adp_control.tools.composed import parse_node_params
 

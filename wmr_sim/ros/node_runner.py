@@ -31,6 +31,8 @@ FINAL_SPIN_S = 0.5
 # Executors of run_nodes: rclpy's EventsExecutor (rclpy.experimental, C++ event queue; much
 # less per-message overhead than the wait-set executor) and the SingleThreadedExecutor.
 EXECUTORS = ('events', 'single')
+# run_nodes: wall time between two looks at the nodes' lifecycle states [s].
+CHECK_S = 0.05
 
 
 def _params_files(argv: Sequence[str]) -> List[str]:
@@ -215,10 +217,18 @@ def run_nodes(makers: Sequence[Callable[[], Any]], name: str, args: Optional[Lis
             spinner.add_node(node)
         managed = [n for n in nodes if hasattr(n, 'finalized')]
         ending: dict = {}           # finalized node -> end of its last spin [monotonic s]
-        while rclpy.ok() and not signals.SIGNALLED:
+        next_check = 0.0
+        while not signals.SIGNALLED:
             spinner.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            # Each event is one spin_once: the states are looked at every CHECK_S only.
+            now = time.monotonic()
+            if now < next_check:
+                continue
+            next_check = now + CHECK_S
+            if not rclpy.ok():
+                break
             for node in managed:
-                if node.finalized and node not in ending:
+                if node not in ending and node.finalized:
                     ending[node] = time.monotonic() + FINAL_SPIN_S
             if ending:
                 for node, end in list(ending.items()):
