@@ -220,10 +220,11 @@ def ros(args, argv=None) -> Dict[str, Any]:
     return _ros_graph(args, env, exes, data, info, cmd)
 
 
-def _graph_commands(exes: Dict[str, str], config: str, extra: Sequence[str], composed: bool,
-                    rk4_hz: Optional[float]) -> List[Tuple[str, List[str]]]:
+def _graph_commands(exes: Dict[str, str], config: str, composed: bool, rk4_hz: Optional[float],
+                    extra: Optional[Dict[str, Sequence[str]]] = None
+                    ) -> List[Tuple[str, List[str]]]:
     """Return the processes of one graph: ``(name, command)``, in start order."""
-    params = ['--ros-args', '--params-file', config, *extra]
+    params = ['--ros-args', '--params-file', config]
     if composed:
         rate = ['--param', f'plant:integration_rate_hz:={rk4_hz!r}'] if rk4_hz else []
         return [('composed', [exes['composed'], '--nodes', 'trajectory', 'controller', 'plant',
@@ -231,7 +232,7 @@ def _graph_commands(exes: Dict[str, str], config: str, extra: Sequence[str], com
     cmds = []
     for name in ('trajectory', 'controller', 'plant'):
         rate = ['-p', f'integration_rate_hz:={rk4_hz!r}'] if rk4_hz and name == 'plant' else []
-        cmds.append((name, [exes[name], *params, *rate]))
+        cmds.append((name, [exes[name], *params, *rate, *(extra or {}).get(name, ())]))
     return cmds
 
 
@@ -257,7 +258,7 @@ def _run_graph(commands: Sequence[Tuple[str, List[str]]], env: Dict[str, str], d
 
 def _lockstep_run(exes, config, env, args, log_dir, key, composed, rk4_hz, period):
     """Run one lockstep graph; return its figures (lockstep_statistics, timeout warnings)."""
-    rec = _run_graph(_graph_commands(exes, config, [], composed, rk4_hz), env, args.duration,
+    rec = _run_graph(_graph_commands(exes, config, composed, rk4_hz), env, args.duration,
                      args.duration * 20 + 60, log_dir, key, reliable=True)
     lock = lockstep_statistics(rec['odom'], rec['commands'], rec['clock'], period)
     log = os.path.join(log_dir, f"{key}_{'composed' if composed else 'plant'}.log")
@@ -288,8 +289,11 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
     lock = graphs['lockstep']
     print(f'bench ros: real-time graph at 100 Hz, {args.realtime_duration:g} s ...',
           file=sys.stderr, flush=True)
-    rt_extra = ['-p', 'lockstep:=false', '-p', 'use_sim_time:=false']
-    rec = _run_graph(_graph_commands(exes, config, rt_extra, False, None), env,
+    # The trajectory has no lockstep parameter (it refuses one it does not know).
+    rt_extra = {'plant': ['-p', 'lockstep:=false', '-p', 'use_sim_time:=false'],
+                'controller': ['-p', 'lockstep:=false', '-p', 'use_sim_time:=false'],
+                'trajectory': ['-p', 'use_sim_time:=false']}
+    rec = _run_graph(_graph_commands(exes, config, False, None, rt_extra), env,
                      args.realtime_duration + 1.0, args.realtime_duration + 60, log_dir,
                      'realtime', reliable=False)
     rt = realtime_statistics(rec['odom'], rec['commands'], period, skip_s=1.0)
