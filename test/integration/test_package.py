@@ -20,6 +20,7 @@ EXECUTABLES = {
     'recorder': 'wmr_adp_control.ros.recorder_node:main',
     'estimator': 'wmr_adp_control.ros.estimator_node:main',
     'viewer': 'wmr_adp_control.ros.viewer_node:main',
+    'composed': 'wmr_adp_control.tools.composed:main',
     'demo': 'wmr_adp_control.tools.demo.cli:main',
     'report': 'wmr_adp_control.tools.report.cli:main',
     'simulate': 'wmr_adp_control.tools.simulate:main',
