@@ -171,6 +171,15 @@ def test_ros_without_nodes_is_a_clean_skip(tmp_path, monkeypatch):
     assert data['skipped'] == 'nodes not available'
 
 
+def test_cpu_per_step_interpolates_the_samples_over_the_steps_seen():
+    # CPU samples every 0.2 s at 1 s of CPU per wall second; 100 steps of 10 ms in 0.5 s.
+    cpu = [(int(i * 0.2e9), i * 0.2) for i in range(6)]
+    clock = [(int(0.3e9 + k * 5e6), 0, k * 0.01) for k in range(101)]
+    assert abs(ros_graph.cpu_per_step(cpu, clock, 0.01) - 5000.0) < 1e-6
+    assert ros_graph.cpu_per_step(cpu[2:], clock, 0.01) is None    # samples start too late
+    assert ros_graph.cpu_per_step([], clock, 0.01) is None
+
+
 def test_lockstep_statistics_pairs_states_with_the_next_command():
     ms = 1_000_000
     # (source, received, stamp): states every 10 ms of wall time, 10 ms of sim time

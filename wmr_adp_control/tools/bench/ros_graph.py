@@ -20,6 +20,7 @@ import json
 import os
 import sys
 import tempfile
+import threading
 import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
@@ -236,10 +237,36 @@ def _graph_commands(exes: Dict[str, str], config: str, composed: bool, rk4_hz: O
     return cmds
 
 
+def _cpu_s(pids: Sequence[int]) -> Optional[float]:
+    """Return the CPU time (user + system, all threads) the processes ``pids`` used [s]."""
+    total = 0.0
+    try:
+        for pid in pids:
+            with open(f'/proc/{pid}/stat', encoding='ascii') as fh:
+                fields = fh.read().rsplit(')', 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    except (OSError, ValueError, IndexError):
+        return None
+    return total
+
+
 def _run_graph(commands: Sequence[Tuple[str, List[str]]], env: Dict[str, str], duration: float,
                wall_limit: float, log_dir: str, tag: str, reliable: bool) -> Dict[str, Any]:
-    """Start the probe, then the graph's ``commands``; return the probe's records."""
+    """
+    Start the probe, then the graph's ``commands``; return the probe's records.
+
+    ``cpu`` in the records: (system clock ns, CPU seconds of the graph's processes) every 0.2 s.
+    """
     procs: List[Process] = []
+    cpu: List[Tuple[int, float]] = []
+    done = threading.Event()
+
+    def sample(pids):
+        while not done.wait(0.2):
+            c = _cpu_s(pids)
+            if c is not None:
+                cpu.append((time.time_ns(), c))
+
     try:
         probe = Process('bench_probe', _BENCH + ['_probe', '--duration', str(duration),
                                                  '--wall-limit', str(wall_limit)]
@@ -249,11 +276,41 @@ def _run_graph(commands: Sequence[Tuple[str, List[str]]], env: Dict[str, str], d
         for name, command in commands:
             procs.append(Process(name, command, log=os.path.join(log_dir, f'{tag}_{name}.log'),
                                  env=env))
+        sampler = threading.Thread(target=sample, args=([p.pid for p in procs[1:]],),
+                                   daemon=True)
+        sampler.start()
         out = probe.communicate(timeout=wall_limit + 60.0)
     finally:
+        done.set()
         stop_all(procs, waits=_STOP_WAITS)
     lines = [ln for ln in out.splitlines() if ln.startswith('{')]
-    return json.loads(lines[-1]) if lines else {'odom': [], 'commands': [], 'clock': []}
+    rec = json.loads(lines[-1]) if lines else {'odom': [], 'commands': [], 'clock': []}
+    rec['cpu'] = cpu
+    return rec
+
+
+def cpu_per_step(cpu: Sequence[Tuple[int, float]], clock: Sequence[Sequence[float]],
+                 period_s: float) -> Optional[float]:
+    """
+    Return the graph's CPU time per lockstep step [us] between its first and last clock seen.
+
+    ``cpu``: (system clock ns, CPU s) samples; ``clock``: the probe's (source ns, received ns,
+    sim s). The CPU time at the first and the last clock is interpolated in the samples.
+    """
+    if len(cpu) < 2 or len(clock) < 2:
+        return None
+    clock = sorted(clock)
+    ts, cs = [c[0] for c in cpu], [c[1] for c in cpu]
+
+    def at(ns):
+        j = min(max(bisect.bisect_left(ts, ns), 1), len(ts) - 1)
+        t0, t1 = ts[j - 1], ts[j]
+        return cs[j - 1] + (cs[j] - cs[j - 1]) * (ns - t0) / (t1 - t0) if t1 > t0 else cs[j]
+
+    if clock[0][0] < ts[0] or clock[-1][0] > ts[-1]:
+        return None                 # the samples do not cover the run
+    steps = (clock[-1][2] - clock[0][2]) / period_s
+    return (at(clock[-1][0]) - at(clock[0][0])) / steps * 1e6 if steps > 0 else None
 
 
 def _lockstep_run(exes, config, env, args, log_dir, key, composed, rk4_hz, period):
@@ -269,6 +326,7 @@ def _lockstep_run(exes, config, env, args, log_dir, key, composed, rk4_hz, perio
         lock['plant_timeout_warnings'] = None
     sim, wall = lock.get('simulated_s'), lock.get('wall_s')
     lock['steps_per_s'] = sim / period / wall if sim and wall else None
+    lock['cpu_us_per_step'] = cpu_per_step(rec.get('cpu', []), rec['clock'], period)
     return lock
 
 
@@ -327,21 +385,27 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
          f"{rt.get('states', 0)} states, {rt.get('command_deadline_misses', '–')} of "
          f"{rt.get('commands', 0)} commands over {args.realtime_duration:g} s"],
     ]
-    g_header = ['lockstep graph', 'steps/s', 'real-time factor', 'step p50 [us]',
-                'step p99 [us]', 'round trip p50 [us]', 'states without command']
+    g_header = ['lockstep graph', 'steps/s', 'real-time factor', 'CPU per step [us]',
+                'step p50 [us]', 'step p99 [us]', 'round trip p50 [us]',
+                'states without command']
     g_rows = []
     for key, label, _, _ in LOCKSTEP_GRAPHS:
         g = graphs[key]
         g_rows.append([label, fmt(g.get('steps_per_s')),
-                       f"{g.get('real_time_factor') or 0:.2f}x",
+                       f"{g.get('real_time_factor') or 0:.2f}x", fmt(g.get('cpu_us_per_step')),
                        p(g.get('step_wall_us'), 'p50'), p(g.get('step_wall_us'), 'p99'),
                        p(g.get('round_trip_us'), 'p50'),
                        f"{g.get('states_without_command', '–')} of {g.get('states', 0)}"])
     ratio = (lr.get('p50') / ppr['p50']) if lr.get('p50') and ppr.get('p50') else None
     best = graphs['lockstep_composed'].get('real_time_factor') or 0.0
     verdict = [f"lockstep real-time factor {lock.get('real_time_factor') or 0:.2f}x (separate "
-               f"processes), {best:.2f}x composed in one process (target 10x: "
+               f'processes), {best:.2f}x composed in one process (target 10x: '
                f"{'met' if best >= 10.0 else 'missed'})",
+               *(f'{label}: {g["cpu_us_per_step"]:.0f} us of CPU per step, '
+                 f'{g["cpu_us_per_step"] and 1e6 / g["cpu_us_per_step"] * period:.1f}x real time '
+                 'with a core to itself'
+                 for key, label, _, _ in LOCKSTEP_GRAPHS
+                 for g in (graphs[key],) if g.get('cpu_us_per_step')),
                f'lockstep round trip p50 / ping-pong p50 = {ratio:.1f}' if ratio
                else 'no round trips measured',
                f"real time: {rt.get('state_deadline_misses', '–')} plant and "
@@ -362,10 +426,14 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
                     md_table(header, rows, 'lrrl'), '',
                     'Lockstep graphs, each over the same simulated time: the three nodes as '
                     'separate processes, and composed in one process on one EventsExecutor '
-                    '(`composed`, DESIGN 23); at the scenario\'s RK4 rate and at 100 Hz (one '
+                    '(`composed`, DESIGN 23); at the RK4 rate of the scenario and at 100 Hz (one '
                     'RK4 substep per step: what is left is mostly middleware and node code). '
-                    'Steps/s from the plant\'s `/clock` publish times.\n',
-                    md_table(g_header, g_rows, 'lrrrrrr'), '',
+                    'Steps/s from the `/clock` publish times of the plant. CPU per step: '
+                    'the CPU time (user + system, every thread) of the processes of the graph '
+                    'over the same steps, from `/proc`; 1e6 / it is the steps/s with a core '
+                    'to itself, a figure the load of the machine does not lower (the wall figures '
+                    'are shared with the rest of the machine).\n',
+                    md_table(g_header, g_rows, 'lrrrrrrr'), '',
                     *(f'- {v}' for v in verdict)])
     data['verdict'] = verdict
     md_path, json_path = write_outputs(args.out, 'ros', md, data)
