@@ -35,9 +35,8 @@ import sys  # noqa: E402
 import tempfile  # noqa: E402
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple  # noqa: E402
 
-import yaml  # noqa: E402
-
 from wmr_sim.ros.node_runner import EXECUTORS, run_nodes  # noqa: E402
+import yaml  # noqa: E402
 
 __all__ = ['COMPONENTS', 'DEFAULT_NODES', 'component', 'main', 'node_params_file',
            'parse_node_params']
