@@ -102,6 +102,23 @@ def test_lockstep_demo_report_equals_simulate(demo_exe, install_prefix, tmp_path
     print(f'demo of 6 s simulated: {wall:.1f} s wall')
 
 
+def test_composed_demo_report_equals_simulate(demo_exe, tmp_path):
+    """``demo --composed``: plant, controller, trajectory in one process (DESIGN 23)."""
+    runs = tmp_path / 'runs'
+    r = subprocess.run([demo_exe, '--runs', str(runs), '--name', 'composed', '--duration', '6',
+                        '--composed', '--quiet'], capture_output=True, text=True, timeout=400)
+    assert r.returncode == 0, r.stdout + r.stderr
+    run = runs / 'composed'
+    assert bag_storage.bag_is_complete(run / 'bag')
+    assert (run / 'logs' / 'composed.log').is_file()
+    assert not (run / 'logs' / 'plant.log').exists()
+    got = json.loads((run / 'report' / 'metrics.json').read_text())
+    want = _simulate_metrics(run / 'config.yaml')
+    for k in KEYS:
+        assert math.isclose(got[k], want[k], rel_tol=0.01, abs_tol=1e-9), (k, got[k], want[k])
+    assert got['samples_in_window'] == want['samples_in_window']
+
+
 def test_ctrl_c_stops_the_graph_and_finalises_the_bag(demo_exe, install_prefix, tmp_path):
     runs = tmp_path / 'runs'
     p = subprocess.Popen([demo_exe, '--runs', str(runs), '--name', 'cc', '--duration', '300'],
