@@ -95,12 +95,21 @@ class _Base:
         tau = (max(-lim, min(lim, tr)), max(-lim, min(lim, tl)))
         self._after(ts, meas, tau)
         st.x, st.tau, st.saturated = ts.x, tau, sat
+        st.u_op = self._feedback(tr, tl)
         st.e1, st.e2 = ts.e1, ts.e2
         st.heading_error = wrap_angle(ref.theta - meas.psi)
         return tau
 
     def _after(self, ts, meas, tau) -> None:
         pass
+
+    def _feedback(self, tr: float, tl: float) -> Tuple[float, float]:
+        """
+        Return ``u_op``, the law's torque beyond disturbance compensation [N m] (DESIGN 11).
+
+        Without an observer that is the whole (unsaturated) torque.
+        """
+        return tr, tl
 
 
 class PidController(_Base):
@@ -151,6 +160,7 @@ class FeedbackLinearisingPD(_Base):
         self._mt = None
         self._t = 0.0
         self._x = None
+        self._u_fb = (0.0, 0.0)
 
     def reset(self) -> None:
         super().reset()
@@ -168,6 +178,7 @@ class FeedbackLinearisingPD(_Base):
         va = -(K[0] * ya + K[1] * yb) - g.pd_k1 * x1a - g.pd_k2 * x2a
         vb = -(K[2] * ya + K[3] * yb) - g.pd_k1 * x1b - g.pd_k2 * x2b
         self._t = t
+        self._u_fb = (Ni[0] * va + Ni[1] * vb, Ni[2] * va + Ni[3] * vb)   # before -N^-1 d_hat
         if self.use_observer:
             if self.adapt:
                 self.observer.estimate(ts.x, t)
@@ -179,6 +190,10 @@ class FeedbackLinearisingPD(_Base):
             self.status.d_hat = (d1, d2)
         self.status.e1_clamped = mt.clamped
         return Ni[0] * va + Ni[1] * vb, Ni[2] * va + Ni[3] * vb
+
+    def _feedback(self, tr: float, tl: float) -> Tuple[float, float]:
+        """Return ``u_op``: the PD torque ``N^-1 (-K y - k1 x1 - k2 x2)`` (tau + N^-1 d_hat)."""
+        return self._u_fb
 
     def _after(self, ts, meas, tau) -> None:
         if self.use_observer and self._mt is not None and self.adapt:

@@ -189,12 +189,14 @@ class SupervisedController:
                 tau = rec
                 lim = self.params.torque_limit
                 st.saturated = abs(tau[0]) >= lim or abs(tau[1]) >= lim
-                st.u_op = (0.0, 0.0)
+                st.u_op = rec       # no disturbance compensation in the recovery law
                 st.e1_clamped = False
             else:
                 loc = local.step(t, meas, ref)
                 k = self.machine.weight
                 tau = (k * loc[0] + (1.0 - k) * rec[0], k * loc[1] + (1.0 - k) * rec[1])
+                u = st.u_op
+                st.u_op = (k * u[0] + (1.0 - k) * rec[0], k * u[1] + (1.0 - k) * rec[1])
                 local.applied(tau)
             st.x, st.e1, st.e2, st.heading_error = ts.x, ts.e1, ts.e2, heading
         st.mode = mode
