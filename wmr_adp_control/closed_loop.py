@@ -28,12 +28,13 @@ from wmr_sim.plant import Plant
 __all__ = ['run_closed_loop', 'closed_loop_steps', 'LoopStep', 'LOG_FIELDS']
 
 # Columns of the run log (one row per control step); 'W' is 10 columns. 'meas_*': the pose the
-# controller was given (NaN before its first measurement).
+# controller was given (NaN before its first measurement). 'u_op_*': the controller's torque
+# beyond its disturbance compensation (status.u_op; the cost J of DESIGN 11).
 LOG_FIELDS = ('t', 'x', 'y', 'psi', 'ref_x', 'ref_y', 'ref_theta', 'x1_1', 'x1_2', 'x2_1', 'x2_2',
               'position_error', 'heading_error', 'tau_R', 'tau_L', 'd_hat_1', 'd_hat_2',
               'd_true_1', 'd_true_2', 'chi', 'eta_dot', 'omega', 'ref_v', 'ref_omega',
               'delta_dot_R', 'delta_dot_L', 'tau_d_R', 'tau_d_L', 'e1', 'e2', 'meas_x', 'meas_y',
-              'meas_psi')
+              'meas_psi', 'u_op_1', 'u_op_2')
 
 
 _NO_MEASUREMENT = (math.nan, math.nan, math.nan)
@@ -156,7 +157,8 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
                     s.d_true[0], s.d_true[1], ev.chi, ev.eta_dot, ev.omega,
                     math.hypot(ref.vx, ref.vy), ref.omega, ev.delta_dot_R, ev.delta_dot_L,
                     ev.tau_d_R, ev.tau_d_L, ts.e1, ts.e2,
-                    *((m.x, m.y, m.psi) if m is not None else _NO_MEASUREMENT))
+                    *((m.x, m.y, m.psi) if m is not None else _NO_MEASUREMENT),
+                    st.u_op[0], st.u_op[1])
         weights[s.k] = ctrl.critic.W if ctrl.critic is not None else 0.0
         n = s.k + 1
         if progress is not None and s.k % every == 0:
