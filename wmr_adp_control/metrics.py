@@ -5,7 +5,7 @@ from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
 
-__all__ = ['compute_metrics', 'convergence_time']
+__all__ = ['compute_metrics', 'convergence_time', 'tracking_cost']
 
 
 def convergence_time(t: np.ndarray, W: np.ndarray, tol: float = 0.05) -> Optional[float]:
@@ -25,6 +25,45 @@ def convergence_time(t: np.ndarray, W: np.ndarray, tol: float = 0.05) -> Optiona
         return float(t[0])
     last = int(np.nonzero(dev)[0][-1])
     return float(t[min(last + 1, len(t) - 1)])
+
+
+def tracking_cost(t: np.ndarray, x: np.ndarray, u: np.ndarray, Q: Sequence[float],
+                  R: Sequence[float], eval_window: Sequence[float]) -> Dict[str, float]:
+    """
+    Return the critic's cost ``J = int (x^T Q x + u^T R u) dt`` over the evaluation window.
+
+    Parameters
+    ----------
+    t : (n,) array
+        Times of the samples [s].
+    x : (n, 4) array
+        Tracking error state ``[x1; x2]`` [m, m/s].
+    u : (n, 2) array
+        ``u_op``, the torque beyond disturbance compensation [N m] (DESIGN 11).
+    Q, R : sequences of 16 and 4 floats
+        The cost's weights, row-major (``controller.critic.Q``, ``R``).
+    eval_window : (start, end)
+        The evaluation window [s].
+
+    Returns
+    -------
+    dict
+        ``cost_J`` and its parts ``cost_J_state`` (the ``x^T Q x`` integral) and
+        ``cost_J_control`` (``u^T R u``), by the trapezoid rule over the window's samples.
+
+    """
+    lo, hi = float(eval_window[0]), float(eval_window[1])
+    sel = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+    if sel.sum() < 2:
+        raise ValueError(f'fewer than two samples in the evaluation window [{lo}, {hi}]')
+    Qm = np.asarray(Q, dtype=float).reshape(4, 4)
+    Rm = np.asarray(R, dtype=float).reshape(2, 2)
+    ts, xs, us = t[sel], x[sel], u[sel]
+    state = np.einsum('ni,ij,nj->n', xs, Qm, xs)
+    control = np.einsum('ni,ij,nj->n', us, Rm, us)
+    js = float(np.trapezoid(state, ts))
+    ju = float(np.trapezoid(control, ts))
+    return {'cost_J': js + ju, 'cost_J_state': js, 'cost_J_control': ju}
 
 
 def _rms_change(tau: np.ndarray, sel: np.ndarray) -> Optional[float]:

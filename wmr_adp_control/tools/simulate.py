@@ -20,14 +20,26 @@ import numpy as np
 
 from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
 from wmr_adp_control.config import load_scenario, Scenario
-from wmr_adp_control.metrics import compute_metrics
+from wmr_adp_control.metrics import compute_metrics, tracking_cost
 from wmr_adp_control.riccati import wstar_at
 from wmr_adp_control.tools.paths import default_config
+from wmr_adp_control.tracking import model_terms
 from wmr_sim.paramspec import ConfigError
 
 import yaml
 
 __all__ = ['main', 'log_metrics']
+
+
+def _beyond_true_d(col: Dict[str, np.ndarray], sel: np.ndarray, tp) -> np.ndarray:
+    """Return ``tau + N^-1 d`` [N m] at the selected samples: N of the true e, omega."""
+    u = np.empty((int(sel.sum()), 2))
+    for i, k in enumerate(np.nonzero(sel)[0]):
+        ni = model_terms(col['e1'][k], col['e2'][k], col['omega'][k], tp).N_inv
+        d1, d2 = col['d_true_1'][k], col['d_true_2'][k]
+        u[i] = (col['tau_R'][k] + ni[0] * d1 + ni[1] * d2, col['tau_L'][k] + ni[2] * d1
+                + ni[3] * d2)
+    return u
 
 
 def log_metrics(sc: Scenario, out: Dict[str, np.ndarray]) -> Dict[str, Any]:
@@ -54,6 +66,16 @@ def log_metrics(sc: Scenario, out: Dict[str, np.ndarray]) -> Dict[str, Any]:
         metrics['critic_time_to_5pct_of_wstar_s'] = (
             None if err[-1] > 0.05 else float(t[within[-1] + 1]) if len(within) else float(t[0]))
     metrics['method'] = cp.method
+    # The critic's cost J over the window (DESIGN 11): the true x, the method's u_op, cp's Q, R;
+    # and J with every method's u = tau + N^-1 d (the torque beyond cancelling the true d).
+    x = np.column_stack([col['x1_1'], col['x1_2'], col['x2_1'], col['x2_2']])
+    metrics.update(tracking_cost(t, x, np.column_stack([col['u_op_1'], col['u_op_2']]),
+                                 cp.critic.Q, cp.critic.R, window))
+    if sel.sum() >= 2:
+        true = tracking_cost(t[sel], x[sel], _beyond_true_d(col, sel, cp.tracking),
+                             cp.critic.Q, cp.critic.R, window)
+        metrics['cost_J_true_d'] = true['cost_J']
+        metrics['cost_J_true_d_control'] = true['cost_J_control']
     # What the controller was given against the truth: the sensors' (or estimator's) error.
     mx, my = col['meas_x'][sel], col['meas_y'][sel]
     seen = np.isfinite(mx)
