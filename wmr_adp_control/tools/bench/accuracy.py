@@ -3,12 +3,14 @@
 
 Offline closed loops (``run_closed_loop``, RK4 plant) in worker processes; metrics from
 :func:`wmr_adp_control.tools.simulate.log_metrics` (errors in m and rad, shown in mm and
-deg). Writes ``accuracy.md`` and ``accuracy.json``: one table per metric, and the ratio of
-``dob_adp``'s RMS control-point error to the other methods' with the targets of the
-combined scenarios.
+deg; the cost J of DESIGN 11). Writes ``accuracy.md`` and ``accuracy.json``: one table per
+metric, the ratio of ``dob_adp``'s RMS control-point error to the other methods' with the
+targets of the combined scenarios, and ``dob_adp`` against ``dob_pd``: cost J, error, torque.
+The scenarios are ``config/scenarios/`` and, as ``default``, ``config/wmr.yaml``.
 """
 from __future__ import annotations
 
+import fnmatch
 import math
 import os
 import time
@@ -20,7 +22,7 @@ from wmr_adp_control.controllers.params import METHODS
 from wmr_adp_control.tools.bench.common import (command_line, fmt, machine_info, md_header,
                                                 md_table, pool_map, Progress, text_table,
                                                 write_outputs)
-from wmr_adp_control.tools.paths import scenario_dir, scenario_files
+from wmr_adp_control.tools.paths import default_config, scenario_dir, scenario_files
 from wmr_adp_control.tools.simulate import log_metrics
 
 __all__ = ['accuracy', 'ACCURACY_METRICS', 'COMBINED']
@@ -37,14 +39,37 @@ ACCURACY_METRICS = (
     ('rms_heading_error_rad', 'RMS heading error', 180.0 / math.pi, 'deg'),
     ('max_heading_error_rad', 'Max heading error', 180.0 / math.pi, 'deg'),
     ('mean_abs_torque_Nm', 'Mean |torque| (control effort)', 1.0, 'N m'),
+    ('cost_J', "Cost J = int (x'Qx + u_op'R u_op) dt, u_op the method's torque beyond its own "
+     'disturbance compensation (DESIGN 11)', 1.0, '-'),
+    ('cost_J_true_d', 'Cost J with u = tau + N^-1 d, the torque beyond cancelling the true d '
+     '(the same for every method; DESIGN 11)', 1.0, '-'),
     ('critic_convergence_time_s', 'Critic convergence time (weights within 5 % of final)', 1.0,
      's'),
     ('rms_d_hat_error', 'RMS disturbance-estimate error |d_hat - d|', 1.0, 'm/s^2'),
 )
 
 KEPT_KEYS = tuple(k for k, *_ in ACCURACY_METRICS) + (
+    'cost_J_state', 'cost_J_control', 'cost_J_true_d_control',
     'critic_wstar_relative_error_final', 'critic_time_to_5pct_of_wstar_s', 'eval_window_s',
     'duration_s', 'samples_in_window', 'critic_weights_final')
+
+
+DEFAULT = 'default'   # the name of config/wmr.yaml among the scenarios
+
+
+def scenario_name(path: str) -> str:
+    """Return the row name of a scenario file (``default`` for ``config/wmr.yaml``)."""
+    if os.path.abspath(path) == os.path.abspath(default_config()):
+        return DEFAULT
+    return os.path.splitext(os.path.basename(path))[0]
+
+
+def accuracy_scenarios(pattern: str) -> List[str]:
+    """Return the files ``pattern`` selects: ``config/wmr.yaml`` first if it matches 'default'."""
+    files = scenario_files(pattern)
+    if os.sep not in pattern and fnmatch.fnmatch(DEFAULT, os.path.splitext(pattern)[0]):
+        files.insert(0, default_config())
+    return files
 
 
 def _accuracy_job(job: Tuple[str, str, Optional[float]]) -> Dict[str, Any]:
@@ -62,7 +87,7 @@ def _accuracy_job(job: Tuple[str, str, Optional[float]]) -> Dict[str, Any]:
     wall = time.perf_counter() - wall0
     m = log_metrics(sc, out)
     row = {k: m.get(k) for k in KEPT_KEYS}
-    row.update(scenario=os.path.splitext(os.path.basename(path))[0], method=method,
+    row.update(scenario=scenario_name(path), method=method,
                simulated_s=d, wall_s=wall, steps=int(len(out['log'])),
                completed=bool(len(out['log']) == int(round(d * sc.controller.params.rate_hz))))
     return row
@@ -85,7 +110,7 @@ def _run_jobs(jobs: List[Tuple[str, str, Optional[float]]], n_jobs: int) -> List
 
 def accuracy(args, argv=None) -> Dict[str, Any]:
     """Run ``bench accuracy``; print the tables, write the outputs, return the JSON data."""
-    files = scenario_files(args.scenarios)
+    files = accuracy_scenarios(args.scenarios)
     if not files:
         raise SystemExit(f'bench accuracy: no scenario matches {args.scenarios!r} in '
                          f'{scenario_dir()}')
@@ -96,7 +121,7 @@ def accuracy(args, argv=None) -> Dict[str, Any]:
     wall0 = time.perf_counter()
     results = _run_jobs(jobs, n_jobs)
     wall = time.perf_counter() - wall0
-    scen = [os.path.splitext(os.path.basename(f))[0] for f in files]
+    scen = [scenario_name(f) for f in files]
     by = {(r['scenario'], r['method']): r for r in results}
     rows_sorted = [by[(s, m)] for s in scen for m in methods]
 
@@ -120,6 +145,7 @@ def accuracy(args, argv=None) -> Dict[str, Any]:
                               + [fmt(entry.get(o), 3) + (' †' if floor.get(o) else '')
                                  for o in ('pid', 'backstepping', 'oracle')])
     verdict = _verdict(ratios)
+    cost_rows, cost_data, cost_lines = _against_dob_pd(by, scen, methods)
     incomplete = [f"{r['scenario']}/{r['method']}" for r in rows_sorted if not r['completed']]
     cmd = command_line(argv)
     dur_note = ('scenario durations (120 s) and evaluation windows (60-120 s)'
@@ -139,6 +165,15 @@ def accuracy(args, argv=None) -> Dict[str, Any]:
                               'dob_adp / oracle'], ratio_rows)
                   + '\n\n† both errors below 1 um (converged to round-off): the ratio '
                   'is not meaningful.\n\n' + '\n'.join(f'- {v}' for v in verdict) + '\n')
+    if cost_rows:
+        md.append('### dob_adp against dob_pd: cost J, error, torque\n\n'
+                  "J over the evaluation window with the controller's Q, R; u_op the torque "
+                  "beyond the observer's compensation, `tau + N^-1 d_hat` (DESIGN 11). "
+                  'J = state part + control part; ratios dob_adp / dob_pd (of J, and of the '
+                  'RMS control-point error |x1|); torque: mean |tau|.\n\n'
+                  + md_table(COST_HEADER, cost_rows)
+                  + '\n\n† both RMS errors below 1 um (round-off).\n\n'
+                  + '\n'.join(f'- {v}' for v in cost_lines) + '\n')
     md.extend(t + '\n' for t in tables_md)
     if incomplete:
         md.append('Runs stopped early (plant state went non-finite): ' + ', '.join(incomplete)
@@ -146,9 +181,13 @@ def accuracy(args, argv=None) -> Dict[str, Any]:
     data = {'command': cmd, 'machine': info, 'wall_s': wall, 'processes': n_jobs,
             'duration_s': args.duration, 'methods': methods, 'scenarios': scen,
             'runs': rows_sorted, 'ratios_rms_control_point': ratios, 'verdict': verdict,
-            'incomplete': incomplete}
+            'dob_adp_against_dob_pd': cost_data, 'incomplete': incomplete}
     md_path, json_path = write_outputs(args.out, 'accuracy', '\n'.join(md), data)
     print('\n\n'.join(tables_txt[:1] + tables_txt[2:3] + tables_txt[4:5]))
+    if cost_rows:
+        print('\ndob_adp against dob_pd: cost J (state + control), RMS |x1|, mean |torque|; '
+              'ratios dob_adp / dob_pd\n' + text_table(COST_HEADER, cost_rows))
+        print('\n'.join(cost_lines))
     if ratio_rows:
         print("\nRatio of dob_adp's RMS control-point error (* = combined; † = both below 1 um)\n"
               + text_table(['scenario', '/pid', '/backstepping', '/oracle'], ratio_rows))
@@ -158,6 +197,60 @@ def accuracy(args, argv=None) -> Dict[str, Any]:
     print(f'\n{len(jobs)} runs, {wall:.0f} s wall on {n_jobs} processes; wrote {md_path}, '
           f'{json_path}')
     return data
+
+
+COST_HEADER = ['scenario', 'J dob_adp', 'J dob_pd', 'J ratio', 'RMS x1 dob_adp [mm]',
+               'RMS x1 dob_pd [mm]', 'RMS ratio', 'torque dob_adp [N m]', 'torque dob_pd [N m]']
+
+
+def _group(scenario: str) -> str:
+    """Return the scenario's group for the ranges: traction model, sensor noise, or neither."""
+    if 'low_friction' in scenario:
+        return 'the traction model (low_friction)'
+    if 'sensors' in scenario:
+        return 'sensor noise'
+    return 'kinematic slip or torque disturbance, exact measurements'
+
+
+def _span(values: Dict[str, float]) -> str:
+    lo, hi = min(values, key=values.get), max(values, key=values.get)
+    return (f'{values[lo]:.3g}-{values[hi]:.3g} ({lo} - {hi})' if lo != hi
+            else f'{values[lo]:.3g} ({lo})')
+
+
+def _against_dob_pd(by: Dict[Tuple[str, str], Dict[str, Any]], scen: List[str],
+                    methods: List[str]) -> Tuple[List[List[str]], Dict[str, Any], List[str]]:
+    """Return the table rows, data and ranges of dob_adp against dob_pd (cost, error, torque)."""
+    if 'dob_adp' not in methods or 'dob_pd' not in methods:
+        return [], {}, []
+    rows, data = [], {}
+    groups: Dict[str, Dict[str, Dict[str, float]]] = {}
+    for s in scen:
+        a, b = by[(s, 'dob_adp')], by[(s, 'dob_pd')]
+        ea, eb = a['rms_control_point_error_m'], b['rms_control_point_error_m']
+        floor = max(ea, eb) < FLOOR_M
+        e = {'cost_J_ratio': _ratio(a.get('cost_J'), b.get('cost_J')),
+             'rms_control_point_ratio': _ratio(ea, eb), 'round_off': floor}
+        data[s] = e
+        if not floor and e['cost_J_ratio'] is not None and e['rms_control_point_ratio']:
+            g = groups.setdefault(_group(s), {'J': {}, 'rms': {}})
+            g['J'][s] = e['cost_J_ratio']
+            g['rms'][s] = e['rms_control_point_ratio']
+
+        def cost(r):
+            return (f"{fmt(r.get('cost_J'))} ({fmt(r.get('cost_J_state'))} + "
+                    f"{fmt(r.get('cost_J_control'))})")
+        rows.append([s, cost(a), cost(b), fmt(e['cost_J_ratio']), fmt(ea, 3, 1e3),
+                     fmt(eb, 3, 1e3), fmt(e['rms_control_point_ratio'])
+                     + (' †' if floor else ''), fmt(a['mean_abs_torque_Nm']),
+                     fmt(b['mean_abs_torque_Nm'])])
+    lines = []
+    for name, g in groups.items():
+        n = len(g['rms'])
+        lines.append(f"{name}, {n} scenario{'s' if n > 1 else ''}: dob_pd's RMS |x1| is "
+                     f"{_span(g['rms'])} times smaller than dob_adp's; dob_adp's J is "
+                     f"{_span(g['J'])} of dob_pd's")
+    return rows, data, lines
 
 
 def _verdict(ratios: Dict[str, Dict[str, Optional[float]]]) -> List[str]:
