@@ -269,3 +269,23 @@ def test_the_estimator_section_takes_the_node_keys(source_root):
         estimator_node_config({'lockstep': 'yes'})
     with pytest.raises(ConfigError, match=r'^estimator\.frame: unknown parameter'):
         estimator_node_config({'frame': 'map'})
+
+
+def test_the_paper_q_scenario_is_the_default_one_with_the_papers_q(source_root, default_yaml):
+    """circle_paper_q: the upper-left 4x4 block of the paper's printed 5x5 Q, nothing else."""
+    import dataclasses
+
+    import numpy as np
+
+    q5 = np.array([[40, 2, -4, 4, 8], [2, 40, 4, -6, 0], [-4, 4, 4, 0, -4],
+                   [4, -6, 0, 4, 2], [8, 0, -4, 2, 8]], dtype=float)    # paper, section IV
+    sc = load_scenario(str(source_root / 'config' / 'scenarios' / 'circle_paper_q.yaml'))
+    Q = np.array(sc.controller.params.critic.Q).reshape(4, 4)
+    assert np.array_equal(Q, q5[:4, :4])
+    assert np.linalg.eigvalsh(Q).min() > 1.7     # positive definite (1.71)
+    assert sc.controller.params.critic.R == (1.0, 0.0, 0.0, 1.0)
+    d = load_scenario(default_yaml)
+    assert (sc.plant, sc.trajectory, sc.simulation) == (d.plant, d.trajectory, d.simulation)
+    cp = d.controller.params
+    cp = dataclasses.replace(cp, critic=dataclasses.replace(cp.critic, Q=tuple(Q.ravel())))
+    assert sc.controller == dataclasses.replace(d.controller, params=cp)

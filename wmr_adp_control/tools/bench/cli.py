@@ -43,7 +43,8 @@ def _parser() -> argparse.ArgumentParser:
     a = sub.add_parser('accuracy', parents=[common],
                        help='tracking accuracy: every method x scenario')
     a.add_argument('--scenarios', default='*', metavar='GLOB',
-                   help='scenario names or a path glob (default: all of config/scenarios)')
+                   help='scenario names or a path glob (default: all of config/scenarios and '
+                        "config/wmr.yaml, named 'default')")
     a.add_argument('--methods', nargs='+', choices=METHODS, default=None, help='default: all')
     a.add_argument('--duration', type=float, default=None,
                    help="simulated seconds (default: the scenario's)")
