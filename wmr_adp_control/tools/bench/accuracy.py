@@ -205,11 +205,13 @@ COST_HEADER = ['scenario', 'J dob_adp', 'J dob_pd', 'J ratio', 'RMS x1 dob_adp [
 
 def _group(scenario: str) -> str:
     """Return the scenario's group for the ranges: traction model, sensor noise, or neither."""
+    # Neither: the kinematic slip and disturbance scenarios, and the nominal figure-eight (its
+    # d varies along the path: the target's acceleration).
     if 'low_friction' in scenario:
         return 'the traction model (low_friction)'
     if 'sensors' in scenario:
         return 'sensor noise'
-    return 'kinematic slip or torque disturbance, exact measurements'
+    return 'exact measurements, no traction model'
 
 
 def _span(values: Dict[str, float]) -> str:
