@@ -136,7 +136,7 @@ class Plant:
         return True
 
     def _accept(self, state) -> bool:
-        if not all(math.isfinite(v) for v in state):
+        if not all(map(math.isfinite, state)):
             self.halted = True
             return False
         self.state = state
