@@ -49,8 +49,9 @@ $(VENV_STAMP): requirements.txt requirements-dev.txt
 # Then compile the numba kernels (DESIGN 20) once into their on-disk caches, for the install
 # (python -P: from PYTHONPATH, not the working directory) and for the source tree the tests
 # import, so that no node or tool pays the compilation at start-up.
-WARM_UP := import wmr_sim.compiled_model as m, wmr_adp_control.critic_kernel as k; \
-	m.warm_up(); k.warm_up()
+WARM_UP := import wmr_sim.compiled_model as m, wmr_adp_control.critic_kernel as k, \
+	wmr_adp_control.kalman_kernel as f; \
+	m.warm_up(); k.warm_up(); f.warm_up()
 build: $(VENV_STAMP)
 	$(WITH_VENV) && colcon build --base-paths . --build-base $(BUILD_BASE) --install-base $(INSTALL_BASE)
 	$(WITH_INSTALL) && python -P -c '$(WARM_UP)' && python -c '$(WARM_UP)'

@@ -24,12 +24,11 @@ from dataclasses import dataclass
 import math
 from typing import List, Optional, Sequence, Tuple
 
+from wmr_adp_control.kalman_kernel import axis_step, discretise as _discretise
 from wmr_adp_control.tracking import Mat2
 
 __all__ = ['KalmanParams', 'KalmanObserver', 'axis_noise', 'discretise']
 
-Vec3 = List[float]
-Mat3 = List[List[float]]
 
 
 @dataclass(frozen=True)
@@ -69,21 +68,14 @@ class KalmanParams:
                 raise ValueError(f'controller.observer.kalman.{name} must be > 0')
 
 
-def discretise(h: float, p: KalmanParams) -> Tuple[Mat3, Vec3, Mat3]:
+def discretise(h: float, p: KalmanParams):
     """
-    Exact discretisation ``(F, G, Q)`` of one axis over ``h`` [s] (DESIGN 4.4).
+    Exact discretisation ``(F, G, Q)`` (numpy arrays) of one axis over ``h`` [s] (DESIGN 4.4).
 
-    ``s_k+1 = F s_k + G u_k + w_k`` for ``s = [x2, d, r]``, ``cov(w_k) = Q``, ``u`` held.
+    ``s_k+1 = F s_k + G u_k + w_k`` for ``s = [x2, d, r]``, ``cov(w_k) = Q``, ``u`` held: the
+    matrices the compiled filter step uses (:func:`wmr_adp_control.kalman_kernel.discretise`).
     """
-    h2 = h * h
-    h3, h4, h5 = h2 * h, h2 * h2, h2 * h2 * h
-    qa, qd, qr = p.accel_psd, p.disturbance_psd, p.disturbance_rate_psd
-    F = [[1.0, h, 0.5 * h2], [0.0, 1.0, h], [0.0, 0.0, 1.0]]
-    G = [h, 0.0, 0.0]
-    Q = [[qa * h + qd * h3 / 3.0 + qr * h5 / 20.0, qd * h2 / 2.0 + qr * h4 / 8.0, qr * h3 / 6.0],
-         [qd * h2 / 2.0 + qr * h4 / 8.0, qd * h + qr * h3 / 3.0, qr * h2 / 2.0],
-         [qr * h3 / 6.0, qr * h2 / 2.0, qr * h]]
-    return F, G, Q
+    return _discretise(h, p.accel_psd, p.disturbance_psd, p.disturbance_rate_psd)
 
 
 def axis_noise(pose_var: Sequence[float], twist_var: Sequence[float], lookahead: float,
@@ -106,34 +98,20 @@ def axis_noise(pose_var: Sequence[float], twist_var: Sequence[float], lookahead:
 
 
 class _Axis:
-    """One axis: state ``[x2, d, d_dot]`` and its covariance (plain floats)."""
+    """One axis: state ``[x2, d, d_dot]`` and its covariance (row-major, plain floats)."""
 
     __slots__ = ('s', 'P')
 
     def __init__(self, x2: float, r2: float, p0: float, p0_slope: float) -> None:
-        self.s: Vec3 = [x2, 0.0, 0.0]
-        self.P: Mat3 = [[r2, 0.0, 0.0], [0.0, p0, 0.0], [0.0, 0.0, p0_slope]]
+        self.s: List[float] = [x2, 0.0, 0.0]
+        self.P: Tuple[float, ...] = (r2, 0.0, 0.0, 0.0, p0, 0.0, 0.0, 0.0, p0_slope)
 
-    def predict(self, F: Mat3, G: Vec3, Q: Mat3, u: float) -> None:
-        s = self.s
-        self.s = [F[i][0] * s[0] + F[i][1] * s[1] + F[i][2] * s[2] + G[i] * u for i in range(3)]
-        P = self.P
-        FP = [[F[i][0] * P[0][j] + F[i][1] * P[1][j] + F[i][2] * P[2][j] for j in range(3)]
-              for i in range(3)]
-        self.P = [[FP[i][0] * F[j][0] + FP[i][1] * F[j][1] + FP[i][2] * F[j][2] + Q[i][j]
-                   for j in range(3)] for i in range(3)]
-
-    def update(self, z: float, r: float, learn: bool) -> None:
-        """Measurement update of x2 (Joseph form); ``learn`` False leaves d and its slope."""
-        P, s = self.P, self.s
-        S = P[0][0] + r
-        K = (P[0][0] / S, P[1][0] / S, P[2][0] / S) if learn else (P[0][0] / S, 0.0, 0.0)
-        n = z - s[0]
-        self.s = [s[0] + K[0] * n, s[1] + K[1] * n, s[2] + K[2] * n]
-        # Joseph form (I - K H) P (I - K H)^T + K r K^T with H = [1, 0, 0]: valid for any K.
-        A = [[P[i][j] - K[i] * P[0][j] for j in range(3)] for i in range(3)]
-        self.P = [[A[i][j] - A[i][0] * K[j] + K[i] * K[j] * r for j in range(3)]
-                  for i in range(3)]
+    def step(self, h: float, p: KalmanParams, u: float, z: float, r: float,
+             learn: bool) -> None:
+        """Predict over ``h`` [s] with ``u`` held, then update with ``x2 = z`` (variance r)."""
+        s, self.P = axis_step(tuple(self.s), self.P, h, p.accel_psd, p.disturbance_psd,
+                              p.disturbance_rate_psd, u, z, r, learn)
+        self.s = list(s)
 
 
 class KalmanObserver:
@@ -191,11 +169,9 @@ class KalmanObserver:
             else:       # no torque recorded since the last state: the prediction has none
                 u_1 = u_2 = 0.0
                 h = t - self._t
-            F, G, Q = discretise(h, self.params)
-            axes[0].predict(F, G, Q, u_1)
-            axes[1].predict(F, G, Q, u_2)
-            axes[0].update(x[2], r2[0], learn)
-            axes[1].update(x[3], r2[1], learn)
+            # Prediction and update in one compiled step per axis (kalman_kernel).
+            axes[0].step(h, self.params, u_1, x[2], r2[0], bool(learn))
+            axes[1].step(h, self.params, u_2, x[3], r2[1], bool(learn))
         self._pending = None
         self._t = t
         a, b = axes

@@ -73,7 +73,7 @@ def run_filter(z, r2, u=0.3):
         obs.estimate((0.0, 0.0, z2, 0.0), (r2, r2), k * DT)
         ax = obs._axes[0]
         est.append(list(ax.s))
-        cov.append(np.array(ax.P))
+        cov.append(np.reshape(ax.P, (3, 3)))     # row-major
         obs.propagate(K0, N, (u, 0.0), k * DT)
     return np.array(est), np.array(cov)
 
@@ -184,7 +184,7 @@ def test_default_is_a_random_walk_whose_nees_is_in_band():
             assert ax.s[2] == 0.0
             if k >= burn:
                 e = np.array(ax.s[:2]) - s_true
-                nees[k - burn] += e @ np.linalg.solve(np.array(ax.P)[:2, :2], e)
+                nees[k - burn] += e @ np.linalg.solve(np.reshape(ax.P, (3, 3))[:2, :2], e)
             obs.propagate((0.0, 0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 1.0), (0.3, 0.0), k * DT)
             s_true = F @ s_true + G * 0.3 + Lq @ rng.normal(size=2)
     lo, hi = chi2.ppf([0.025, 0.975], 2 * runs) / runs
