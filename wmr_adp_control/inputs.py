@@ -9,8 +9,8 @@ acts on the events it returns (DESIGN 8.3, 8.4).
   reference with that exact stamp are all in; zero torque for a step whose missing input is
   stale in sim time; a state stamped before the last step is a new run.
 - :class:`RealtimeInputs`: the latest sample of each input under the stamp rule
-  (:func:`stamp_problem`); each control tick steps once per new odom stamp, holds the last
-  command on a tick without one, and gives zero torque while an input is missing or stale.
+  (:func:`stamp_problem`); one step per new state, as it arrives (the later of odom and its
+  joint_states), and a watchdog that gives zero torque while an input is missing or stale.
 
 Zero torque is the answer of a controller that has controlled: until the first step, a
 missing or stale input is waited for and nothing is published (:class:`Wait` in real time),
@@ -22,13 +22,16 @@ from typing import Any, Dict, List, NamedTuple, Optional, Tuple, Union
 
 from wmr_sim.timebase import seconds_to_ns
 
-__all__ = ['INPUTS', 'Step', 'Zero', 'Restart', 'Hold', 'Wait', 'Event', 'stamp_problem',
-           'LockstepInputs', 'RealtimeInputs']
+__all__ = ['INPUTS', 'MIN_STEP_PERIODS', 'Step', 'Zero', 'Restart', 'Wait', 'Event',
+           'stamp_problem', 'LockstepInputs', 'RealtimeInputs']
 
 # The controller's inputs, in the order of the zero-torque reasons.
 INPUTS = ('odom', 'joint_states', 'reference')
 # Lockstep: messages kept per input while waiting for a match.
 DEPTH = 50
+# Real time: a state stamped less than this many nominal periods after the last step is
+# skipped (a driver much faster than rate_hz would otherwise speed up the critic's learning).
+MIN_STEP_PERIODS = 0.5
 
 
 class Step(NamedTuple):
@@ -54,19 +57,13 @@ class Restart(NamedTuple):
     stamp_ns: int
 
 
-class Hold(NamedTuple):
-    """Real time: no new state since the last step; re-send the last command."""
-
-    held: int          # ticks held since the last step
-
-
 class Wait(NamedTuple):
     """Real time: an input is missing and the controller has never stepped; publish nothing."""
 
     reason: str
 
 
-Event = Union[Step, Zero, Restart, Hold, Wait]
+Event = Union[Step, Zero, Restart, Wait]
 
 
 def stamp_problem(ns: int, newest_ns: Optional[int], now_ns: int, timeout_ns: int
@@ -203,23 +200,39 @@ class LockstepInputs:
 
 class RealtimeInputs:
     """
-    The latest accepted sample of each input, and the decision at each tick (DESIGN 8.4).
+    The latest accepted sample of each input, and when to step on them (DESIGN 8.4, 22).
+
+    Event driven: :meth:`on_state`, called after each accepted ``odom`` or ``joint_states``,
+    returns a :class:`Step` once the state is complete and new: an odom not yet decided on,
+    and a joint_states as new, i.e. stamped no earlier than it (a driver that stamps the pair
+    alike) or received since the last decision (one that stamps them apart); whichever of the
+    two arrives second triggers the step. :meth:`tick`,
+    the watchdog, gives :class:`Zero` while an input is missing or stale (:class:`Wait` until
+    the first step), and steps an odom whose joint_states did not come by the tick after the
+    one that first saw it (a driver whose joint_states are stamped otherwise). A state stamped
+    less than :data:`MIN_STEP_PERIODS` nominal periods after the last step taken is skipped
+    (a driver much faster than ``rate_hz``). Each odom stamp is stepped at most once.
 
     Parameters
     ----------
     timeout_s : float
         ``state_timeout_s`` [s]: older inputs (by their stamps, on the node clock) are stale.
+    period_s : float
+        The nominal control period ``1 / rate_hz`` [s].
 
     """
 
-    def __init__(self, timeout_s: float) -> None:
+    def __init__(self, timeout_s: float, period_s: float) -> None:
         self.set_timeout(timeout_s)
+        self.min_interval_ns = round(MIN_STEP_PERIODS * period_s * 1e9)
         self.latest: Dict[str, Optional[Tuple[int, Any]]] = dict.fromkeys(INPUTS)
         self._start_ns: Optional[int] = None     # stamp of the first state stepped
         self._stepped_ns: Optional[int] = None   # odom stamp of the last step
-        self._held = 0                           # ticks since the last step
-        self.held_ticks = 0                      # all ticks that held a command
-        self._zeroed = False                     # zero torque since the last step
+        self._decided_ns: Optional[int] = None   # odom stamp last stepped or skipped
+        self._decided_js_ns: Optional[int] = None    # the joint_states stamp then
+        self._waited_ns: Optional[int] = None    # odom pending at the last watchdog tick
+        self.rate_limited = 0                    # states skipped: too soon after a step
+        self.unpaired_steps = 0                  # steps the watchdog took (no matching js)
 
     def set_timeout(self, timeout_s: float) -> None:
         """Change ``state_timeout_s`` [s]."""
@@ -243,37 +256,61 @@ class RealtimeInputs:
         """Return the inputs missing or older than ``timeout_s`` at node time ``now_ns``."""
         return [k for k, v in self.latest.items() if v is None or now_ns - v[0] > self.timeout_ns]
 
-    def tick(self, now_ns: int) -> Event:
+    def on_state(self, now_ns: int) -> Optional[Step]:
         """
-        Decide a control tick at node time ``now_ns``.
+        Decide after an accepted ``odom`` or ``joint_states``, at node time ``now_ns``.
+
+        A :class:`Step` when the state is complete and new (see the class), its inputs all
+        fresh and the rate limit passed; None otherwise (a stale input is the watchdog's).
+        """
+        odom, wheels = self.latest['odom'], self.latest['joint_states']
+        if (odom is None or wheels is None or odom[0] == self._decided_ns
+                or (wheels[0] < odom[0] and wheels[0] == self._decided_js_ns)):
+            return None
+        return self._step(now_ns)
+
+    def tick(self, now_ns: int) -> Optional[Event]:
+        """
+        Decide a watchdog tick at node time ``now_ns``; None: nothing to send.
 
         :class:`Zero` while an input is missing or older than ``timeout_s`` (:class:`Wait`
         instead until the first step: a controller that never controlled publishes nothing);
-        :class:`Hold` when no new state came since the last step (stepping again on the same
-        sample would feed the observer a state that did not move under the torque, which it
-        reads as a disturbance cancelling the torque); else :class:`Step` with the latest
-        inputs, its time being the odom stamp counted from the first state stepped (so the
-        observer differences over the real interval).
+        a :class:`Step` for an odom still undecided since the previous tick (its joint_states,
+        stamped as new, did not come: stepped with the latest).
         """
         missing = self.missing(now_ns)
-        if missing and self._start_ns is None:
-            return Wait(f"{' and '.join(missing)} missing or older than {self.timeout_s} s")
         if missing:
-            reason = (f"{' and '.join(missing)} missing or older than {self.timeout_s} s"
-                      + (f' ({self._held} ticks held the last command)'
-                         if not self._zeroed else ''))
-            self._zeroed = True
-            return Zero(-1, reason)
+            self._waited_ns = None
+            reason = f"{' and '.join(missing)} missing or older than {self.timeout_s} s"
+            return Wait(reason) if self._start_ns is None else Zero(-1, reason)
+        o_ns = self.latest['odom'][0]
+        if o_ns == self._decided_ns:
+            self._waited_ns = None
+            return None
+        if self._waited_ns != o_ns:
+            self._waited_ns = o_ns      # pending: its joint_states may still be on the way
+            return None
+        step = self._step(now_ns)
+        if step is not None:
+            self.unpaired_steps += 1
+        return step
+
+    def _step(self, now_ns: int) -> Optional[Step]:
+        """Step on the latest inputs, unless one is stale or the rate limit skips the state."""
         o_ns, odom = self.latest['odom']
-        if o_ns == self._stepped_ns:
-            self._held += 1
-            self.held_ticks += 1
-            return Hold(self._held)
-        _, wheels = self.latest['joint_states']
+        w_ns, wheels = self.latest['joint_states']
+        self._decided_js_ns = w_ns      # it paired with this odom, stepped or not
+        if self.missing(now_ns):
+            return None                 # the odom stays pending; the watchdog says zero
+        self._decided_ns = o_ns
+        last = self._stepped_ns
+        if last is not None and 0 <= o_ns - last < self.min_interval_ns:
+            self.rate_limited += 1
+            return None
         _, ref = self.latest['reference']
         if self._start_ns is None:
             self._start_ns = o_ns
-        self._held = 0
-        self._zeroed = False
         self._stepped_ns = o_ns
+        # The step's time: the odom stamp from the first state stepped, so the observer
+        # differences over the real interval.
         return Step(o_ns, odom, wheels, ref, (o_ns - self._start_ns) * 1e-9)

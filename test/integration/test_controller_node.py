@@ -3,9 +3,11 @@ The controller node's input handling, tested in-process (no graph, no spinning).
 
 The callbacks are called directly with messages, so the order of arrival is the test's.
 
-- real time: one step per odom sample (a tick without a new one re-sends the last command),
-  the stamp rule (ahead of the clock, going back) and the frame rule; no command at all,
-  not even zero torque, before the first step, and zero torque on stale inputs after it;
+- real time (event driven, DESIGN 22): each state answered once, as its later message
+  arrives, marked with its stamp and equal to the controller stepped offline; the watchdog
+  sends nothing while the inputs are fresh; the stamp rule (ahead of the clock, going back)
+  and the frame rule; no command at all, not even zero torque, before the first step, and
+  zero torque on stale inputs after it;
 - lockstep: a state stamped before the last step restarts the run; the new run's inputs that
   came before its first state are kept, the old run's leftovers dropped.
 """
@@ -57,23 +59,85 @@ def _inputs(ns, x=0.0, ref_x=0.0):
     return odom, js, ref
 
 
-def test_real_time_steps_once_per_state_sample_and_applies_the_stamp_rule(make_controller_node):
-    # state_timeout_s 1.5 s: the steps below stay fresh however slowly this process runs.
+def _record_commands(node):
+    """Replace the command publisher's publish: ``[(for_stamp_ns mark, [tau])]``."""
+    from wmr_sim.ros import messages as rm
+
+    sent = []
+    node._cmd_pub.publish = lambda msg: sent.append((rm.command_stamp(msg), list(msg.data)))
+    return sent
+
+
+def _offline_taus(params, states):
+    """Return the torques of the controller object stepped offline on ``(odom, js, ref)``."""
+    from wmr_adp_control.controllers.factory import make_controller
+    from wmr_adp_control.ros import adapters as ad
+    from wmr_sim.interfaces import WHEEL_JOINTS
+    from wmr_sim.ros import messages as rm
+    from wmr_sim.ros import stamps
+
+    ctrl = make_controller(params)
+    first = stamps.stamp_to_ns(states[0][0].header.stamp)
+    out = []
+    for o, j, r in states:
+        meas = ad.measurement_from(rm.pose_twist_from_odometry(o),
+                                   rm.wheels_from_joint_state(j, WHEEL_JOINTS))
+        tau = ctrl.step((stamps.stamp_to_ns(o.header.stamp) - first) * 1e-9, meas,
+                        ad.reference_from_msg(r))
+        out.append([float(v) for v in tau])
+    return out
+
+
+@pytest.mark.parametrize('order', ['odom_first', 'joint_states_first'])
+def test_real_time_each_state_is_answered_once_on_arrival_with_its_stamp(make_controller_node,
+                                                                         order):
+    """
+    Event driven (DESIGN 22): the later of odom and its joint_states steps, at once.
+
+    Each state gets exactly one command, marked with its odom stamp, equal to the controller
+    object stepped offline on the same inputs; the watchdog sends nothing while the inputs
+    are fresh, and zero torque (unmarked) once they are stale.
+    """
+    # state_timeout_s 1.5 s: the states below stay fresh however slowly this process runs.
+    node = make_controller_node('lockstep:=false', 'use_sim_time:=false', 'state_timeout_s:=1.5')
+    sent = _record_commands(node)
+    try:
+        now = node.get_clock().now().nanoseconds - S // 10
+        states = [_inputs(now + k * S // 100, x=0.01 * k, ref_x=0.005 * k) for k in range(6)]
+        for k, (odom, js, ref) in enumerate(states):
+            node._on_reference(ref)
+            first, second = ((node._on_odom, odom), (node._on_joint_states, js))
+            if order == 'joint_states_first':
+                first, second = second, first
+            first[0](first[1])
+            assert node.steps == k, 'stepped before the state was complete'
+            second[0](second[1])
+            assert node.steps == k + 1 and len(sent) == k + 1       # answered at once
+            for _ in range(3):
+                node._on_watchdog()                 # fresh inputs: the watchdog sends nothing
+            node._on_odom(odom), node._on_joint_states(js)      # the same state again: nothing
+            assert len(sent) == k + 1
+        from wmr_sim.ros import stamps
+        assert [m for m, _ in sent] == [stamps.stamp_to_ns(o.header.stamp) for o, _, _ in states]
+        assert [tau for _, tau in sent] == _offline_taus(node.cfg.params, states)
+        assert node.rate_limited_states == 0 and node.unpaired_steps == 0
+        # Stale inputs: the watchdog's zero torque, unmarked, at each tick.
+        node.realtime.set_timeout(0.0)
+        node._on_watchdog(), node._on_watchdog()
+        assert sent[-2:] == [(None, [0.0, 0.0])] * 2 and node.stale_events == 1
+    finally:
+        node.destroy_node()
+
+
+def test_real_time_applies_the_stamp_and_frame_rules(make_controller_node):
     node = make_controller_node('lockstep:=false', 'use_sim_time:=false', 'state_timeout_s:=1.5')
     try:
         now = node.get_clock().now().nanoseconds
         odom, js, ref = _inputs(now - S // 100)
-        node._on_odom(odom), node._on_joint_states(js), node._on_reference(ref)
-        node._on_control_timer()
-        assert node.steps == 1 and node.held_ticks == 0
-        cmd = list(node._cmd_msg.data)
-        node._on_control_timer()                 # no new odom: hold, do not step
-        node._on_control_timer()
-        assert node.steps == 1 and node.held_ticks == 2 and list(node._cmd_msg.data) == cmd
-        assert node.ctrl.status.steps == 1
-        odom2, _, _ = _inputs(now)
-        node._on_odom(odom2)
-        node._on_control_timer()
+        node._on_reference(ref), node._on_odom(odom), node._on_joint_states(js)
+        assert node.steps == 1
+        odom2, js2, _ = _inputs(now)
+        node._on_odom(odom2), node._on_joint_states(js2)
         assert node.steps == 2
 
         # Stamp rule: going back while the newest is current, or ahead of the clock.
@@ -84,6 +148,7 @@ def test_real_time_steps_once_per_state_sample_and_applies_the_stamp_rule(make_c
         _, js_back, ref_back = _inputs(now - 2 * S)
         node._on_joint_states(js_back), node._on_reference(ref_back)
         assert node.rejected['joint_states'] == 1 and node.rejected['reference'] == 1
+        assert node.steps == 2
         # Frame rule.
         wrong, _, _ = _inputs(now, x=10.0)
         wrong.header.frame_id = 'map'
@@ -100,24 +165,25 @@ def test_real_time_steps_once_per_state_sample_and_applies_the_stamp_rule(make_c
 def test_real_time_publishes_nothing_before_its_first_step(make_controller_node):
     """A zero command from a controller that never controlled would arm the plant."""
     node = make_controller_node('lockstep:=false', 'use_sim_time:=false', 'state_timeout_s:=1.5')
-    sent = []
-    node._cmd_pub.publish = lambda msg: sent.append(list(msg.data))
+    sent = _record_commands(node)
     try:
         for _ in range(20):                      # nothing received yet
-            node._on_control_timer()
+            node._on_watchdog()
         now = node.get_clock().now().nanoseconds
         odom, js, ref = _inputs(now - S // 100)
         node._on_odom(odom), node._on_joint_states(js)
         for _ in range(20):                      # state, but no reference
-            node._on_control_timer()
+            node._on_watchdog()
         assert sent == [] and node.stale_events == 0 and node.steps == 0
-        node._on_reference(ref)
-        node._on_control_timer()
-        assert node.steps == 1 and sent == [list(node.ctrl.status.tau)]
+        node._on_reference(ref)                  # the reference does not step ...
+        assert sent == []
+        node._on_watchdog(), node._on_watchdog()     # ... the watchdog steps the pending state
+        assert node.steps == 1 and [tau for _, tau in sent] == [list(node.ctrl.status.tau)]
+        assert node.unpaired_steps == 1
         # After it has controlled, stale inputs give zero torque as before.
         node.realtime.set_timeout(0.0)
-        node._on_control_timer()
-        assert sent[-1] == [0.0, 0.0] and node.stale_events == 1
+        node._on_watchdog()
+        assert sent[-1] == (None, [0.0, 0.0]) and node.stale_events == 1
     finally:
         node.destroy_node()
 
@@ -183,17 +249,15 @@ def test_a_step_that_raises_goes_through_error_processing_to_zero_torque(
     try:
         now = node.get_clock().now().nanoseconds
         odom, js, ref = _inputs(now - S // 100)
-        node._on_odom(odom), node._on_joint_states(js), node._on_reference(ref)
-        node._on_control_timer()
+        node._on_reference(ref), node._on_odom(odom), node._on_joint_states(js)
         assert node.steps == 1 and len(sent) == 1 and sent[0] != [0.0, 0.0]
 
         def broken(*args):
             raise ZeroDivisionError('a bug')
 
         monkeypatch.setattr(node.ctrl, 'step', broken)
-        odom2, _, _ = _inputs(now)
-        node._on_odom(odom2)
-        node._on_control_timer()
+        odom2, js2, _ = _inputs(now)
+        node._on_odom(odom2), node._on_joint_states(js2)
         assert node.lifecycle_state == 'unconfigured' and node.errors == 1
         assert sent[1:] == [[0.0, 0.0]]          # one zero command, from ErrorProcessing
         assert node.ctrl is None and not node.active

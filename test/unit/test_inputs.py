@@ -2,14 +2,15 @@
 The controller's input matching (wmr_adp_control.inputs) against DESIGN 8.3 and 8.4.
 
 Without ROS: arrival orders, restarts, stale and never-received inputs, the real-time stamp
-rule and the tick decisions, and that a controller which never stepped sends nothing.
+rule, the event-driven steps and the watchdog, and that a controller which never stepped
+sends nothing.
 """
 import itertools
 
 import pytest
 
-from wmr_adp_control.inputs import (Hold, LockstepInputs, RealtimeInputs, Restart, stamp_problem,
-                                    Step, Wait, Zero)
+from wmr_adp_control.inputs import (LockstepInputs, RealtimeInputs, Restart, stamp_problem, Step,
+                                    Wait, Zero)
 
 MS = 1_000_000
 P = 10 * MS           # control period [ns]
@@ -146,65 +147,132 @@ def test_real_time_stamp_rule(ns, newest, now, reason):
         assert got is not None and reason in got, got
 
 
-def test_real_time_ticks_step_once_per_state_sample():
-    rt = RealtimeInputs(0.1)
+def _offer_state(rt, ns, now, tag='', order=('odom', 'joint_states')):
+    """Offer odom and joint_states stamped ``ns``; the events of on_state after each."""
+    out = []
+    for topic in order:
+        assert rt.offer(topic, ns, topic + tag, now) is None
+        out.append(rt.on_state(now))
+    return out
+
+
+@pytest.mark.parametrize('order', [('odom', 'joint_states'), ('joint_states', 'odom')])
+def test_real_time_the_later_of_odom_and_its_joint_states_steps_once(order):
+    rt = RealtimeInputs(0.1, P * 1e-9)
+    now = 100 * P
+    assert rt.offer('reference', now, 'reference', now) is None
+    assert _offer_state(rt, now, now, order=order) == [
+        None, Step(now, 'odom', 'joint_states', 'reference', 0.0)]
+    # Nothing more for that state: the same messages again, the reference, the watchdog.
+    assert _offer_state(rt, now, now, order=order) == [None, None]
+    assert rt.tick(now + P // 2) is None and rt.tick(now + P) is None
+    # The next state, 10 ms later, steps with the real interval.
+    events = _offer_state(rt, now + P, now + P, '2', order=order)
+    assert events == [None, Step(now + P, 'odom2', 'joint_states2', 'reference',
+                                 pytest.approx(0.01))]
+    assert rt.rate_limited == 0 and rt.unpaired_steps == 0
+
+
+def test_real_time_joint_states_stamped_apart_pair_by_arrival():
+    """A driver that stamps joint_states a little before its odom: the odom completes it."""
+    rt = RealtimeInputs(0.1, P * 1e-9)
+    now = 100 * P
+    rt.offer('reference', now, 'r', now)
+    rt.offer('joint_states', now - MS, 'j1', now)
+    assert rt.on_state(now) is None                         # no odom yet
+    rt.offer('odom', now, 'o1', now)
+    assert rt.on_state(now) == Step(now, 'o1', 'j1', 'r', 0.0)
+    rt.offer('odom', now + P, 'o2', now + P)                # its joint_states not in yet:
+    assert rt.on_state(now + P) is None                     # j1 was used, and is older
+    rt.offer('joint_states', now + P - MS, 'j2', now + P)
+    assert rt.on_state(now + P) == Step(now + P, 'o2', 'j2', 'r', pytest.approx(0.01))
+
+
+def test_real_time_watchdog_steps_an_odom_whose_joint_states_never_come():
+    rt = RealtimeInputs(0.1, P * 1e-9)
+    now = 100 * P
+    rt.offer('reference', now, 'r', now)
+    assert _offer_state(rt, now, now)[-1] == Step(now, 'odom', 'joint_states', 'r', 0.0)
+    rt.offer('odom', now + P, 'o2', now + P)
+    assert rt.on_state(now + P) is None
+    assert rt.tick(now + P) is None                         # first seen pending: wait
+    step = rt.tick(now + 2 * P)                             # still pending a tick later
+    assert step == Step(now + P, 'o2', 'joint_states', 'r', pytest.approx(0.01))
+    assert rt.unpaired_steps == 1
+    rt.offer('joint_states', now + P, 'j2', now + 2 * P)    # its late joint_states: no step
+    assert rt.on_state(now + 2 * P) is None and rt.tick(now + 3 * P) is None
+
+
+def test_real_time_a_driver_faster_than_the_rate_is_stepped_at_most_every_half_period():
+    rt = RealtimeInputs(1.0, P * 1e-9)
+    now = 1000 * P
+    rt.offer('reference', now, 'r', now)
+    steps = []
+    for k in range(40):                                     # a driver at 4x rate_hz
+        ns = now + k * P // 4
+        steps += [e.stamp_ns for e in _offer_state(rt, ns, ns) if e is not None]
+    assert steps == [now + k * P // 4 for k in range(0, 40, 2)]     # every other state
+    assert rt.rate_limited == 20
+    # At the rate itself, and 3 % slower or 40 % faster, every state steps.
+    for factor in (1.0, 1.03, 1 / 1.4):
+        rt = RealtimeInputs(1.0, P * 1e-9)
+        rt.offer('reference', now, 'r', now)
+        n = sum(e is not None for k in range(50)
+                for e in _offer_state(rt, now + round(k * P * factor),
+                                      now + round(k * P * factor)))
+        assert n == 50 and rt.rate_limited == 0, factor
+
+
+def test_real_time_stale_inputs_give_the_watchdogs_zero_and_no_step():
+    rt = RealtimeInputs(0.1, P * 1e-9)
     now = 100 * P
     assert rt.tick(now) == Wait('odom and joint_states and reference missing or older '
                                 'than 0.1 s')
-    for topic in ('odom', 'joint_states', 'reference'):
-        assert rt.offer(topic, now - P, topic, now) is None
-    assert rt.tick(now) == Step(now - P, 'odom', 'joint_states', 'reference', 0.0)
-    assert rt.tick(now + P) == Hold(1)
-    assert rt.tick(now + 2 * P) == Hold(2)
-    assert rt.held_ticks == 2
-    assert rt.offer('odom', now + 2 * P, 'odom2', now + 2 * P) is None
-    step = rt.tick(now + 2 * P)
-    assert step == Step(now + 2 * P, 'odom2', 'joint_states', 'reference', pytest.approx(0.03))
+    rt.offer('reference', now, 'r', now)
+    assert _offer_state(rt, now, now)[-1] == Step(now, 'odom', 'joint_states', 'r', 0.0)
     # Going back while the newest is current, and ahead of the clock: refused, not taken.
-    assert 'went back' in rt.offer('odom', now, 'back', now + 3 * P)
-    assert 'ahead' in rt.offer('joint_states', now + 30 * P, 'ahead', now + 3 * P)
-    assert rt.latest['odom'] == (now + 2 * P, 'odom2')
-    assert rt.tick(now + 3 * P) == Hold(1)
-    # The state and reference stop: zero torque, the held ticks said once.
-    zero = rt.tick(now + 13 * P)
-    assert zero.reason == ('odom and joint_states and reference missing or older than 0.1 s '
-                           '(1 ticks held the last command)')
-    assert rt.tick(now + 14 * P).reason.endswith('older than 0.1 s')
-    for topic in ('odom', 'joint_states', 'reference'):
-        assert rt.offer(topic, now + 20 * P, topic + '3', now + 20 * P) is None
-    assert rt.tick(now + 20 * P) == Step(now + 20 * P, 'odom3', 'joint_states3', 'reference3',
-                                         pytest.approx(0.21))
-    assert rt.held_ticks == 3
+    assert 'went back' in rt.offer('odom', now - P, 'back', now + P)
+    assert 'ahead' in rt.offer('joint_states', now + 30 * P, 'ahead', now + P)
+    assert rt.latest['odom'] == (now, 'odom')
+    # The state stops: nothing until the timeout, then zero torque at every watchdog tick.
+    assert [rt.tick(now + k * P) for k in range(1, 11)] == [None] * 10
+    for k in (11, 12, 30):
+        assert rt.tick(now + k * P) == Zero(-1, 'odom and joint_states and reference missing '
+                                                'or older than 0.1 s')
+    # The reference alone stale: a new state is not stepped (the watchdog answers).
+    rt.offer('reference', now + 20 * P, 'r2', now + 40 * P)    # 0.2 s old on arrival
+    assert _offer_state(rt, now + 40 * P, now + 40 * P, '3') == [None, None]
+    assert rt.tick(now + 40 * P) == Zero(-1, 'reference missing or older than 0.1 s')
+    # A fresh reference: the pending state steps at the watchdog's next ticks, the next
+    # state at once.
+    rt.offer('reference', now + 40 * P, 'r3', now + 40 * P)
+    assert rt.tick(now + 40 * P) is None
+    assert rt.tick(now + 41 * P) == Step(now + 40 * P, 'odom3', 'joint_states3', 'r3',
+                                         pytest.approx(0.4))
+    assert _offer_state(rt, now + 42 * P, now + 42 * P, '4')[-1] == Step(
+        now + 42 * P, 'odom4', 'joint_states4', 'r3', pytest.approx(0.42))
 
 
 def test_real_time_before_the_first_step_nothing_is_sent():
     """Wait (publish nothing), never Zero, until the first step; Zero after it, as before."""
-    rt = RealtimeInputs(0.1)
+    rt = RealtimeInputs(0.1, P * 1e-9)
     now = 10**12
-    rt.offer('odom', now, 'o', now)
-    rt.offer('joint_states', now, 'j', now)
-    for k in range(500):                       # 5 s of ticks without a reference
-        assert rt.tick(now + k * P) == Wait('reference missing or older than 0.1 s'
-                                            if k <= 10 else
-                                            'odom and joint_states and reference missing or '
-                                            'older than 0.1 s')
-    for topic in ('odom', 'joint_states', 'reference'):
-        rt.offer(topic, now + 500 * P, topic, now + 500 * P)
-    assert isinstance(rt.tick(now + 500 * P), Step)
+    for k in range(500):                       # 5 s of states without a reference
+        assert _offer_state(rt, now + k * P, now + k * P) == [None, None]
+        assert rt.tick(now + k * P) == Wait('reference missing or older than 0.1 s')
+    rt.offer('reference', now + 500 * P, 'r', now + 500 * P)
+    events = _offer_state(rt, now + 500 * P, now + 500 * P)
+    assert events[0] is None and isinstance(events[1], Step)    # with its own joint_states
     assert isinstance(rt.tick(now + 520 * P), Zero)
-    assert rt.held_ticks == 0
 
 
 def test_real_time_a_single_stale_input_stops_the_steps():
-    rt = RealtimeInputs(0.05)
+    rt = RealtimeInputs(0.05, P * 1e-9)
     now = 10**12
-    for topic in ('odom', 'joint_states', 'reference'):
-        rt.offer(topic, now, topic, now)
-    assert isinstance(rt.tick(now), Step)
-    rt.offer('odom', now + 6 * P, 'o', now + 6 * P)
-    rt.offer('joint_states', now + 6 * P, 'j', now + 6 * P)
-    zero = rt.tick(now + 6 * P)
-    assert zero == Zero(-1, 'reference missing or older than 0.05 s (0 ticks held the last '
-                            'command)')
+    rt.offer('reference', now, 'r', now)
+    assert isinstance(_offer_state(rt, now, now)[-1], Step)
+    assert _offer_state(rt, now + 6 * P, now + 6 * P) == [None, None]
+    assert rt.tick(now + 6 * P) == Zero(-1, 'reference missing or older than 0.05 s')
     rt.set_timeout(1.0)
-    assert isinstance(rt.tick(now + 6 * P), Step)
+    assert rt.tick(now + 6 * P) is None                     # pending, seen once
+    assert isinstance(rt.tick(now + 7 * P), Step)

@@ -14,9 +14,10 @@ returns:
   step starts a new run (``controller.restart()``: the weights learned so far are kept). If
   the plant disappears (no odom publisher) for ``state_timeout_s`` of wall time, one zero
   command is published.
-- real time: a timer at ``rate_hz`` steps once per new odom stamp; ticks without one re-send
-  the last command; zero torque while an input is missing or stale, and the observer
-  restarts (``controller.reset()``) when data returns.
+- real time, event driven (DESIGN 22): one step per new state, in the callback of the message
+  that completes it (the later of odom and its joint_states), marked with the odom stamp. A
+  watchdog timer at ``rate_hz`` sends zero torque (unmarked) at each tick while an input is
+  missing or stale, the observer restarting (``controller.reset()``) when data returns.
 - before its first step the node publishes no command at all, not even zero torque: the
   first command arms the plant (its exogenous disturbances), and only a controller that has
   its inputs may do that (DESIGN 8.4).
@@ -54,8 +55,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 from wmr_adp_control.config import controller_config, CONTROLLER_SPECS  # noqa: E402
 from wmr_adp_control.controllers.factory import make_controller  # noqa: E402
 from wmr_adp_control.controllers.params import OFFLINE_ONLY_METHODS  # noqa: E402
-from wmr_adp_control.inputs import (Hold, LockstepInputs, RealtimeInputs, Restart,  # noqa: E402
-                                    Step, Wait, Zero)
+from wmr_adp_control.inputs import (LockstepInputs, RealtimeInputs, Restart, Step,  # noqa: E402
+                                    Wait, Zero)
 from wmr_adp_control.interfaces import (CONTROLLER_NODE, CRITIC_WEIGHTS_TOPIC,  # noqa: E402
                                         DISTURBANCE_TOPIC, REFERENCE_TOPIC, TRACKING_ERROR_TOPIC)
 from wmr_adp_control.ros import adapters as ad  # noqa: E402
@@ -114,9 +115,14 @@ class ControllerNode(ManagedNode):
         return self.lockstep.restarts if self.ctrl is not None else 0
 
     @property
-    def held_ticks(self) -> int:
-        """Real time: control ticks that re-sent the last command (no new state)."""
-        return self.realtime.held_ticks if self.ctrl is not None else 0
+    def rate_limited_states(self) -> int:
+        """Real time: states skipped, stamped within half a period of the last step (22)."""
+        return self.realtime.rate_limited if self.ctrl is not None else 0
+
+    @property
+    def unpaired_steps(self) -> int:
+        """Real time: steps the watchdog took on an odom whose joint_states did not come (22)."""
+        return self.realtime.unpaired_steps if self.ctrl is not None else 0
 
     # -- lifecycle (DESIGN 17.2) ----------------------------------------------------------------
     def _configure(self, values) -> None:
@@ -129,7 +135,7 @@ class ControllerNode(ManagedNode):
         self.weights = WeightsCheckpoint(cfg.weights_file, cfg.weights_save_period_s)
         self.weights.load_into(self.ctrl, cfg.params.method)
         self.lockstep = LockstepInputs(cfg.state_timeout_s)
-        self.realtime = RealtimeInputs(cfg.state_timeout_s)
+        self.realtime = RealtimeInputs(cfg.state_timeout_s, 1.0 / cfg.params.rate_hz)
         self._reset_run_state()
         self._cmd_msg = self._e_msg = self._d_msg = self._w_msg = None   # refilled in place
         quiet = quiet_publisher()
@@ -152,7 +158,8 @@ class ControllerNode(ManagedNode):
                       sub(MultiDOFJointTrajectory, REFERENCE_TOPIC, self._on_reference, qos,
                           **ev)]
         if not cfg.lockstep:
-            self._timer = self.create_timer(1.0 / cfg.params.rate_hz, self._on_control_timer)
+            # The watchdog (DESIGN 22): the steps come with the state, not with this timer.
+            self._timer = self.create_timer(1.0 / cfg.params.rate_hz, self._on_watchdog)
         self.loop_stats = LoopStats(None if cfg.lockstep else 1.0 / cfg.params.rate_hz)
         self.get_logger().info(
             f'configured: {cfg.params.method} at {cfg.params.rate_hz} Hz, '
@@ -309,9 +316,14 @@ class ControllerNode(ManagedNode):
             return
         ns = stamp_to_ns(msg.header.stamp)
         if not self.cfg.lockstep:
-            reason = self.realtime.offer(topic, ns, value, self.get_clock().now().nanoseconds)
+            now = self.get_clock().now().nanoseconds
+            reason = self.realtime.offer(topic, ns, value, now)
             if reason is not None:
                 self._reject(topic, reason)
+            elif topic != 'reference':      # the state steps as it arrives (DESIGN 22)
+                step = self.realtime.on_state(now)
+                if step is not None:
+                    self._step(step)
             return
         if topic == 'odom':
             self._last_odom_wall = time.monotonic()
@@ -336,8 +348,6 @@ class ControllerNode(ManagedNode):
                                    throttle_duration_sec=1.0)
             self.ctrl.restart()
             self._commanded = False     # nothing commanded in the new run yet (8.4)
-        elif isinstance(event, Hold):
-            self._cmd_pub.publish(self._cmd_msg)
         elif isinstance(event, Wait):
             self.get_logger().info(f'waiting for the inputs, no command yet: {event.reason}',
                                    throttle_duration_sec=5.0)
@@ -356,15 +366,22 @@ class ControllerNode(ManagedNode):
             self._plant_gone = True
             self._zero('no odom publisher (plant gone)')
 
-    def _on_control_timer(self) -> None:
+    def _on_watchdog(self) -> None:
+        """Real time: zero torque while an input is stale; an unpaired odom stepped (22)."""
         if self.active:
-            self.loop_stats.tick(time.monotonic())
-            self._apply(self.realtime.tick(self.get_clock().now().nanoseconds))
+            event = self.realtime.tick(self.get_clock().now().nanoseconds)
+            if event is not None:
+                self._apply(event)
 
     # -- output ---------------------------------------------------------------------------------
     def _answers(self, stamp_ns: int) -> Optional[int]:
-        """Return the stamp a command carries: the state's in lockstep (8.3), none in real time."""
-        return stamp_ns if self.cfg.lockstep else None
+        """
+        Return the stamp a command carries: the state's it answers (8.3, 22).
+
+        Lockstep: always (-1 answers no step). Real time: a step's odom stamp; the watchdog's
+        zero (-1) answers no state and is unmarked.
+        """
+        return stamp_ns if self.cfg.lockstep or stamp_ns >= 0 else None
 
     def _zero(self, reason: str, stamp_ns: int = -1) -> None:
         """
@@ -402,8 +419,7 @@ class ControllerNode(ManagedNode):
                                        self._answers(step.stamp_ns), w.command_fields)
         self._cmd_pub.publish(self._cmd_msg)
         self._commanded = True
-        if self.cfg.lockstep:           # real time: the timer's ticks are the loop (17.3)
-            self.loop_stats.tick(time.monotonic())
+        self.loop_stats.tick(time.monotonic())      # the loop is the steps (17.3, 22)
         st = self.ctrl.status
         self.steps += 1
         self._last_t = step.t

@@ -53,7 +53,8 @@ def controller_status(node) -> Tuple[int, str, Dict[str, Any]]:
         'saturated_steps': node.saturated, 'e1_clamped_steps': node.e1_clamped,
         'stale_events': node.stale_events, 'zero_torque_steps': node.stale_steps,
         'rejected_clock': node.clock_guard.rejected, 'restarts': node.restarts,
-        'held_ticks': node.held_ticks,
+        'rate_limited_states': node.rate_limited_states,
+        'unpaired_steps': node.unpaired_steps,
         'waiting_for': 'n/a' if cfg.lockstep else ', '.join(
             node.realtime.missing(node.get_clock().now().nanoseconds)),
         'critic_unsafe_events': st.unsafe_events,
