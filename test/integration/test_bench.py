@@ -178,17 +178,19 @@ def test_lockstep_statistics_pairs_states_with_the_next_command():
     assert s['step_wall_us']['p50'] == pytest.approx(10000.0)
 
 
-def test_realtime_statistics_latency_and_deadline_misses():
+def test_driver_statistics_latency_answers_and_deadline_misses():
     ms = 1_000_000
-    states = [0, 10, 20, 40, 50]                  # one late state (20 -> 40 ms)
-    odom = [(t * ms, t * ms, 0.0) for t in states]
-    cmds = [((t + 3) * ms, (t + 4) * ms) for t in (0, 10, 20, 30, 40, 50)]
-    s = ros_graph.realtime_statistics(odom, cmds, 0.01)
-    assert s['state_deadline_misses'] == 1
-    assert s['command_deadline_misses'] == 0
-    # the command at 33 ms answers the state of 20 ms: 14 ms old when it lands
-    assert s['command_latency_us']['max'] == pytest.approx(14000.0)
-    assert s['command_latency_us']['p50'] == pytest.approx(4000.0)
+    states = [t * ms for t in (0, 10, 20, 40, 50, 60)]     # the driver late once (20 -> 40)
+    # (mark, received, source): state 10 answered twice, 50 never, one watchdog zero
+    cmds = [(0, 1 * ms, ms // 2), (10 * ms, 12 * ms, 11 * ms), (10 * ms, 13 * ms, 12 * ms),
+            (20 * ms, 21 * ms, 20 * ms + ms // 2), (None, 35 * ms, 35 * ms),
+            (40 * ms, 41 * ms, 40 * ms + ms // 2), (60 * ms, 61 * ms, 60 * ms + ms // 2)]
+    s = ros_graph.driver_statistics(states, cmds, 0.01, 0.01)
+    assert (s['answered'], s['answered_twice'], s['unmarked_commands']) == (5, 1, 1)
+    assert s['driver_deadline_misses'] == 1
+    assert s['controller_deadline_misses'] == 2      # 20 -> 40 and 40 -> 60 ms
+    assert s['latency_us']['max'] == pytest.approx(3000.0)
+    assert s['latency_us']['p50'] == pytest.approx(1000.0)     # 1, 2, 3, 1, 1, 1 ms
 
 
 @pytest.mark.integration

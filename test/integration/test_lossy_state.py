@@ -5,14 +5,14 @@ The plant, trajectory and controller run in real time as separate processes; bet
 plant and the controller sits ``state_relay.py``, which drops 20 % of the odom and joint_states
 messages (seeded), delays the rest by 20 ms, and can stop forwarding altogether.
 
-The controller's rule (controller_node, real time): a control tick with a new state steps
-with it and the newest reference, a tick without one re-sends the last command; a tick at
-which the newest state's stamp is older than ``state_timeout_s`` publishes zero torque
-instead, and the first tick with fresh data again restarts the observer
-(``controller.reset()``) and resumes. (Stepping once per state is unit-tested in
-test_controller_node.py; here the held run before the zero is its consequence.)
+The controller's rule (controller_node, real time, DESIGN 22): each new state steps as it
+arrives, with the newest reference, and nothing is sent without one; a watchdog tick at which
+the newest state's stamp is older than ``state_timeout_s`` publishes zero torque, and the
+first fresh state restarts the observer (``controller.reset()``) and resumes. (Stepping once
+per state is tested in test_controller_node.py and test_event_driven.py; here the single
+command on the last state before the zeros is its consequence.)
 
-Assertions count control ticks and compare tracking errors; none is on wall-clock time.
+Assertions count commands and compare tracking errors; none is on wall-clock time.
 """
 from __future__ import annotations
 
@@ -163,10 +163,9 @@ def test_tracking_with_lost_and_late_state_and_when_the_state_stops(launcher, pr
     assert rms_lossy <= 3.0 * rms_nominal + 1e-3
     assert all(math.isfinite(v) and abs(v) <= limit for _, c in cmds for v in c)
 
-    # 2. The state stops. A tick without a new state holds the last step's command, so the
-    # ticks on the last state are the run of identical commands before the first zero one:
-    # those within state_timeout_s of its stamp (at most timeout/period + 1; fewer by the
-    # 20 ms delay). From the first zero command on, zero torque at every tick.
+    # 2. The state stops. Nothing is sent without a new state (no zero-order hold), so the
+    # last state's command comes once, and the watchdog's zero torque follows once the state
+    # is older than state_timeout_s, at every tick from then on.
     n_cmd = len(cmds)
     gate.publish(Bool(data=False))
     assert probe.spin_until(lambda: sum(c == [0.0, 0.0] for _, c in cmds[n_cmd:]) >= PAUSE_TICKS,
@@ -177,10 +176,11 @@ def test_tracking_with_lost_and_late_state_and_when_the_state_stops(launcher, pr
     held = 1
     while held < first_zero and stopped[first_zero - held - 1] == stopped[first_zero - 1]:
         held += 1
-    record_property('ticks_on_last_state', held)
-    print(f'state stopped: {held} ticks on the last state (timeout {cfg.state_timeout_s} s '
-          f'= {cfg.state_timeout_s / period:.0f} periods), then zero torque')
-    assert held <= round(cfg.state_timeout_s / period) + 1
+    record_property('commands_on_last_state', held)
+    print(f'state stopped: {held} command(s) on the last state (timeout '
+          f'{cfg.state_timeout_s} s = {cfg.state_timeout_s / period:.0f} periods), then zero '
+          'torque')
+    assert held == 1, f'the last command was sent {held} times'
     assert all(c == [0.0, 0.0] for c in stopped[first_zero:])
     assert f'missing or older than {cfg.state_timeout_s} s' in procs['controller'].stderr()
     last_stamp = te[-1][1][0]

@@ -2,8 +2,8 @@
 The ``bench`` command line: the parser and :func:`main`.
 
 The subcommands and outputs are those of the package docstring
-(:mod:`wmr_adp_control.tools.bench`). The hidden subcommands ``_pong``, ``_ping`` and
-``_probe`` run the processes of ``bench ros`` (:mod:`.probes`).
+(:mod:`wmr_adp_control.tools.bench`). The hidden subcommands ``_pong``, ``_ping``, ``_probe``
+and ``_driver`` run the processes of ``bench ros`` (:mod:`.probes`).
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from wmr_adp_control.controllers.params import METHODS
 from wmr_adp_control.tools import bench
 from wmr_adp_control.tools.bench.accuracy import accuracy
 from wmr_adp_control.tools.bench.compute import compute
-from wmr_adp_control.tools.bench.probes import ping_main, pong_main, probe_main
+from wmr_adp_control.tools.bench.probes import driver_main, ping_main, pong_main, probe_main
 from wmr_adp_control.tools.bench.ros_graph import ros
 from wmr_adp_control.tools.bench.sensors import sensors
 from wmr_adp_control.tools.bench.sim import sim
@@ -84,7 +84,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument('--duration', type=float, default=30.0,
                    help='simulated seconds of the lockstep run')
     r.add_argument('--realtime-duration', type=float, default=60.0,
-                   help='seconds of the 100 Hz real-time run')
+                   help='seconds of each real-time run against the driver (100 and 500 Hz)')
     r.add_argument('--pings', type=int, default=4000, help='ping-pong round trips')
     r.add_argument('--config', default=None, help='scenario (default config/wmr.yaml)')
     sub.add_parser('all', parents=[common], help='every benchmark with its defaults')
@@ -98,6 +98,11 @@ def _parser() -> argparse.ArgumentParser:
     pr.add_argument('--duration', type=float, default=30.0)
     pr.add_argument('--wall-limit', type=float, default=600.0)
     pr.add_argument('--reliable', action='store_true')
+    dr = sub.add_parser('_driver', help=argparse.SUPPRESS)
+    dr.add_argument('--config', default=None)
+    dr.add_argument('--rate', type=float, default=100.0)
+    dr.add_argument('--duration', type=float, default=60.0)
+    dr.add_argument('--wall-limit', type=float, default=600.0)
     return ap
 
 
@@ -112,6 +117,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         return ping_main(args.count, args.warmup, args.timeout)
     if command == '_probe':
         return probe_main(args.duration, args.wall_limit, args.reliable)
+    if command == '_driver':
+        return driver_main(args.config, args.rate, args.duration, args.wall_limit)
     try:
         if command == 'all':
             for name in ALL:

@@ -8,26 +8,34 @@ and prints at most one JSON line on stdout:
 - ``_ping``: sequential round trips through the echo; the line holds the round-trip
   percentiles [us];
 - ``_probe``: observe the graph (state, command, clock); the line holds the middleware's
-  source and reception timestamps [ns] and the sim time [s] of each message.
+  source and reception timestamps [ns] and the sim time [s] of each message;
+- ``_driver``: play the robot for a real-time controller (DESIGN 22): the plant model on the
+  probe's own steady timer, publishing odom and joint_states and taking the commands; the
+  line holds each state's publication time and each command's mark and reception time [ns].
 """
 from __future__ import annotations
 
 import json
 import time
-from typing import Any, Dict, List, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 from nav_msgs.msg import Odometry
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from wmr_adp_control.config import load_scenario
 from wmr_adp_control.tools.bench.common import percentiles
-from wmr_sim.interfaces import CLOCK_TOPIC, COMMAND_TOPIC, ODOM_TOPIC
-from wmr_sim.ros.stamps import stamp_to_seconds
+from wmr_sim.interfaces import CLOCK_TOPIC, COMMAND_TOPIC, JOINT_STATES_TOPIC, ODOM_TOPIC
+from wmr_sim.plant import Plant
+from wmr_sim.ros import messages as rm
+from wmr_sim.ros.stamps import ns_to_stamp, stamp_to_seconds
 
-__all__ = ['PING_TOPIC', 'PONG_TOPIC', 'pong_main', 'ping_main', 'probe_main']
+__all__ = ['PING_TOPIC', 'PONG_TOPIC', 'pong_main', 'ping_main', 'probe_main', 'driver_main']
 
 PING_TOPIC, PONG_TOPIC = 'bench_ping', 'bench_pong'
 
@@ -164,6 +172,83 @@ def probe_main(duration: float, wall_limit: float, reliable: bool = False) -> in
         pass
     finally:
         print(json.dumps({'odom': odom, 'commands': cmds, 'clock': clock}), flush=True)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def driver_main(config: Optional[str], rate_hz: float, duration: float, wall_limit: float) -> int:
+    """
+    Play the robot on this process's own clock; print one JSON line of what was sent and got.
+
+    A steady timer at ``rate_hz`` integrates the plant of ``config`` (perfect sensors) over
+    the real interval with the last command (zero once older than ``command_timeout_s``),
+    reads the system clock, publishes ``odom`` and then ``joint_states`` stamped with it, and
+    records that time. Each command's ``for_stamp_ns`` mark and reception time (the
+    middleware's, system clock) are recorded, and its source time. Stops ``duration`` s after
+    the first command, or after ``wall_limit`` s.
+    """
+    rclpy.init()
+    node = rclpy.create_node('bench_driver')
+    cfg = load_scenario(config).plant
+    plant = Plant(cfg, 1.0 / rate_hz)
+    wheels = cfg.wheels
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    odom_pub = node.create_publisher(Odometry, ODOM_TOPIC, qos)
+    js_pub = node.create_publisher(JointState, JOINT_STATES_TOPIC, qos)
+    states: List[int] = []                          # publication times = the stamps [ns]
+    cmds: List[Tuple[Optional[int], int, int]] = []     # (mark, received, source) [ns]
+    held = {'tau': (0.0, 0.0), 'at': -1e9, 'last': None}
+    msgs: Dict[str, Any] = {'odom': None, 'js': None}
+
+    def on_cmd(m, info):
+        cmds.append((rm.command_stamp(m), info['received_timestamp'], info['source_timestamp']))
+        try:
+            efforts, _ = rm.command_from_msg(m, cfg.max_effort)
+        except ValueError:
+            return
+        held['tau'], held['at'] = wheels.from_driver(*efforts), time.monotonic()
+        plant.arm()
+
+    def on_tick():
+        now = time.monotonic()
+        last, held['last'] = held['last'], now
+        if last is not None and not plant.halted:
+            fresh = now - held['at'] <= cfg.command_timeout_s
+            plant.advance(held['tau'] if fresh else (0.0, 0.0), min(now - last, 0.1))
+        x = plant.state
+        ev = plant.evaluate()
+        t_ns = time.time_ns()
+        stamp = ns_to_stamp(t_ns)
+        msgs['odom'] = rm.odometry_msg(stamp, x[0], x[1], x[2], ev.chi, ev.eta_dot, ev.omega,
+                                       cfg.odom_frame, cfg.base_frame, msgs['odom'])
+        msgs['js'] = rm.joint_state_msg(stamp, wheels.command_joints, wheels.to_driver(x[3], x[4]),
+                                        wheels.to_driver(x[5], x[6]),
+                                        wheels.to_driver(*plant.tau), msgs['js'])
+        odom_pub.publish(msgs['odom'])
+        js_pub.publish(msgs['js'])
+        states.append(t_ns)
+
+    node.create_subscription(Float64MultiArray, COMMAND_TOPIC, on_cmd,
+                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    node.create_timer(1.0 / rate_hz, on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    t_end = time.monotonic() + wall_limit
+    first_cmd = None
+    try:
+        while time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.1)
+            if cmds and first_cmd is None:
+                first_cmd = time.monotonic()
+            if first_cmd is not None and time.monotonic() - first_cmd >= duration:
+                break
+    except KeyboardInterrupt:
+        pass
+    finally:
+        print(json.dumps({'rate_hz': rate_hz, 'states': states, 'commands': cmds,
+                          'armed': plant.armed, 'halted': plant.halted}), flush=True)
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()

@@ -1,14 +1,16 @@
 """
 ``bench ros``: the installed ROS graph's loop figures next to a bare rclpy ping-pong (DESIGN 11).
 
-Runs the installed plant, trajectory and controller executables twice, in lockstep and in real
-time (free-running 100 Hz timers), with a probe process (:mod:`.probes`) that keeps the
-middleware's publish and reception timestamps of the state and the command. From those:
-lockstep round trip, controller turnaround and step time [us] and the real-time factor; real-
-time command latency [us] and deadline misses (an interval over 1.5 periods). Writes ``ros.md``
-and ``ros.json``; without the nodes it writes a skip record (with the ping-pong if rclpy
-imports). Child processes run in a localhost-only, private ROS domain unless the environment
-sets one.
+Runs the installed plant, trajectory and controller executables in lockstep with a probe
+process (:mod:`.probes`) that keeps the middleware's publish and reception timestamps of the
+state and the command: lockstep round trip, controller turnaround and step time [us] and the
+real-time factor. Then the real-time controller and trajectory against a driver process that
+plays the robot on its own clock (DESIGN 22): at 97 Hz against ``rate_hz`` 100, and at 500 Hz
+against ``rate_hz`` 500; state-to-command latency [us] (command received at the driver minus
+the driver's publication of the odom it answers) and deadline misses (an interval over 1.5
+periods). Writes ``ros.md`` and ``ros.json``; without the nodes it writes a skip record (with
+the ping-pong if rclpy imports). Child processes run in a localhost-only, private ROS domain
+unless the environment sets one.
 """
 from __future__ import annotations
 
@@ -29,8 +31,8 @@ from wmr_adp_control.tools.bench.common import (command_line, fmt, machine_info,
 from wmr_adp_control.tools.paths import default_config
 from wmr_adp_control.tools.processes import Process, stop_all
 
-__all__ = ['ros', 'NODE_MODULES', 'ros_environment', 'nodes_available', 'ping_pong',
-           'lockstep_statistics', 'realtime_statistics']
+__all__ = ['ros', 'NODE_MODULES', 'DRIVER_RUNS', 'ros_environment', 'nodes_available',
+           'ping_pong', 'lockstep_statistics', 'driver_statistics']
 
 NODE_MODULES = ('wmr_sim.plant_node', 'wmr_adp_control.ros.trajectory_node',
                 'wmr_adp_control.ros.controller_node')
@@ -38,6 +40,9 @@ NODE_MODULES = ('wmr_sim.plant_node', 'wmr_adp_control.ros.trajectory_node',
 _BENCH = [sys.executable, '-m', 'wmr_adp_control.tools.bench']
 # stop_all's waits [s]: SIGINT and a 5 s grace, then SIGKILL (the SIGTERM step cut to nothing).
 _STOP_WAITS = (5.0, 0.0, 5.0)
+# The real-time runs (DESIGN 22): (controller rate_hz, driver rate [Hz]); the driver's clock is
+# its own, 3 % slow at 100 Hz so that its phase drifts through the controller's watchdog.
+DRIVER_RUNS = ((100.0, 97.0), (500.0, 500.0))
 
 
 def ros_environment() -> Dict[str, str]:
@@ -141,40 +146,71 @@ def lockstep_statistics(odom: Sequence[Sequence[float]], cmds: Sequence[Sequence
     return res
 
 
-def realtime_statistics(odom: Sequence[Sequence[float]], cmds: Sequence[Sequence[int]],
-                        period_s: float, skip_s: float = 0.0) -> Dict[str, Any]:
+def driver_statistics(states: Sequence[int], cmds: Sequence[Sequence[Any]], period_s: float,
+                      driver_period_s: float, skip_s: float = 0.0) -> Dict[str, Any]:
     """
-    Compute the real-time loop figures: free-running plant and controller timers.
+    Compute the real-time figures of a driver run (DESIGN 22).
 
-    The timers run at ``1/period_s``. Command latency = command received - publication of
-    the newest state before the command (the age of the freshest state when the command
-    lands). A deadline miss is an interval between successive publications longer than 1.5
-    periods (states: plant; commands: controller). The first ``skip_s`` seconds after the
-    first state (start-up) are left out.
+    ``states``: the driver's publication times = the stamps of its states [ns]; ``cmds``:
+    ``(for_stamp_ns mark or None, received ns, source ns)``. Latency = reception of the
+    command marked with a state's stamp - that state's publication (both the driver's host
+    clock). A state is answered when a command carries its stamp; unmarked commands are the
+    watchdog's zero. Deadline misses: successive answering commands (controller, by source
+    time) more than 1.5 ``period_s`` apart, successive states more than 1.5
+    ``driver_period_s`` apart (the driver's own). The first ``skip_s`` s after the first
+    command are left out.
     """
-    odom = sorted(odom)
-    cmds = sorted(cmds)
-    if odom and skip_s > 0.0:
-        t0 = odom[0][0] + int(skip_s * 1e9)
-        odom = [o for o in odom if o[0] >= t0]
-        cmds = [c for c in cmds if c[0] >= t0]
-    res: Dict[str, Any] = {'states': len(odom), 'commands': len(cmds), 'period_s': period_s}
-    o_src = [o[0] for o in odom]
-    lat = []
-    for c_src, c_recv in cmds:
-        j = bisect.bisect_right(o_src, c_src) - 1
-        if j >= 0:
-            lat.append((c_recv - o_src[j]) / 1000.0)
-    res['command_latency_us'] = percentiles(lat) if lat else None
-    for name, series in (('state', o_src), ('command', [c[0] for c in cmds])):
+    states = sorted(states)
+    cmds = sorted(cmds, key=lambda c: c[2])
+    if cmds and skip_s > 0.0:
+        t0 = cmds[0][2] + int(skip_s * 1e9)
+        states = [t for t in states if t >= t0]
+        cmds = [c for c in cmds if c[2] >= t0]
+    sent = set(states)
+    marked = [c for c in cmds if c[0] is not None and c[0] in sent]
+    marks = [c[0] for c in marked]
+    res: Dict[str, Any] = {'states': len(states), 'commands': len(cmds),
+                           'answered': len(set(marks)),
+                           'answered_twice': len(marks) - len(set(marks)),
+                           'unmarked_commands': sum(1 for c in cmds if c[0] is None),
+                           'period_s': period_s, 'driver_period_s': driver_period_s}
+    lat = [(c[1] - c[0]) / 1000.0 for c in marked]
+    res['latency_us'] = percentiles(lat) if lat else None
+    for name, series, per in (('controller', [c[2] for c in marked], period_s),
+                              ('driver', states, driver_period_s)):
         if len(series) > 1:
             gaps = [(b - a) / 1e6 for a, b in zip(series, series[1:])]
             res[f'{name}_interval_ms'] = percentiles(gaps)
-            res[f'{name}_deadline_misses'] = sum(1 for g in gaps if g > 1.5 * period_s * 1e3)
+            res[f'{name}_deadline_misses'] = sum(1 for g in gaps if g > 1.5 * per * 1e3)
             res[f'{name}_rate_hz'] = (len(series) - 1) / ((series[-1] - series[0]) / 1e9)
         else:
             res[f'{name}_deadline_misses'] = None
     return res
+
+
+def _run_driver(exes: Dict[str, str], config: str, env: Dict[str, str], rate_hz: float,
+                driver_hz: float, duration: float, log_dir: str) -> Dict[str, Any]:
+    """Start the driver, then trajectory and controller in real time; return its records."""
+    procs: List[Process] = []
+    tag = f'driver_{rate_hz:g}'
+    wall_limit = duration + 60.0
+    try:
+        driver = Process('bench_driver', _BENCH + ['_driver', '--config', config, '--rate',
+                                                   str(driver_hz), '--duration', str(duration),
+                                                   '--wall-limit', str(wall_limit)],
+                         env=env, pipe=True)
+        procs.append(driver)
+        extra = {'trajectory': [], 'controller': ['-p', 'lockstep:=false']}
+        for name in ('trajectory', 'controller'):
+            procs.append(Process(name, [exes[name], '--ros-args', '--params-file', config,
+                                        '-p', 'use_sim_time:=false', '-p', f'rate_hz:={rate_hz}',
+                                        *extra[name]],
+                                 log=os.path.join(log_dir, f'{tag}_{name}.log'), env=env))
+        out = driver.communicate(timeout=wall_limit + 60.0)
+    finally:
+        stop_all(procs, waits=_STOP_WAITS)
+    lines = [ln for ln in out.splitlines() if ln.startswith('{')]
+    return json.loads(lines[-1]) if lines else {'states': [], 'commands': []}
 
 
 def ros(args, argv=None) -> Dict[str, Any]:
@@ -252,13 +288,18 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
             lock['plant_timeout_warnings'] = sum(1 for ln in fh if 'no command for t' in ln)
     except OSError:
         lock['plant_timeout_warnings'] = None
-    print(f'bench ros: real-time graph at 100 Hz, {args.realtime_duration:g} s ...',
-          file=sys.stderr, flush=True)
-    rt_extra = ['-p', 'lockstep:=false', '-p', 'use_sim_time:=false']
-    rec = _run_graph(exes, config, env, rt_extra, args.realtime_duration + 1.0,
-                     args.realtime_duration + 60, log_dir, 'realtime', reliable=False)
-    rt = realtime_statistics(rec['odom'], rec['commands'], period, skip_s=1.0)
-    data.update(config=config, ping_pong=pp, lockstep=lock, realtime=rt)
+    runs = []
+    for rate_hz, driver_hz in DRIVER_RUNS:
+        print(f'bench ros: real-time controller at {rate_hz:g} Hz against a {driver_hz:g} Hz '
+              f'driver, {args.realtime_duration:g} s ...', file=sys.stderr, flush=True)
+        rec = _run_driver(exes, config, env, rate_hz, driver_hz, args.realtime_duration + 1.0,
+                          log_dir)
+        st = driver_statistics(rec['states'], rec['commands'], 1.0 / rate_hz, 1.0 / driver_hz,
+                               skip_s=1.0)
+        st.update(rate_hz=rate_hz, driver_hz=driver_hz, duration_s=args.realtime_duration,
+                  armed=rec.get('armed'), halted=rec.get('halted'))
+        runs.append(st)
+    data.update(config=config, ping_pong=pp, lockstep=lock, realtime=runs)
 
     def p(d, k):
         return fmt(d[k]) if d and d.get(k) is not None else '–'
@@ -267,7 +308,6 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
     ppr = pp.get('rtt_us') or {}
     lr, lt, ls = (lock.get(k) or {}
                   for k in ('round_trip_us', 'controller_turnaround_us', 'step_wall_us'))
-    rr = rt.get('command_latency_us') or {}
     rows = [
         ['bare rclpy ping-pong (2 processes): publish -> echo received', p(ppr, 'p50'),
          p(ppr, 'p99'),
@@ -282,19 +322,29 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
         ['lockstep: one step (state to next state)', p(ls, 'p50'), p(ls, 'p99'),
          f"real-time factor {lock.get('real_time_factor') or 0:.2f}x over "
          f"{lock.get('simulated_s') or 0:.1f} simulated s"],
-        [f'real time {1 / period:g} Hz: command latency (state published -> command received)',
-         p(rr, 'p50'), p(rr, 'p99'),
-         f"deadline misses (interval > 1.5 periods): {rt.get('state_deadline_misses', '–')} of "
-         f"{rt.get('states', 0)} states, {rt.get('command_deadline_misses', '–')} of "
-         f"{rt.get('commands', 0)} commands over {args.realtime_duration:g} s"],
     ]
+    targets = {100.0: (1000.0, 2500.0)}     # issue 13: p50 <= 1 ms, p99 <= 2.5 ms at 100 Hz
+    for st in runs:
+        rr = st.get('latency_us') or {}
+        goal = targets.get(st['rate_hz'])
+        rows.append([
+            f"real time {st['rate_hz']:g} Hz, driver {st['driver_hz']:g} Hz: state published "
+            '-> command received', p(rr, 'p50'), p(rr, 'p99'),
+            f"max {p(rr, 'max')} us; {st['answered']} of {st['states']} states answered "
+            f"({st['answered_twice']} twice, {st['unmarked_commands']} watchdog zeros); "
+            f"controller deadline misses {st.get('controller_deadline_misses', '–')}, driver "
+            f"{st.get('driver_deadline_misses', '–')}, over {args.realtime_duration:g} s"
+            + (f'; target p50 <= {goal[0]:g}, p99 <= {goal[1]:g} us' if goal else '')])
     ratio = (lr.get('p50') / ppr['p50']) if lr.get('p50') and ppr.get('p50') else None
     verdict = [f"lockstep real-time factor {lock.get('real_time_factor') or 0:.2f}x",
                f'lockstep round trip p50 / ping-pong p50 = {ratio:.1f}' if ratio
                else 'no round trips measured',
-               f"real time: {rt.get('state_deadline_misses', '–')} plant and "
-               f"{rt.get('command_deadline_misses', '–')} controller deadline misses; command "
-               f"latency p50 {p(rr, 'p50')} us, p99 {p(rr, 'p99')} us"]
+               *(f"real time {st['rate_hz']:g} Hz (driver {st['driver_hz']:g} Hz): "
+                 f"latency p50 {p(st.get('latency_us'), 'p50')} us, p99 "
+                 f"{p(st.get('latency_us'), 'p99')} us; "
+                 f"{st.get('controller_deadline_misses', '–')} controller and "
+                 f"{st.get('driver_deadline_misses', '–')} driver deadline misses"
+                 for st in runs)]
     md = '\n'.join([md_header('ROS graph', cmd, info),
                     '\nInstalled plant, trajectory and controller executables with '
                     f"`{os.path.basename(config)}`, ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
@@ -304,9 +354,14 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
                     'callback delays do not enter the figures (on a busy machine it can still '
                     'miss samples a reliable writer drops from its history before the probe '
                     'acknowledges them; pairs it did not see are left out). Lockstep run: '
-                    f'{args.duration:g} simulated s; real-time run: plant and controller '
-                    f'timers at {1 / period:g} Hz (`lockstep:=false`, `use_sim_time:=false`), '
-                    'the first second after the first state left out.\n',
+                    f'{args.duration:g} simulated s. Real-time runs (DESIGN 22): trajectory and '
+                    'controller (`lockstep:=false`, `use_sim_time:=false`, `rate_hz` as given) '
+                    'against a driver process that integrates the plant model on its own '
+                    'steady timer and publishes odom, then joint_states, stamped with its '
+                    "clock; latency = the reception of the command marked with a state's "
+                    "stamp minus that state's publication, both at the driver. "
+                    f'{args.realtime_duration:g} s each, the first second after the first '
+                    'command left out.\n',
                     md_table(header, rows, 'lrrl'), '', *(f'- {v}' for v in verdict)])
     data['verdict'] = verdict
     md_path, json_path = write_outputs(args.out, 'ros', md, data)
