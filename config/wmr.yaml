@@ -105,8 +105,8 @@ controller:
     lookahead: 0.2               # L [m]
     lambda: 1.0
     e1_min: 0.05
-    state_timeout_s: 0.1
-    lockstep: true
+    state_timeout_s: 0.1         # zero torque once an input is older (lockstep: by stamps; real time: watchdog at rate_hz)
+    lockstep: true               # false (real time): event driven, one step per new state as it arrives, the command marked with its stamp (DESIGN 22)
     odom_frame: odom             # odometry and reference must name these frames (else rejected)
     base_frame: base_link
     wheels:                      # as the robot's driver names and turns them (DESIGN 17.1)

@@ -75,7 +75,7 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
     ParamSpec('e1_min', 0.05, 'lower clamp of e1 in kappa [m] (<= lookahead)', 1e-4, 10.0),
     ParamSpec('state_timeout_s', 0.1, 'zero torque when state or reference is older [s]',
               1e-3, 60.0),
-    ParamSpec('lockstep', True, 'step on each state message whose reference has the same stamp'),
+    ParamSpec('lockstep', True, 'stamp-matched steps; false: real time, a step per new state'),
     ParamSpec('odom_frame', ODOM_FRAME, 'frame the odometry pose and the reference must name'),
     ParamSpec('base_frame', BASE_FRAME, 'child frame the odometry must name'),
     ParamSpec('weights_file', '',

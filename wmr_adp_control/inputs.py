@@ -206,10 +206,10 @@ class RealtimeInputs:
     returns a :class:`Step` once the state is complete and new: an odom not yet decided on,
     and a joint_states as new, i.e. stamped no earlier than it (a driver that stamps the pair
     alike) or received since the last decision (one that stamps them apart); whichever of the
-    two arrives second triggers the step. :meth:`tick`,
-    the watchdog, gives :class:`Zero` while an input is missing or stale (:class:`Wait` until
-    the first step), and steps an odom whose joint_states did not come by the tick after the
-    one that first saw it (a driver whose joint_states are stamped otherwise). A state stamped
+    two arrives second triggers the step. :meth:`tick`, the watchdog, gives :class:`Zero`
+    while an input is missing or stale (:class:`Wait` until the first step), and steps an
+    odom whose joint_states did not come by the tick after the one that first saw it (a
+    driver whose joint_states are slower, or stamped later than they arrive). A state stamped
     less than :data:`MIN_STEP_PERIODS` nominal periods after the last step taken is skipped
     (a driver much faster than ``rate_hz``). Each odom stamp is stepped at most once.
 
