@@ -215,7 +215,7 @@ class ViewerNode(Node):
         fields = array_fields(msg)
         if fields == COMMAND_FIELDS[::-1]:    # a left-first driver's order (DESIGN 17.1)
             tau = tau[::-1]
-        mark = command_stamp(msg)     # lockstep: the stamp of the state it answers
+        mark = command_stamp(msg)     # the stamp of the state it answers (8.3, 22)
         series, channel = self._series['torques']
         channel.log(lc.series_message(series, tau), log_time=lc.clamp_log_time(
             mark if mark is not None and mark >= 0 else self._now_ns()))
