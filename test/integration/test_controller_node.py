@@ -121,6 +121,11 @@ def test_real_time_each_state_is_answered_once_on_arrival_with_its_stamp(make_co
         assert [m for m, _ in sent] == [stamps.stamp_to_ns(o.header.stamp) for o, _, _ in states]
         assert [tau for _, tau in sent] == _offline_taus(node.cfg.params, states)
         assert node.rate_limited_states == 0 and node.unpaired_steps == 0
+        # The loop statistics count the steps (17.3), not the watchdog's ticks.
+        assert node.loop_stats.report()['loop_rate_hz'] != 'n/a'     # 5 intervals
+        for _ in range(5):
+            node._on_watchdog()
+        assert node.loop_stats.report()['loop_rate_hz'] == 'n/a'     # no step since
         # Stale inputs: the watchdog's zero torque, unmarked, at each tick.
         node.realtime.set_timeout(0.0)
         node._on_watchdog(), node._on_watchdog()
