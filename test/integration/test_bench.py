@@ -199,3 +199,26 @@ def test_ping_pong_between_two_processes():
     res = ros_graph.ping_pong(50, ros_graph.ros_environment(), timeout_s=30.0)
     assert res['round_trips'] == 50
     assert res['rtt_us']['p50'] > 0.0
+
+
+@pytest.mark.integration
+def test_ros_real_time_runs_against_the_driver(tmp_path, install_prefix):
+    """
+    A short ``bench ros``: the driver runs at both rates get every answer once (DESIGN 22).
+
+    Counts only: each run saw states and marked answers, none answered twice; no figure is
+    checked against time.
+    """
+    pytest.importorskip('rclpy')
+    ok, why = ros_graph.nodes_available()
+    if not ok:
+        pytest.skip(why)
+    assert cli.main(['--out', str(tmp_path), 'ros', '--duration', '1', '--realtime-duration',
+                     '3', '--pings', '20']) == 0
+    data = json.loads((tmp_path / 'ros.json').read_text())
+    runs = data['realtime']
+    assert [(r['rate_hz'], r['driver_hz']) for r in runs] == [(100.0, 97.0), (500.0, 500.0)]
+    for r in runs:
+        assert r['states'] > 0 and r['answered'] > 0, r
+        assert r['answered_twice'] == 0 and r['latency_us'] is not None, r
+    assert 'real time 500 Hz, driver 500 Hz' in (tmp_path / 'ros.md').read_text()
