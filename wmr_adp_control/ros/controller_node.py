@@ -71,7 +71,7 @@ from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
 from wmr_sim.ros.diagnostics import Diagnostics  # noqa: E402
 from wmr_sim.ros.managed import ManagedNode  # noqa: E402
 from wmr_sim.ros.node_runner import run_node  # noqa: E402
-from wmr_sim.ros.qos import (BEST_EFFORT, EVALUATION, quiet_publisher, RECORDED,  # noqa: E402
+from wmr_sim.ros.qos import (EVALUATION, LATEST, quiet_publisher, RECORDED,  # noqa: E402
                              RELIABLE, subscription_events)
 from wmr_sim.ros.stamps import stamp_to_ns  # noqa: E402
 
@@ -147,9 +147,9 @@ class ControllerNode(ManagedNode):
         self._d_pub = pub(Float64MultiArray, DISTURBANCE_TOPIC, EVALUATION, **quiet)
         self._e_pub = pub(Float64MultiArray, TRACKING_ERROR_TOPIC, EVALUATION, **quiet)
         self._pubs = [self._cmd_pub, self._w_pub, self._d_pub, self._e_pub]
-        # Real time: best effort takes reliable and best-effort drivers alike. Lockstep:
-        # reliable, lossless input is part of determinism (the plant is ours and reliable).
-        qos = RELIABLE if cfg.lockstep else BEST_EFFORT
+        # Real time: best effort takes reliable and best-effort drivers alike, the newest
+        # sample only (DESIGN 22). Lockstep: reliable, lossless input is part of determinism.
+        qos = RELIABLE if cfg.lockstep else LATEST
         ev = subscription_events(cfg.lockstep)
         sub = self.create_subscription
         self._odom_sub = sub(Odometry, ODOM_TOPIC, self._on_odom, qos, **ev)

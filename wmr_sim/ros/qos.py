@@ -4,14 +4,18 @@ from __future__ import annotations
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ['RELIABLE', 'BEST_EFFORT', 'RECORDED', 'EVALUATION', 'LATCHED', 'quiet_publisher',
-           'subscription_events']
+__all__ = ['RELIABLE', 'BEST_EFFORT', 'LATEST', 'RECORDED', 'EVALUATION', 'LATCHED',
+           'quiet_publisher', 'subscription_events']
 
 RELIABLE = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
 # Sensor input: a best-effort subscription takes reliable and best-effort publishers alike.
 BEST_EFFORT = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
+# Real-time control input (DESIGN 22): best effort, the newest sample only, so a controller
+# that fell behind steps on the newest state instead of working off a backlog of old ones.
+LATEST = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                    reliability=ReliabilityPolicy.BEST_EFFORT)
 # Lockstep loop topics: a deep history so that a recorder that falls behind for a while still
 # gets every sample (a reliable KEEP_LAST writer drops what a slow reader has not
 # acknowledged beyond the depth).
