@@ -279,8 +279,8 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
         print(f'{topic}: {sent[topic]} garbage messages sent, {got} rejected')
         # Counted, and never more than the garbage: the plant's and the trajectory's own
         # messages are not rejected. No lower fraction: best effort (the real-time
-        # subscriptions, depth 10) loses messages when the controller is starved (seen: 17 %
-        # to 100 % arrived). Each rule is unit-tested (test_ros_adapters, test_inputs); below:
+        # subscriptions, depth 1 since DESIGN 22) loses messages when the controller is
+        # starved (seen: 17 % to 100 % arrived). Each rule is unit-tested (test_ros_adapters, test_inputs); below:
         # nothing reached the control law.
         assert 1 <= got <= sent[topic], (topic, got, sent[topic], c1)
     # Nothing reached the control law: no input refused inside the step, nothing non-finite.
