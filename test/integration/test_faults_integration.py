@@ -280,8 +280,8 @@ def test_garbage_on_every_subscribed_topic(launcher, probe, config_file):
         # Counted, and never more than the garbage: the plant's and the trajectory's own
         # messages are not rejected. No lower fraction: best effort (the real-time
         # subscriptions, depth 1 since DESIGN 22) loses messages when the controller is
-        # starved (seen: 17 % to 100 % arrived). Each rule is unit-tested (test_ros_adapters, test_inputs); below:
-        # nothing reached the control law.
+        # starved (seen: 17 % to 100 % arrived). Each rule is unit-tested (test_ros_adapters,
+        # test_inputs); below: nothing reached the control law.
         assert 1 <= got <= sent[topic], (topic, got, sent[topic], c1)
     # Nothing reached the control law: no input refused inside the step, nothing non-finite.
     assert c1['rejected_nonfinite_input'] == c0['rejected_nonfinite_input'] == '0', c1
