@@ -12,7 +12,7 @@ import pytest
 
 from wmr_adp_control.controllers.factory import make_controller
 from wmr_adp_control.reference_numpy import basis, basis_jacobian, NumpyDobAdp
-from wmr_adp_control.tools.bench import cli, common, ros_graph
+from wmr_adp_control.tools.bench import cli, common, driver, ros_graph
 
 SCENARIO = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'scenarios',
                         'circle_combined.yaml')
@@ -142,11 +142,19 @@ def test_compute_smoke(tmp_path):
 
 def test_sim_smoke(tmp_path):
     rc = cli.main(['--out', str(tmp_path), 'sim', '--duration', '1', '--rates', '100',
-                   '--repeat', '1'])
+                   '--repeat', '1', '--e2e-duration', '1', '--e2e-repeat', '1',
+                   '--prototype-duration', '0.5'])
     assert rc == 0
     data = json.loads((tmp_path / 'sim.json').read_text())
-    assert data['runs'][0]['real_time_factor'] > 0.0
-    assert data['components_us_per_call']['derivative'] > 0.0
+    rates = {r['integration_rate_hz']: r for r in data['runs']}
+    assert set(rates) == {100.0, 1000.0}        # the 1 kHz reference is always run
+    assert rates[1000.0]['max_path_difference_to_1khz_m'] == 0.0
+    # 100 Hz RK4 against 1 kHz on the default scenario: round-off-level, not zero (2e-10 m
+    # over 120 s; one second here).
+    assert 0.0 < rates[100.0]['max_path_difference_to_1khz_m'] < 1e-8
+    assert data['end_to_end'][0]['real_time_factor'] > 0.0
+    assert data['prototype']['real_time_factor'] > 0.0
+    assert data['components_us_per_call']['plant_period_compiled'] > 0.0
 
 
 def test_percentiles():
@@ -161,6 +169,15 @@ def test_ros_without_nodes_is_a_clean_skip(tmp_path, monkeypatch):
     assert cli.main(['--out', str(tmp_path), 'ros', '--pings', '10']) == 0
     data = json.loads((tmp_path / 'ros.json').read_text())
     assert data['skipped'] == 'nodes not available'
+
+
+def test_cpu_per_step_interpolates_the_samples_over_the_steps_seen():
+    # CPU samples every 0.2 s at 1 s of CPU per wall second; 100 steps of 10 ms in 0.5 s.
+    cpu = [(int(i * 0.2e9), i * 0.2) for i in range(6)]
+    clock = [(int(0.3e9 + k * 5e6), 0, k * 0.01) for k in range(101)]
+    assert abs(ros_graph.cpu_per_step(cpu, clock, 0.01) - 5000.0) < 1e-6
+    assert ros_graph.cpu_per_step(cpu[2:], clock, 0.01) is None    # samples start too late
+    assert ros_graph.cpu_per_step([], clock, 0.01) is None
 
 
 def test_lockstep_statistics_pairs_states_with_the_next_command():
@@ -185,7 +202,7 @@ def test_driver_statistics_latency_answers_and_deadline_misses():
     cmds = [(0, 1 * ms, ms // 2), (10 * ms, 12 * ms, 11 * ms), (10 * ms, 13 * ms, 12 * ms),
             (20 * ms, 21 * ms, 20 * ms + ms // 2), (None, 35 * ms, 35 * ms),
             (40 * ms, 41 * ms, 40 * ms + ms // 2), (60 * ms, 61 * ms, 60 * ms + ms // 2)]
-    s = ros_graph.driver_statistics(states, cmds, 0.01, 0.01)
+    s = driver.driver_statistics(states, cmds, 0.01, 0.01)
     assert (s['answered'], s['answered_twice'], s['unmarked_commands']) == (5, 1, 1)
     assert s['driver_deadline_misses'] == 1
     assert s['controller_deadline_misses'] == 2      # 20 -> 40 and 40 -> 60 ms

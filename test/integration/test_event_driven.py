@@ -82,8 +82,8 @@ def test_each_state_is_answered_once_by_its_own_command(launcher, probe, config_
 
     sent = {}                    # stamp -> k
     gaps = []                    # the test's own pauses between states [s]: stale or not
-    last = time.monotonic()
-    for k in range(STATES):
+
+    def send(k):
         stamp = time.time_ns()
         odom, js, ref = _inputs(stamp, k)
         sent[stamp] = k
@@ -92,8 +92,23 @@ def test_each_state_is_answered_once_by_its_own_command(launcher, probe, config_
             pubs['js'].publish(js), pubs['odom'].publish(odom)
         else:
             pubs['odom'].publish(odom), pubs['js'].publish(js)
+        return stamp, odom, js
+
+    # Warm-up: best effort loses what is sent before the controller's readers have matched
+    # the test's writers, so states go out until the first is answered (they count below).
+    k = 0
+    deadline = time.monotonic() + START_TIMEOUT
+    while not cmds and time.monotonic() < deadline:
+        send(k)
+        k += 1
+        probe.spin_for(0.2)
+    assert cmds, ctrl.output()
+    first = k
+    last = time.monotonic()
+    for k in range(first, first + STATES):
+        stamp, odom, js = send(k)
         probe.spin_until(lambda: any(m == stamp for _, (m, _) in cmds), ANSWER_WAIT_S)
-        if k == STATES // 2:     # the same state again: not answered again
+        if k == first + STATES // 2:     # the same state again: not answered again
             pubs['odom'].publish(odom), pubs['js'].publish(js)
         probe.spin_for(0.03)     # time for anything unsolicited to show
         now = time.monotonic()
@@ -122,8 +137,9 @@ def test_each_state_is_answered_once_by_its_own_command(launcher, probe, config_
     assert set(marks) <= set(sent), 'a command answered a state that was not sent'
     assert len(marks) == len(set(marks)), 'a state answered twice'
     lost = len(sent) - len(marks)
-    print(f'\n{len(marks)} of {len(sent)} states answered (best effort lost {lost})')
-    assert len(marks) >= STATES - 3
+    print(f'\n{len(marks)} of {len(sent)} states answered ({first} sent in the warm-up; best '
+          f'effort lost {lost})')
+    assert sum(sent[m] >= first for m in marks) >= STATES - 3
     assert marks == sorted(marks)
     # The offline controller on the answered states: the same torques, bit for bit.
     ctrl_offline = make_controller(load_scenario(str(config_file)).controller.params)

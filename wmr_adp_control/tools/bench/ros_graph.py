@@ -1,9 +1,11 @@
 """
 ``bench ros``: the installed ROS graph's loop figures next to a bare rclpy ping-pong (DESIGN 11).
 
-Runs the installed plant, trajectory and controller executables in lockstep with a probe
-process (:mod:`.probes`) that keeps the middleware's publish and reception timestamps of the
-state and the command: lockstep round trip, controller turnaround and step time [us] and the
+Runs the installed plant, trajectory and controller executables in lockstep, and the same three
+nodes composed in one process (``composed``, DESIGN 23) in lockstep, each lockstep graph at the
+scenario's RK4 rate and at 100 Hz (one substep: the middleware's share), with a probe process
+(:mod:`.probes`) that keeps the middleware's publish and reception timestamps of the state and
+the command: lockstep round trip, controller turnaround and step time [us], steps/s and the
 real-time factor. Then the real-time controller and trajectory against a driver process that
 plays the robot on its own clock (DESIGN 22): at 97 Hz against ``rate_hz`` 100, and at 500 Hz
 against ``rate_hz`` 500; state-to-command latency [us] (command received at the driver minus
@@ -20,6 +22,7 @@ import json
 import os
 import sys
 import tempfile
+import threading
 import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
@@ -28,11 +31,12 @@ from ament_index_python.packages import get_package_prefix
 from wmr_adp_control.config import load_scenario
 from wmr_adp_control.tools.bench.common import (command_line, fmt, machine_info, md_header,
                                                 md_table, percentiles, text_table, write_outputs)
+from wmr_adp_control.tools.bench.driver import DRIVER_RUNS, driver_statistics, run_driver
 from wmr_adp_control.tools.paths import default_config
 from wmr_adp_control.tools.processes import Process, stop_all
 
-__all__ = ['ros', 'NODE_MODULES', 'DRIVER_RUNS', 'ros_environment', 'nodes_available',
-           'ping_pong', 'lockstep_statistics', 'driver_statistics']
+__all__ = ['ros', 'NODE_MODULES', 'LOCKSTEP_GRAPHS', 'ros_environment', 'nodes_available',
+           'ping_pong', 'lockstep_statistics']
 
 NODE_MODULES = ('wmr_sim.plant_node', 'wmr_adp_control.ros.trajectory_node',
                 'wmr_adp_control.ros.controller_node')
@@ -40,9 +44,13 @@ NODE_MODULES = ('wmr_sim.plant_node', 'wmr_adp_control.ros.trajectory_node',
 _BENCH = [sys.executable, '-m', 'wmr_adp_control.tools.bench']
 # stop_all's waits [s]: SIGINT and a 5 s grace, then SIGKILL (the SIGTERM step cut to nothing).
 _STOP_WAITS = (5.0, 0.0, 5.0)
-# The real-time runs (DESIGN 22): (controller rate_hz, driver rate [Hz]); the driver's clock is
-# its own, 3 % slow at 100 Hz so that its phase drifts through the controller's watchdog.
-DRIVER_RUNS = ((100.0, 97.0), (500.0, 500.0))
+# The lockstep runs: (key, label, composed, RK4 rate [Hz] or None for the scenario's).
+LOCKSTEP_GRAPHS = (
+    ('lockstep', 'separate processes', False, None),
+    ('lockstep_composed', 'composed, one process', True, None),
+    ('lockstep_rk4_100', 'separate processes, RK4 100 Hz', False, 100.0),
+    ('lockstep_composed_rk4_100', 'composed, one process, RK4 100 Hz', True, 100.0),
+)
 
 
 def ros_environment() -> Dict[str, str]:
@@ -99,7 +107,7 @@ def _executables() -> Tuple[Optional[Dict[str, str]], str]:
     except Exception as exc:  # noqa: BLE001 - not installed / no ament index
         return None, f'wmr_adp_control is not in the ament index ({exc}); run `make build`'
     exes = {n: os.path.join(prefix, 'lib', 'wmr_adp_control', n)
-            for n in ('plant', 'trajectory', 'controller')}
+            for n in ('plant', 'trajectory', 'controller', 'composed')}
     missing = [p for p in exes.values() if not os.access(p, os.X_OK)]
     if missing:
         return None, 'not installed: ' + ', '.join(missing)
@@ -146,73 +154,6 @@ def lockstep_statistics(odom: Sequence[Sequence[float]], cmds: Sequence[Sequence
     return res
 
 
-def driver_statistics(states: Sequence[int], cmds: Sequence[Sequence[Any]], period_s: float,
-                      driver_period_s: float, skip_s: float = 0.0) -> Dict[str, Any]:
-    """
-    Compute the real-time figures of a driver run (DESIGN 22).
-
-    ``states``: the driver's publication times = the stamps of its states [ns]; ``cmds``:
-    ``(for_stamp_ns mark or None, received ns, source ns)``. Latency = reception of the
-    command marked with a state's stamp - that state's publication (both the driver's host
-    clock). A state is answered when a command carries its stamp; unmarked commands are the
-    watchdog's zero. Deadline misses: successive answering commands (controller, by source
-    time) more than 1.5 ``period_s`` apart, successive states more than 1.5
-    ``driver_period_s`` apart (the driver's own). The first ``skip_s`` s after the first
-    command are left out.
-    """
-    states = sorted(states)
-    cmds = sorted(cmds, key=lambda c: c[2])
-    if cmds and skip_s > 0.0:
-        t0 = cmds[0][2] + int(skip_s * 1e9)
-        states = [t for t in states if t >= t0]
-        cmds = [c for c in cmds if c[2] >= t0]
-    sent = set(states)
-    marked = [c for c in cmds if c[0] is not None and c[0] in sent]
-    marks = [c[0] for c in marked]
-    res: Dict[str, Any] = {'states': len(states), 'commands': len(cmds),
-                           'answered': len(set(marks)),
-                           'answered_twice': len(marks) - len(set(marks)),
-                           'unmarked_commands': sum(1 for c in cmds if c[0] is None),
-                           'period_s': period_s, 'driver_period_s': driver_period_s}
-    lat = [(c[1] - c[0]) / 1000.0 for c in marked]
-    res['latency_us'] = percentiles(lat) if lat else None
-    for name, series, per in (('controller', [c[2] for c in marked], period_s),
-                              ('driver', states, driver_period_s)):
-        if len(series) > 1:
-            gaps = [(b - a) / 1e6 for a, b in zip(series, series[1:])]
-            res[f'{name}_interval_ms'] = percentiles(gaps)
-            res[f'{name}_deadline_misses'] = sum(1 for g in gaps if g > 1.5 * per * 1e3)
-            res[f'{name}_rate_hz'] = (len(series) - 1) / ((series[-1] - series[0]) / 1e9)
-        else:
-            res[f'{name}_deadline_misses'] = None
-    return res
-
-
-def _run_driver(exes: Dict[str, str], config: str, env: Dict[str, str], rate_hz: float,
-                driver_hz: float, duration: float, log_dir: str) -> Dict[str, Any]:
-    """Start the driver, then trajectory and controller in real time; return its records."""
-    procs: List[Process] = []
-    tag = f'driver_{rate_hz:g}'
-    wall_limit = duration + 60.0
-    try:
-        driver = Process('bench_driver', _BENCH + ['_driver', '--config', config, '--rate',
-                                                   str(driver_hz), '--duration', str(duration),
-                                                   '--wall-limit', str(wall_limit)],
-                         env=env, pipe=True)
-        procs.append(driver)
-        extra = {'trajectory': [], 'controller': ['-p', 'lockstep:=false']}
-        for name in ('trajectory', 'controller'):
-            procs.append(Process(name, [exes[name], '--ros-args', '--params-file', config,
-                                        '-p', 'use_sim_time:=false', '-p', f'rate_hz:={rate_hz}',
-                                        *extra[name]],
-                                 log=os.path.join(log_dir, f'{tag}_{name}.log'), env=env))
-        out = driver.communicate(timeout=wall_limit + 60.0)
-    finally:
-        stop_all(procs, waits=_STOP_WAITS)
-    lines = [ln for ln in out.splitlines() if ln.startswith('{')]
-    return json.loads(lines[-1]) if lines else {'states': [], 'commands': []}
-
-
 def ros(args, argv=None) -> Dict[str, Any]:
     """Run ``bench ros``; print the table, write the outputs, return the JSON data."""
     info = machine_info()
@@ -247,26 +188,113 @@ def ros(args, argv=None) -> Dict[str, Any]:
     return _ros_graph(args, env, exes, data, info, cmd)
 
 
-def _run_graph(exes: Dict[str, str], config: str, env: Dict[str, str], extra: Sequence[str],
-               duration: float, wall_limit: float, log_dir: str, tag: str,
-               reliable: bool) -> Dict[str, Any]:
-    """Start the probe, then plant, trajectory and controller; return the probe's records."""
+def _graph_commands(exes: Dict[str, str], config: str, composed: bool, rk4_hz: Optional[float],
+                    extra: Optional[Dict[str, Sequence[str]]] = None
+                    ) -> List[Tuple[str, List[str]]]:
+    """Return the processes of one graph: ``(name, command)``, in start order."""
+    params = ['--ros-args', '--params-file', config]
+    if composed:
+        rate = ['--param', f'plant:integration_rate_hz:={rk4_hz!r}'] if rk4_hz else []
+        return [('composed', [exes['composed'], '--nodes', 'trajectory', 'controller', 'plant',
+                              *rate, *params])]
+    cmds = []
+    for name in ('trajectory', 'controller', 'plant'):
+        rate = ['-p', f'integration_rate_hz:={rk4_hz!r}'] if rk4_hz and name == 'plant' else []
+        cmds.append((name, [exes[name], *params, *rate, *(extra or {}).get(name, ())]))
+    return cmds
+
+
+def _cpu_s(pids: Sequence[int]) -> Optional[float]:
+    """Return the CPU time (user + system, all threads) the processes ``pids`` used [s]."""
+    total = 0.0
+    try:
+        for pid in pids:
+            with open(f'/proc/{pid}/stat', encoding='ascii') as fh:
+                fields = fh.read().rsplit(')', 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    except (OSError, ValueError, IndexError):
+        return None
+    return total
+
+
+def _run_graph(commands: Sequence[Tuple[str, List[str]]], env: Dict[str, str], duration: float,
+               wall_limit: float, log_dir: str, tag: str, reliable: bool) -> Dict[str, Any]:
+    """
+    Start the probe, then the graph's ``commands``; return the probe's records.
+
+    ``cpu`` in the records: (system clock ns, CPU seconds of the graph's processes) every 0.2 s.
+    """
     procs: List[Process] = []
+    cpu: List[Tuple[int, float]] = []
+    done = threading.Event()
+
+    def sample(pids):
+        while not done.wait(0.2):
+            c = _cpu_s(pids)
+            if c is not None:
+                cpu.append((time.time_ns(), c))
+
     try:
         probe = Process('bench_probe', _BENCH + ['_probe', '--duration', str(duration),
                                                  '--wall-limit', str(wall_limit)]
                         + (['--reliable'] if reliable else []), env=env, pipe=True)
         procs.append(probe)
         time.sleep(1.0)    # the probe subscribes before the plant publishes step 0
-        for name in ('trajectory', 'controller', 'plant'):
-            procs.append(Process(name, [exes[name], '--ros-args', '--params-file', config,
-                                        *extra],
-                                 log=os.path.join(log_dir, f'{tag}_{name}.log'), env=env))
+        for name, command in commands:
+            procs.append(Process(name, command, log=os.path.join(log_dir, f'{tag}_{name}.log'),
+                                 env=env))
+        sampler = threading.Thread(target=sample, args=([p.pid for p in procs[1:]],),
+                                   daemon=True)
+        sampler.start()
         out = probe.communicate(timeout=wall_limit + 60.0)
     finally:
+        done.set()
         stop_all(procs, waits=_STOP_WAITS)
     lines = [ln for ln in out.splitlines() if ln.startswith('{')]
-    return json.loads(lines[-1]) if lines else {'odom': [], 'commands': [], 'clock': []}
+    rec = json.loads(lines[-1]) if lines else {'odom': [], 'commands': [], 'clock': []}
+    rec['cpu'] = cpu
+    return rec
+
+
+def cpu_per_step(cpu: Sequence[Tuple[int, float]], clock: Sequence[Sequence[float]],
+                 period_s: float) -> Optional[float]:
+    """
+    Return the graph's CPU time per lockstep step [us] between its first and last clock seen.
+
+    ``cpu``: (system clock ns, CPU s) samples; ``clock``: the probe's (source ns, received ns,
+    sim s). The CPU time at the first and the last clock is interpolated in the samples.
+    """
+    if len(cpu) < 2 or len(clock) < 2:
+        return None
+    clock = sorted(clock)
+    ts, cs = [c[0] for c in cpu], [c[1] for c in cpu]
+
+    def at(ns):
+        j = min(max(bisect.bisect_left(ts, ns), 1), len(ts) - 1)
+        t0, t1 = ts[j - 1], ts[j]
+        return cs[j - 1] + (cs[j] - cs[j - 1]) * (ns - t0) / (t1 - t0) if t1 > t0 else cs[j]
+
+    if clock[0][0] < ts[0] or clock[-1][0] > ts[-1]:
+        return None                 # the samples do not cover the run
+    steps = (clock[-1][2] - clock[0][2]) / period_s
+    return (at(clock[-1][0]) - at(clock[0][0])) / steps * 1e6 if steps > 0 else None
+
+
+def _lockstep_run(exes, config, env, args, log_dir, key, composed, rk4_hz, period):
+    """Run one lockstep graph; return its figures (lockstep_statistics, timeout warnings)."""
+    rec = _run_graph(_graph_commands(exes, config, composed, rk4_hz), env, args.duration,
+                     args.duration * 20 + 60, log_dir, key, reliable=True)
+    lock = lockstep_statistics(rec['odom'], rec['commands'], rec['clock'], period)
+    log = os.path.join(log_dir, f"{key}_{'composed' if composed else 'plant'}.log")
+    try:   # the plant logs each step it had to take without a command (throttled: a lower bound)
+        with open(log, encoding='utf-8', errors='replace') as fh:
+            lock['plant_timeout_warnings'] = sum(1 for ln in fh if 'no command for t' in ln)
+    except OSError:
+        lock['plant_timeout_warnings'] = None
+    sim, wall = lock.get('simulated_s'), lock.get('wall_s')
+    lock['steps_per_s'] = sim / period / wall if sim and wall else None
+    lock['cpu_us_per_step'] = cpu_per_step(rec.get('cpu', []), rec['clock'], period)
+    return lock
 
 
 def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
@@ -277,29 +305,25 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
     period = 1.0 / load_scenario(config).controller.params.rate_hz
     print(f'bench ros: ping-pong ({args.pings} round trips) ...', file=sys.stderr, flush=True)
     pp = ping_pong(args.pings, env)
-    print(f'bench ros: lockstep graph, {args.duration:g} simulated s ...', file=sys.stderr,
-          flush=True)
-    rec = _run_graph(exes, config, env, [], args.duration, args.duration * 20 + 60, log_dir,
-                     'lockstep', reliable=True)
-    lock = lockstep_statistics(rec['odom'], rec['commands'], rec['clock'], period)
-    try:   # the plant logs each step it had to take without a command (throttled: a lower bound)
-        with open(os.path.join(log_dir, 'lockstep_plant.log'), encoding='utf-8',
-                  errors='replace') as fh:
-            lock['plant_timeout_warnings'] = sum(1 for ln in fh if 'no command for t' in ln)
-    except OSError:
-        lock['plant_timeout_warnings'] = None
+    graphs = {}
+    for key, label, composed, rk4_hz in LOCKSTEP_GRAPHS:
+        print(f'bench ros: lockstep graph ({label}), {args.duration:g} simulated s ...',
+              file=sys.stderr, flush=True)
+        graphs[key] = _lockstep_run(exes, config, env, args, log_dir, key, composed, rk4_hz,
+                                    period)
+    lock = graphs['lockstep']
     runs = []
     for rate_hz, driver_hz in DRIVER_RUNS:
         print(f'bench ros: real-time controller at {rate_hz:g} Hz against a {driver_hz:g} Hz '
               f'driver, {args.realtime_duration:g} s ...', file=sys.stderr, flush=True)
-        rec = _run_driver(exes, config, env, rate_hz, driver_hz, args.realtime_duration + 1.0,
-                          log_dir)
+        rec = run_driver(exes, config, env, rate_hz, driver_hz, args.realtime_duration + 1.0,
+                         log_dir)
         st = driver_statistics(rec['states'], rec['commands'], 1.0 / rate_hz, 1.0 / driver_hz,
                                skip_s=1.0)
         st.update(rate_hz=rate_hz, driver_hz=driver_hz, duration_s=args.realtime_duration,
                   armed=rec.get('armed'), halted=rec.get('halted'))
         runs.append(st)
-    data.update(config=config, ping_pong=pp, lockstep=lock, realtime=runs)
+    data.update(config=config, ping_pong=pp, realtime=runs, **graphs)
 
     def p(d, k):
         return fmt(d[k]) if d and d.get(k) is not None else '–'
@@ -335,8 +359,27 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
             f"controller deadline misses {st.get('controller_deadline_misses', '–')}, driver "
             f"{st.get('driver_deadline_misses', '–')}, over {args.realtime_duration:g} s"
             + (f'; target p50 <= {goal[0]:g}, p99 <= {goal[1]:g} us' if goal else '')])
+    g_header = ['lockstep graph', 'steps/s', 'real-time factor', 'CPU per step [us]',
+                'step p50 [us]', 'step p99 [us]', 'round trip p50 [us]',
+                'states without command']
+    g_rows = []
+    for key, label, _, _ in LOCKSTEP_GRAPHS:
+        g = graphs[key]
+        g_rows.append([label, fmt(g.get('steps_per_s')),
+                       f"{g.get('real_time_factor') or 0:.2f}x", fmt(g.get('cpu_us_per_step')),
+                       p(g.get('step_wall_us'), 'p50'), p(g.get('step_wall_us'), 'p99'),
+                       p(g.get('round_trip_us'), 'p50'),
+                       f"{g.get('states_without_command', '–')} of {g.get('states', 0)}"])
     ratio = (lr.get('p50') / ppr['p50']) if lr.get('p50') and ppr.get('p50') else None
-    verdict = [f"lockstep real-time factor {lock.get('real_time_factor') or 0:.2f}x",
+    best = graphs['lockstep_composed'].get('real_time_factor') or 0.0
+    verdict = [f"lockstep real-time factor {lock.get('real_time_factor') or 0:.2f}x (separate "
+               f'processes), {best:.2f}x composed in one process (target 10x: '
+               f"{'met' if best >= 10.0 else 'missed'})",
+               *(f'{label}: {g["cpu_us_per_step"]:.0f} us of CPU per step, '
+                 f'{g["cpu_us_per_step"] and 1e6 / g["cpu_us_per_step"] * period:.1f}x real time '
+                 'with a core to itself'
+                 for key, label, _, _ in LOCKSTEP_GRAPHS
+                 for g in (graphs[key],) if g.get('cpu_us_per_step')),
                f'lockstep round trip p50 / ping-pong p50 = {ratio:.1f}' if ratio
                else 'no round trips measured',
                *(f"real time {st['rate_hz']:g} Hz (driver {st['driver_hz']:g} Hz): "
@@ -362,10 +405,22 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
                     "stamp minus that state's publication, both at the driver. "
                     f'{args.realtime_duration:g} s each, the first second after the first '
                     'command left out.\n',
-                    md_table(header, rows, 'lrrl'), '', *(f'- {v}' for v in verdict)])
+                    md_table(header, rows, 'lrrl'), '',
+                    'Lockstep graphs, each over the same simulated time: the three nodes as '
+                    'separate processes, and composed in one process on one EventsExecutor '
+                    '(`composed`, DESIGN 23); at the RK4 rate of the scenario and at 100 Hz (one '
+                    'RK4 substep per step: what is left is mostly middleware and node code). '
+                    'Steps/s from the `/clock` publish times of the plant. CPU per step: '
+                    'the CPU time (user + system, every thread) of the processes of the graph '
+                    'over the same steps, from `/proc`; 1e6 / it is the steps/s with a core '
+                    'to itself, a figure the load of the machine does not lower (the wall figures '
+                    'are shared with the rest of the machine).\n',
+                    md_table(g_header, g_rows, 'lrrrrrrr'), '',
+                    *(f'- {v}' for v in verdict)])
     data['verdict'] = verdict
     md_path, json_path = write_outputs(args.out, 'ros', md, data)
     print(text_table(header, rows))
+    print(text_table(g_header, g_rows))
     print('\n'.join(verdict))
     print(f'wrote {md_path}, {json_path}')
     return data
