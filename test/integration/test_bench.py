@@ -12,7 +12,7 @@ import pytest
 
 from wmr_adp_control.controllers.factory import make_controller
 from wmr_adp_control.reference_numpy import basis, basis_jacobian, NumpyDobAdp
-from wmr_adp_control.tools.bench import cli, common, ros_graph
+from wmr_adp_control.tools.bench import cli, common, driver, ros_graph
 
 SCENARIO = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'scenarios',
                         'circle_combined.yaml')
@@ -195,17 +195,19 @@ def test_lockstep_statistics_pairs_states_with_the_next_command():
     assert s['step_wall_us']['p50'] == pytest.approx(10000.0)
 
 
-def test_realtime_statistics_latency_and_deadline_misses():
+def test_driver_statistics_latency_answers_and_deadline_misses():
     ms = 1_000_000
-    states = [0, 10, 20, 40, 50]                  # one late state (20 -> 40 ms)
-    odom = [(t * ms, t * ms, 0.0) for t in states]
-    cmds = [((t + 3) * ms, (t + 4) * ms) for t in (0, 10, 20, 30, 40, 50)]
-    s = ros_graph.realtime_statistics(odom, cmds, 0.01)
-    assert s['state_deadline_misses'] == 1
-    assert s['command_deadline_misses'] == 0
-    # the command at 33 ms answers the state of 20 ms: 14 ms old when it lands
-    assert s['command_latency_us']['max'] == pytest.approx(14000.0)
-    assert s['command_latency_us']['p50'] == pytest.approx(4000.0)
+    states = [t * ms for t in (0, 10, 20, 40, 50, 60)]     # the driver late once (20 -> 40)
+    # (mark, received, source): state 10 answered twice, 50 never, one watchdog zero
+    cmds = [(0, 1 * ms, ms // 2), (10 * ms, 12 * ms, 11 * ms), (10 * ms, 13 * ms, 12 * ms),
+            (20 * ms, 21 * ms, 20 * ms + ms // 2), (None, 35 * ms, 35 * ms),
+            (40 * ms, 41 * ms, 40 * ms + ms // 2), (60 * ms, 61 * ms, 60 * ms + ms // 2)]
+    s = driver.driver_statistics(states, cmds, 0.01, 0.01)
+    assert (s['answered'], s['answered_twice'], s['unmarked_commands']) == (5, 1, 1)
+    assert s['driver_deadline_misses'] == 1
+    assert s['controller_deadline_misses'] == 2      # 20 -> 40 and 40 -> 60 ms
+    assert s['latency_us']['max'] == pytest.approx(3000.0)
+    assert s['latency_us']['p50'] == pytest.approx(1000.0)     # 1, 2, 3, 1, 1, 1 ms
 
 
 @pytest.mark.integration
@@ -214,3 +216,26 @@ def test_ping_pong_between_two_processes():
     res = ros_graph.ping_pong(50, ros_graph.ros_environment(), timeout_s=30.0)
     assert res['round_trips'] == 50
     assert res['rtt_us']['p50'] > 0.0
+
+
+@pytest.mark.integration
+def test_ros_real_time_runs_against_the_driver(tmp_path, install_prefix):
+    """
+    A short ``bench ros``: the driver runs at both rates get every answer once (DESIGN 22).
+
+    Counts only: each run saw states and marked answers, none answered twice; no figure is
+    checked against time.
+    """
+    pytest.importorskip('rclpy')
+    ok, why = ros_graph.nodes_available()
+    if not ok:
+        pytest.skip(why)
+    assert cli.main(['--out', str(tmp_path), 'ros', '--duration', '1', '--realtime-duration',
+                     '3', '--pings', '20']) == 0
+    data = json.loads((tmp_path / 'ros.json').read_text())
+    runs = data['realtime']
+    assert [(r['rate_hz'], r['driver_hz']) for r in runs] == [(100.0, 97.0), (500.0, 500.0)]
+    for r in runs:
+        assert r['states'] > 0 and r['answered'] > 0, r
+        assert r['answered_twice'] == 0 and r['latency_us'] is not None, r
+    assert 'real time 500 Hz, driver 500 Hz' in (tmp_path / 'ros.md').read_text()

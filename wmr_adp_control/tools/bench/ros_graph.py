@@ -1,16 +1,18 @@
 """
 ``bench ros``: the installed ROS graph's loop figures next to a bare rclpy ping-pong (DESIGN 11).
 
-Runs the installed plant, trajectory and controller executables in lockstep and in real time
-(free-running 100 Hz timers), and the same three nodes composed in one process (``composed``,
-DESIGN 23) in lockstep, each lockstep graph at the scenario's RK4 rate and at 100 Hz (one
-substep: the middleware's share), with a probe process (:mod:`.probes`) that keeps the
-middleware's publish and reception timestamps of the state and the command. From those:
-lockstep round trip, controller turnaround and step time [us], steps/s and the real-time factor;
-real-time command latency [us] and deadline misses (an interval over 1.5 periods). Writes
-``ros.md`` and ``ros.json``; without the nodes it writes a skip record (with the ping-pong if
-rclpy imports). Child processes run in a localhost-only, private ROS domain unless the
-environment sets one.
+Runs the installed plant, trajectory and controller executables in lockstep, and the same three
+nodes composed in one process (``composed``, DESIGN 23) in lockstep, each lockstep graph at the
+scenario's RK4 rate and at 100 Hz (one substep: the middleware's share), with a probe process
+(:mod:`.probes`) that keeps the middleware's publish and reception timestamps of the state and
+the command: lockstep round trip, controller turnaround and step time [us], steps/s and the
+real-time factor. Then the real-time controller and trajectory against a driver process that
+plays the robot on its own clock (DESIGN 22): at 97 Hz against ``rate_hz`` 100, and at 500 Hz
+against ``rate_hz`` 500; state-to-command latency [us] (command received at the driver minus
+the driver's publication of the odom it answers) and deadline misses (an interval over 1.5
+periods). Writes ``ros.md`` and ``ros.json``; without the nodes it writes a skip record (with
+the ping-pong if rclpy imports). Child processes run in a localhost-only, private ROS domain
+unless the environment sets one.
 """
 from __future__ import annotations
 
@@ -29,11 +31,12 @@ from ament_index_python.packages import get_package_prefix
 from wmr_adp_control.config import load_scenario
 from wmr_adp_control.tools.bench.common import (command_line, fmt, machine_info, md_header,
                                                 md_table, percentiles, text_table, write_outputs)
+from wmr_adp_control.tools.bench.driver import DRIVER_RUNS, driver_statistics, run_driver
 from wmr_adp_control.tools.paths import default_config
 from wmr_adp_control.tools.processes import Process, stop_all
 
 __all__ = ['ros', 'NODE_MODULES', 'LOCKSTEP_GRAPHS', 'ros_environment', 'nodes_available',
-           'ping_pong', 'lockstep_statistics', 'realtime_statistics']
+           'ping_pong', 'lockstep_statistics']
 
 NODE_MODULES = ('wmr_sim.plant_node', 'wmr_adp_control.ros.trajectory_node',
                 'wmr_adp_control.ros.controller_node')
@@ -148,42 +151,6 @@ def lockstep_statistics(odom: Sequence[Sequence[float]], cmds: Sequence[Sequence
         wall = (clock[-1][0] - clock[0][0]) / 1e9
         res['simulated_s'], res['wall_s'] = sim, wall
         res['real_time_factor'] = sim / wall if wall > 0 else None
-    return res
-
-
-def realtime_statistics(odom: Sequence[Sequence[float]], cmds: Sequence[Sequence[int]],
-                        period_s: float, skip_s: float = 0.0) -> Dict[str, Any]:
-    """
-    Compute the real-time loop figures: free-running plant and controller timers.
-
-    The timers run at ``1/period_s``. Command latency = command received - publication of
-    the newest state before the command (the age of the freshest state when the command
-    lands). A deadline miss is an interval between successive publications longer than 1.5
-    periods (states: plant; commands: controller). The first ``skip_s`` seconds after the
-    first state (start-up) are left out.
-    """
-    odom = sorted(odom)
-    cmds = sorted(cmds)
-    if odom and skip_s > 0.0:
-        t0 = odom[0][0] + int(skip_s * 1e9)
-        odom = [o for o in odom if o[0] >= t0]
-        cmds = [c for c in cmds if c[0] >= t0]
-    res: Dict[str, Any] = {'states': len(odom), 'commands': len(cmds), 'period_s': period_s}
-    o_src = [o[0] for o in odom]
-    lat = []
-    for c_src, c_recv in cmds:
-        j = bisect.bisect_right(o_src, c_src) - 1
-        if j >= 0:
-            lat.append((c_recv - o_src[j]) / 1000.0)
-    res['command_latency_us'] = percentiles(lat) if lat else None
-    for name, series in (('state', o_src), ('command', [c[0] for c in cmds])):
-        if len(series) > 1:
-            gaps = [(b - a) / 1e6 for a, b in zip(series, series[1:])]
-            res[f'{name}_interval_ms'] = percentiles(gaps)
-            res[f'{name}_deadline_misses'] = sum(1 for g in gaps if g > 1.5 * period_s * 1e3)
-            res[f'{name}_rate_hz'] = (len(series) - 1) / ((series[-1] - series[0]) / 1e9)
-        else:
-            res[f'{name}_deadline_misses'] = None
     return res
 
 
@@ -345,17 +312,18 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
         graphs[key] = _lockstep_run(exes, config, env, args, log_dir, key, composed, rk4_hz,
                                     period)
     lock = graphs['lockstep']
-    print(f'bench ros: real-time graph at 100 Hz, {args.realtime_duration:g} s ...',
-          file=sys.stderr, flush=True)
-    # The trajectory has no lockstep parameter (it refuses one it does not know).
-    rt_extra = {'plant': ['-p', 'lockstep:=false', '-p', 'use_sim_time:=false'],
-                'controller': ['-p', 'lockstep:=false', '-p', 'use_sim_time:=false'],
-                'trajectory': ['-p', 'use_sim_time:=false']}
-    rec = _run_graph(_graph_commands(exes, config, False, None, rt_extra), env,
-                     args.realtime_duration + 1.0, args.realtime_duration + 60, log_dir,
-                     'realtime', reliable=False)
-    rt = realtime_statistics(rec['odom'], rec['commands'], period, skip_s=1.0)
-    data.update(config=config, ping_pong=pp, realtime=rt, **graphs)
+    runs = []
+    for rate_hz, driver_hz in DRIVER_RUNS:
+        print(f'bench ros: real-time controller at {rate_hz:g} Hz against a {driver_hz:g} Hz '
+              f'driver, {args.realtime_duration:g} s ...', file=sys.stderr, flush=True)
+        rec = run_driver(exes, config, env, rate_hz, driver_hz, args.realtime_duration + 1.0,
+                         log_dir)
+        st = driver_statistics(rec['states'], rec['commands'], 1.0 / rate_hz, 1.0 / driver_hz,
+                               skip_s=1.0)
+        st.update(rate_hz=rate_hz, driver_hz=driver_hz, duration_s=args.realtime_duration,
+                  armed=rec.get('armed'), halted=rec.get('halted'))
+        runs.append(st)
+    data.update(config=config, ping_pong=pp, realtime=runs, **graphs)
 
     def p(d, k):
         return fmt(d[k]) if d and d.get(k) is not None else '–'
@@ -364,7 +332,6 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
     ppr = pp.get('rtt_us') or {}
     lr, lt, ls = (lock.get(k) or {}
                   for k in ('round_trip_us', 'controller_turnaround_us', 'step_wall_us'))
-    rr = rt.get('command_latency_us') or {}
     rows = [
         ['bare rclpy ping-pong (2 processes): publish -> echo received', p(ppr, 'p50'),
          p(ppr, 'p99'),
@@ -379,12 +346,19 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
         ['lockstep: one step (state to next state)', p(ls, 'p50'), p(ls, 'p99'),
          f"real-time factor {lock.get('real_time_factor') or 0:.2f}x over "
          f"{lock.get('simulated_s') or 0:.1f} simulated s"],
-        [f'real time {1 / period:g} Hz: command latency (state published -> command received)',
-         p(rr, 'p50'), p(rr, 'p99'),
-         f"deadline misses (interval > 1.5 periods): {rt.get('state_deadline_misses', '–')} of "
-         f"{rt.get('states', 0)} states, {rt.get('command_deadline_misses', '–')} of "
-         f"{rt.get('commands', 0)} commands over {args.realtime_duration:g} s"],
     ]
+    targets = {100.0: (1000.0, 2500.0)}     # issue 13: p50 <= 1 ms, p99 <= 2.5 ms at 100 Hz
+    for st in runs:
+        rr = st.get('latency_us') or {}
+        goal = targets.get(st['rate_hz'])
+        rows.append([
+            f"real time {st['rate_hz']:g} Hz, driver {st['driver_hz']:g} Hz: state published "
+            '-> command received', p(rr, 'p50'), p(rr, 'p99'),
+            f"max {p(rr, 'max')} us; {st['answered']} of {st['states']} states answered "
+            f"({st['answered_twice']} twice, {st['unmarked_commands']} watchdog zeros); "
+            f"controller deadline misses {st.get('controller_deadline_misses', '–')}, driver "
+            f"{st.get('driver_deadline_misses', '–')}, over {args.realtime_duration:g} s"
+            + (f'; target p50 <= {goal[0]:g}, p99 <= {goal[1]:g} us' if goal else '')])
     g_header = ['lockstep graph', 'steps/s', 'real-time factor', 'CPU per step [us]',
                 'step p50 [us]', 'step p99 [us]', 'round trip p50 [us]',
                 'states without command']
@@ -408,9 +382,12 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
                  for g in (graphs[key],) if g.get('cpu_us_per_step')),
                f'lockstep round trip p50 / ping-pong p50 = {ratio:.1f}' if ratio
                else 'no round trips measured',
-               f"real time: {rt.get('state_deadline_misses', '–')} plant and "
-               f"{rt.get('command_deadline_misses', '–')} controller deadline misses; command "
-               f"latency p50 {p(rr, 'p50')} us, p99 {p(rr, 'p99')} us"]
+               *(f"real time {st['rate_hz']:g} Hz (driver {st['driver_hz']:g} Hz): "
+                 f"latency p50 {p(st.get('latency_us'), 'p50')} us, p99 "
+                 f"{p(st.get('latency_us'), 'p99')} us; "
+                 f"{st.get('controller_deadline_misses', '–')} controller and "
+                 f"{st.get('driver_deadline_misses', '–')} driver deadline misses"
+                 for st in runs)]
     md = '\n'.join([md_header('ROS graph', cmd, info),
                     '\nInstalled plant, trajectory and controller executables with '
                     f"`{os.path.basename(config)}`, ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
@@ -420,9 +397,14 @@ def _ros_graph(args, env, exes, data, info, cmd) -> Dict[str, Any]:
                     'callback delays do not enter the figures (on a busy machine it can still '
                     'miss samples a reliable writer drops from its history before the probe '
                     'acknowledges them; pairs it did not see are left out). Lockstep run: '
-                    f'{args.duration:g} simulated s; real-time run: plant and controller '
-                    f'timers at {1 / period:g} Hz (`lockstep:=false`, `use_sim_time:=false`), '
-                    'the first second after the first state left out.\n',
+                    f'{args.duration:g} simulated s. Real-time runs (DESIGN 22): trajectory and '
+                    'controller (`lockstep:=false`, `use_sim_time:=false`, `rate_hz` as given) '
+                    'against a driver process that integrates the plant model on its own '
+                    'steady timer and publishes odom, then joint_states, stamped with its '
+                    "clock; latency = the reception of the command marked with a state's "
+                    "stamp minus that state's publication, both at the driver. "
+                    f'{args.realtime_duration:g} s each, the first second after the first '
+                    'command left out.\n',
                     md_table(header, rows, 'lrrl'), '',
                     'Lockstep graphs, each over the same simulated time: the three nodes as '
                     'separate processes, and composed in one process on one EventsExecutor '
