@@ -34,7 +34,7 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 
 from wmr_adp_control.critic_kernel import (closed_loop_margin as kernel_margin, critic_step,
-                                           pack_constants)
+                                           pack_constants, warm_up)
 
 __all__ = ['CriticParams', 'Critic', 'PAIRS', 'weights_to_matrix', 'matrix_to_weights',
            'tracking_drift']
@@ -158,6 +158,7 @@ class Critic:
                                          params.samples_per_step, concurrent)
         self._sample_array = np.array(self._samples, dtype=float).reshape(-1, 4)
         self._direction_array = np.array(self._gamma_phi, dtype=float).reshape(-1, 10)
+        warm_up()     # numba loads the kernels now, not in the first control step
         self.last_residual = 0.0
         self.updates = 0
         self.rejected_updates = 0

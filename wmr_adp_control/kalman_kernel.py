@@ -1,11 +1,11 @@
 """
 One axis of the Kalman disturbance observer compiled with numba (DESIGN 4.4, DESIGN 20).
 
-:func:`axis_step` is the prediction over ``h`` (:func:`discretise`) followed by the measurement update of ``x2`` in
-Joseph form, on the state ``s = [x2, d, d_dot]`` and its covariance ``P`` (row-major
-9-tuple). The operations are those of the Python filter it replaced, in the same order, so
-the estimates are the same to the last bit; ``test/unit/test_kalman_observer.py`` holds the
-observer to its oracles. No rclpy, no state.
+:func:`axis_step` is the prediction over ``h`` (:func:`discretise`) followed by the
+measurement update of ``x2`` in Joseph form, on the state ``s = [x2, d, d_dot]`` and its
+covariance ``P`` (row-major 9-tuple). The operations are those of the Python filter it
+replaced, in the same order, so the estimates are the same to the last bit;
+``test/unit/test_kalman_observer.py`` holds the observer to its oracles. No rclpy, no state.
 """
 from __future__ import annotations
 

@@ -24,11 +24,10 @@ from dataclasses import dataclass
 import math
 from typing import List, Optional, Sequence, Tuple
 
-from wmr_adp_control.kalman_kernel import axis_step, discretise as _discretise
+from wmr_adp_control.kalman_kernel import axis_step, discretise as _discretise, warm_up
 from wmr_adp_control.tracking import Mat2
 
 __all__ = ['KalmanParams', 'KalmanObserver', 'axis_noise', 'discretise']
-
 
 
 @dataclass(frozen=True)
@@ -135,6 +134,7 @@ class KalmanObserver:
         self.params = params
         self.lam = float(lam)
         self.reset()
+        warm_up()     # numba loads the kernel now, not in the first control step (DESIGN 20)
 
     def reset(self) -> None:
         """Forget the estimate; the next state starts the filter afresh (d_hat = 0)."""

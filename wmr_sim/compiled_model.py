@@ -266,10 +266,19 @@ class CompiledDynamics(NamedTuple):
 
 
 def compiled_dynamics(p: PlantParams) -> Optional[CompiledDynamics]:
-    """Return the compiled model of ``p``; None for the traction model (not compiled)."""
+    """
+    Return the compiled model of ``p``, its kernels loaded; None for the traction model.
+
+    The traction model (DESIGN 2.6) is not compiled.
+    """
     if p.traction is not None:
         return None
-    return CompiledDynamics(*pack(p))
+    model = CompiledDynamics(*pack(p))
+    # Load the kernels now (numba's first call initialises LLVM, about 0.4 s), not in the
+    # plant's first step.
+    model.integrate(0.0, (0.0,) * 7, (0.0, 0.0), 1e-3, 1)
+    model.evaluate(0.0, (0.0,) * 7, (0.0, 0.0))
+    return model
 
 
 def warm_up() -> None:

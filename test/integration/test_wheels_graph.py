@@ -48,8 +48,9 @@ def test_turtlebot_style_driver_with_a_mirrored_motor_tracks_as_the_model(
     gt, gt_sub = probe.subscribe(Float64MultiArray, '/plant/ground_truth', _data)
     js, js_sub = probe.subscribe(JointState, '/joint_states',
                                  lambda m: (list(m.name), list(m.velocity), m.header.stamp))
-    cmds, cmd_sub = probe.subscribe(Float64MultiArray, '/wheel_effort_controller/commands',
-                                    lambda m: (rm.array_fields(m), list(m.data)))
+    cmds, cmd_sub = probe.subscribe(
+        Float64MultiArray, '/wheel_effort_controller/commands',
+        lambda m: (rm.array_fields(m), list(m.data), rm.command_stamp(m)))
     plant = launcher.start('plant', *_params(config_file), *_wheels_args())
     ctrl = launcher.start('controller', *_params(config_file), *_wheels_args())
     # The probe matches every writer it compares before the loop can close (DESIGN 8.2).
@@ -91,12 +92,21 @@ def test_turtlebot_style_driver_with_a_mirrored_motor_tracks_as_the_model(
     last_js = {round(m[2].sec + m[2].nanosec * 1e-9, 6): m[1] for _, m in js}
     v = last_js[round(ts[-1], 6)]
     assert math.isclose(v[0], -w_L, rel_tol=1e-12) and math.isclose(v[1], w_R, rel_tol=1e-12)
-    fields, data = cmds[-1][1]
+    fields, data, _ = cmds[-1][1]
     assert fields == ('tau_L', 'tau_R')
-    # Every command's effort is the applied torque with the driver's sign, in its order.
+    # Every command's effort is the torque the plant applied from the state it answers (its
+    # stamp mark, DESIGN 8.3), with the driver's sign, in its order. The step-0 handshake's
+    # re-sent state is answered again with the same command: those repeats must agree too.
     applied = {round(r[g['t']], 6): (r[g['tau_R']], r[g['tau_L']]) for _, r in gt}
-    sent = [c for _, (fl, c) in cmds if fl == ('tau_L', 'tau_R')]
-    assert len(sent) >= len(ts)
-    taus = [applied[t] for t in sorted(applied)]
-    for (tau_r, tau_l), (first, second) in zip(taus, sent):
-        assert (first, second) == (-tau_l, tau_r)
+    answers = {}
+    for _, (fl, c, stamp) in cmds:
+        if fl == ('tau_L', 'tau_R') and stamp is not None and stamp >= 0:
+            answers.setdefault(round(stamp * 1e-9, 6), []).append(tuple(c))
+    # The probe may have the plant's truth of the newest step but not yet the command, which
+    # comes from another writer; one writer's samples arrive in order, so every step up to the
+    # newest answered one must have its answers.
+    newest = max(answers)
+    assert newest >= DURATION and {t for t in applied if t <= newest} <= set(answers)
+    for t, (tau_r, tau_l) in applied.items():
+        if t <= newest:
+            assert set(answers[t]) == {(-tau_l, tau_r)}, (t, answers[t])
