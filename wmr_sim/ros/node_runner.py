@@ -79,19 +79,9 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
     (a managed node's autostart), and a ``close()`` method, called before the node is
     destroyed (e.g. to save state).
     """
-    signals.install()     # normally done already by the node module, before its imports
-    argv = list(sys.argv if args is None else args)
-    if signals.SIGNALLED:
-        return 0
-    try:
-        # No rclpy signal handlers: a signal is recorded (signals.SIGNALLED) and ends the loop
-        # below, so close() still has the middleware (a managed node's shutdown then sends its
-        # zero command, DESIGN 17.2).
-        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # rclpy raises RCLError (not exported) on a bad params file
-        print(f'[FATAL] [{name}]: cannot start: {explain_init_failure(exc, argv)}',
-              file=sys.stderr, flush=True)
-        return EXIT_CONFIG
+    early = _init(name, args)
+    if early is not None:
+        return early
     node = None
     rc = 0
     try:
@@ -126,25 +116,35 @@ def run_node(make_node: Callable[[], Any], name: str, args: Optional[List[str]] 
         # Interrupted by the shutdown (e.g. a publish on a dead context).
         rc = 0
     finally:
-        if node is not None:
-            close = getattr(node, 'close', None)
-            if close is not None:
-                try:
-                    close()
-                except Exception as exc:  # shutdown must not hide behind a traceback
-                    rclpy.logging.get_logger(name).error(f'error while closing: {exc}')
-                    rc = rc or 1
-            try:
-                node.destroy_node()
-            except Exception:
-                pass
+        rc = rc or _close([node] if node is not None else [], name)
         rclpy.try_shutdown()
     return rc
 
 
+def _init(name: str, args: Optional[List[str]]) -> Optional[int]:
+    """
+    Install the signal policy and init rclpy; return an exit code if the process must end.
+
+    No rclpy signal handlers: a signal is recorded (signals.SIGNALLED) and ends the spin loop,
+    so ``close()`` still has the middleware (a managed node's shutdown then sends its zero
+    command, DESIGN 17.2). 0 when a signal came first, 2 when rclpy refuses the arguments.
+    """
+    signals.install()     # normally done already by the node module, before its imports
+    argv = list(sys.argv if args is None else args)
+    if signals.SIGNALLED:
+        return 0
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # rclpy raises RCLError (not exported) on a bad params file
+        print(f'[FATAL] [{name}]: cannot start: {explain_init_failure(exc, argv)}',
+              file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+    return None
+
+
 def make_executor(kind: str = 'events'):
     """
-    Return a new executor of ``kind`` (:data:`EXECUTORS`) and the kind it is.
+    Return a new executor of ``kind`` (:data:`EXECUTORS`).
 
     ``events`` falls back to the SingleThreadedExecutor where rclpy has no EventsExecutor.
     """
@@ -154,9 +154,9 @@ def make_executor(kind: str = 'events'):
         try:
             from rclpy.experimental import EventsExecutor
         except ImportError:
-            return SingleThreadedExecutor(), 'single'
-        return EventsExecutor(), 'events'
-    return SingleThreadedExecutor(), 'single'
+            return SingleThreadedExecutor()
+        return EventsExecutor()
+    return SingleThreadedExecutor()
 
 
 def _close(nodes: Sequence[Any], name: str) -> int:
@@ -191,22 +191,15 @@ def run_nodes(makers: Sequence[Callable[[], Any]], name: str, args: Optional[Lis
     finalized. The nodes are then closed and destroyed in reverse order. Exit codes as
     :func:`run_node`: 0, 2 on a refused configuration (before spinning), 1 on an error.
     """
-    signals.install()
-    argv = list(sys.argv if args is None else args)
-    if signals.SIGNALLED:
-        return 0
-    try:
-        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # RCLError on a bad params file
-        print(f'[FATAL] [{name}]: cannot start: {explain_init_failure(exc, argv)}',
-              file=sys.stderr, flush=True)
-        return EXIT_CONFIG
+    early = _init(name, args)
+    if early is not None:
+        return early
     nodes: List[Any] = []
     rc = 0
     try:
         if signals.SIGNALLED:
             return 0
-        spinner, _ = make_executor(executor)
+        spinner = make_executor(executor)
         for make in makers:
             nodes.append(make())
         for node in nodes:
