@@ -25,8 +25,12 @@ from wmr_adp_control.config import load_scenario
 from wmr_adp_control.controllers.factory import make_controller
 from wmr_adp_control.controllers.interface import TrackingController
 
-__all__ = ['pool_map', 'machine_info', 'machine_line', 'percentiles', 'md_table', 'text_table',
-           'fmt', 'write_outputs', 'md_header', 'command_line', 'Progress', 'record_replay']
+__all__ = ['BENCH_COMMAND', 'pool_map', 'machine_info', 'machine_line', 'percentiles',
+           'md_table', 'text_table', 'fmt', 'write_outputs', 'md_header', 'command_line',
+           'Progress', 'record_replay']
+
+# The bench's own processes (ping, pong, probe, driver): this interpreter, this package.
+BENCH_COMMAND = [sys.executable, '-m', 'wmr_adp_control.tools.bench']
 
 
 def machine_info() -> Dict[str, Any]:

@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 from typing import Any, Dict, List, Sequence
 
-from wmr_adp_control.tools.bench.common import percentiles
+from wmr_adp_control.tools.bench.common import BENCH_COMMAND, percentiles
 from wmr_adp_control.tools.processes import Process, stop_all
 
 __all__ = ['DRIVER_RUNS', 'driver_statistics', 'run_driver']
@@ -21,7 +20,6 @@ __all__ = ['DRIVER_RUNS', 'driver_statistics', 'run_driver']
 # 3 % slow at 100 Hz so that its phase drifts through the controller's watchdog.
 DRIVER_RUNS = ((100.0, 97.0), (500.0, 500.0))
 # The probes are hidden subcommands of bench (``python -m`` of the package).
-_BENCH = [sys.executable, '-m', 'wmr_adp_control.tools.bench']
 # stop_all's waits [s]: SIGINT and a 5 s grace, then SIGKILL (the SIGTERM step cut to nothing).
 _STOP_WAITS = (5.0, 0.0, 5.0)
 
@@ -75,9 +73,10 @@ def run_driver(exes: Dict[str, str], config: str, env: Dict[str, str], rate_hz: 
     tag = f'driver_{rate_hz:g}'
     wall_limit = duration + 60.0
     try:
-        driver = Process('bench_driver', _BENCH + ['_driver', '--config', config, '--rate',
-                                                   str(driver_hz), '--duration', str(duration),
-                                                   '--wall-limit', str(wall_limit)],
+        driver = Process('bench_driver',
+                         BENCH_COMMAND + ['_driver', '--config', config, '--rate', str(driver_hz),
+                                          '--duration', str(duration),
+                                          '--wall-limit', str(wall_limit)],
                          env=env, pipe=True)
         procs.append(driver)
         extra = {'trajectory': [], 'controller': ['-p', 'lockstep:=false']}

@@ -29,8 +29,9 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 from ament_index_python.packages import get_package_prefix
 
 from wmr_adp_control.config import load_scenario
-from wmr_adp_control.tools.bench.common import (command_line, fmt, machine_info, md_header,
-                                                md_table, percentiles, text_table, write_outputs)
+from wmr_adp_control.tools.bench.common import (BENCH_COMMAND, command_line, fmt, machine_info,
+                                                md_header, md_table, percentiles, text_table,
+                                                write_outputs)
 from wmr_adp_control.tools.bench.driver import DRIVER_RUNS, driver_statistics, run_driver
 from wmr_adp_control.tools.paths import default_config
 from wmr_adp_control.tools.processes import Process, stop_all
@@ -41,7 +42,6 @@ __all__ = ['ros', 'NODE_MODULES', 'LOCKSTEP_GRAPHS', 'ros_environment', 'nodes_a
 NODE_MODULES = ('wmr_sim.plant_node', 'wmr_adp_control.ros.trajectory_node',
                 'wmr_adp_control.ros.controller_node')
 # The probes are hidden subcommands of bench (``python -m`` of the package).
-_BENCH = [sys.executable, '-m', 'wmr_adp_control.tools.bench']
 # stop_all's waits [s]: SIGINT and a 5 s grace, then SIGKILL (the SIGTERM step cut to nothing).
 _STOP_WAITS = (5.0, 0.0, 5.0)
 # The lockstep runs: (key, label, composed, RK4 rate [Hz] or None for the scenario's).
@@ -88,9 +88,9 @@ def ping_pong(count: int, env: Dict[str, str], timeout_s: float = 30.0) -> Dict[
     """Run a bare rclpy ping-pong between two processes (the echo and the pinger)."""
     procs: List[Process] = []
     try:
-        procs.append(Process('bench_pong', _BENCH + ['_pong'], env=env))
-        ping = Process('bench_ping', _BENCH + ['_ping', '--count', str(count),
-                                               '--timeout', str(timeout_s)],
+        procs.append(Process('bench_pong', BENCH_COMMAND + ['_pong'], env=env))
+        ping = Process('bench_ping', BENCH_COMMAND + ['_ping', '--count', str(count),
+                                                      '--timeout', str(timeout_s)],
                        env=env, pipe=True)
         procs.append(ping)
         out = ping.communicate(timeout=timeout_s + 120.0)
@@ -235,8 +235,8 @@ def _run_graph(commands: Sequence[Tuple[str, List[str]]], env: Dict[str, str], d
                 cpu.append((time.time_ns(), c))
 
     try:
-        probe = Process('bench_probe', _BENCH + ['_probe', '--duration', str(duration),
-                                                 '--wall-limit', str(wall_limit)]
+        probe = Process('bench_probe', BENCH_COMMAND + ['_probe', '--duration', str(duration),
+                                                        '--wall-limit', str(wall_limit)]
                         + (['--reliable'] if reliable else []), env=env, pipe=True)
         procs.append(probe)
         time.sleep(1.0)    # the probe subscribes before the plant publishes step 0
