@@ -283,7 +283,4 @@ def compiled_dynamics(p: PlantParams) -> Optional[CompiledDynamics]:
 
 def warm_up() -> None:
     """Compile (or load from the cache) every compiled function once."""
-    model = compiled_dynamics(PlantParams())
-    state = (0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0)
-    model.evaluate(0.0, state, (0.0, 0.0))
-    model.integrate(0.0, state, (0.0, 0.0), 0.01, 5)
+    compiled_dynamics(PlantParams())      # builds and calls both kernels

@@ -1,10 +1,11 @@
 """
 The simulated robot as a stateful object over the pure dynamics (DESIGN 2.5).
 
-:func:`wmr_sim.integrator.integrate` is the transition (a pure function of time, state and the
-torque held over the interval); :class:`Plant` keeps the state and the time and is what the
-plant node and the offline closed loop step. Lockstep steps land exactly on ``k * period``;
-real-time intervals accumulate.
+The transition is a pure function of time, state and the torque held over the interval:
+:func:`wmr_sim.integrator.integrate`, run compiled where it can be
+(:func:`wmr_sim.dynamics.dynamics_model`, DESIGN 20). :class:`Plant` keeps the state and the
+time and is what the plant node and the offline closed loop step. Lockstep steps land exactly
+on ``k * period``; real-time intervals accumulate.
 
 A new plant is not armed: it integrates the model without its exogenous inputs (the torque
 disturbance and the exogenous slip velocities, :func:`without_exogenous`), so a robot that
