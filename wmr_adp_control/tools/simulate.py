@@ -70,9 +70,9 @@ def log_metrics(sc: Scenario, out: Dict[str, np.ndarray]) -> Dict[str, Any]:
     # The critic's cost J over the window (DESIGN 11): the true x, the method's u_op, cp's Q, R;
     # and J with every method's u = tau + N^-1 d (the torque beyond cancelling the true d).
     x = np.column_stack([col['x1_1'], col['x1_2'], col['x2_1'], col['x2_2']])
-    metrics.update(tracking_cost(t, x, np.column_stack([col['u_op_1'], col['u_op_2']]),
-                                 cp.critic.Q, cp.critic.R, window))
-    if sel.sum() >= 2:
+    if sel.sum() >= 2:      # a trapezoid needs two samples (else the keys are absent)
+        metrics.update(tracking_cost(t, x, np.column_stack([col['u_op_1'], col['u_op_2']]),
+                                     cp.critic.Q, cp.critic.R, window))
         true = tracking_cost(t[sel], x[sel], _beyond_true_d(col, sel, cp.tracking),
                              cp.critic.Q, cp.critic.R, window)
         metrics['cost_J_true_d'] = true['cost_J']
