@@ -22,7 +22,7 @@ from wmr_adp_control.sensing import Sensing
 from wmr_adp_control.tracking import lumped_disturbance, tracking_state
 from wmr_adp_control.trajectories import Reference, reference
 from wmr_sim.geometry import wrap_angle
-from wmr_sim.plant import Plant
+from wmr_sim.plants import make_plant
 
 __all__ = ['run_closed_loop', 'closed_loop_steps', 'LoopStep', 'LOG_FIELDS']
 
@@ -55,7 +55,8 @@ class LoopStep(NamedTuple):
 
 
 def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
-                      duration: Optional[float] = None) -> Iterator[LoopStep]:
+                      duration: Optional[float] = None,
+                      engine: str = 'analytic') -> Iterator[LoopStep]:
     """
     Yield the closed loop's steps: the one loop of ``run_closed_loop`` and of test graphs.
 
@@ -69,20 +70,20 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
     cp = sc.controller.params
     dt = 1.0 / cp.rate_hz
     steps = int(round(duration / dt))
-    sim = Plant(sc.plant, dt)
+    sim = make_plant(engine, sc.plant, dt)
     sim.arm()     # commanded from step 0: the exogenous inputs act from t = 0 (DESIGN 8.4)
     tp = sc.trajectory.params
     track = cp.tracking
     tau = (0.0, 0.0)
     wants_truth = ctrl.needs_true_disturbance
     sensing = Sensing(sc, sim.state, cp.rate_hz)
-    evaluate = sim.model.evaluate     # the armed plant's model (compiled: DESIGN 20)
+    evaluate = sim.evaluate      # under a torque, at the plant's state (compiled: DESIGN 20)
     last_stamp = None
     for k in range(steps):
         t = k * dt
         state = sim.state
         ref = reference(t, tp)
-        ev = evaluate(t, state, tau)
+        ev = evaluate(tau)
         seen = sensing.measure(t, state, ev)
         if wants_truth:   # the oracle: d at this state under the torque still applied
             ctrl.true_disturbance = lumped_disturbance(
@@ -102,18 +103,20 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
             r = ref if last_stamp == t else reference(last_stamp, tp)
             tau_prev, tau = tau, ctrl.step(last_stamp, meas, r)
         # Evaluation only: the true accelerations under the torque just chosen.
-        ev = evaluate(t, state, tau)
+        ev = evaluate(tau)
         d_true = lumped_disturbance(state[0], state[1], state[2], ev.chi, ev.eta_dot, ev.omega,
                                     ev.chi_dot, ev.eta_ddot, ev.omega_dot, tau, ref, track)
         yield LoopStep(k, t, state, ref, meas, tau_prev, tau, ev, d_true)
         if not sim.step(tau):
-            print(f'simulate: the plant state went non-finite at t = {t:.3f} s', file=sys.stderr)
+            print(f'simulate: {sim.halt_reason} at t = {t:.3f} s; the plant halted',
+                  file=sys.stderr)
             return
 
 
 def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
                     progress: Optional[Callable[[float, float], None]] = None,
-                    controller: Optional[TrackingController] = None) -> Dict[str, np.ndarray]:
+                    controller: Optional[TrackingController] = None,
+                    engine: str = 'analytic') -> Dict[str, np.ndarray]:
     """
     Simulate the scenario and return the log.
 
@@ -127,6 +130,9 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
         ``progress(t, wall_seconds)`` called about once per simulated second.
     controller : optional
         A controller object to use instead of a new one (for example with loaded weights).
+    engine : str
+        The plant (:data:`wmr_sim.plants.PLANT_ENGINES`): ``'analytic'`` (the slip model,
+        DESIGN 2) or ``'mujoco'`` (the physics engine, DESIGN 24).
 
     Returns
     -------
@@ -144,7 +150,7 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
     track = sc.controller.params.tracking
     every = max(1, int(round(1.0 / dt)))
     n = 0
-    for s in closed_loop_steps(sc, ctrl, duration):
+    for s in closed_loop_steps(sc, ctrl, duration, engine):
         t, state, ref, tau, ev, st, m = s.t, s.state, s.ref, s.tau, s.ev, ctrl.status, s.meas
         # The true error coordinates (the controller's st.x is what it measured or filtered).
         ts = tracking_state(state[0], state[1], state[2], ev.chi, ev.eta_dot, ev.omega, ref,

@@ -61,6 +61,8 @@ class Plant:
         :func:`without_exogenous` of its parameters.
     armed_at : float or None
         Plant time [s] at which it was armed.
+    halted, halt_reason : bool, str
+        Whether the plant stopped (keeping its last good state), and why.
 
     """
 
@@ -74,6 +76,7 @@ class Plant:
         self.state: Tuple[float, ...] = cfg.initial_state()
         self.tau: Tuple[float, float] = (0.0, 0.0)   # torque applied over the last interval
         self.halted = False             # the state went non-finite: the plant stops
+        self.halt_reason = ''
         self.armed = False
         self.armed_at: Optional[float] = None
         self._unarmed = without_exogenous(self.params)
@@ -103,9 +106,10 @@ class Plant:
         self.armed_at = self.t
         return True
 
-    def evaluate(self) -> PlantEval:
-        """Evaluate the dynamics at the current state under the last applied torque."""
-        return self._models[self.armed].evaluate(self.t, self.state, self.tau)
+    def evaluate(self, tau: Optional[Sequence[float]] = None) -> PlantEval:
+        """Evaluate the dynamics at the current state under ``tau`` (default: the applied one)."""
+        return self._models[self.armed].evaluate(self.t, self.state,
+                                                 self.tau if tau is None else tau)
 
     def step(self, tau: Sequence[float]) -> bool:
         """
@@ -138,7 +142,7 @@ class Plant:
 
     def _accept(self, state) -> bool:
         if not all(map(math.isfinite, state)):
-            self.halted = True
+            self.halted, self.halt_reason = True, 'the state went non-finite'
             return False
         self.state = state
         return True

@@ -7,6 +7,7 @@ from typing import Any, Mapping, Tuple
 from wmr_sim.disturbance import DisturbanceParams
 from wmr_sim.interfaces import BASE_FRAME, ODOM_FRAME
 from wmr_sim.model import PlantParams
+from wmr_sim.mujoco_scene import MUJOCO_SPECS, mujoco_params, MujocoParams
 from wmr_sim.paramspec import AUTOSTART, ConfigError, ParamSpec, prefixed, validate
 from wmr_sim.robot import RobotParams
 from wmr_sim.sensors.params import sensor_params, SENSOR_SPECS, SensorParams
@@ -109,7 +110,8 @@ PLANT_SPECS = prefixed('robot', ROBOT_SPECS) + (
     ParamSpec('traction.patch.edge_width', 0.05, 'logistic edge width of the patch [m]',
               1e-4, 100.0),
     ParamSpec('traction.patch.mu', 0.03, 'friction coefficient inside the patch', 1e-3, 5.0),
-) + WHEEL_SPECS + (AUTOSTART,) + prefixed('sensors', SENSOR_SPECS)
+) + WHEEL_SPECS + (AUTOSTART,) + prefixed('sensors', SENSOR_SPECS) + prefixed(
+    'mujoco', MUJOCO_SPECS)
 
 
 @dataclass(frozen=True)
@@ -130,6 +132,7 @@ class PlantConfig:
     base_frame: str
     wheels: WheelMap = WheelMap()
     sensors: SensorParams = SensorParams()
+    mujoco: MujocoParams = MujocoParams()     # the physics-engine plant only (DESIGN 24)
 
     def initial_state(self) -> Tuple[float, ...]:
         """
@@ -210,7 +213,7 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
         publish_rate_hz=v['publish_rate_hz'], command_timeout_s=v['command_timeout_s'],
         max_effort=v['max_effort'], initial_pose=v['initial_pose'],
         initial_velocity=v['initial_velocity'], odom_frame=v['odom_frame'],
-        base_frame=v['base_frame'], wheels=wheels, sensors=sensors)
+        base_frame=v['base_frame'], wheels=wheels, sensors=sensors, mujoco=mujoco_params(v))
 
 
 def _traction(v: Mapping[str, Any], robot: RobotParams) -> ContactParams:

@@ -50,8 +50,8 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 from wmr_sim.interfaces import (CLOCK_TOPIC, COMMAND_TOPIC, GROUND_TRUTH_TOPIC,  # noqa: E402
                                 PLANT_NODE)
 from wmr_sim.loop_stats import LoopStats  # noqa: E402
-from wmr_sim.plant import Plant  # noqa: E402
 from wmr_sim.plant_config import plant_config, PLANT_SPECS  # noqa: E402
+from wmr_sim.plants import make_plant  # noqa: E402
 from wmr_sim.ros import messages as rm  # noqa: E402
 from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
 from wmr_sim.ros.diagnostics import Diagnostics, ERROR, OK, PERIOD_S, WARN  # noqa: E402
@@ -73,10 +73,11 @@ MAX_REALTIME_STEP_PERIODS = 10  # real-time mode: longest catch-up per tick, in 
 class PlantNode(ManagedNode):
     """Simulated robot; see the module docstring."""
 
-    def __init__(self) -> None:
+    def __init__(self, engine: str = 'analytic') -> None:
         super().__init__(PLANT_NODE, PLANT_SPECS, 'plant')
+        self.engine = engine
         self.cfg = None
-        self.plant: Optional[Plant] = None
+        self.plant = None
         self.rejected = 0
         self.clamped = 0
         self.timeouts = 0
@@ -109,7 +110,7 @@ class PlantNode(ManagedNode):
     def _configure(self, values) -> None:
         cfg = self.cfg = plant_config(values)
         self._period = cfg.control_period_s if cfg.lockstep else 1.0 / cfg.publish_rate_hz
-        self.plant = Plant(cfg, cfg.control_period_s)
+        self.plant = make_plant(self.engine, cfg, cfg.control_period_s)
         self._cmd: Optional[Tuple[float, float]] = None
         self._cmd_time = -math.inf      # lockstep: sim time; real time: steady seconds
         self._awaiting = False
@@ -137,11 +138,11 @@ class PlantNode(ManagedNode):
                                                               **quiet)
             self._entities.append(self._clock_pub)
             self.get_logger().info(
-                f'configured: lockstep, {self._period} s per step, {self.plant.substeps} RK4 '
-                f"substeps; commands on '{self._cmd_sub.topic_name}'")
+                f'configured ({self.engine} plant): lockstep, {self._period} s per step, '
+                f"{self.plant.substeps} substeps; commands on '{self._cmd_sub.topic_name}'")
         else:
-            self.get_logger().info(f'configured: real time, publishing at '
-                                   f'{cfg.publish_rate_hz} Hz')
+            self.get_logger().info(f'configured ({self.engine} plant): real time, publishing '
+                                   f'at {cfg.publish_rate_hz} Hz')
         self.loop_stats = LoopStats(None if cfg.lockstep else self._period)
 
     def _activate(self) -> None:
@@ -216,7 +217,7 @@ class PlantNode(ManagedNode):
         cfg, plant = self.cfg, self.plant
         level, message = OK, 'running'
         if plant.halted:
-            level, message = ERROR, 'state went non-finite: halted'
+            level, message = ERROR, f'{plant.halt_reason}: halted'
         elif not self.active:
             level, message = WARN, f'{state}: not integrating'
         elif cfg.lockstep and self._handshake:
@@ -243,9 +244,9 @@ class PlantNode(ManagedNode):
             return ns_to_stamp(seconds_to_ns(self.plant.t))
         return self.get_clock().now().to_msg()
 
-    def _publish_ground_truth(self, t: float, state, tau, label_t: Optional[float] = None) -> None:
-        """Truth at plant time ``t``; its 't' field is ``label_t`` (the odom stamp) if given."""
-        ev = self.plant.model.evaluate(t, state, tau)
+    def _publish_ground_truth(self, t: float, state, ev, tau,
+                              label_t: Optional[float] = None) -> None:
+        """Truth ``ev`` at plant time ``t``; its 't' field is ``label_t`` (the odom stamp) if given."""
         self._gt_msg = rm.ground_truth_msg(t if label_t is None else label_t, state, ev, tau,
                                            self._gt_msg)
         self._gt_pub.publish(self._gt_msg)
@@ -355,13 +356,14 @@ class PlantNode(ManagedNode):
             self._startup_timer = None
             self.get_logger().info(f'lockstep: loop closed at t = {plant.t:.3f} s, running')
         t0, s0 = plant.t, plant.state
+        ev0 = plant.evaluate(tau)       # step k's truth under its torque, before stepping
         if not plant.step(tau):
-            self.get_logger().error(f'plant state went non-finite at t = {t0:.3f} s; halted')
+            self._halted(t0)
             return
         self._publish_step()
         self._timeout_timer.reset()
         self.loop_stats.tick(time.monotonic())
-        self._publish_ground_truth(t0, s0, tau)     # step k's truth, off the critical path
+        self._publish_ground_truth(t0, s0, ev0, tau)     # step k's truth, off the critical path
         self._maybe_diagnostics()
 
     # -- real time ------------------------------------------------------------------------------
@@ -391,12 +393,16 @@ class PlantNode(ManagedNode):
             return
         t0 = plant.t
         if not plant.advance(tau, dt):
-            self.get_logger().error(f'plant state went non-finite at t = {t0:.3f} s; halted')
+            self._halted(t0)
             return
         stamp = self._stamp()
         self.sensors.publish(stamp, False)
         self.loop_stats.tick(now)
-        self._publish_ground_truth(plant.t, plant.state, tau, stamp_to_seconds(stamp))
+        self._publish_ground_truth(plant.t, plant.state, plant.evaluate(tau), tau,
+                                   stamp_to_seconds(stamp))
+
+    def _halted(self, t0: float) -> None:
+        self.get_logger().error(f'{self.plant.halt_reason} at t = {t0:.3f} s; halted')
 
 
 def main(args=None) -> int:

@@ -1,13 +1,16 @@
 """
 ``simulate``: the offline closed loop (DESIGN 9).
 
-    simulate --config FILE [--set section.key=value ...] [--duration S] --out DIR
+    simulate --config FILE [--set section.key=value ...] [--duration S] [--plant ENGINE]
+             --out DIR
 
 Runs plant + trajectory + controller with the objects the nodes use, writes
 ``DIR/metrics.json`` (DESIGN 9 keys), ``DIR/log.npz`` (the run log, uncompressed: float logs
 shrink by only a fifth and compressing them took longer than the run, DESIGN 20) and
 ``DIR/config.yaml`` (the sections as run, overrides applied). An invalid configuration stops
-it before it runs: message naming the parameter, exit 2.
+it before it runs: message naming the parameter, exit 2. ``--plant mujoco`` runs the
+physics-engine plant (DESIGN 24) in place of the analytic one; the metrics keep their keys
+(and name the plant).
 """
 from __future__ import annotations
 
@@ -26,6 +29,7 @@ from wmr_adp_control.riccati import wstar_at
 from wmr_adp_control.tools.paths import default_config
 from wmr_adp_control.tracking import model_terms
 from wmr_sim.paramspec import ConfigError
+from wmr_sim.plants import PLANT_ENGINES
 
 import yaml
 
@@ -113,6 +117,9 @@ def main(argv: Optional[List[str]] = None) -> int:
                         metavar='SECTION.KEY=VALUE', help='override a parameter (repeatable)')
     parser.add_argument('--duration', type=float, default=None, help='simulated seconds')
     parser.add_argument('--out', required=True, help='output directory')
+    parser.add_argument('--plant', choices=tuple(PLANT_ENGINES), default='analytic',
+                        help='the simulated plant: the analytic slip model (default) or the '
+                        'MuJoCo physics engine (DESIGN 24)')
     parser.add_argument('--quiet', action='store_true', help='no progress display')
     args = parser.parse_args(argv)
     path = args.config or default_config()
@@ -130,16 +137,21 @@ def main(argv: Optional[List[str]] = None) -> int:
     except ConfigError as exc:
         print(f'simulate: invalid configuration: {exc}', file=sys.stderr)
         return 2
-    os.makedirs(args.out, exist_ok=True)
     try:
-        out = run_closed_loop(sc, duration, progress=None if args.quiet else _progress(duration))
+        out = run_closed_loop(sc, duration, progress=None if args.quiet else _progress(duration),
+                              engine=args.plant)
+    except ConfigError as exc:      # what only the chosen plant refuses (DESIGN 24.1)
+        print(f'simulate: invalid configuration: {exc}', file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print('\nsimulate: interrupted; nothing written', file=sys.stderr)
         return 130
+    os.makedirs(args.out, exist_ok=True)
     if not args.quiet:
         print(file=sys.stderr)
     metrics = log_metrics(sc, out)
     metrics['config'] = os.path.abspath(path)
+    metrics['plant'] = args.plant
     np.savez(os.path.join(args.out, 'log.npz'), **out)
     with open(os.path.join(args.out, 'config.yaml'), 'w', encoding='utf-8') as fh:
         yaml.safe_dump({name: {'ros__parameters': values} for name, values in sc.sections.items()},

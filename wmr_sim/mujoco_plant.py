@@ -1,0 +1,256 @@
+"""
+The robot simulated by the MuJoCo physics engine: slip from contact friction (DESIGN 24).
+
+:class:`MujocoPlant` has :class:`wmr_sim.plant.Plant`'s contract (the attributes and methods
+the plant node and the offline closed loop use), so either one takes the other's place:
+the state it reports is the 7-tuple ``(x, y, psi, phi_R, phi_L, w_R, w_L)`` of the
+analytic plant, and :meth:`MujocoPlant.evaluate` returns the same
+:class:`wmr_sim.model.PlantEval` of the true twist, accelerations, slip velocities and
+disturbance torques. Underneath, the engine integrates its full state (the chassis' six
+degrees of freedom and the two wheel hinges) with the scene of :mod:`wmr_sim.mujoco_scene`.
+
+Time: a lockstep period is ``n`` engine steps of ``period / n`` (``n`` the least with a step
+no longer than ``mujoco.timestep_s``), so steps land exactly on ``k period``. A real-time
+interval runs the whole engine steps that fit into the accumulated time. The torque is held
+over each step; the disturbance torque ``tau_d(t)`` (DESIGN 2.4) acts on the wheel hinges at
+each engine step's midpoint, from the moment the plant is armed (DESIGN 8.4).
+
+The slip velocities are defined as in the analytic model: the ground speed of wheel i's
+centre along the heading is ``r w_i + delta_dot_i``; ``eta_dot`` is M's lateral speed.
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional, Sequence, Tuple
+
+import mujoco
+import numpy as np
+
+from wmr_sim.disturbance import disturbance_torque, DisturbanceParams
+from wmr_sim.geometry import yaw_of_quaternion
+from wmr_sim.model import PlantEval, PlantParams
+from wmr_sim.mujoco_scene import MujocoParams, scene_mjcf
+from wmr_sim.paramspec import ConfigError
+from wmr_sim.plant_config import PlantConfig
+
+__all__ = ['MujocoPlant', 'build_model', 'SETTLE_S']
+
+SETTLE_S = 0.3          # [s] the robot settles on its contacts (at rest) before t = 0
+_NO_DISTURBANCE = DisturbanceParams()
+
+
+def build_model(cfg: PlantConfig) -> mujoco.MjModel:
+    """
+    Compile the plant's scene (:func:`wmr_sim.mujoco_scene.scene_mjcf`).
+
+    Raises
+    ------
+    ConfigError
+        For parameters the scene or MuJoCo refuses (naming the key where it can).
+
+    """
+    xml = scene_mjcf(cfg.params.robot, cfg.mujoco, cfg.max_effort)
+    try:
+        return mujoco.MjModel.from_xml_string(xml)
+    except ValueError as exc:       # MuJoCo's compiler error
+        raise ConfigError(f'plant.mujoco: MuJoCo refused the model: {exc}') from exc
+
+
+class MujocoPlant:
+    """
+    The MuJoCo robot at time ``t`` [s]; see the module docstring.
+
+    Parameters
+    ----------
+    cfg : PlantConfig
+        Robot, friction map (``cfg.mujoco``), disturbance, actuator limit, initial pose.
+    period : float
+        Lockstep control period [s] of :meth:`step`.
+
+    Attributes
+    ----------
+    state : tuple of 7 floats
+        ``(x, y, psi, phi_R, phi_L, w_R, w_L)`` of M and the wheels.
+    armed, armed_at, halted, k, t, tau
+        As :class:`wmr_sim.plant.Plant`.
+
+    """
+
+    def __init__(self, cfg: PlantConfig, period: float) -> None:
+        self.cfg = cfg
+        self.params: PlantParams = cfg.params
+        self.period = period
+        mp: MujocoParams = cfg.mujoco
+        self.substeps = max(1, math.ceil(period / mp.timestep_s - 1e-9))
+        self.mj_model = build_model(cfg)
+        self.mj_model.opt.timestep = period / self.substeps
+        self.h = self.mj_model.opt.timestep
+        self.mj_data = mujoco.MjData(self.mj_model)
+        self._probe = mujoco.MjData(self.mj_model)   # evaluate() works on a copy: no side effect
+        rb = cfg.params.robot
+        self._r, self._b = rb.r, rb.b
+        self.k = 0
+        self.t = 0.0
+        self._engine_steps = 0          # engine steps since t = 0
+        self.tau: Tuple[float, float] = (0.0, 0.0)
+        self.halted = False
+        self.halt_reason = ''
+        self.armed = False
+        self.armed_at: Optional[float] = None
+        self._place(cfg)
+        self.state = self._read_state()
+        self._eval_key = None
+        self._eval: Optional[PlantEval] = None
+
+    # -- set-up -----------------------------------------------------------------------------
+    def _place(self, cfg: PlantConfig) -> None:
+        """Settle at rest on the contacts, then put M at ``initial_pose`` with its twist."""
+        m, d = self.mj_model, self.mj_data
+        for _ in range(int(round(SETTLE_S / self.h))):
+            mujoco.mj_step(m, d)
+        qw, qx, qy, qz = d.qpos[3:7]        # the settled roll and pitch (about zero)
+        x, y, psi = cfg.initial_pose
+        cw, sw = math.cos(0.5 * psi), math.sin(0.5 * psi)
+        # yaw(psi) * settled: rotate the settled attitude about the world vertical
+        d.qpos[0:7] = (x, y, d.qpos[2], cw * qw - sw * qz, cw * qx - sw * qy,
+                       cw * qy + sw * qx, cw * qz + sw * qw)
+        d.qpos[7:9] = 0.0
+        chi, omega = cfg.initial_velocity
+        d.qvel[:] = 0.0
+        d.qvel[0:2] = (chi * math.cos(psi), chi * math.sin(psi))
+        d.qvel[5] = omega
+        d.qvel[6:8] = ((chi + self._b * omega) / self._r, (chi - self._b * omega) / self._r)
+        d.time = 0.0
+        d.qfrc_applied[:] = 0.0
+        d.ctrl[:] = 0.0
+        mujoco.mj_forward(m, d)
+
+    # -- Plant's contract -------------------------------------------------------------------
+    @property
+    def dynamics(self) -> PlantParams:
+        """The plant's parameters (the disturbance acts once armed)."""
+        return self.params
+
+    def arm(self) -> bool:
+        """Switch the disturbance torque on from the current time; True the first time."""
+        if self.armed:
+            return False
+        self.armed = True
+        self.armed_at = self.t
+        self._eval_key = None
+        return True
+
+    def step(self, tau: Sequence[float]) -> bool:
+        """
+        Integrate one period from ``t_k`` with ``tau`` [N m] held; ``t`` becomes ``(k+1) period``.
+
+        Returns False (and halts, keeping the last good state) when the engine's state goes
+        non-finite or the robot leaves the floor.
+        """
+        self.tau = (float(tau[0]), float(tau[1]))
+        ok = self._run(self.substeps)
+        self.k += 1
+        self.t = self.k * self.period
+        return ok
+
+    def advance(self, tau: Sequence[float], dt: float) -> bool:
+        """Integrate ``dt`` [s] with ``tau`` held: the whole engine steps that fit (real time)."""
+        self.tau = (float(tau[0]), float(tau[1]))
+        target = int(math.floor((self.t + dt) / self.h + 1e-9))
+        if not self._run(target - self._engine_steps):
+            return False
+        self.t += dt
+        return True
+
+    def evaluate(self, tau: Optional[Sequence[float]] = None) -> PlantEval:
+        """
+        Evaluate the robot at its current state under ``tau`` (default: the applied torque).
+
+        The accelerations are the engine's forward dynamics there (contacts included), on a
+        copy of its data, so evaluating never changes the simulation.
+        """
+        tau = self.tau if tau is None else (float(tau[0]), float(tau[1]))
+        key = (self._engine_steps, tau, self.armed)
+        if key == self._eval_key:
+            return self._eval
+        m, d, p = self.mj_model, self.mj_data, self._probe
+        p.qpos[:] = d.qpos
+        p.qvel[:] = d.qvel
+        p.qacc_warmstart[:] = d.qacc_warmstart
+        p.time = d.time
+        p.ctrl[:] = tau
+        tdR, tdL = self._disturbance(d.time)
+        p.qfrc_applied[6] = -tdR
+        p.qfrc_applied[7] = -tdL
+        mujoco.mj_forward(m, p)
+        self._eval = self._evaluation(p, tdR, tdL)
+        self._eval_key = key
+        return self._eval
+
+    # -- internals ----------------------------------------------------------------------------
+    def _disturbance(self, t: float) -> Tuple[float, float]:
+        return disturbance_torque(t, self.params.disturbance if self.armed else _NO_DISTURBANCE)
+
+    def _run(self, n: int) -> bool:
+        if self.halted:
+            return False
+        m, d = self.mj_model, self.mj_data
+        d.ctrl[0], d.ctrl[1] = self.tau
+        frc, h = d.qfrc_applied, self.h
+        disturbed = self.armed and self.params.disturbance != _NO_DISTURBANCE
+        if not disturbed:
+            frc[6] = frc[7] = 0.0
+        saved = (d.qpos.copy(), d.qvel.copy(), d.qacc_warmstart.copy(), d.time)
+        for _ in range(n):
+            if disturbed:
+                tdR, tdL = disturbance_torque(d.time + 0.5 * h, self.params.disturbance)
+                frc[6], frc[7] = -tdR, -tdL
+            mujoco.mj_step(m, d)
+        self._engine_steps += n
+        reason = self._fault()
+        if reason:
+            d.qpos[:], d.qvel[:], d.qacc_warmstart[:], d.time = saved
+            self.halted, self.halt_reason = True, reason
+            return False
+        self.state = self._read_state()
+        return True
+
+    def _fault(self) -> str:
+        d = self.mj_data
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            return 'the state went non-finite'
+        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            return 'the engine reported a bad acceleration (unstable)'
+        if d.qpos[2] < 0.5 * self._r:
+            return 'the robot fell off the floor (plant.mujoco.floor.extent)'
+        return ''
+
+    def _read_state(self) -> Tuple[float, ...]:
+        q, v = self.mj_data.qpos, self.mj_data.qvel
+        psi = yaw_of_quaternion(q[4], q[5], q[6], q[3])
+        return (float(q[0]), float(q[1]), psi, float(q[7]), float(q[8]), float(v[6]),
+                float(v[7]))
+
+    def _evaluation(self, p, tdR: float, tdL: float) -> PlantEval:
+        """PlantEval of the forward dynamics in ``p`` (DESIGN 24.3)."""
+        q, v, a = p.qpos, p.qvel, p.qacc
+        qw, qx, qy, qz = q[3], q[4], q[5], q[6]
+        psi = yaw_of_quaternion(qx, qy, qz, qw)
+        c, s = math.cos(psi), math.sin(psi)
+        # World-vertical components of the body-frame angular velocity and acceleration.
+        r31, r32, r33 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), \
+            1.0 - 2.0 * (qx * qx + qy * qy)
+        omega = r31 * v[3] + r32 * v[4] + r33 * v[5]
+        omega_dot = r31 * a[3] + r32 * a[4] + r33 * a[5]
+        vx, vy, ax, ay = v[0], v[1], a[0], a[1]
+        chi = c * vx + s * vy
+        eta_dot = -s * vx + c * vy
+        chi_dot = c * ax + s * ay + omega * eta_dot
+        eta_ddot = -s * ax + c * ay - omega * chi
+        r, b = self._r, self._b
+        w_R, w_L = float(v[6]), float(v[7])
+        state_dot = (float(vx), float(vy), float(omega), w_R, w_L, float(a[6]), float(a[7]))
+        return PlantEval(state_dot, float(chi + b * omega - r * w_R),
+                         float(chi - b * omega - r * w_L), float(eta_dot), float(chi),
+                         float(omega), float(chi_dot), float(omega_dot), float(eta_ddot),
+                         tdR, tdL)
