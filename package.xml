@@ -54,6 +54,8 @@
     DESIGN 21) are installed with pip at the versions pinned in requirements.txt
     (`pip install "numba==0.68.1" "dask==2026.11.0" "distributed==2026.11.0"`): the
     distributions' packages lag the numpy these are built against.
+    mujoco (the physics-engine plant `plant_mujoco`, DESIGN 24) likewise: `pip install
+    "mujoco==4.0.0"`.
   -->
 
   <test_depend>ament_flake8</test_depend>

@@ -35,6 +35,7 @@ setup(
     entry_points={
         'console_scripts': [
             'plant = wmr_sim.plant_node:main',
+            'plant_mujoco = wmr_sim.plant_node:main_mujoco',
             'trajectory = wmr_adp_control.ros.trajectory_node:main',
             'controller = wmr_adp_control.ros.controller_node:main',
             'recorder = wmr_adp_control.ros.recorder_node:main',

@@ -85,6 +85,20 @@ plant:
         y: [-1.0, 1.0]
         edge_width: 0.05
         mu: 0.03
+    mujoco:                      # plant_mujoco / --plant mujoco only (DESIGN 24): slip from contact friction
+      timestep_s: 0.002          # engine step; a control period is a whole number of them
+      integrator: implicitfast
+      gravity: 9.81
+      floor:
+        mu: 0.9                  # dry floor
+        extent: [-20.0, 20.0, -20.0, 20.0]   # [x_min, x_max, y_min, y_max] m; off it the robot falls (the plant halts)
+      patches:                   # rectangles of their own friction: x_min, x_max, y_min, y_max [m], mu
+        enabled: true
+        rectangles: [1.0, 3.0, -1.0, 1.0, 0.03]   # ice across the right-hand side of the circle
+      contact: {time_constant_s: 0.005, damping_ratio: 1.0}   # MuJoCo solref (>= 2 time steps)
+      body_inertia: [2.5, 2.5]   # chassis about the forward and lateral axes [kg m^2]; robot.I_G is the vertical
+      com_height: 0.0            # G above the axle [m]
+      caster: {radius: 0.05, x: [0.714, -0.3], clearance: [0.0, 0.005]}   # front carries 0.2 of the weight; rear only stops a tip
 
 trajectory:
   ros__parameters:

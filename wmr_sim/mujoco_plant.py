@@ -24,7 +24,6 @@ import math
 from typing import Optional, Sequence, Tuple
 
 import mujoco
-import numpy as np
 
 from wmr_sim.disturbance import disturbance_torque, DisturbanceParams
 from wmr_sim.geometry import yaw_of_quaternion
@@ -37,6 +36,8 @@ __all__ = ['MujocoPlant', 'build_model', 'SETTLE_S']
 
 SETTLE_S = 0.3          # [s] the robot settles on its contacts (at rest) before t = 0
 _NO_DISTURBANCE = DisturbanceParams()
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+_ACC_STAGE = int(mujoco.mjtStage.mjSTAGE_VEL)    # mj_forwardSkip: redo from the forces on
 
 
 def build_model(cfg: PlantConfig) -> mujoco.MjModel:
@@ -86,7 +87,6 @@ class MujocoPlant:
         self.mj_model.opt.timestep = period / self.substeps
         self.h = self.mj_model.opt.timestep
         self.mj_data = mujoco.MjData(self.mj_model)
-        self._probe = mujoco.MjData(self.mj_model)   # evaluate() works on a copy: no side effect
         rb = cfg.params.robot
         self._r, self._b = rb.r, rb.b
         self.k = 0
@@ -166,24 +166,25 @@ class MujocoPlant:
         """
         Evaluate the robot at its current state under ``tau`` (default: the applied torque).
 
-        The accelerations are the engine's forward dynamics there (contacts included), on a
-        copy of its data, so evaluating never changes the simulation.
+        The accelerations are the engine's forward dynamics there, contacts included. Its
+        data holds them until the next step, which computes its own from the state (a step
+        depends on the state, the torque it is given and the last step's accelerations, the
+        solver's warm start; an evaluation changes none of these). A second torque at the
+        same state recomputes the acceleration stage only.
         """
         tau = self.tau if tau is None else (float(tau[0]), float(tau[1]))
         key = (self._engine_steps, tau, self.armed)
         if key == self._eval_key:
             return self._eval
-        m, d, p = self.mj_model, self.mj_data, self._probe
-        p.qpos[:] = d.qpos
-        p.qvel[:] = d.qvel
-        p.qacc_warmstart[:] = d.qacc_warmstart
-        p.time = d.time
-        p.ctrl[:] = tau
+        m, d = self.mj_model, self.mj_data
+        d.ctrl[0], d.ctrl[1] = tau
         tdR, tdL = self._disturbance(d.time)
-        p.qfrc_applied[6] = -tdR
-        p.qfrc_applied[7] = -tdL
-        mujoco.mj_forward(m, p)
-        self._eval = self._evaluation(p, tdR, tdL)
+        d.qfrc_applied[6], d.qfrc_applied[7] = -tdR, -tdL
+        if self._eval_key is not None and self._eval_key[0] == self._engine_steps:
+            mujoco.mj_forwardSkip(m, d, _ACC_STAGE, 0)   # positions, velocities as they were
+        else:
+            mujoco.mj_forward(m, d)
+        self._eval = self._evaluation(d, tdR, tdL)
         self._eval_key = key
         return self._eval
 
@@ -196,44 +197,38 @@ class MujocoPlant:
             return False
         m, d = self.mj_model, self.mj_data
         d.ctrl[0], d.ctrl[1] = self.tau
-        frc, h = d.qfrc_applied, self.h
-        disturbed = self.armed and self.params.disturbance != _NO_DISTURBANCE
-        if not disturbed:
-            frc[6] = frc[7] = 0.0
-        saved = (d.qpos.copy(), d.qvel.copy(), d.qacc_warmstart.copy(), d.time)
-        for _ in range(n):
-            if disturbed:
-                tdR, tdL = disturbance_torque(d.time + 0.5 * h, self.params.disturbance)
+        frc, h, step = d.qfrc_applied, self.h, mujoco.mj_step
+        dist = self.params.disturbance
+        if self.armed and dist != _NO_DISTURBANCE:
+            t = d.time + 0.5 * h
+            for _ in range(n):
+                tdR, tdL = disturbance_torque(t, dist)
                 frc[6], frc[7] = -tdR, -tdL
-            mujoco.mj_step(m, d)
+                step(m, d)
+                t += h
+        else:
+            frc[6] = frc[7] = 0.0
+            step(m, d, n)
         self._engine_steps += n
-        reason = self._fault()
-        if reason:
-            d.qpos[:], d.qvel[:], d.qacc_warmstart[:], d.time = saved
+        state = self._read_state()
+        reason = ('the state went non-finite' if not math.isfinite(sum(state))
+                  else 'the engine reported an unstable acceleration'
+                  if d.warning[_BADQACC].number else
+                  'the robot fell off the floor (plant.mujoco.floor.extent)'
+                  if d.qpos[2] < 0.5 * self._r else '')
+        if reason:      # the engine's data is lost; the plant keeps its last good state
             self.halted, self.halt_reason = True, reason
             return False
-        self.state = self._read_state()
+        self.state = state
         return True
 
-    def _fault(self) -> str:
-        d = self.mj_data
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-            return 'the state went non-finite'
-        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
-            return 'the engine reported a bad acceleration (unstable)'
-        if d.qpos[2] < 0.5 * self._r:
-            return 'the robot fell off the floor (plant.mujoco.floor.extent)'
-        return ''
-
     def _read_state(self) -> Tuple[float, ...]:
-        q, v = self.mj_data.qpos, self.mj_data.qvel
-        psi = yaw_of_quaternion(q[4], q[5], q[6], q[3])
-        return (float(q[0]), float(q[1]), psi, float(q[7]), float(q[8]), float(v[6]),
-                float(v[7]))
+        q, v = self.mj_data.qpos.tolist(), self.mj_data.qvel.tolist()
+        return (q[0], q[1], yaw_of_quaternion(q[4], q[5], q[6], q[3]), q[7], q[8], v[6], v[7])
 
     def _evaluation(self, p, tdR: float, tdL: float) -> PlantEval:
         """PlantEval of the forward dynamics in ``p`` (DESIGN 24.3)."""
-        q, v, a = p.qpos, p.qvel, p.qacc
+        q, v, a = p.qpos.tolist(), p.qvel.tolist(), p.qacc.tolist()
         qw, qx, qy, qz = q[3], q[4], q[5], q[6]
         psi = yaw_of_quaternion(qx, qy, qz, qw)
         c, s = math.cos(psi), math.sin(psi)
@@ -248,9 +243,7 @@ class MujocoPlant:
         chi_dot = c * ax + s * ay + omega * eta_dot
         eta_ddot = -s * ax + c * ay - omega * chi
         r, b = self._r, self._b
-        w_R, w_L = float(v[6]), float(v[7])
-        state_dot = (float(vx), float(vy), float(omega), w_R, w_L, float(a[6]), float(a[7]))
-        return PlantEval(state_dot, float(chi + b * omega - r * w_R),
-                         float(chi - b * omega - r * w_L), float(eta_dot), float(chi),
-                         float(omega), float(chi_dot), float(omega_dot), float(eta_ddot),
-                         tdR, tdL)
+        w_R, w_L = v[6], v[7]
+        return PlantEval((vx, vy, omega, w_R, w_L, a[6], a[7]), chi + b * omega - r * w_R,
+                         chi - b * omega - r * w_L, eta_dot, chi, omega, chi_dot, omega_dot,
+                         eta_ddot, tdR, tdL)

@@ -23,6 +23,10 @@ time at ``publish_rate_hz``.
 The first command taken arms the plant (:meth:`wmr_sim.plant.Plant.arm`): until then the robot
 is integrated without its exogenous disturbances, under zero torque (DESIGN 8.4).
 
+``plant_mujoco`` runs the same node on the MuJoCo robot (DESIGN 24,
+:class:`wmr_sim.mujoco_plant.MujocoPlant`): slip then comes from the wheels' contact
+friction on the ``mujoco.*`` floor instead of the ``slip.*`` models, which it does not use.
+
 A managed node (DESIGN 17.2, :class:`wmr_sim.ros.managed.ManagedNode`): ``configure`` builds the
 robot from the parameters (refused with the key named), ``activate`` starts integrating
 (lockstep: the handshake re-sends the current step until its command comes), ``deactivate``
@@ -64,14 +68,24 @@ from wmr_sim.ros.sensor_publishers import SensorPublishers  # noqa: E402
 from wmr_sim.ros.stamps import ns_to_stamp, stamp_to_seconds  # noqa: E402
 from wmr_sim.timebase import seconds_to_ns  # noqa: E402
 
-__all__ = ['PlantNode', 'main']
+__all__ = ['PlantNode', 'MujocoPlantNode', 'main', 'main_mujoco']
 
 HANDSHAKE_PERIOD_S = 0.1     # lockstep: re-send the current step until the loop is closed
 MAX_REALTIME_STEP_PERIODS = 10  # real-time mode: longest catch-up per tick, in periods
 
 
 class PlantNode(ManagedNode):
-    """Simulated robot; see the module docstring."""
+    """
+    Simulated robot; see the module docstring.
+
+    Parameters
+    ----------
+    engine : str
+        The plant it integrates (:data:`wmr_sim.plants.PLANT_ENGINES`): the analytic slip
+        model or the MuJoCo physics engine (DESIGN 24). Topics, QoS, lockstep, sensors and
+        diagnostics are the same for both.
+
+    """
 
     def __init__(self, engine: str = 'analytic') -> None:
         super().__init__(PLANT_NODE, PLANT_SPECS, 'plant')
@@ -405,9 +419,21 @@ class PlantNode(ManagedNode):
         self.get_logger().error(f'{self.plant.halt_reason} at t = {t0:.3f} s; halted')
 
 
+class MujocoPlantNode(PlantNode):
+    """The plant node integrating the MuJoCo robot (``plant_mujoco``, DESIGN 24)."""
+
+    def __init__(self) -> None:
+        super().__init__('mujoco')
+
+
 def main(args=None) -> int:
     """Entry point of ``plant``."""
     return run_node(PlantNode, 'plant', args)
+
+
+def main_mujoco(args=None) -> int:
+    """Entry point of ``plant_mujoco``: the node ``plant`` on the MuJoCo robot."""
+    return run_node(MujocoPlantNode, 'plant_mujoco', args)
 
 
 if __name__ == '__main__':

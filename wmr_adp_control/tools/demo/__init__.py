@@ -1,7 +1,8 @@
 """
 ``demo``: run the ROS graph on a scenario, record it, report it.
 
-    demo [--config FILE] [--name NAME] [--duration S] [--realtime] [--set section.key=value ...]
+    demo [--config FILE] [--name NAME] [--duration S] [--realtime] [--plant mujoco]
+         [--set section.key=value ...]
 
 1. Validates the scenario (``wmr_adp_control.config.load_scenario``; exit 2 with the message on
    an invalid one) and writes it, overrides applied, to ``runs/<name>/config.yaml``.
@@ -21,6 +22,9 @@
    recorder, which drains and closes the bag): SIGINT, then SIGTERM, then SIGKILL, each with a
    bounded wait. A Ctrl-C of the demo does the same (a second one hurries it).
 5. Runs ``report`` on ``runs/<name>/bag`` into ``runs/<name>/report/`` and prints the metrics.
+
+With ``--plant mujoco`` the node ``plant`` is the executable ``plant_mujoco`` (the MuJoCo
+robot, DESIGN 24); everything else is the same.
 
 With ``--live`` the ``viewer`` (a Foxglove WebSocket server, DESIGN 19) runs next to the graph
 and the demo prints its URL (:mod:`.live`).

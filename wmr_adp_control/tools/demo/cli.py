@@ -40,6 +40,8 @@ __all__ = ['main']
 
 # The installed executables (setup.py), each running the node of the same name.
 EXECUTABLES = ('recorder', 'trajectory', 'controller', 'plant', 'estimator')
+# --plant: the executable (and composed component) of the node 'plant' (DESIGN 24).
+PLANT_EXECUTABLES = {'analytic': 'plant', 'mujoco': 'plant_mujoco'}
 # The estimator runs only with simulation.estimator: true (it then publishes odom).
 STOP_ORDER = (('plant', 'composed'), ('estimator', 'controller', 'trajectory'), ('recorder',),
               ('viewer',))
@@ -63,6 +65,9 @@ def _parser() -> argparse.ArgumentParser:
                     'trajectory composed in one process on one executor (DESIGN 23)')
     ap.add_argument('--set', dest='overrides', action='append', default=[],
                     metavar='SECTION.KEY=VALUE', help='override a parameter (repeatable)')
+    ap.add_argument('--plant', choices=tuple(PLANT_EXECUTABLES), default='analytic',
+                    help='the simulated robot: the analytic slip model (plant, default) or the '
+                    'MuJoCo physics engine (plant_mujoco, DESIGN 24)')
     ap.add_argument('--runs', default='runs', help='parent directory of the runs (default: runs)')
     ap.add_argument('--storage', default='mcap', choices=STORAGES,
                     help='bag storage (default: mcap, as rosbag2 since Iron)')
@@ -187,10 +192,11 @@ def _run(a: argparse.Namespace, sc: Scenario, exe_dir: Path, run: Path, lockstep
         monitor = Monitor()
         params = ['--ros-args', '--params-file', str(cfg_path)]
 
-        def start(exe: str, extra: Sequence[str] = ()) -> Process:
+        def start(node: str, extra: Sequence[str] = ()) -> Process:
+            exe = PLANT_EXECUTABLES[a.plant] if node == PLANT_NODE else node
             c = Process(exe, [str(exe_dir / exe)] + params + list(extra),
                         log=run / 'logs' / f'{exe}.log')
-            children[exe] = c
+            children[node] = c
             return c
 
         rec = start('recorder', ['-p', f"output:={run / 'bag'}", '-p', f'storage:={a.storage}',
@@ -219,7 +225,8 @@ def _run(a: argparse.Namespace, sc: Scenario, exe_dir: Path, run: Path, lockstep
             PLANT_NODE, CONTROLLER_NODE)
         if error is None:
             if a.composed:      # one process, the same order (DESIGN 23)
-                members = nodes + ((TRAJECTORY_NODE,) if lockstep else ())
+                members = tuple(PLANT_EXECUTABLES[a.plant] if n == PLANT_NODE else n
+                                for n in nodes) + ((TRAJECTORY_NODE,) if lockstep else ())
                 gate = ['--param', f'{CONTROLLER_NODE}:autostart:=false'] if lockstep else []
                 children['composed'] = Process('composed', [
                     str(exe_dir / 'composed'), '--nodes', *members, *gate] + params,
@@ -381,7 +388,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f'demo: the package is not installed or not on AMENT_PREFIX_PATH ({exc}); '
               'build it and source install/setup.bash (make demo does both)', file=sys.stderr)
         return 1
-    missing = [n for n in EXECUTABLES + (('composed',) if a.composed else ())
+    missing = [n for n in EXECUTABLES + (PLANT_EXECUTABLES[a.plant],)
+               + (('composed',) if a.composed else ())
                if not (exe_dir / n).is_file()]
     if missing:
         print(f"demo: executables missing in {exe_dir}: {', '.join(missing)}", file=sys.stderr)
@@ -393,7 +401,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     signal.signal(signal.SIGINT, _Stop.handler)
     signal.signal(signal.SIGTERM, _Stop.handler)
     mode = ('lockstep (simulated time)' if lockstep else 'real time') + (
-        ', composed in one process' if a.composed else '')
+        ', composed in one process' if a.composed else '') + (
+        f', {a.plant} plant' if a.plant != 'analytic' else '')
     print(f'demo: {name}: {duration:g} s {mode}, config {config}; results in {run}', flush=True)
 
     error, sim_t, run_wall = _run(a, sc, exe_dir, run, lockstep)
