@@ -15,6 +15,7 @@ PACKAGE_NAME = 'wmr_adp_control'
 # Executable name -> entry point (DESIGN.md section 9). The contract other software relies on.
 EXECUTABLES = {
     'plant': 'wmr_sim.plant_node:main',
+    'plant_mujoco': 'wmr_sim.plant_node:main_mujoco',
     'trajectory': 'wmr_adp_control.ros.trajectory_node:main',
     'controller': 'wmr_adp_control.ros.controller_node:main',
     'recorder': 'wmr_adp_control.ros.recorder_node:main',
