@@ -128,7 +128,7 @@ class MujocoPlant:
     # -- Plant's contract -------------------------------------------------------------------
     @property
     def dynamics(self) -> PlantParams:
-        """The plant's parameters (the disturbance acts once armed)."""
+        """Return the plant's parameters (the disturbance acts once armed)."""
         return self.params
 
     def arm(self) -> bool:
@@ -227,7 +227,7 @@ class MujocoPlant:
         return (q[0], q[1], yaw_of_quaternion(q[4], q[5], q[6], q[3]), q[7], q[8], v[6], v[7])
 
     def _evaluation(self, p, tdR: float, tdL: float) -> PlantEval:
-        """PlantEval of the forward dynamics in ``p`` (DESIGN 24.3)."""
+        """Return the truth of the forward dynamics in ``p`` (DESIGN 24.3)."""
         q, v, a = p.qpos.tolist(), p.qvel.tolist(), p.qacc.tolist()
         qw, qx, qy, qz = q[3], q[4], q[5], q[6]
         psi = yaw_of_quaternion(qx, qy, qz, qw)

@@ -162,14 +162,14 @@ def check_inertia(robot: RobotParams, mp: MujocoParams) -> None:
     if bad(robot.I_D, robot.I_W, robot.I_D):
         raise ConfigError(
             f'plant.robot.I_D: the wheel inertia (I_D, I_W, I_D) = ({robot.I_D:g}, '
-            f'{robot.I_W:g}, {robot.I_D:g}) kg m^2 is not a rigid body\'s (needs 2 I_D >= I_W '
-            'and I_W > 0; a thin disk has 2 I_D = I_W): MuJoCo refuses it')
+            f'{robot.I_W:g}, {robot.I_D:g}) kg m^2 is not that of a rigid body (needs '
+            '2 I_D >= I_W; a thin disk has 2 I_D = I_W): MuJoCo refuses it')
     ix, iy = mp.body_inertia
     if bad(ix, iy, robot.I_G):
         raise ConfigError(
             f'plant.mujoco.body_inertia: the chassis inertia ({ix:g}, {iy:g}, I_G = '
-            f'{robot.I_G:g}) kg m^2 is not a rigid body\'s (each moment at most the sum of the '
-            'other two; robot.I_G is the vertical): MuJoCo refuses it')
+            f'{robot.I_G:g}) kg m^2 is not that of a rigid body (each moment at most the sum '
+            'of the other two; robot.I_G is the vertical): MuJoCo refuses it')
 
 
 def _f(x: float) -> str:
@@ -204,18 +204,18 @@ def scene_mjcf(robot: RobotParams, mp: MujocoParams, max_effort: float) -> str:
     wheels = []
     for (name, joint), side in zip((('right', WHEEL_JOINTS[0]), ('left', WHEEL_JOINTS[1])),
                                    (-1.0, 1.0)):
-        wheels.append(f'''      <body name="{name}_wheel" pos="0 {_f(side * b)} 0">
+        wheels.append(f"""      <body name="{name}_wheel" pos="0 {_f(side * b)} 0">
         <joint name="{joint}" type="hinge" axis="0 1 0"/>
         <inertial pos="0 0 0" mass="{_f(max(robot.m_W, 1e-9))}" diaginertia="{_f(robot.I_D)} {_f(robot.I_W)} {_f(robot.I_D)}"/>
         <geom name="{name}_wheel" type="sphere" size="{_f(r)}" friction="0 0 0" condim="3" solref="{solref}"/>
-      </body>''')   # noqa: E501 - one MJCF element per line
+      </body>""")   # noqa: E501 - one MJCF element per line
     casters = [f'      <geom name="caster_{n}" type="sphere" size="{_f(rc)}" '
                f'pos="{_f(x)} 0 {_f(rc - r + up)}" friction="0 0 0" condim="1" priority="1" '
                f'solref="{solref}"/>'
                for n, x, up in zip(('front', 'rear'), (front, rear), mp.caster_clearance)]
     ix, iy = mp.body_inertia
     nl = '\n'
-    return f'''<mujoco model="wmr">
+    return f"""<mujoco model="wmr">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
   <option timestep="{_f(mp.timestep_s)}" integrator="{mp.integrator}" cone="elliptic" gravity="0 0 {_f(-mp.gravity)}"/>
   <worldbody>
@@ -232,4 +232,4 @@ def scene_mjcf(robot: RobotParams, mp: MujocoParams, max_effort: float) -> str:
     <motor name="left_motor" joint="{WHEEL_JOINTS[1]}" ctrlrange="{_f(-max_effort)} {_f(max_effort)}"/>
   </actuator>
 </mujoco>
-'''   # noqa: E501
+"""   # noqa: E501

@@ -7,7 +7,7 @@ from typing import Any, Mapping, Tuple
 from wmr_sim.disturbance import DisturbanceParams
 from wmr_sim.interfaces import BASE_FRAME, ODOM_FRAME
 from wmr_sim.model import PlantParams
-from wmr_sim.mujoco_scene import MUJOCO_SPECS, mujoco_params, MujocoParams
+from wmr_sim.mujoco_scene import mujoco_params, MUJOCO_SPECS, MujocoParams
 from wmr_sim.paramspec import AUTOSTART, ConfigError, ParamSpec, prefixed, validate
 from wmr_sim.robot import RobotParams
 from wmr_sim.sensors.params import sensor_params, SENSOR_SPECS, SensorParams

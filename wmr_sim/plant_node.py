@@ -260,7 +260,7 @@ class PlantNode(ManagedNode):
 
     def _publish_ground_truth(self, t: float, state, ev, tau,
                               label_t: Optional[float] = None) -> None:
-        """Truth ``ev`` at plant time ``t``; its 't' field is ``label_t`` (the odom stamp) if given."""
+        """Publish the truth ``ev`` at plant time ``t``, its 't' labelled ``label_t`` if given."""
         self._gt_msg = rm.ground_truth_msg(t if label_t is None else label_t, state, ev, tau,
                                            self._gt_msg)
         self._gt_pub.publish(self._gt_msg)

@@ -7,6 +7,8 @@
 2. ``run_closed_loop`` in process at each RK4 rate, and the accuracy of each against the
    1 kHz run: the largest distance between the two robots' paths and the change of the RMS
    control-point error.
+   The same with ``--plant mujoco``: the physics-engine plant (DESIGN 24) against its own
+   target.
 3. The plain numpy prototype of plant + controller (:mod:`.prototype`) in the same run: the
    ratio of the simulator's speed to a first sketch's.
 4. The cost [us] of each component of one control step, timed along a replay.
@@ -43,6 +45,7 @@ __all__ = ['sim']
 
 REFERENCE_RATE_HZ = 1000.0
 TARGET_RTF = 300.0
+TARGET_RTF_MUJOCO = 50.0      # simulate --plant mujoco (issue 14)
 TARGET_PROTOTYPE_RATIO = 8.0
 
 
@@ -107,8 +110,9 @@ def _accuracy(runs: List[Dict[str, Any]]) -> None:
                                            and ref_rms is not None else None)
 
 
-def _end_to_end(config: str, duration: float, repeat: int) -> List[Dict[str, Any]]:
-    """Time ``simulate`` as a new process, ``repeat`` times; start-up and outputs included."""
+def _end_to_end(config: str, duration: float, repeat: int,
+                plant: str = 'analytic') -> List[Dict[str, Any]]:
+    """Time ``simulate --plant plant`` as a new process, ``repeat`` times, start-up included."""
     here = os.path.dirname(os.path.abspath(sys.argv[0]))
     exe = os.path.join(here, 'simulate')
     cmd = ([exe] if os.path.isfile(exe) and os.access(exe, os.X_OK)
@@ -119,7 +123,8 @@ def _end_to_end(config: str, duration: float, repeat: int) -> List[Dict[str, Any
             t0 = time.perf_counter()
             r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             proc = subprocess.run(cmd + ['--config', config, '--duration', repr(duration),
-                                         '--set', _window(duration), '--out', out, '--quiet'],
+                                         '--set', _window(duration), '--plant', plant,
+                                         '--out', out, '--quiet'],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                                   check=False)
             wall = time.perf_counter() - t0
@@ -127,7 +132,7 @@ def _end_to_end(config: str, duration: float, repeat: int) -> List[Dict[str, Any
         cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
         if proc.returncode != 0:
             raise RuntimeError(f'simulate failed ({proc.returncode}): {proc.stderr[-2000:]}')
-        runs.append({'simulated_s': duration, 'wall_s': wall,
+        runs.append({'plant': plant, 'simulated_s': duration, 'wall_s': wall,
                      'real_time_factor': duration / wall, 'cpu_s': cpu,
                      'real_time_factor_cpu': duration / cpu if cpu > 0 else None})
     return runs
@@ -181,7 +186,9 @@ def sim(args, argv=None) -> Dict[str, Any]:
     rates = sorted(set(args.rates) | {REFERENCE_RATE_HZ})
     prog = Progress('bench sim', len(rates) + 3)
     e2e = _end_to_end(config, args.e2e_duration, args.e2e_repeat)
-    prog.update(1, f"simulate {args.e2e_duration:g} s: {e2e[-1]['real_time_factor']:.0f}x")
+    e2e_mj = _end_to_end(config, args.e2e_duration, args.e2e_repeat, 'mujoco')
+    prog.update(1, f"simulate {args.e2e_duration:g} s: {e2e[-1]['real_time_factor']:.0f}x, "
+                f"mujoco {e2e_mj[-1]['real_time_factor']:.0f}x")
     sc0 = load_scenario(config)
     proto = run_prototype(sc0, args.prototype_duration)
     prog.update(2, f"numpy prototype: {proto['real_time_factor']:.1f}x")
@@ -198,6 +205,7 @@ def sim(args, argv=None) -> Dict[str, Any]:
     sub = sc.plant.substeps(1.0 / cp.rate_hz)
     default_run = next((r for r in runs if r['integration_rate_hz'] == default_rate), None)
     best_e2e = max(r['real_time_factor'] for r in e2e)
+    best_mj = max(r['real_time_factor'] for r in e2e_mj)
     ratio = best_e2e / proto['real_time_factor']
     ratio_in = (default_run['real_time_factor'] / proto['real_time_factor']
                 if default_run else float('nan'))
@@ -225,6 +233,10 @@ def sim(args, argv=None) -> Dict[str, Any]:
         f'`simulate` end to end, {args.e2e_duration:g} s simulated, start-up and outputs '
         f"included: {e2e_txt} ({'meets' if best_e2e >= TARGET_RTF else 'misses'} the target "
         f'>= {TARGET_RTF:g}x)',
+        '`simulate --plant mujoco` (the physics-engine plant, DESIGN 24) end to end: '
+        + ', '.join(f"{r['real_time_factor']:.0f}x ({r['wall_s']:.2f} s)" for r in e2e_mj)
+        + f" ({'meets' if best_mj >= TARGET_RTF_MUJOCO else 'misses'} the target >= "
+        f'{TARGET_RTF_MUJOCO:g}x); {best_e2e / best_mj:.1f} times slower than the analytic plant',
         f'numpy prototype (plant in matrix form + NumpyDobAdp, {default_rate:g} Hz RK4): '
         f"{proto['real_time_factor']:.1f}x; simulate / prototype = {ratio:.1f} "
         f"({'meets' if ratio >= TARGET_PROTOTYPE_RATIO else 'misses'} the target >= "
@@ -252,6 +264,9 @@ def sim(args, argv=None) -> Dict[str, Any]:
     erows = [[f'simulate (new process) #{i}', f"{r['simulated_s']:g}", f"{r['wall_s']:.2f}",
               _fx(r['real_time_factor']), f"{r['cpu_s']:.2f}", _fx(r['real_time_factor_cpu'])]
              for i, r in enumerate(e2e, 1)]
+    erows += [[f'simulate --plant mujoco (new process) #{i}', f"{r['simulated_s']:g}",
+               f"{r['wall_s']:.2f}", _fx(r['real_time_factor']), f"{r['cpu_s']:.2f}",
+               _fx(r['real_time_factor_cpu'])] for i, r in enumerate(e2e_mj, 1)]
     erows.append(['numpy prototype (in process)', f"{proto['simulated_s']:g}",
                   f"{proto['wall_s']:.2f}", f"{proto['real_time_factor']:.1f}x",
                   f"{proto['cpu_s']:.2f}", f"{proto['real_time_factor_cpu']:.1f}x"])
@@ -278,6 +293,7 @@ def sim(args, argv=None) -> Dict[str, Any]:
         r.pop('_out')
         r.pop('_scenario')
     data = {'command': cmd, 'machine': info, 'config': config, 'end_to_end': e2e,
+            'end_to_end_mujoco': e2e_mj,
             'prototype': proto, 'simulate_over_prototype': ratio,
             'in_process_over_prototype': ratio_in, 'runs': runs,
             'components_us_per_call': best, 'us_per_control_step_default_rate': per_step,
