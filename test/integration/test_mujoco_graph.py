@@ -72,3 +72,53 @@ def test_lockstep_graph_with_plant_mujoco_equals_simulate(launcher, probe, confi
     assert traj.stop(signal.SIGINT) == 0, traj.stderr()
     assert ctrl.stop(signal.SIGINT) == 0, ctrl.stderr()
     _no_traceback(plant, traj, ctrl)
+
+
+def test_plant_mujoco_in_real_time_tracks_and_stops_cleanly(launcher, probe, config_file):
+    """
+    Real time (wall clock, no /clock): plant_mujoco steps the engine at ``publish_rate_hz``.
+
+    The event-driven controller (DESIGN 22) closes the loop over DDS; after the 10 cm start
+    offset the control-point error falls to millimetres (the analytic plant's real-time runs:
+    1.7-2.4 mm, README), the odometry arrives near its 100 Hz, and SIGINT ends the plant
+    with exit code 0.
+    """
+    import math
+    import time
+
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import Float64MultiArray
+
+    from wmr_adp_control.interfaces import TRACKING_ERROR_FIELDS
+
+    wall = ['-p', 'use_sim_time:=false']
+    e = {name: i for i, name in enumerate(TRACKING_ERROR_FIELDS)}
+    te, _ = probe.subscribe(Float64MultiArray, '/controller/tracking_error', _data,
+                            reliable=False)
+    odom, _ = probe.subscribe(Odometry, '/odom', lambda m: m.pose.pose.position.x,
+                              reliable=False)
+    plant = launcher.start('plant_mujoco', *_params(config_file), '-p', 'lockstep:=false')
+    ctrl = launcher.start('controller', *_params(config_file), '-p', 'lockstep:=false', *wall)
+    assert probe.spin_until(lambda: len(odom) > 10, START_TIMEOUT), plant.output()[-2000:]
+    traj = launcher.start('trajectory', *_params(config_file), *wall)
+    # Stamps are wall-clock times: count from the first tracking error.
+    assert probe.spin_until(lambda: bool(te) and te[-1][1][e['t']] - te[0][1][e['t']] >= 12.0,
+                            90.0), ctrl.output()[-2000:]
+    t_first = te[0][1][e['t']]
+    late = [math.hypot(r[e['x1_1']], r[e['x1_2']]) for _, r in te
+            if r[e['t']] - t_first >= 8.0]
+    rms = math.sqrt(sum(v * v for v in late) / len(late))
+    print(f'real time, plant_mujoco: RMS |x1| over 8-12 s = {rms * 1e3:.2f} mm '
+          f'({len(late)} samples)')
+    assert rms < 0.01
+    t0 = time.monotonic()
+    n0 = len(odom)
+    probe.spin_for(2.0)
+    rate = (len(odom) - n0) / (time.monotonic() - t0)
+    print(f'odom rate {rate:.0f} Hz')
+    assert rate > 50.0
+    assert 'mujoco plant' in plant.output() and 'real time' in plant.output()
+    assert plant.stop(signal.SIGINT) == 0, plant.stderr()
+    assert traj.stop(signal.SIGINT) == 0, traj.stderr()
+    assert ctrl.stop(signal.SIGINT) == 0, ctrl.stderr()
+    _no_traceback(plant, traj, ctrl)
