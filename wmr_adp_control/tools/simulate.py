@@ -10,7 +10,8 @@ shrink by only a fifth and compressing them took longer than the run, DESIGN 20)
 ``DIR/config.yaml`` (the sections as run, overrides applied). An invalid configuration stops
 it before it runs: message naming the parameter, exit 2. ``--plant mujoco`` runs the
 physics-engine plant (DESIGN 24) in place of the analytic one; the metrics keep their keys
-(and name the plant).
+(and name the plant). A run whose plant halts (the state went non-finite, the MuJoCo robot
+left its floor) before the evaluation window writes its log, no metrics, and exits 1.
 """
 from __future__ import annotations
 
@@ -146,9 +147,18 @@ def main(argv: Optional[List[str]] = None) -> int:
     except KeyboardInterrupt:
         print('\nsimulate: interrupted; nothing written', file=sys.stderr)
         return 130
-    os.makedirs(args.out, exist_ok=True)
     if not args.quiet:
         print(file=sys.stderr)
+    os.makedirs(args.out, exist_ok=True)
+    log = out['log']
+    end = float(log[-1, 0]) if len(log) else 0.0
+    if end < sc.simulation.eval_window_s[0]:
+        # The plant halted (its reason is on stderr) before the window: keep the log.
+        np.savez(os.path.join(args.out, 'log.npz'), **out)
+        print(f'simulate: the run ended at t = {end:.2f} s, before the evaluation window '
+              f'starts ({sc.simulation.eval_window_s[0]:g} s): no metrics; the log is in '
+              f"{os.path.join(args.out, 'log.npz')}", file=sys.stderr)
+        return 1
     metrics = log_metrics(sc, out)
     metrics['config'] = os.path.abspath(path)
     metrics['plant'] = args.plant

@@ -1,0 +1,45 @@
+"""
+``simulate --plant``: the engine is a choice of the run, and a halted run keeps its log.
+
+A MuJoCo robot on a floor that ends 0.3 m ahead of it drives off the edge and falls (DESIGN
+24.2): the plant halts with its reason, ``simulate`` writes the log up to there, names why on
+stderr and exits 1 without metrics. A model MuJoCo refuses is a configuration error (exit 2,
+nothing written).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from wmr_adp_control.closed_loop import LOG_FIELDS
+from wmr_adp_control.tools.simulate import main
+
+
+def test_a_robot_that_leaves_the_floor_halts_and_its_log_is_kept(tmp_path, capsys):
+    out = tmp_path / 'run'
+    # M starts at (0, -2.1); the floor ends 0.3 m ahead of it, the path runs on past it.
+    rc = main(['--plant', 'mujoco', '--quiet', '--duration', '10', '--out', str(out),
+               '--set', 'plant.mujoco.floor.extent=[-1.0,0.3,-3.0,3.0]',
+               '--set', 'plant.mujoco.patches.enabled=false',
+               '--set', 'simulation.eval_window_s=[5.0,10.0]'])
+    err = capsys.readouterr().err
+    assert rc == 1, err
+    assert 'fell off the floor' in err and 'no metrics' in err
+    log = np.load(out / 'log.npz')['log']
+    x = log[:, LOG_FIELDS.index('x')]
+    assert 0.0 < len(log) < 1000       # it ended before 10 s
+    assert x[-1] > 0.3 - 0.15           # at the edge: the wheel (r = 0.15 m) rolled off it
+    assert not (out / 'metrics.json').exists()
+
+
+def test_an_inertia_mujoco_refuses_is_a_configuration_error(tmp_path, capsys):
+    out = tmp_path / 'run'
+    rc = main(['--plant', 'mujoco', '--quiet', '--duration', '2', '--out', str(out),
+               '--set', 'plant.robot.I_D=0.01', '--set', 'simulation.eval_window_s=[1.0,2.0]'])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert 'plant.robot.I_D' in err
+    assert not out.exists()
+    # The analytic plant has no such rule: the same file runs.
+    assert main(['--quiet', '--duration', '2', '--out', str(out), '--set', 'plant.robot.I_D=0.01',
+                 '--set', 'simulation.eval_window_s=[1.0,2.0]']) == 0
+    capsys.readouterr()
