@@ -241,7 +241,7 @@ class PlantNode(ManagedNode):
         elif not cfg.lockstep and not self._fresh:
             level, message = WARN, 'no fresh command: zero torque'
         self._diag.publish(level, message, {
-            'lifecycle': state, 'error_transitions': self.errors,
+            'lifecycle': state, 'error_transitions': self.errors, 'engine': self.engine,
             'mode': 'lockstep' if cfg.lockstep else 'real time', 't': f'{plant.t:.3f}',
             'steps': plant.k, 'rejected_commands': self.rejected,
             'clamped_commands': self.clamped, 'lockstep_timeouts': self.timeouts,
