@@ -207,7 +207,7 @@ def scene_mjcf(robot: RobotParams, mp: MujocoParams, max_effort: float) -> str:
         wheels.append(f"""      <body name="{name}_wheel" pos="0 {_f(side * b)} 0">
         <joint name="{joint}" type="hinge" axis="0 1 0"/>
         <inertial pos="0 0 0" mass="{_f(max(robot.m_W, 1e-9))}" diaginertia="{_f(robot.I_D)} {_f(robot.I_W)} {_f(robot.I_D)}"/>
-        <geom name="{name}_wheel" type="sphere" size="{_f(r)}" friction="0 0 0" condim="3" solref="{solref}"/>
+        <geom name="{name}_wheel" type="sphere" size="{_f(r)}" friction="0 0 0" condim="1" solref="{solref}"/>
       </body>""")   # noqa: E501 - one MJCF element per line
     casters = [f'      <geom name="caster_{n}" type="sphere" size="{_f(rc)}" '
                f'pos="{_f(x)} 0 {_f(rc - r + up)}" friction="0 0 0" condim="1" priority="1" '
