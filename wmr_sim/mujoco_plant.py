@@ -144,8 +144,8 @@ class MujocoPlant:
         """
         Integrate one period from ``t_k`` with ``tau`` [N m] held; ``t`` becomes ``(k+1) period``.
 
-        Returns False (and halts, keeping the last good state) when the engine's state goes
-        non-finite or the robot leaves the floor.
+        Returns False (and halts, keeping the last good state) for a non-finite torque, when
+        the engine's state goes non-finite or the robot leaves the floor.
         """
         self.tau = (float(tau[0]), float(tau[1]))
         ok = self._run(self.substeps)
@@ -194,6 +194,11 @@ class MujocoPlant:
 
     def _run(self, n: int) -> bool:
         if self.halted:
+            return False
+        if not all(map(math.isfinite, self.tau)):
+            # MuJoCo would not fail: it zeroes a NaN control (a warning) and clamps an
+            # infinite one to ctrlrange. The analytic plant's state goes non-finite: halt.
+            self.halted, self.halt_reason = True, f'the torque {list(self.tau)} is non-finite'
             return False
         m, d = self.mj_model, self.mj_data
         d.ctrl[0], d.ctrl[1] = self.tau
