@@ -18,8 +18,9 @@ plant's ``robot.*`` (paper Table 1) and ``max_effort``. The robot:
 * torque motors on the wheel hinges, limited to ``+-max_effort``;
 * a floor of friction tiles (:mod:`wmr_sim.friction_map`) whose top is ``z = 0``.
 
-The contact friction is the tile's: the wheels carry none of their own (MuJoCo takes the
-larger of the two geoms'), the casters take precedence with a frictionless contact.
+The contact friction and dimension are the tile's: the wheels carry none of their own
+(friction 0, condim 1; MuJoCo takes the larger of the two geoms'), so a frictionless tile's
+contact is normal-only; the casters take precedence with a frictionless contact.
 """
 from __future__ import annotations
 
