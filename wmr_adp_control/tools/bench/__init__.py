@@ -5,6 +5,8 @@
     bench [--out DIR] compute  [--steps N] [--config FILE]
     bench [--out DIR] sim      [--duration S] [--rates HZ ...]
     bench [--out DIR] sensors  [--duration S] [--jobs N]
+    bench [--out DIR] friction [--duration S] [--methods M ...] [--mus MU ...] [--quick]
+                               [--jobs N]
     bench [--out DIR] ros      [--duration S] [--realtime-duration S] [--pings N]
     bench [--out DIR] all      (every one above with its defaults; also ``bench`` alone)
 

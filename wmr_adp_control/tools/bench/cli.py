@@ -15,6 +15,7 @@ from wmr_adp_control.controllers.params import METHODS
 from wmr_adp_control.tools import bench
 from wmr_adp_control.tools.bench.accuracy import accuracy
 from wmr_adp_control.tools.bench.compute import compute
+from wmr_adp_control.tools.bench.friction import friction
 from wmr_adp_control.tools.bench.probes import driver_main, ping_main, pong_main, probe_main
 from wmr_adp_control.tools.bench.ros_graph import ros
 from wmr_adp_control.tools.bench.sensors import sensors
@@ -25,9 +26,9 @@ from wmr_adp_control.tools.bench.traction import traction
 __all__ = ['main']
 
 BENCHMARKS = {'accuracy': accuracy, 'compute': compute, 'sim': sim, 'ros': ros, 'start': start,
-              'traction': traction, 'sensors': sensors}
+              'traction': traction, 'sensors': sensors, 'friction': friction}
 # The order of ``bench all``.
-ALL = ('compute', 'sim', 'accuracy', 'start', 'traction', 'sensors', 'ros')
+ALL = ('compute', 'sim', 'accuracy', 'start', 'traction', 'sensors', 'friction', 'ros')
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -65,6 +66,17 @@ def _parser() -> argparse.ArgumentParser:
     se.add_argument('--duration', type=float, default=None,
                     help="simulated seconds (default: the scenario's; window: its second half)")
     se.add_argument('--jobs', type=int, default=None, help='worker processes (default: CPU count)')
+    fr = sub.add_parser('friction', parents=[common],
+                        help='every method on the MuJoCo plant against the patch mu')
+    fr.add_argument('--duration', type=float, default=None,
+                    help="simulated seconds (default: the scenario's, 120 s, window 60-120 s; "
+                         'given: window its second half)')
+    fr.add_argument('--methods', nargs='+', choices=METHODS, default=None, help='default: all')
+    fr.add_argument('--mus', type=float, nargs='+', default=None,
+                    help='patch friction coefficients (default: the sweep, 0.9 to 0.005)')
+    fr.add_argument('--quick', action='store_true',
+                    help='40 s runs (window 20-40 s) at mu 0.9, 0.03 and 0.01')
+    fr.add_argument('--jobs', type=int, default=None, help='worker processes (default: CPU count)')
     c = sub.add_parser('compute', parents=[common], help='controller step time p50/p99')
     c.add_argument('--steps', type=int, default=20000,
                    help='timed steps per controller (default 20000)')
