@@ -87,9 +87,10 @@ def test_sliding_sets_in_at_the_refined_limit_not_the_simple_one():
     """
     Backstepping (the least torque activity) holds at 1.1 refined mu_c, not at the simple one.
 
-    The simple limit is v^2 / (R g f). Above: no sideways slide (lateral slip speed under 2 % of the path speed: the contacts'
-    creep). At the simple limit the yaw moment's share of the friction is missing: the robot
-    slides sideways (a tenth of the path speed and more) and its error at least doubles.
+    The simple limit is v^2 / (R g f). Above: no sideways slide (lateral slip speed under 2 %
+    of the path speed: the contacts' creep). At the simple limit the yaw moment's share of the
+    friction is missing: the robot slides sideways (a tenth of the path speed and more) and
+    its error at least doubles.
     40 s, window 20-40 s.
     """
     _, lim = _limit()
