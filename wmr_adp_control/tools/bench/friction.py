@@ -31,6 +31,7 @@ __all__ = ['friction', 'MUS', 'QUICK_MUS', 'QUICK_DURATION_S']
 MUS = (0.9, 0.3, 0.1, 0.05, 0.04, 0.03, 0.025, 0.02, 0.0175, 0.015, 0.01, 0.005)
 QUICK_MUS = (0.9, 0.03, 0.01)
 QUICK_DURATION_S = 40.0
+HOLD_FACTOR = 2.0       # a run within this factor of its dry-floor RMS still holds the circle
 HEADER = ['patch mu', 'method', '|x1| RMS [mm]', '|x1| max [mm]', 'peak slip [m/s]',
           'long. slip [m/s]', 'lat. slip [m/s]', 'peak |tau| [N m]', 'at limit [s]',
           'saturated', 'lost', 'halted']
@@ -81,9 +82,36 @@ circle while sqrt((mu N_R)^2 - F_xR^2) + sqrt((mu N_L)^2 - F_xL^2) >= F_y; the l
         lim['mu_c_refined'] / lim['mu_c_simple'] - 1.0):.0f} % above the simple one. With the
 lateral force split evenly the inner wheel's demand |F_L| / N_L = {lim['demand_L']:.5f} (outer
 {lim['demand_R']:.5f}) is where the first wheel reaches its limit. Below mu_c no controller
-can keep the robot on the circle across the patch; the disturbance torques (DESIGN 2.4), if
-not cancelled, and any transient demand more.
+can keep the robot on the circle across the patch. Both limits are the steady state's: the
+disturbance torques (DESIGN 2.4) where a method does not cancel them and the transients of its
+feedback add to the demand, so a method can lose the circle above mu_c.
 """
+
+
+def _holds(runs, methods, mus, lim) -> str:
+    """Tabulate the least mu down to which each method keeps its dry-floor error."""
+    top = max(mus)
+    rows = []
+    for m in methods:
+        by = {r['mu']: r for r in runs if r['method'] == m}
+        ref = by[top]['rms_control_point_error_m']
+        held, first_lost = top, None
+        for mu in sorted(mus, reverse=True):
+            r = by[mu]
+            e = r['rms_control_point_error_m']
+            if r['lost'] or r['halted'] or e is None or not e <= HOLD_FACTOR * ref:
+                first_lost = r
+                break
+            held = mu
+        rows.append([m, fmt(ref, 3, 1e3), f'{held:g}', fmt(held / lim['mu_c_refined'], 3),
+                     f"{first_lost['mu']:g}" if first_lost else '–',
+                     fmt(first_lost['rms_control_point_error_m'], 3, 1e3) if first_lost
+                     else '–'])
+    header = ['method', f'RMS at mu {top:g} [mm]', 'holds down to mu', '/ refined mu_c',
+              'next mu down', 'its RMS [mm]']
+    return (f'\n## Where each method loses the circle\n\nHolds: RMS |x1| at most '
+            f'{HOLD_FACTOR:g} x its value at mu {top:g}, not lost, not halted, at this mu and at '
+            'every larger one of the grid.\n\n' + md_table(header, rows) + '\n')
 
 
 def friction(args, argv=None) -> Dict[str, Any]:
@@ -129,8 +157,8 @@ def friction(args, argv=None) -> Dict[str, Any]:
           f'\nThe default scenario (`config/wmr.yaml`: the 2 m circle at 0.5 m/s from 10 cm '
           'outside, the sinusoidal wheel-torque disturbance) on the MuJoCo plant (`engine='
           "'mujoco'`, DESIGN 24), dry floor mu 0.9, the patch x 1..3 m, y -1..1 m (the right "
-          f'side of the circle) at each mu of {", ".join(f"{m:g}" for m in mus)}; mu 0.9 is '
-          f'the floor without a patch. {d:g} s runs of each method under the supervisor and '
+          f'side of the circle) at each mu of {", ".join(f"{m:g}" for m in mus)} (0.9: the '
+          f'patch as dry as the floor). {d:g} s runs of each method under the supervisor and '
           f'the guard. |x1| (the control-point error): RMS and max over the window '
           f'{lo:g}-{hi:g} s. Peak slip: the largest over the whole run of the longitudinal '
           'slip speeds |delta_dot_R|, |delta_dot_L| ("long.") and the lateral |eta_dot| '
@@ -140,7 +168,8 @@ def friction(args, argv=None) -> Dict[str, Any]:
           f'Halted: the plant stopped (non-finite state, unstable acceleration, off the '
           f'floor). {len(jobs)} runs in {wall:.0f} s on {n_jobs} processes. Figure: '
           '`friction.png`.\n',
-          _derivation(lim), '\n## Results\n', md_table(HEADER, rows),
+          _derivation(lim), _holds(runs, methods, mus, lim) if len(mus) > 1 else '',
+          '\n## Results\n', md_table([h.replace('|', '\\|') for h in HEADER], rows),
           '\n![error and peak slip against mu](friction.png)\n']
     print(f"mu_c: simple {lim['mu_c_simple']:.5f}, refined {lim['mu_c_refined']:.5f} "
           f"(f measured {lim['f_measured']:.5f}, formula {lim['f_formula']:.5f})")
