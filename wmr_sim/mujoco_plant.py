@@ -21,9 +21,10 @@ centre along the heading is ``r w_i + delta_dot_i``; ``eta_dot`` is M's lateral 
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence, Tuple
+from typing import Dict, Optional, Sequence, Tuple
 
 import mujoco
+import numpy as np
 
 from wmr_sim.disturbance import disturbance_torque, DisturbanceParams
 from wmr_sim.geometry import yaw_of_quaternion
@@ -187,6 +188,25 @@ class MujocoPlant:
         self._eval = self._evaluation(d, tdR, tdL)
         self._eval_key = key
         return self._eval
+
+    def contact_normal_forces(self) -> Dict[str, float]:
+        """
+        Return the normal force [N] each geom gets from its contacts now, by geom name.
+
+        The robot's geoms are ``right_wheel``, ``left_wheel``, ``caster_front`` and
+        ``caster_rear`` (DESIGN 24.1); a geom without contact is absent.
+        """
+        m, d = self.mj_model, self.mj_data
+        out: Dict[str, float] = {}
+        f6 = np.zeros(6)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            mujoco.mj_contactForce(m, d, i, f6)
+            for g in (c.geom1, c.geom2):
+                name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g)
+                if name and not name.startswith('tile_'):
+                    out[name] = out.get(name, 0.0) + float(f6[0])
+        return out
 
     # -- internals ----------------------------------------------------------------------------
     def _disturbance(self, t: float) -> Tuple[float, float]:

@@ -24,6 +24,7 @@ from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
 from wmr_adp_control.config import load_scenario, Scenario
 from wmr_adp_control.tools.paths import default_config
 from wmr_adp_control.tools.simulate import log_metrics
+from wmr_sim.mujoco_plant import MujocoPlant
 
 __all__ = ['run_friction', 'friction_scenario', 'centripetal_limit', 'rest_loads',
            'LIMIT_FRACTION', 'LOST_M']
@@ -105,23 +106,10 @@ def rest_loads(sc: Scenario) -> Dict[str, float]:
     Keys ``right``, ``left`` (the wheels), ``front``, ``rear`` (the casters), ``total`` and
     ``weight`` (``m g``).
     """
-    import mujoco
-
-    from wmr_sim.mujoco_plant import MujocoPlant
-
-    plant = MujocoPlant(sc.plant, 1.0 / sc.controller.params.rate_hz)
-    m, d = plant.mj_model, plant.mj_data
-    loads = {'right': 0.0, 'left': 0.0, 'front': 0.0, 'rear': 0.0}
+    forces = MujocoPlant(sc.plant, 1.0 / sc.controller.params.rate_hz).contact_normal_forces()
     names = {'right_wheel': 'right', 'left_wheel': 'left', 'caster_front': 'front',
              'caster_rear': 'rear'}
-    f6 = np.zeros(6)
-    for i in range(d.ncon):
-        c = d.contact[i]
-        for g in (c.geom1, c.geom2):
-            key = names.get(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g))
-            if key:
-                mujoco.mj_contactForce(m, d, i, f6)
-                loads[key] += float(f6[0])
+    loads = {key: forces.get(geom, 0.0) for geom, key in names.items()}
     rb = sc.plant.params.robot
     loads['total'] = sum(loads.values())
     loads['weight'] = (rb.m_G + 2.0 * rb.m_W) * sc.plant.mujoco.gravity
