@@ -54,14 +54,14 @@ def test_invalid_configuration_exits_2_naming_the_parameter(demo_exe, tmp_path):
     assert not (tmp_path / 'runs').exists()
 
 
-def _simulate_metrics(config):
+def _simulate_metrics(config, engine='analytic'):
     """Return what `simulate` computes for the config (run_closed_loop + compute_metrics)."""
     from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
     from wmr_adp_control.config import load_scenario
     from wmr_adp_control.metrics import compute_metrics
 
     sc = load_scenario(str(config))
-    out = run_closed_loop(sc)
+    out = run_closed_loop(sc, engine=engine)
     col = {n: out['log'][:, i] for i, n in enumerate(LOG_FIELDS)}
     return compute_metrics(col['t'], np.hypot(col['x1_1'], col['x1_2']), col['position_error'],
                            col['heading_error'],
@@ -117,6 +117,28 @@ def test_composed_demo_report_equals_simulate(demo_exe, tmp_path):
     for k in KEYS:
         assert math.isclose(got[k], want[k], rel_tol=0.01, abs_tol=1e-9), (k, got[k], want[k])
     assert got['samples_in_window'] == want['samples_in_window']
+
+
+@pytest.mark.parametrize('composed', [False, True], ids=['processes', 'composed'])
+def test_mujoco_demo_report_equals_simulate_on_mujoco(demo_exe, tmp_path, composed):
+    """``demo --plant mujoco``: the node plant is plant_mujoco (DESIGN 24), alone or composed."""
+    runs = tmp_path / 'runs'
+    r = subprocess.run([demo_exe, '--runs', str(runs), '--name', 'mj', '--duration', '6',
+                        '--plant', 'mujoco', '--quiet'] + (['--composed'] if composed else []),
+                       capture_output=True, text=True, timeout=400)
+    assert r.returncode == 0, r.stdout + r.stderr
+    run = runs / 'mj'
+    assert bag_storage.bag_is_complete(run / 'bag')
+    log = run / 'logs' / ('composed.log' if composed else 'plant_mujoco.log')
+    assert 'mujoco plant' in log.read_text()
+    got = json.loads((run / 'report' / 'metrics.json').read_text())
+    want = _simulate_metrics(run / 'config.yaml', 'mujoco')
+    other = _simulate_metrics(run / 'config.yaml')
+    for k in KEYS:
+        assert math.isclose(got[k], want[k], rel_tol=0.01, abs_tol=1e-9), (k, got[k], want[k])
+    # Not the analytic plant's run: the two plants differ (the wet strip is only analytic).
+    assert not math.isclose(got['rms_position_error_m'], other['rms_position_error_m'],
+                            rel_tol=0.01)
 
 
 def test_ctrl_c_stops_the_graph_and_finalises_the_bag(demo_exe, install_prefix, tmp_path):
