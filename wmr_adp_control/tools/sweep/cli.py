@@ -18,12 +18,13 @@ from wmr_adp_control.controllers.params import METHODS
 from wmr_adp_control.tools import sweep
 from wmr_adp_control.tools.bench.common import machine_info, md_header, Progress
 from wmr_adp_control.tools.paths import config_dir
-from wmr_adp_control.tools.sweep.draws import parse_spec
+from wmr_adp_control.tools.sweep.draws import for_plant, parse_spec
 from wmr_adp_control.tools.sweep.executors import execute
 from wmr_adp_control.tools.sweep.figures import make_figures
 from wmr_adp_control.tools.sweep.runner import plan, run_job
 from wmr_adp_control.tools.sweep.summary import summarise, summary_table
 from wmr_sim.paramspec import ConfigError
+from wmr_sim.plants import PLANT_ENGINES
 
 import yaml
 
@@ -42,6 +43,10 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument('--seed', type=int, required=True, help='seed of the draws (>= 0)')
     ap.add_argument('--methods', nargs='+', choices=METHODS, default=None,
                     help="methods every draw is simulated with (default: the file's)")
+    ap.add_argument('--plant', choices=tuple(PLANT_ENGINES), default='analytic',
+                    help='the plant every draw runs on: the analytic slip model (default) or '
+                    "the MuJoCo physics engine (DESIGN 24); the file's draws and plant_set "
+                    'that name other plants are left out')
     ap.add_argument('--jobs', type=int, default=None,
                     help='local worker processes (default: CPU count; 1: this process)')
     ap.add_argument('--scheduler', default=None, metavar='ADDRESS',
@@ -70,7 +75,7 @@ def _load(args: argparse.Namespace):
     if not os.path.isfile(base):
         raise ConfigError(f'sweep.scenario: {base} is not a file')
     methods = tuple(args.methods or spec.methods)
-    jobs = plan(spec, base, args.runs, args.duration, args.seed, methods)
+    jobs = plan(spec, base, args.runs, args.duration, args.seed, methods, args.plant)
     return path, base, spec, methods, jobs
 
 
@@ -106,7 +111,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     workers = args.jobs or os.cpu_count() or 1
     where = f'scheduler {args.scheduler}' if args.scheduler else f'{workers} local worker(s)'
     print(f'sweep: {args.runs} draws x {len(methods)} method(s) = {len(jobs)} runs of '
-          f'{args.duration:g} s on {where}', file=sys.stderr)
+          f'{args.duration:g} s on the {args.plant} plant, {where}', file=sys.stderr)
     prog = Progress('sweep', len(jobs), every_fraction=0.1)
     t0 = time.perf_counter()
 
@@ -125,20 +130,24 @@ def main(argv: Optional[List[str]] = None) -> int:
     summary = summarise(runs, methods)
     data = {'command': command, 'config': os.path.abspath(path), 'scenario': base,
             'seed': args.seed, 'draws': args.runs, 'duration_s': args.duration,
-            'methods': list(methods), 'executor': where,
+            'methods': list(methods), 'plant': args.plant, 'executor': where,
             'failure_bounds': dict(vars(spec.failure)), 'eval_window_fraction':
             list(spec.eval_window), 'machine': info, 'wall_s': wall,
             'runs_per_s': len(jobs) / wall if wall > 0 else None,
             'runs': runs, 'summary': summary}
     table = summary_table(summary)
     b = spec.failure
+    drawn = for_plant(spec, args.plant)
     markdown = (md_header('Monte Carlo sweep', command, info)
                 + f'\n{len(jobs)} runs ({args.runs} draws x {len(methods)} methods) of '
-                f'{args.duration:g} s, seed {args.seed}, on {where}: {wall:.1f} s wall '
-                f'({len(jobs) / wall:.2f} runs/s).\nFailure: diverged (non-finite state, '
-                f'stopped early or |x1| > {b.divergence_error_m:g} m), a wheel torque '
-                f'saturated for over {b.saturation_s:g} s, or an RMS control-point error over '
-                f'{b.rms_control_point_error_m:g} m.\n\n' + table + '\n')
+                f'{args.duration:g} s on the {args.plant} plant, seed {args.seed}, on {where}: '
+                f'{wall:.1f} s wall ({len(jobs) / wall:.2f} runs/s).\nFailure: diverged '
+                f'(non-finite state, stopped early or |x1| > {b.divergence_error_m:g} m), a '
+                f'wheel torque saturated for over {b.saturation_s:g} s, or an RMS control-point '
+                f'error over {b.rms_control_point_error_m:g} m.\nDrawn on the {args.plant} '
+                f"plant: {', '.join(p.name for p in drawn.params) or 'nothing'}"
+                + (f"; fixed: {', '.join(f'`{o}`' for o in drawn.fixed)}" if drawn.fixed
+                   else '') + '.\n\n' + table + '\n')
     written = _write(args.out, data, markdown, methods, b.rms_control_point_error_m)
     print(table)
     print(f'sweep: {wall:.1f} s wall, {len(jobs) / wall:.2f} runs/s; wrote '

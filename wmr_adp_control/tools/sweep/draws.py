@@ -19,14 +19,19 @@ Kinds of draw, each over ``[lo, hi]`` and recorded as the number drawn:
 ``integer``
     an integer value in ``[lo, hi]`` (both included), e.g. a seed.
 
-``index: i`` applies the draw to element ``i`` of a list parameter only.
+``index: i`` applies the draw to element ``i`` of a list parameter only; ``index: [i, j]`` to
+elements ``i`` and ``j`` (the same number: e.g. both x edges of a patch rectangle).
+
+``plants: [name, ...]`` (names of :data:`wmr_sim.plants.PLANT_ENGINES`) limits a draw to runs
+on those plants; without it a draw applies on every plant. :func:`for_plant` keeps a plant's
+draws (a draw's stream depends on its name only, so leaving some out changes no other).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import json
 import math
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import zlib
 
 import numpy as np
@@ -34,12 +39,13 @@ import numpy as np
 from wmr_adp_control.config import SECTIONS
 from wmr_adp_control.controllers.params import METHODS
 from wmr_sim.paramspec import ConfigError
+from wmr_sim.plants import PLANT_ENGINES
 
-__all__ = ['KINDS', 'ParamDraw', 'FailureBounds', 'SweepSpec', 'parse_spec', 'draw',
+__all__ = ['KINDS', 'ParamDraw', 'FailureBounds', 'SweepSpec', 'parse_spec', 'for_plant', 'draw',
            'overrides', 'run_rng']
 
 KINDS = ('uniform', 'relative', 'scale', 'shift', 'integer')
-_TOP_KEYS = ('scenario', 'methods', 'eval_window', 'set', 'parameters', 'failure')
+_TOP_KEYS = ('scenario', 'methods', 'eval_window', 'set', 'plant_set', 'parameters', 'failure')
 _FAILURE_KEYS = ('rms_control_point_error_m', 'saturation_s', 'divergence_error_m')
 
 
@@ -52,7 +58,8 @@ class ParamDraw:
     kind: str           # one of KINDS
     lo: float
     hi: float
-    index: Optional[int] = None
+    index: Union[None, int, Tuple[int, ...]] = None   # one element, or several (a list)
+    plants: Optional[Tuple[str, ...]] = None          # the plants it applies on (None: all)
 
 
 @dataclass(frozen=True)
@@ -74,6 +81,7 @@ class SweepSpec:
     fixed: Tuple[str, ...]             # overrides every run gets
     params: Tuple[ParamDraw, ...]
     failure: FailureBounds
+    plant_fixed: Tuple[Tuple[str, Tuple[str, ...]], ...] = ()   # (plant, its overrides)
 
 
 def _number(where: str, value: Any) -> float:
@@ -102,7 +110,7 @@ def _param(name: str, entry: Any) -> ParamDraw:
     where = f'sweep.parameters.{name}'
     if not isinstance(entry, Mapping):
         raise ConfigError(f'{where}: expected a mapping with key and one of {", ".join(KINDS)}')
-    _check_keys(where, entry, ('key', 'index') + KINDS)
+    _check_keys(where, entry, ('key', 'index', 'plants') + KINDS)
     key = entry.get('key')
     section, dot, rest = str(key).partition('.')
     if not isinstance(key, str) or not dot or not rest or section not in SECTIONS:
@@ -122,10 +130,25 @@ def _param(name: str, entry: Any) -> ParamDraw:
         if kind == 'integer' and not (lo.is_integer() and hi.is_integer()):
             raise ConfigError(f'{where}.integer: expected integer bounds, got {entry[kind]!r}')
     index = entry.get('index')
-    if index is not None and (isinstance(index, bool) or not isinstance(index, int)
-                              or index < 0):
+
+    def bad_index(i: Any) -> bool:
+        return isinstance(i, bool) or not isinstance(i, int) or i < 0
+
+    if isinstance(index, list):
+        if not index or any(bad_index(i) for i in index) or len(set(index)) != len(index):
+            raise ConfigError(f'{where}.index: expected element indices >= 0, each once, '
+                              f'got {index!r}')
+        index = tuple(index)
+    elif index is not None and bad_index(index):
         raise ConfigError(f'{where}.index: expected an element index >= 0, got {index!r}')
-    return ParamDraw(name, key, kind, lo, hi, index)
+    plants = entry.get('plants')
+    if plants is not None:
+        if (not isinstance(plants, list) or not plants
+                or any(p not in PLANT_ENGINES for p in plants)):
+            raise ConfigError(f'{where}.plants: expected a list of plants of '
+                              f"{', '.join(PLANT_ENGINES)}, got {plants!r}")
+        plants = tuple(plants)
+    return ParamDraw(name, key, kind, lo, hi, index, plants)
 
 
 def parse_spec(doc: Any) -> SweepSpec:
@@ -162,6 +185,19 @@ def parse_spec(doc: Any) -> SweepSpec:
     fixed = s.get('set', []) or []
     if not isinstance(fixed, list) or not all(isinstance(x, str) and '=' in x for x in fixed):
         raise ConfigError("sweep.set: expected a list of 'section.key=value' strings")
+    plant_set = s.get('plant_set', {}) or {}
+    if not isinstance(plant_set, Mapping):
+        raise ConfigError("sweep.plant_set: expected plant: ['section.key=value', ...]")
+    plant_fixed = []
+    for plant, extra in plant_set.items():
+        if plant not in PLANT_ENGINES:
+            raise ConfigError(f'sweep.plant_set.{plant}: not a plant (one of '
+                              f"{', '.join(PLANT_ENGINES)})")
+        if not isinstance(extra, list) or not all(isinstance(x, str) and '=' in x
+                                                  for x in extra):
+            raise ConfigError(f'sweep.plant_set.{plant}: expected a list of '
+                              "'section.key=value' strings")
+        plant_fixed.append((str(plant), tuple(extra)))
     params = s.get('parameters', {}) or {}
     if not isinstance(params, Mapping):
         raise ConfigError('sweep.parameters: expected a mapping of name to draw')
@@ -177,7 +213,21 @@ def parse_spec(doc: Any) -> SweepSpec:
                 raise ConfigError(f'sweep.failure.{k}: must be > 0')
     return SweepSpec(scenario, methods, (lo, hi), tuple(fixed),
                      tuple(_param(str(n), e) for n, e in params.items()),
-                     FailureBounds(**bounds))
+                     FailureBounds(**bounds), tuple(plant_fixed))
+
+
+def for_plant(spec: SweepSpec, plant: str) -> SweepSpec:
+    """
+    Return ``spec`` as it applies on ``plant``: its draws only, its ``plant_set`` in ``fixed``.
+
+    The other plants' draws and fixed overrides are left out (with none of either, the spec
+    is ``spec`` itself: the runs are those of a spec that never named other plants).
+    """
+    if plant not in PLANT_ENGINES:
+        raise ConfigError(f"--plant: {plant!r} is not one of {', '.join(PLANT_ENGINES)}")
+    extra = tuple(o for name, fixed in spec.plant_fixed if name == plant for o in fixed)
+    return replace(spec, fixed=spec.fixed + extra, plant_fixed=(),
+                   params=tuple(p for p in spec.params if p.plants is None or plant in p.plants))
 
 
 def run_rng(seed: int, index: int, name: str) -> np.random.Generator:
@@ -217,10 +267,12 @@ def _apply(p: ParamDraw, base: Any, u: float) -> Any:
     if isinstance(base, (list, tuple)):
         if p.index is None:
             return [one(b) for b in base]
-        if p.index >= len(base):
-            raise ConfigError(f'sweep.parameters.{p.name}.index: {p.index} is past the '
-                              f'{len(base)} elements of {p.key}')
-        return [one(b) if i == p.index else b for i, b in enumerate(base)]
+        chosen = (p.index,) if isinstance(p.index, int) else p.index
+        for i in chosen:
+            if i >= len(base):
+                raise ConfigError(f'sweep.parameters.{p.name}.index: {i} is past the '
+                                  f'{len(base)} elements of {p.key}')
+        return [one(b) if i in chosen else b for i, b in enumerate(base)]
     if p.index is not None:
         raise ConfigError(f'sweep.parameters.{p.name}.index: {p.key} is not a list')
     return one(base)

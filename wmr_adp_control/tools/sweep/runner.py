@@ -21,7 +21,8 @@ from wmr_adp_control.closed_loop import LOG_FIELDS, run_closed_loop
 from wmr_adp_control.config import (CONTROLLER_SPECS, ESTIMATOR_NODE_SPECS, load_scenario,
                                     Scenario, SIMULATION_SPECS, TRAJECTORY_SPECS)
 from wmr_adp_control.tools.simulate import log_metrics
-from wmr_adp_control.tools.sweep.draws import draw, FailureBounds, overrides, SweepSpec
+from wmr_adp_control.tools.sweep.draws import (draw, FailureBounds, for_plant, overrides,
+                                               SweepSpec)
 from wmr_sim.paramspec import ConfigError
 from wmr_sim.plant_config import PLANT_SPECS
 
@@ -42,6 +43,7 @@ class Job:
     duration: float                # [s]
     base_text: str                 # the base scenario file's content
     failure: FailureBounds
+    plant: str = 'analytic'        # the simulated plant (wmr_sim.plants.PLANT_ENGINES)
 
 
 def base_values(sc: Scenario, keys: Sequence[str]) -> Dict[str, Any]:
@@ -60,38 +62,46 @@ def base_values(sc: Scenario, keys: Sequence[str]) -> Dict[str, Any]:
 
 
 def plan(spec: SweepSpec, base_path: str, runs: int, duration: float, seed: int,
-         methods: Sequence[str]) -> List[Job]:
+         methods: Sequence[str], plant: str = 'analytic') -> List[Job]:
     """
     Return the jobs, run index major, method minor: every method simulates the same draw.
+
+    ``plant`` (a key of :data:`wmr_sim.plants.PLANT_ENGINES`) is what every job simulates;
+    the spec applies as :func:`~.draws.for_plant` gives it for that plant.
 
     Raises
     ------
     ConfigError
         When a drawn key is unknown or a range leaves its parameter's limits (each range's
-        ends are tried against the base scenario before anything runs).
+        ends are tried against the base scenario before anything runs; on the MuJoCo plant
+        the engine's model is built at both ends too).
 
     """
+    spec = for_plant(spec, plant)
     with open(base_path, encoding='utf-8') as fh:
         text = fh.read()
     window = [duration * spec.eval_window[0], duration * spec.eval_window[1]]
     fixed = [f'simulation.eval_window_s={window}']
     base_sc = load_scenario(base_path, list(spec.fixed) + fixed)
     base = base_values(base_sc, [p.key for p in spec.params])
-    _check_ends(spec, base_path, base, fixed)
+    _check_ends(spec, base_path, base, fixed, plant)
     jobs = []
     for index in range(runs):
         drawn = draw(spec, seed, index)
         ov = tuple(overrides(spec, drawn, base) + fixed)
         jobs.extend(Job(index, m, drawn, ov + (f'controller.method={m}',), duration, text,
-                        spec.failure) for m in methods)
+                        spec.failure, plant) for m in methods)
     return jobs
 
 
 def _check_ends(spec: SweepSpec, base_path: str, base: Dict[str, Any],
-                fixed: List[str]) -> None:
+                fixed: List[str], plant: str = 'analytic') -> None:
     """Load the scenario with every range at its low ends, then at its high ends."""
     def load(drawn: Dict[str, float]) -> None:
-        load_scenario(base_path, overrides(spec, drawn, base) + fixed)
+        sc = load_scenario(base_path, overrides(spec, drawn, base) + fixed)
+        if plant == 'mujoco':     # what MuJoCo alone refuses (e.g. a chassis inertia)
+            from wmr_sim.mujoco_plant import build_model
+            build_model(sc.plant)
 
     for side in ('lo', 'hi'):
         try:
@@ -171,7 +181,7 @@ def run_job(job: Job) -> Dict[str, Any]:
     run ended before its evaluation window.
     """
     sc = load_scenario(_scenario_file(job.base_text), list(job.overrides))
-    out = run_closed_loop(sc, job.duration)
+    out = run_closed_loop(sc, job.duration, engine=job.plant)
     cp = sc.controller.params
     dt = 1.0 / cp.rate_hz
     log = out['log']
