@@ -109,3 +109,36 @@ def test_a_bad_sweep_file_exits_2_and_writes_nothing(installed_exe, sweep_file, 
     assert proc.returncode == 2
     assert 'sweep.parameters.body_mass.relative' in proc.stderr
     assert not out.exists()
+
+
+def test_a_mujoco_run_is_what_simulate_mujoco_gives(installed_exe, sweep_file, tmp_path):
+    # Two runs on the MuJoCo plant (DESIGN 24): the second equals simulate --plant mujoco
+    # with its overrides, and the drawn floor is the one that ran.
+    cmd = [installed_exe('sweep'), '--config', sweep_file, '--runs', '2', '--duration',
+           str(DURATION), '--seed', str(SEED), '--plant', 'mujoco', '--jobs', '1', '--out',
+           str(tmp_path / 'sweep')]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    with open(tmp_path / 'sweep' / 'sweep.json', encoding='utf-8') as fh:
+        data = json.load(fh)
+    assert data['plant'] == 'mujoco'
+    assert 'on the mujoco plant' in (tmp_path / 'sweep' / 'sweep.md').read_text()
+    run = data['runs'][1]
+    assert 'floor_mu' in run['params'] and 'patch_slip' not in run['params']
+    assert not any(o.startswith('plant.slip.') for o in run['overrides'])
+    cmd = [installed_exe('simulate'), '--config', data['scenario'], '--duration', str(DURATION),
+           '--plant', 'mujoco', '--quiet', '--out', str(tmp_path / 'sim')]
+    for o in run['overrides']:
+        cmd += ['--set', o]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    with open(tmp_path / 'sim' / 'metrics.json', encoding='utf-8') as fh:
+        simulated = json.load(fh)
+    assert simulated['plant'] == 'mujoco'
+    mine = {k: v for k, v in run['metrics'].items() if k != 'longest_saturation_s'}
+    assert mine == {k: simulated[k] for k in mine}
+    with open(tmp_path / 'sim' / 'config.yaml', encoding='utf-8') as fh:
+        ran = yaml.safe_load(fh)['plant']['ros__parameters']
+    assert ran['mujoco.floor.mu'] == run['params']['floor_mu']
+    assert ran['mujoco.patches.rectangles'][4] == run['params']['patch_mu']
+    assert ran['mujoco.patches.rectangles'][0] == 1.0 + run['params']['mj_patch_shift_x']

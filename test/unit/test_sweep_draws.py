@@ -5,7 +5,7 @@ import pathlib
 
 import pytest
 from wmr_adp_control.config import load_scenario
-from wmr_adp_control.tools.sweep.draws import draw, overrides, parse_spec
+from wmr_adp_control.tools.sweep.draws import draw, for_plant, overrides, parse_spec
 from wmr_adp_control.tools.sweep.runner import base_values, plan
 from wmr_sim.paramspec import ConfigError
 import yaml
@@ -151,3 +151,75 @@ def test_a_range_the_scenario_refuses_is_caught_before_any_run(doc, path, value,
     with pytest.raises(ConfigError) as err:
         plan(parse_spec(_bad(doc, path, value)), str(BASE), 2, 2.0, 1, ('dob_adp',))
     assert str(err.value).startswith(named), str(err.value)
+
+
+# The plants (DESIGN 21, 24): a draw with `plants:` applies on those only.
+
+ANALYTIC_ONLY = ('floor_slip', 'patch_slip', 'patch_shift_x', 'patch_shift_y', 'lateral_skid')
+MUJOCO_ONLY = ('floor_mu', 'patch_mu', 'mj_patch_shift_x', 'mj_patch_shift_y')
+
+
+def test_each_plant_draws_its_own_floor(spec):
+    names = {plant: [p.name for p in for_plant(spec, plant).params]
+             for plant in ('analytic', 'mujoco')}
+    every = [p.name for p in spec.params]
+    assert names['analytic'] == [n for n in every if n not in MUJOCO_ONLY]
+    assert names['mujoco'] == [n for n in every if n not in ANALYTIC_ONLY]
+    a, m = (plan(spec, str(BASE), 2, 2.0, 1, ('dob_adp',), plant) for plant in
+            ('analytic', 'mujoco'))
+    assert not any(o.startswith('plant.mujoco.') for j in a for o in j.overrides)
+    assert not any(o.startswith('plant.slip.') for j in m for o in j.overrides)
+    assert 'plant.mujoco.body_inertia=[3.0, 3.0]' in m[0].overrides     # plant_set
+    assert {j.plant for j in a} == {'analytic'} and {j.plant for j in m} == {'mujoco'}
+    # The draws both plants share are the same numbers (a stream per name).
+    shared = set(names['analytic']) & set(names['mujoco'])
+    assert {k: a[1].params[k] for k in shared} == {k: m[1].params[k] for k in shared}
+
+
+def test_the_analytic_plan_is_that_of_a_file_without_plants(doc, spec):
+    old = copy.deepcopy(doc)
+    s = old['sweep']
+    del s['plant_set']
+    s['parameters'] = {k: {f: v for f, v in e.items() if f != 'plants'}
+                       for k, e in s['parameters'].items() if k not in MUJOCO_ONLY}
+    assert (plan(spec, str(BASE), 3, 2.0, 4, ('dob_adp', 'pid'))
+            == plan(parse_spec(old), str(BASE), 3, 2.0, 4, ('dob_adp', 'pid')))
+
+
+def test_a_mujoco_patch_draw_moves_both_edges_and_sets_its_mu(spec):
+    mj = for_plant(spec, 'mujoco')
+    sc = load_scenario(str(BASE))
+    base = base_values(sc, [p.key for p in mj.params])
+    drawn = draw(mj, 2, 4)
+    values = {o.split('=', 1)[0]: json.loads(o.split('=', 1)[1])
+              for o in overrides(mj, drawn, base)}
+    dx, dy = drawn['mj_patch_shift_x'], drawn['mj_patch_shift_y']
+    assert values['plant.mujoco.patches.rectangles'] == pytest.approx(
+        [1.0 + dx, 3.0 + dx, -1.0 + dy, 1.0 + dy, drawn['patch_mu']])
+    assert values['plant.mujoco.floor.mu'] == drawn['floor_mu']
+
+
+@pytest.mark.parametrize('path, value, named', [
+    (('sweep', 'parameters', 'floor_mu', 'plants'), ['gazebo'],
+     'sweep.parameters.floor_mu.plants'),
+    (('sweep', 'parameters', 'floor_mu', 'plants'), 'mujoco', 'sweep.parameters.floor_mu.plants'),
+    (('sweep', 'parameters', 'patch_mu', 'index'), [4, 4], 'sweep.parameters.patch_mu.index'),
+    (('sweep', 'parameters', 'patch_mu', 'index'), [], 'sweep.parameters.patch_mu.index'),
+    (('sweep', 'plant_set', 'gazebo'), ['plant.robot.m_G=1.0'], 'sweep.plant_set.gazebo'),
+    (('sweep', 'plant_set', 'mujoco'), ['plant.robot.m_G'], 'sweep.plant_set.mujoco'),
+])
+def test_a_bad_plant_entry_is_refused_naming_the_key(doc, path, value, named):
+    with pytest.raises(ConfigError) as err:
+        parse_spec(_bad(doc, path, value))
+    assert str(err.value).startswith(named), str(err.value)
+
+
+def test_a_draw_mujoco_refuses_is_caught_before_any_mujoco_run(doc):
+    # Without plant_set's chassis inertia, I_G at its high end (4.0 x 1.3, plus the payload's
+    # 0.5) is above 2.5 + 2.5: MuJoCo refuses it. The analytic plant has no such limit.
+    spec = parse_spec(_bad(doc, ('sweep', 'plant_set'), KeyError))
+    plan(spec, str(BASE), 1, 2.0, 1, ('dob_adp',), 'analytic')
+    with pytest.raises(ConfigError) as err:
+        plan(spec, str(BASE), 1, 2.0, 1, ('dob_adp',), 'mujoco')
+    assert str(err.value).startswith('sweep.parameters.body_inertia: at 0.3: '
+                                     'plant.mujoco.body_inertia'), str(err.value)
