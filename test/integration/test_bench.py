@@ -101,10 +101,12 @@ def test_numpy_reference_guards_like_the_controller(replay):
 def test_accuracy_smoke(tmp_path):
     out = tmp_path / 'bench'
     rc = cli.main(['--out', str(out), 'accuracy', '--scenarios', 'circle_nominal',
-                   '--methods', 'dob_adp', 'pid', '--duration', '3', '--jobs', '2'])
+                   '--methods', 'dob_adp', 'pid', '--duration', '3', '--plants', 'analytic',
+                   '--jobs', '2'])
     assert rc == 0
     data = json.loads((out / 'accuracy.json').read_text())
     assert data['scenarios'] == ['circle_nominal']
+    assert data['plants'] == ['analytic'] and list(data['by_plant']) == ['analytic']
     assert {(r['scenario'], r['method']) for r in data['runs']} == {
         ('circle_nominal', 'dob_adp'), ('circle_nominal', 'pid')}
     for r in data['runs']:
@@ -118,6 +120,59 @@ def test_accuracy_smoke(tmp_path):
     md = (out / 'accuracy.md').read_text()
     assert '| scenario | dob_adp | pid |' in md
     assert '| circle_nominal |' in md
+
+
+def test_accuracy_has_a_mujoco_column(tmp_path):
+    # Both plants (the default): a result per scenario x method x plant. The top-level keys
+    # stay the analytic plant's (the consumers of accuracy.json before there were plants).
+    out = tmp_path / 'bench'
+    rc = cli.main(['--out', str(out), 'accuracy', '--scenarios', 'circle_*_mismatch',
+                   '--methods', 'dob_adp', 'pid', '--duration', '3', '--jobs', '2'])
+    assert rc == 0
+    data = json.loads((out / 'accuracy.json').read_text())
+    assert data['plants'] == ['analytic', 'mujoco'] and data['plant'] == 'analytic'
+    by = data['by_plant']
+    assert data['runs'] == by['analytic']['runs']
+    assert data['ratios_rms_control_point'] == by['analytic']['ratios_rms_control_point']
+    assert {r['plant'] for r in data['runs']} == {'analytic'}
+    mj = by['mujoco']['runs']
+    assert [(r['scenario'], r['method']) for r in mj] == [
+        (r['scenario'], r['method']) for r in data['runs']] == [
+        ('circle_payload_mismatch', 'dob_adp'), ('circle_payload_mismatch', 'pid')]
+    for a, m in zip(data['runs'], mj):
+        assert m['plant'] == 'mujoco' and m['completed'] and not m.get('refused')
+        assert set(m) - set(a) == {'mujoco_floor'}           # the same metric keys
+        assert m['mujoco_floor'] == {'mu': 0.9, 'patches': [[1.0, 3.0, -1.0, 1.0, 0.03]]}
+        assert m['eval_window_s'] == [1.5, 3.0]
+        for key in ('rms_control_point_error_m', 'max_control_point_error_m', 'cost_J'):
+            assert math.isfinite(m[key]) and m[key] >= 0.0, key
+        assert m['rms_control_point_error_m'] != a['rms_control_point_error_m']
+    assert by['mujoco']['ratios_rms_control_point']['circle_payload_mismatch']['pid'] > 0.0
+    md = (out / 'accuracy.md').read_text()
+    assert '| scenario | dob_adp | dob_adp (mujoco) | pid | pid (mujoco) |' in md
+    assert 'runs, on MuJoCo, the MuJoCo floor of its file' in md
+    assert 'floor mu 0.9, patches: mu 0.03 on x 1 to 3 m, y -1 to 1 m' in md
+
+
+def test_accuracy_keeps_a_run_the_plant_refuses(tmp_path):
+    # A payload whose inertia the chassis cannot carry: MuJoCo refuses the model, the
+    # analytic plant runs it; the MuJoCo cell says so and the other plant's results stand.
+    src = open(os.path.join(os.path.dirname(SCENARIO), 'circle_payload_mismatch.yaml'),
+               encoding='utf-8').read()
+    heavy = tmp_path / 'heavy_payload.yaml'
+    heavy.write_text(src.replace('mujoco: {body_inertia: [3.1, 3.1]}', ''), encoding='utf-8')
+    out = tmp_path / 'bench'
+    rc = cli.main(['--out', str(out), 'accuracy', '--scenarios', str(heavy), '--methods', 'pid',
+                   '--duration', '2', '--jobs', '1'])
+    assert rc == 0
+    data = json.loads((out / 'accuracy.json').read_text())
+    (a,), (m,) = data['runs'], data['by_plant']['mujoco']['runs']
+    assert a['completed'] and not a.get('refused')
+    assert not m['completed'] and m['rms_control_point_error_m'] is None
+    assert m['refused'].startswith('plant.mujoco.body_inertia')
+    assert data['by_plant']['mujoco']['refused'] == ['heavy_payload/pid']
+    md = (out / 'accuracy.md').read_text()
+    assert '| heavy_payload |' in md and '| refused |' in md
 
 
 def test_accuracy_rejects_an_unknown_scenario(tmp_path):

@@ -1,7 +1,8 @@
 """
 ``bench``: accuracy, compute, offline-simulation and ROS benchmarks (DESIGN 11).
 
-    bench [--out DIR] accuracy [--scenarios GLOB] [--methods M ...] [--duration S] [--jobs N]
+    bench [--out DIR] accuracy [--scenarios GLOB] [--methods M ...] [--duration S]
+                               [--plants analytic mujoco] [--jobs N]
     bench [--out DIR] compute  [--steps N] [--config FILE]
     bench [--out DIR] sim      [--duration S] [--rates HZ ...]
     bench [--out DIR] sensors  [--duration S] [--jobs N]

@@ -13,7 +13,7 @@ from typing import List, Optional
 
 from wmr_adp_control.controllers.params import METHODS
 from wmr_adp_control.tools import bench
-from wmr_adp_control.tools.bench.accuracy import accuracy
+from wmr_adp_control.tools.bench.accuracy import accuracy, DEFAULT_PLANTS
 from wmr_adp_control.tools.bench.compute import compute
 from wmr_adp_control.tools.bench.probes import driver_main, ping_main, pong_main, probe_main
 from wmr_adp_control.tools.bench.ros_graph import ros
@@ -21,6 +21,7 @@ from wmr_adp_control.tools.bench.sensors import sensors
 from wmr_adp_control.tools.bench.sim import sim
 from wmr_adp_control.tools.bench.start import start
 from wmr_adp_control.tools.bench.traction import traction
+from wmr_sim.plants import PLANT_ENGINES
 
 __all__ = ['main']
 
@@ -48,6 +49,10 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument('--methods', nargs='+', choices=METHODS, default=None, help='default: all')
     a.add_argument('--duration', type=float, default=None,
                    help="simulated seconds (default: the scenario's)")
+    a.add_argument('--plants', nargs='+', choices=tuple(PLANT_ENGINES),
+                   default=list(DEFAULT_PLANTS),
+                   help='the simulated plants, a column each (default: '
+                        f"{' '.join(DEFAULT_PLANTS)}; DESIGN 24)")
     a.add_argument('--jobs', type=int, default=None, help='worker processes (default: CPU count)')
     st = sub.add_parser('start', parents=[common],
                         help='start anywhere: every method from seeded starts (DESIGN 14.5)')
