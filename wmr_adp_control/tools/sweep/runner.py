@@ -25,6 +25,7 @@ from wmr_adp_control.tools.sweep.draws import (draw, FailureBounds, for_plant, o
                                                SweepSpec)
 from wmr_sim.paramspec import ConfigError
 from wmr_sim.plant_config import PLANT_SPECS
+from wmr_sim.plants import make_plant
 
 __all__ = ['Job', 'plan', 'run_job', 'base_values', 'longest_saturation_s', 'classify']
 
@@ -74,7 +75,7 @@ def plan(spec: SweepSpec, base_path: str, runs: int, duration: float, seed: int,
     ConfigError
         When a drawn key is unknown or a range leaves its parameter's limits (each range's
         ends are tried against the base scenario before anything runs; on the MuJoCo plant
-        the engine's model is built at both ends too).
+        the plant is built at both ends too).
 
     """
     spec = for_plant(spec, plant)
@@ -99,9 +100,8 @@ def _check_ends(spec: SweepSpec, base_path: str, base: Dict[str, Any],
     """Load the scenario with every range at its low ends, then at its high ends."""
     def load(drawn: Dict[str, float]) -> None:
         sc = load_scenario(base_path, overrides(spec, drawn, base) + fixed)
-        if plant == 'mujoco':     # what MuJoCo alone refuses (e.g. a chassis inertia)
-            from wmr_sim.mujoco_plant import build_model
-            build_model(sc.plant)
+        if plant != 'analytic':   # what only that plant refuses (MuJoCo: a chassis inertia)
+            make_plant(plant, sc.plant, 1.0 / sc.controller.params.rate_hz)
 
     for side in ('lo', 'hi'):
         try:
