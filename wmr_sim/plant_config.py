@@ -1,6 +1,7 @@
 """Parameter table of the plant and the builder of its frozen parameters."""
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any, Mapping, Tuple
 
@@ -213,7 +214,22 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
         publish_rate_hz=v['publish_rate_hz'], command_timeout_s=v['command_timeout_s'],
         max_effort=v['max_effort'], initial_pose=v['initial_pose'],
         initial_velocity=v['initial_velocity'], odom_frame=v['odom_frame'],
-        base_frame=v['base_frame'], wheels=wheels, sensors=sensors, mujoco=mujoco_params(v))
+        base_frame=v['base_frame'], wheels=wheels, sensors=sensors,
+        mujoco=_mujoco(v))
+
+
+def _mujoco(v: Mapping[str, Any]) -> MujocoParams:
+    """
+    Build the MuJoCo plant's parameters, the payload's inertia included (DESIGN 24.1).
+
+    ``payload.inertia`` is a vertical moment added to ``robot.I_G``; the MuJoCo chassis needs
+    its roll and pitch moments too: the payload is taken as flat, its vertical moment the sum
+    of two equal horizontal ones, so each of ``mujoco.body_inertia`` grows by half of it.
+    """
+    mp = mujoco_params(v)
+    half = 0.5 * v['payload.inertia']
+    return dataclasses.replace(mp, body_inertia=(mp.body_inertia[0] + half,
+                                                 mp.body_inertia[1] + half))
 
 
 def _traction(v: Mapping[str, Any], robot: RobotParams) -> ContactParams:

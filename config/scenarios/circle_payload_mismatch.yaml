@@ -5,10 +5,6 @@ plant:
     use_sim_time: false
     initial_pose: [0.0, -2.1, 0.0]
     payload: {mass: 3.0, inertia: 1.2}
-    # MuJoCo plant only (DESIGN 24): the chassis' roll and pitch inertias with the payload, a flat
-    # slab (half its 1.2 kg m^2 about each) on the 2.5 of config/wmr.yaml; MuJoCo refuses a body
-    # whose vertical moment (I_G + payload = 5.2) is above their sum (2.5 + 2.5).
-    mujoco: {body_inertia: [3.1, 3.1]}
 
 trajectory:
   ros__parameters:

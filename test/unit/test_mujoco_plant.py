@@ -324,6 +324,21 @@ def test_the_compiled_model_carries_table_1():
     assert plant.mj_data.qpos[2] == pytest.approx(0.11, abs=5e-4)
 
 
+def test_a_payload_is_a_flat_body_on_the_chassis():
+    """
+    A payload adds mass at G and a vertical moment; flat, half of it about each other axis.
+
+    The default chassis (2.5, 2.5, I_G 4) with the 1.2 kg m^2 payload of the payload scenarios
+    would break the rigid-body rule (5.2 > 2.5 + 2.5); as a flat slab (I_zz = I_xx + I_yy) it
+    is (3.1, 3.1, 5.2), which MuJoCo accepts.
+    """
+    cfg = _cfg(ENGINE, **{'payload.mass': 3.0, 'payload.inertia': 1.2})
+    m = MujocoPlant(cfg, PERIOD).mj_model
+    chassis = m.body('chassis').id
+    assert m.body_mass[chassis] == pytest.approx(13.0, rel=1e-12)
+    np.testing.assert_allclose(m.body_inertia[chassis], [3.1, 3.1, 5.2], rtol=1e-12)
+
+
 @pytest.mark.parametrize('values, key', [
     ({'robot.I_D': 0.01, 'robot.I_W': 0.1}, 'plant.robot.I_D'),          # 2 I_D < I_W
     ({'robot.I_D': 0.0}, 'plant.robot.I_D'),
