@@ -86,7 +86,7 @@ plant:
         edge_width: 0.05
         mu: 0.03
     mujoco:                      # plant_mujoco / --plant mujoco only (DESIGN 24): slip from contact friction
-      timestep_s: 0.002          # engine step; a control period is a whole number of them
+      timestep_s: 0.0025         # engine step (4 per 10 ms period); a period is a whole number of them
       integrator: implicitfast
       gravity: 9.81
       floor:

@@ -102,6 +102,7 @@ class MujocoPlant:
         self.state = self._read_state()
         self._eval_key = None
         self._eval: Optional[PlantEval] = None
+        self._kin: Tuple[float, ...] = ()      # the torque-free part of the last evaluation
 
     # -- set-up -----------------------------------------------------------------------------
     def _place(self, cfg: PlantConfig) -> None:
@@ -181,11 +182,12 @@ class MujocoPlant:
         d.ctrl[0], d.ctrl[1] = tau
         tdR, tdL = self._disturbance(d.time)
         d.qfrc_applied[6], d.qfrc_applied[7] = -tdR, -tdL
-        if self._eval_key is not None and self._eval_key[0] == self._engine_steps:
+        same_state = self._eval_key is not None and self._eval_key[0] == self._engine_steps
+        if same_state:
             mujoco.mj_forwardSkip(m, d, _ACC_STAGE, 0)   # positions, velocities as they were
         else:
             mujoco.mj_forward(m, d)
-        self._eval = self._evaluation(d, tdR, tdL)
+        self._eval = self._evaluation(d, tdR, tdL, same_state)
         self._eval_key = key
         return self._eval
 
@@ -224,16 +226,27 @@ class MujocoPlant:
         d.ctrl[0], d.ctrl[1] = self.tau
         frc, h, step = d.qfrc_applied, self.h, mujoco.mj_step
         dist = self.params.disturbance
+        # An evaluation at this state left its position and velocity stages in the data
+        # (evaluate): the first step then needs only the rest of it (mj_step2, the same result).
+        staged = n > 0 and self._eval_key is not None and self._eval_key[0] == self._engine_steps
         if self.armed and dist != _NO_DISTURBANCE:
             t = d.time + 0.5 * h
-            for _ in range(n):
+            for i in range(n):
                 tdR, tdL = disturbance_torque(t, dist)
                 frc[6], frc[7] = -tdR, -tdL
-                step(m, d)
+                if i == 0 and staged:
+                    mujoco.mj_step2(m, d)
+                else:
+                    step(m, d)
                 t += h
         else:
             frc[6] = frc[7] = 0.0
-            step(m, d, n)
+            if staged:
+                mujoco.mj_step2(m, d)
+                n -= 1
+                self._engine_steps += 1
+            if n > 0:
+                step(m, d, n)
         self._engine_steps += n
         state = self._read_state()
         reason = ('the state went non-finite' if not math.isfinite(sum(state))
@@ -251,24 +264,27 @@ class MujocoPlant:
         q, v = self.mj_data.qpos.tolist(), self.mj_data.qvel.tolist()
         return (q[0], q[1], yaw_of_quaternion(q[4], q[5], q[6], q[3]), q[7], q[8], v[6], v[7])
 
-    def _evaluation(self, p, tdR: float, tdL: float) -> PlantEval:
-        """Return the truth of the forward dynamics in ``p`` (DESIGN 24.3)."""
-        q, v, a = p.qpos.tolist(), p.qvel.tolist(), p.qacc.tolist()
-        qw, qx, qy, qz = q[3], q[4], q[5], q[6]
-        psi = yaw_of_quaternion(qx, qy, qz, qw)
-        c, s = math.cos(psi), math.sin(psi)
-        # World-vertical components of the body-frame angular velocity and acceleration.
-        r31, r32, r33 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), \
-            1.0 - 2.0 * (qx * qx + qy * qy)
-        omega = r31 * v[3] + r32 * v[4] + r33 * v[5]
-        omega_dot = r31 * a[3] + r32 * a[4] + r33 * a[5]
-        vx, vy, ax, ay = v[0], v[1], a[0], a[1]
-        chi = c * vx + s * vy
-        eta_dot = -s * vx + c * vy
-        chi_dot = c * ax + s * ay + omega * eta_dot
-        eta_ddot = -s * ax + c * ay - omega * chi
-        r, b = self._r, self._b
-        w_R, w_L = v[6], v[7]
-        return PlantEval((vx, vy, omega, w_R, w_L, a[6], a[7]), chi + b * omega - r * w_R,
-                         chi - b * omega - r * w_L, eta_dot, chi, omega, chi_dot, omega_dot,
-                         eta_ddot, tdR, tdL)
+    def _evaluation(self, d, tdR: float, tdL: float, same_state: bool) -> PlantEval:
+        """Return the truth of the forward dynamics in ``d`` (DESIGN 24.3)."""
+        if same_state:      # only the accelerations depend on the torque
+            c, s, r31, r32, r33, chi, eta_dot, omega, vx, vy, w_R, w_L, ddR, ddL = self._kin
+        else:
+            q, v = d.qpos.tolist(), d.qvel.tolist()
+            qw, qx, qy, qz = q[3], q[4], q[5], q[6]
+            psi = yaw_of_quaternion(qx, qy, qz, qw)
+            c, s = math.cos(psi), math.sin(psi)
+            # World-vertical components of the body-frame angular velocity and acceleration.
+            r31, r32, r33 = (2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx),
+                             1.0 - 2.0 * (qx * qx + qy * qy))
+            omega = r31 * v[3] + r32 * v[4] + r33 * v[5]
+            vx, vy, w_R, w_L = v[0], v[1], v[6], v[7]
+            chi = c * vx + s * vy
+            eta_dot = -s * vx + c * vy
+            ddR = chi + self._b * omega - self._r * w_R
+            ddL = chi - self._b * omega - self._r * w_L
+            self._kin = (c, s, r31, r32, r33, chi, eta_dot, omega, vx, vy, w_R, w_L, ddR, ddL)
+        a = d.qacc.tolist()
+        ax, ay = a[0], a[1]
+        return PlantEval((vx, vy, omega, w_R, w_L, a[6], a[7]), ddR, ddL, eta_dot, chi, omega,
+                         c * ax + s * ay + omega * eta_dot, r31 * a[3] + r32 * a[4] + r33 * a[5],
+                         -s * ax + c * ay - omega * chi, tdR, tdL)

@@ -38,7 +38,7 @@ __all__ = ['MUJOCO_SPECS', 'MujocoParams', 'mujoco_params', 'scene_mjcf', 'check
 TILE_THICKNESS = 0.1          # [m] of the floor boxes below z = 0
 
 MUJOCO_SPECS = (
-    ParamSpec('timestep_s', 0.002, 'MuJoCo time step; a lockstep period is a whole number of '
+    ParamSpec('timestep_s', 0.0025, 'MuJoCo time step; a lockstep period is a whole number of '
               'them [s]', 1e-5, 0.01),
     ParamSpec('integrator', 'implicitfast', 'MuJoCo integrator',
               choices=('Euler', 'implicitfast', 'implicit', 'RK4')),
@@ -77,7 +77,7 @@ class MujocoParams:
     Lengths in metres, times in seconds, inertias in kg m^2.
     """
 
-    timestep_s: float = 0.002
+    timestep_s: float = 0.0025
     integrator: str = 'implicitfast'
     gravity: float = 9.81
     floor_mu: float = 0.9
