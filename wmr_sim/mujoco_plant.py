@@ -37,7 +37,9 @@ __all__ = ['MujocoPlant', 'build_model', 'SETTLE_S']
 
 SETTLE_S = 0.3          # [s] the robot settles on its contacts (at rest) before t = 0
 _NO_DISTURBANCE = DisturbanceParams()
-_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+# The engine's warnings that reset its data (autoreset): the run is lost.
+_W = mujoco.mjtWarning
+_RESETS = (int(_W.mjWARN_BADQACC), int(_W.mjWARN_BADQPOS), int(_W.mjWARN_BADQVEL))
 _ACC_STAGE = int(mujoco.mjtStage.mjSTAGE_VEL)    # mj_forwardSkip: redo from the forces on
 
 
@@ -88,6 +90,7 @@ class MujocoPlant:
         self.mj_model.opt.timestep = period / self.substeps
         self.h = self.mj_model.opt.timestep
         self.mj_data = mujoco.MjData(self.mj_model)
+        self._rk4 = self.mj_model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
         rb = cfg.params.robot
         self._r, self._b = rb.r, rb.b
         self.k = 0
@@ -106,16 +109,31 @@ class MujocoPlant:
 
     # -- set-up -----------------------------------------------------------------------------
     def _place(self, cfg: PlantConfig) -> None:
-        """Settle at rest on the contacts, then put M at ``initial_pose`` with its twist."""
+        """
+        Settle at rest at ``initial_pose`` on the contacts, then give M its twist.
+
+        Raises ConfigError (naming ``plant.initial_pose``) for a start whose robot does not
+        stand on the floor: M, both wheels and the front caster inside ``floor.extent``.
+        """
         m, d = self.mj_model, self.mj_data
+        x, y, psi = cfg.initial_pose
+        c, s = math.cos(psi), math.sin(psi)
+        x0, x1, y0, y1 = cfg.mujoco.floor_extent
+        xf = cfg.mujoco.caster_x[0]
+        feet = ((x, y), (x + s * self._b, y - c * self._b), (x - s * self._b, y + c * self._b),
+                (x + c * xf, y + s * xf))
+        if not all(x0 <= fx <= x1 and y0 <= fy <= y1 for fx, fy in feet):
+            raise ConfigError(f'plant.initial_pose: [{x:g}, {y:g}, {psi:g}] puts the robot off '
+                              f'the MuJoCo floor plant.mujoco.floor.extent = '
+                              f'{list(cfg.mujoco.floor_extent)}')
+        cw, sw = math.cos(0.5 * psi), math.sin(0.5 * psi)
+        d.qpos[0:7] = (x, y, d.qpos[2], cw, 0.0, 0.0, sw)
+        mujoco.mj_forward(m, d)
         for _ in range(int(round(SETTLE_S / self.h))):
             mujoco.mj_step(m, d)
-        qw, qx, qy, qz = d.qpos[3:7]        # the settled roll and pitch (about zero)
-        x, y, psi = cfg.initial_pose
-        cw, sw = math.cos(0.5 * psi), math.sin(0.5 * psi)
-        # yaw(psi) * settled: rotate the settled attitude about the world vertical
-        d.qpos[0:7] = (x, y, d.qpos[2], cw * qw - sw * qz, cw * qx - sw * qy,
-                       cw * qy + sw * qx, cw * qz + sw * qw)
+        # Keep the settled height and attitude (roll and pitch about zero, yaw psi), not the
+        # micrometres it crept.
+        d.qpos[0:2] = (x, y)
         d.qpos[7:9] = 0.0
         chi, omega = cfg.initial_velocity
         d.qvel[:] = 0.0
@@ -174,6 +192,8 @@ class MujocoPlant:
         solver's warm start; an evaluation changes none of these). A second torque at the
         same state recomputes the acceleration stage only.
         """
+        if self.halted and self._eval is not None:
+            return self._eval       # the engine's data is lost: the last good truth
         tau = self.tau if tau is None else (float(tau[0]), float(tau[1]))
         key = (self._engine_steps, tau, self.armed)
         if key == self._eval_key:
@@ -195,9 +215,11 @@ class MujocoPlant:
         """
         Return the normal force [N] each geom gets from its contacts now, by geom name.
 
-        The robot's geoms are ``right_wheel``, ``left_wheel``, ``caster_front`` and
+        At the current state under the applied torque (a forward pass, no side effect on the
+        run). The robot's geoms are ``right_wheel``, ``left_wheel``, ``caster_front`` and
         ``caster_rear`` (DESIGN 24.1); a geom without contact is absent.
         """
+        self.evaluate()
         m, d = self.mj_model, self.mj_data
         out: Dict[str, float] = {}
         f6 = np.zeros(6)
@@ -228,7 +250,9 @@ class MujocoPlant:
         dist = self.params.disturbance
         # An evaluation at this state left its position and velocity stages in the data
         # (evaluate): the first step then needs only the rest of it (mj_step2, the same result).
-        staged = n > 0 and self._eval_key is not None and self._eval_key[0] == self._engine_steps
+        # Not with RK4: MuJoCo's mj_step2 integrates that one with Euler.
+        staged = (n > 0 and self._eval_key is not None and not self._rk4
+                  and self._eval_key[0] == self._engine_steps)
         if self.armed and dist != _NO_DISTURBANCE:
             t = d.time + 0.5 * h
             for i in range(n):
@@ -250,8 +274,8 @@ class MujocoPlant:
         self._engine_steps += n
         state = self._read_state()
         reason = ('the state went non-finite' if not math.isfinite(sum(state))
-                  else 'the engine reported an unstable acceleration'
-                  if d.warning[_BADQACC].number else
+                  else 'the engine found the state unstable and reset it'
+                  if any(d.warning[w].number for w in _RESETS) else
                   'the robot fell off the floor (plant.mujoco.floor.extent)'
                   if d.qpos[2] < 0.5 * self._r else '')
         if reason:      # the engine's data is lost; the plant keeps its last good state

@@ -377,7 +377,7 @@ class PlantNode(ManagedNode):
         self._publish_step()
         self._timeout_timer.reset()
         self.loop_stats.tick(time.monotonic())
-        self._publish_ground_truth(t0, s0, ev0, tau)     # step k's truth, off the critical path
+        self._publish_ground_truth(t0, s0, ev0, tau)     # step k's truth, after the state
         self._maybe_diagnostics()
 
     # -- real time ------------------------------------------------------------------------------

@@ -80,11 +80,10 @@ def test_plant_mujoco_in_real_time_tracks_and_stops_cleanly(launcher, probe, con
 
     The event-driven controller (DESIGN 22) closes the loop over DDS; after the 10 cm start
     offset the control-point error falls to millimetres (the analytic plant's real-time runs:
-    1.7-2.4 mm, README), the odometry arrives near its 100 Hz, and SIGINT ends the plant
+    1.7-2.4 mm, README), the odometry is stamped every 10 ms (100 Hz), and SIGINT ends the plant
     with exit code 0.
     """
     import math
-    import time
 
     from nav_msgs.msg import Odometry
     from std_msgs.msg import Float64MultiArray
@@ -95,7 +94,8 @@ def test_plant_mujoco_in_real_time_tracks_and_stops_cleanly(launcher, probe, con
     e = {name: i for i, name in enumerate(TRACKING_ERROR_FIELDS)}
     te, _ = probe.subscribe(Float64MultiArray, '/controller/tracking_error', _data,
                             reliable=False)
-    odom, _ = probe.subscribe(Odometry, '/odom', lambda m: m.pose.pose.position.x,
+    odom, _ = probe.subscribe(Odometry, '/odom',
+                              lambda m: m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
                               reliable=False)
     plant = launcher.start('plant_mujoco', *_params(config_file), '-p', 'lockstep:=false')
     ctrl = launcher.start('controller', *_params(config_file), '-p', 'lockstep:=false', *wall)
@@ -111,12 +111,13 @@ def test_plant_mujoco_in_real_time_tracks_and_stops_cleanly(launcher, probe, con
     print(f'real time, plant_mujoco: RMS |x1| over 8-12 s = {rms * 1e3:.2f} mm '
           f'({len(late)} samples)')
     assert rms < 0.01
-    t0 = time.monotonic()
-    n0 = len(odom)
-    probe.spin_for(2.0)
-    rate = (len(odom) - n0) / (time.monotonic() - t0)
-    print(f'odom rate {rate:.0f} Hz')
-    assert rate > 50.0
+    # The plant's publishing period from its own stamps (a sample the best-effort probe
+    # missed widens one gap, not the median).
+    stamps = sorted({st for _, st in odom})
+    gaps = np.diff(stamps[-200:])
+    period = float(np.median(gaps))
+    print(f'odom: median stamp period {period * 1e3:.1f} ms over {len(gaps)} gaps')
+    assert abs(period - 0.01) < 0.003
     assert 'mujoco plant' in plant.output() and 'real time' in plant.output()
     assert plant.stop(signal.SIGINT) == 0, plant.stderr()
     assert traj.stop(signal.SIGINT) == 0, traj.stderr()

@@ -40,7 +40,8 @@ from wmr_sim.plant_config import plant_config
 from wmr_sim.plants import make_plant
 
 PERIOD = 0.01
-# The time step and contact stiffness the bounds below were measured at (the defaults).
+# The time step and contact stiffness the bounds below were measured at (the defaults until the
+# default step became 2.5 ms, 4 per period; the bounds hold there too: config/wmr.yaml runs).
 ENGINE = {'mujoco.timestep_s': 0.002, 'mujoco.contact.time_constant_s': 0.005,
           'mujoco.integrator': 'implicitfast'}
 HIGH_FRICTION = {**ENGINE, 'mujoco.floor.mu': 0.9, 'mujoco.patches.enabled': False}
@@ -504,9 +505,12 @@ def test_falling_off_the_floor_halts_keeping_the_last_good_state():
     assert not plant.step((0.0, 0.0)) and plant.state == good
 
 
-def test_evaluate_has_no_side_effect_on_the_trajectory():
+@pytest.mark.parametrize('integrator', ['implicitfast', 'Euler', 'implicit', 'RK4'])
+@pytest.mark.parametrize('timestep', [0.002, 0.0025])
+def test_evaluate_has_no_side_effect_on_the_trajectory(integrator, timestep):
     """Evaluations between steps (at other torques, armed, disturbed) change no bit."""
-    cfg = _cfg(ENGINE, DISTURBED, initial_velocity=[0.3, 0.2])
+    cfg = _cfg(ENGINE, DISTURBED, initial_velocity=[0.3, 0.2],
+               **{'mujoco.integrator': integrator, 'mujoco.timestep_s': timestep})
     quiet, probed = MujocoPlant(cfg, PERIOD), MujocoPlant(cfg, PERIOD)
     for k in range(30):
         tau = (1.0 + 0.1 * math.sin(k), 0.8 - 0.1 * math.cos(k))

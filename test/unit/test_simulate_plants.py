@@ -1,7 +1,7 @@
 """
 ``simulate --plant``: the engine is a choice of the run, and a halted run keeps its log.
 
-A MuJoCo robot on a floor that ends 0.3 m ahead of it drives off the edge and falls (DESIGN
+A MuJoCo robot on a floor that ends 1 m ahead of it drives off the edge and falls (DESIGN
 24.2): the plant halts with its reason, ``simulate`` writes the log up to there, names why on
 stderr and exits 1 without metrics. A model MuJoCo refuses is a configuration error (exit 2,
 nothing written).
@@ -16,9 +16,10 @@ from wmr_adp_control.tools.simulate import main
 
 def test_a_robot_that_leaves_the_floor_halts_and_its_log_is_kept(tmp_path, capsys):
     out = tmp_path / 'run'
-    # M starts at (0, -2.1); the floor ends 0.3 m ahead of it, the path runs on past it.
+    # M starts at (0, -2.1), its front caster 0.714 m ahead; the floor ends 1 m ahead of M,
+    # the path runs on past it.
     rc = main(['--plant', 'mujoco', '--quiet', '--duration', '10', '--out', str(out),
-               '--set', 'plant.mujoco.floor.extent=[-1.0,0.3,-3.0,3.0]',
+               '--set', 'plant.mujoco.floor.extent=[-1.0,1.0,-3.0,3.0]',
                '--set', 'plant.mujoco.patches.enabled=false',
                '--set', 'simulation.eval_window_s=[5.0,10.0]'])
     err = capsys.readouterr().err
@@ -27,7 +28,7 @@ def test_a_robot_that_leaves_the_floor_halts_and_its_log_is_kept(tmp_path, capsy
     log = np.load(out / 'log.npz')['log']
     x = log[:, LOG_FIELDS.index('x')]
     assert 0.0 < len(log) < 1000       # it ended before 10 s
-    assert x[-1] > 0.3 - 0.15           # at the edge: the wheel (r = 0.15 m) rolled off it
+    assert x[-1] > 1.0 - 0.714 - 0.05   # at the edge: the front caster went over it first
     assert not (out / 'metrics.json').exists()
 
 
@@ -43,3 +44,29 @@ def test_an_inertia_mujoco_refuses_is_a_configuration_error(tmp_path, capsys):
     assert main(['--quiet', '--duration', '2', '--out', str(out), '--set', 'plant.robot.I_D=0.01',
                  '--set', 'simulation.eval_window_s=[1.0,2.0]']) == 0
     capsys.readouterr()
+
+
+def test_a_start_off_the_floor_is_a_configuration_error(tmp_path, capsys):
+    out = tmp_path / 'run'
+    rc = main(['--plant', 'mujoco', '--quiet', '--duration', '2', '--out', str(out),
+               '--set', 'plant.initial_pose=[8.0,0.0,0.0]',
+               '--set', 'plant.mujoco.floor.extent=[-5.0,5.0,-5.0,5.0]',
+               '--set', 'simulation.eval_window_s=[1.0,2.0]'])
+    err = capsys.readouterr().err
+    assert rc == 2 and 'plant.initial_pose' in err and 'floor' in err
+    assert not out.exists()
+
+
+def test_a_robot_that_falls_inside_the_window_is_reported_halted(tmp_path, capsys):
+    import json
+
+    out = tmp_path / 'run'
+    rc = main(['--plant', 'mujoco', '--quiet', '--duration', '10', '--out', str(out),
+               '--set', 'plant.mujoco.floor.extent=[-1.0,1.0,-3.0,3.0]',
+               '--set', 'plant.mujoco.patches.enabled=false',
+               '--set', 'simulation.eval_window_s=[0.5,10.0]'])
+    err = capsys.readouterr().err
+    assert rc == 1 and 'inside the evaluation window' in err
+    metrics = json.loads((out / 'metrics.json').read_text())
+    log = np.load(out / 'log.npz')['log']
+    assert metrics['plant_halted_at_s'] == float(log[-1, 0]) < 10.0

@@ -11,7 +11,8 @@ shrink by only a fifth and compressing them took longer than the run, DESIGN 20)
 it before it runs: message naming the parameter, exit 2. ``--plant mujoco`` runs the
 physics-engine plant (DESIGN 24) in place of the analytic one; the metrics keep their keys
 (and name the plant). A run whose plant halts (the state went non-finite, the MuJoCo robot
-left its floor) before the evaluation window writes its log, no metrics, and exits 1.
+left its floor) before the evaluation window writes its log, no metrics, and exits 1; one that
+halts inside it writes the metrics of what ran (``plant_halted_at_s``) and exits 1 too.
 """
 from __future__ import annotations
 
@@ -162,6 +163,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     metrics = log_metrics(sc, out)
     metrics['config'] = os.path.abspath(path)
     metrics['plant'] = args.plant
+    halted = len(log) < int(round(duration * sc.controller.params.rate_hz))
+    metrics['plant_halted_at_s'] = end if halted else None
+    if halted:
+        print(f'simulate: the plant halted at t = {end:.2f} s, inside the evaluation window: '
+              'the metrics cover what ran (plant_halted_at_s)', file=sys.stderr)
     np.savez(os.path.join(args.out, 'log.npz'), **out)
     with open(os.path.join(args.out, 'config.yaml'), 'w', encoding='utf-8') as fh:
         yaml.safe_dump({name: {'ros__parameters': values} for name, values in sc.sections.items()},
@@ -170,7 +176,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     with open(os.path.join(args.out, 'metrics.json'), 'w', encoding='utf-8') as fh:
         json.dump(metrics, fh, indent=2)
     print(json.dumps({k: v for k, v in metrics.items() if not isinstance(v, list)}, indent=2))
-    return 0
+    return 1 if halted else 0
 
 
 if __name__ == '__main__':

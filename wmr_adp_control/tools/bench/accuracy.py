@@ -111,7 +111,11 @@ def _accuracy_job(job: Tuple[str, str, Optional[float], str]) -> Dict[str, Any]:
                    steps=0, completed=False, refused=str(exc))
         return row
     wall = time.perf_counter() - wall0
-    m = log_metrics(sc, out)
+    log = out['log']
+    if not len(log) or log[-1, 0] < sc.simulation.eval_window_s[0]:
+        m = {}          # the plant halted before the window: no metrics (completed: false)
+    else:
+        m = log_metrics(sc, out)
     row.update({k: m.get(k) for k in KEPT_KEYS})
     row.update(scenario=scenario_name(path), method=method,
                simulated_s=d, wall_s=wall, steps=int(len(out['log'])),
@@ -189,7 +193,7 @@ def _floor_note(results: List[Dict[str, Any]], scen: List[str]) -> str:
         f = next(iter(floors.values()))
         return ('Every scenario ran the same MuJoCo floor, ' + text(f)
                 + (' (the default of `config/wmr.yaml`: that patch is ice across the '
-                   "circle's right-hand side, x 1 to 2 m)" if f == default else '') + '.')
+                   "circle's right-hand side, where the circle runs through it from x = 1 to 2 m)" if f == default else '') + '.')
     return 'MuJoCo floors: ' + '; '.join(f'{s}: {text(floors[s])}' for s in scen
                                          if s in floors) + '.'
 

@@ -141,7 +141,7 @@ def centripetal_limit(sc: Scenario, loads: Optional[Dict[str, float]] = None) ->
     wheel pushes forward ``F_xR = (F_x + c F_y / b) / 2``, the inner pulls back ``F_xL = (F_x -
     c F_y / b) / 2``. The lateral split is free (both wheels sit on the axle). Normal loads:
     the static ones (``f m g`` on the wheels, ``f = (2 m_W + m_G (1 - a / x_front)) / m``) plus
-    the turn's transfer to the outer wheel, ``(h F_y + omega I_W (w_R + w_L)) / b`` with h the
+    the turn's transfer to the outer wheel, ``(h F_y + omega I_W (w_R + w_L)) / (2 b)`` with h the
     height of C (roll moment of the ground force below C and the wheels' gyroscopic moment).
 
     Simple limit: ``mu_c = v^2 / (R g f)`` (the lateral force on the wheels' share of the
