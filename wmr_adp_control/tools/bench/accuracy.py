@@ -193,7 +193,8 @@ def _floor_note(results: List[Dict[str, Any]], scen: List[str]) -> str:
         f = next(iter(floors.values()))
         return ('Every scenario ran the same MuJoCo floor, ' + text(f)
                 + (' (the default of `config/wmr.yaml`: that patch is ice across the '
-                   "circle's right-hand side, where the circle runs through it from x = 1 to 2 m)" if f == default else '') + '.')
+                   "circle's right-hand side, where the circle runs through it from x = 1 "
+                   'to 2 m)' if f == default else '') + '.')
     return 'MuJoCo floors: ' + '; '.join(f'{s}: {text(floors[s])}' for s in scen
                                          if s in floors) + '.'
 
