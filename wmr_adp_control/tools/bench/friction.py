@@ -82,9 +82,9 @@ circle while sqrt((mu N_R)^2 - F_xR^2) + sqrt((mu N_L)^2 - F_xL^2) >= F_y; the l
         lim['mu_c_refined'] / lim['mu_c_simple'] - 1.0):.0f} % above the simple one. With the
 lateral force split evenly the inner wheel's demand |F_L| / N_L = {lim['demand_L']:.5f} (outer
 {lim['demand_R']:.5f}) is where the first wheel reaches its limit. Below mu_c the floor cannot
-hold the steady turn: the robot slides outward while it is on the patch (backstepping at 0.0175, just under the
-refined mu_c, already slides at 0.035 m/s and keeps its error only because it leaves the patch
-after a sixth of each lap). Both limits are the steady state's: the
+hold the steady turn: the robot slides outward while it is on the patch (backstepping at
+0.0175, just under the refined mu_c, already slides at 0.035 m/s and keeps its error only
+because it leaves the patch after a sixth of each lap). Both limits are the steady state's: the
 disturbance torques (DESIGN 2.4) where a method does not cancel them and the transients of its
 feedback add to the demand, so a method can lose the circle above mu_c.
 """
