@@ -55,7 +55,7 @@ from wmr_sim.interfaces import (CLOCK_TOPIC, COMMAND_TOPIC, GROUND_TRUTH_TOPIC, 
                                 PLANT_NODE)
 from wmr_sim.loop_stats import LoopStats  # noqa: E402
 from wmr_sim.plant_config import plant_config, PLANT_SPECS  # noqa: E402
-from wmr_sim.plants import make_plant  # noqa: E402
+from wmr_sim.plants import make_plant, SimulatedPlant  # noqa: E402
 from wmr_sim.ros import messages as rm  # noqa: E402
 from wmr_sim.ros.clock_guard import guard_time_source  # noqa: E402
 from wmr_sim.ros.diagnostics import Diagnostics, ERROR, OK, PERIOD_S, WARN  # noqa: E402
@@ -91,7 +91,7 @@ class PlantNode(ManagedNode):
         super().__init__(PLANT_NODE, PLANT_SPECS, 'plant')
         self.engine = engine
         self.cfg = None
-        self.plant = None
+        self.plant: Optional[SimulatedPlant] = None
         self.rejected = 0
         self.clamped = 0
         self.timeouts = 0

@@ -155,12 +155,16 @@ def test_accuracy_has_a_mujoco_column(tmp_path):
 
 
 def test_accuracy_keeps_a_run_the_plant_refuses(tmp_path):
-    # A payload whose inertia the chassis cannot carry: MuJoCo refuses the model, the
-    # analytic plant runs it; the MuJoCo cell says so and the other plant's results stand.
+    # A chassis whose roll and pitch inertias cannot carry its vertical one (I_G 4 + payload
+    # 1.2 against 2 x (1.0 + 0.6)): MuJoCo refuses the model, the analytic plant (which has no
+    # such axes) runs it; the MuJoCo cell says so and the other plant's results stand.
     src = open(os.path.join(os.path.dirname(SCENARIO), 'circle_payload_mismatch.yaml'),
                encoding='utf-8').read()
     heavy = tmp_path / 'heavy_payload.yaml'
-    heavy.write_text(src.replace('mujoco: {body_inertia: [3.1, 3.1]}', ''), encoding='utf-8')
+    line = '    payload: {mass: 3.0, inertia: 1.2}\n'
+    assert line in src
+    heavy.write_text(src.replace(line, line + '    mujoco: {body_inertia: [1.0, 1.0]}\n'),
+                     encoding='utf-8')
     out = tmp_path / 'bench'
     rc = cli.main(['--out', str(out), 'accuracy', '--scenarios', str(heavy), '--methods', 'pid',
                    '--duration', '2', '--jobs', '1'])

@@ -573,3 +573,22 @@ def test_at_rest_the_wheels_carry_the_statics_share(a):
     assert total / weight == pytest.approx(1.0, abs=1e-6)
     if a == 0.2:
         assert share == pytest.approx(0.8, abs=1e-3)     # the traction model's 0.8 (DESIGN 2.6)
+
+
+@pytest.mark.parametrize('engine', ['analytic', 'mujoco'])
+def test_both_plants_have_the_contract_the_node_and_the_loop_use(engine):
+    """Every attribute and method of wmr_sim.plants.SimulatedPlant, with its declared type."""
+    import typing
+
+    from wmr_sim.plants import SimulatedPlant
+
+    plant = make_plant(engine, _cfg(ENGINE), PERIOD)
+    hints = typing.get_type_hints(SimulatedPlant)
+    for name in hints:
+        assert hasattr(plant, name), name
+    for name in ('arm', 'step', 'advance', 'evaluate'):
+        assert callable(getattr(plant, name)), name
+    assert len(plant.state) == 7 and plant.k == 0 and plant.t == 0.0
+    assert isinstance(plant.halt_reason, str) and plant.halted is False
+    ev = plant.evaluate((0.1, 0.1))
+    assert len(ev.state_dot) == 7 and plant.armed is False and plant.arm() and plant.armed

@@ -45,7 +45,7 @@ __all__ = ['COMPONENTS', 'DEFAULT_NODES', 'component', 'main', 'node_params_file
 # its own; the viewer serves a web socket: one of its own too).
 COMPONENTS: Dict[str, str] = {
     'plant': 'wmr_sim.plant_node:PlantNode',
-    'plant_mujoco': 'wmr_sim.plant_node:MujocoPlantNode',     # the node 'plant', on MuJoCo
+    'plant_mujoco': 'wmr_sim.plant_node:MujocoPlantNode',     # wmr_sim.plants.PLANT_EXECUTABLES
     'trajectory': 'wmr_adp_control.ros.trajectory_node:TrajectoryNode',
     'controller': 'wmr_adp_control.ros.controller_node:ControllerNode',
     'estimator': 'wmr_adp_control.ros.estimator_node:EstimatorNode',

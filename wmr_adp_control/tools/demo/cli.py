@@ -35,13 +35,12 @@ from wmr_adp_control.tools.report.data import extract
 from wmr_adp_control.tools.report.summary import DESIGN_METRIC_KEYS
 from wmr_sim.interfaces import ODOM_TOPIC, PLANT_NODE, private_topic
 from wmr_sim.paramspec import ConfigError
+from wmr_sim.plants import PLANT_EXECUTABLES
 
 __all__ = ['main']
 
 # The installed executables (setup.py), each running the node of the same name.
 EXECUTABLES = ('recorder', 'trajectory', 'controller', 'plant', 'estimator')
-# --plant: the executable (and composed component) of the node 'plant' (DESIGN 24).
-PLANT_EXECUTABLES = {'analytic': 'plant', 'mujoco': 'plant_mujoco'}
 # The estimator runs only with simulation.estimator: true (it then publishes odom).
 STOP_ORDER = (('plant', 'composed'), ('estimator', 'controller', 'trajectory'), ('recorder',),
               ('viewer',))
