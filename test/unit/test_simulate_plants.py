@@ -14,14 +14,18 @@ from wmr_adp_control.closed_loop import LOG_FIELDS
 from wmr_adp_control.tools.simulate import main
 
 
+def _off_the_edge(out, window):
+    """Run 10 s on a floor that ends 1 m ahead of M; return simulate's exit code."""
+    # M starts at (0, -2.1), its front caster 0.714 m ahead; the path runs on past the edge.
+    return main(['--plant', 'mujoco', '--quiet', '--duration', '10', '--out', str(out),
+                 '--set', 'plant.mujoco.floor.extent=[-1.0,1.0,-3.0,3.0]',
+                 '--set', 'plant.mujoco.patches.enabled=false',
+                 '--set', f'simulation.eval_window_s={list(window)}'])
+
+
 def test_a_robot_that_leaves_the_floor_halts_and_its_log_is_kept(tmp_path, capsys):
     out = tmp_path / 'run'
-    # M starts at (0, -2.1), its front caster 0.714 m ahead; the floor ends 1 m ahead of M,
-    # the path runs on past it.
-    rc = main(['--plant', 'mujoco', '--quiet', '--duration', '10', '--out', str(out),
-               '--set', 'plant.mujoco.floor.extent=[-1.0,1.0,-3.0,3.0]',
-               '--set', 'plant.mujoco.patches.enabled=false',
-               '--set', 'simulation.eval_window_s=[5.0,10.0]'])
+    rc = _off_the_edge(out, (5.0, 10.0))
     err = capsys.readouterr().err
     assert rc == 1, err
     assert 'fell off the floor' in err and 'no metrics' in err
@@ -61,10 +65,7 @@ def test_a_robot_that_falls_inside_the_window_is_reported_halted(tmp_path, capsy
     import json
 
     out = tmp_path / 'run'
-    rc = main(['--plant', 'mujoco', '--quiet', '--duration', '10', '--out', str(out),
-               '--set', 'plant.mujoco.floor.extent=[-1.0,1.0,-3.0,3.0]',
-               '--set', 'plant.mujoco.patches.enabled=false',
-               '--set', 'simulation.eval_window_s=[0.5,10.0]'])
+    rc = _off_the_edge(out, (0.5, 10.0))
     err = capsys.readouterr().err
     assert rc == 1 and 'inside the evaluation window' in err
     metrics = json.loads((out / 'metrics.json').read_text())
