@@ -120,7 +120,8 @@ def test_a_node_shut_down_leaves_and_the_last_one_ends_the_process(launcher, pro
                            '--param', 'controller:autostart:=false', *_params(config_file))
     assert _transition(probe, 'plant', T.TRANSITION_UNCONFIGURED_SHUTDOWN), graph.output()
     # The plant has left; the controller still answers, and the process runs on.
-    state = probe.call(GetState, '/controller/get_state', GetState.Request(), timeout=20.0)
+    state = probe.call(GetState, '/controller/get_state', GetState.Request(), timeout=20.0,
+                       resend_s=2.0)
     assert state.current_state.label == 'unconfigured'
     assert graph.alive()
     assert _transition(probe, 'controller', T.TRANSITION_UNCONFIGURED_SHUTDOWN)

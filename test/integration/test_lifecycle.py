@@ -33,8 +33,8 @@ def _transition(probe, node: str, transition_id: int) -> bool:
 def _state(probe, node: str) -> str:
     from lifecycle_msgs.srv import GetState
 
-    return probe.call(GetState, f'/{node}/get_state', GetState.Request(),
-                      timeout=20.0).current_state.label
+    return probe.call(GetState, f'/{node}/get_state', GetState.Request(), timeout=20.0,
+                      resend_s=2.0).current_state.label
 
 
 def _offline(config_file, duration):

@@ -127,14 +127,30 @@ class Probe:
     def spin_for(self, seconds: float) -> None:
         self.spin_until(lambda: False, seconds)
 
-    def call(self, srv_type, name: str, request, timeout: float = 10.0):
-        """Call a service (bounded); returns the response or raises AssertionError."""
+    def call(self, srv_type, name: str, request, timeout: float = 10.0,
+             resend_s: Optional[float] = None):
+        """
+        Call a service (bounded); returns the response or raises AssertionError.
+
+        ``resend_s``: for a query that may be repeated (GetState), send it again when no
+        answer came within that many seconds. A server that sees the request before its reply
+        writer has matched the new client drops the reply (rmw_fastrtps: "failed to send
+        response (timeout)"); service_is_ready() does not tell that apart.
+        """
         client = self.node.create_client(srv_type, name)
         try:
             assert self.spin_until(client.service_is_ready, timeout), f'service {name} not ready'
-            future = client.call_async(request)
-            assert self.spin_until(future.done, timeout), f'service {name} did not answer'
-            return future.result()
+            deadline = time.monotonic() + timeout
+            futures = [client.call_async(request)]
+            while not any(f.done() for f in futures) and time.monotonic() < deadline:
+                wait = deadline - time.monotonic() if resend_s is None else min(
+                    resend_s, deadline - time.monotonic())
+                if not self.spin_until(lambda: any(f.done() for f in futures), wait) \
+                        and resend_s is not None and time.monotonic() < deadline:
+                    futures.append(client.call_async(request))
+            done = [f for f in futures if f.done()]
+            assert done, f'service {name} did not answer'
+            return done[0].result()
         finally:
             self.node.destroy_client(client)
 
