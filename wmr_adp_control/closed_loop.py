@@ -55,8 +55,8 @@ class LoopStep(NamedTuple):
 
 
 def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
-                      duration: Optional[float] = None,
-                      engine: str = 'analytic') -> Iterator[LoopStep]:
+                      duration: Optional[float] = None, engine: str = 'analytic',
+                      on_halt: Optional[Callable[[str], None]] = None) -> Iterator[LoopStep]:
     """
     Yield the closed loop's steps: the one loop of ``run_closed_loop`` and of test graphs.
 
@@ -110,6 +110,8 @@ def closed_loop_steps(sc: Scenario, ctrl: TrackingController,
         if not sim.step(tau):
             print(f'simulate: {sim.halt_reason} at t = {t:.3f} s; the plant halted',
                   file=sys.stderr)
+            if on_halt is not None:
+                on_halt(sim.halt_reason)
             return
 
 
@@ -137,7 +139,8 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
     Returns
     -------
     dict
-        ``'log'`` (n x len(LOG_FIELDS)), ``'weights'`` (n x 10), ``'fields'``.
+        ``'log'`` (n x len(LOG_FIELDS)), ``'weights'`` (n x 10), ``'fields'``, and
+        ``'halt_reason'`` (empty unless the plant halted, which ends the log early).
 
     """
     duration = sc.simulation.duration_s if duration is None else duration
@@ -150,7 +153,8 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
     track = sc.controller.params.tracking
     every = max(1, int(round(1.0 / dt)))
     n = 0
-    for s in closed_loop_steps(sc, ctrl, duration, engine):
+    halts = []
+    for s in closed_loop_steps(sc, ctrl, duration, engine, halts.append):
         t, state, ref, tau, ev, st, m = s.t, s.state, s.ref, s.tau, s.ev, ctrl.status, s.meas
         # The true error coordinates (the controller's st.x is what it measured or filtered).
         ts = tracking_state(state[0], state[1], state[2], ev.chi, ev.eta_dot, ev.omega, ref,
@@ -168,4 +172,5 @@ def run_closed_loop(sc: Scenario, duration: Optional[float] = None,
         n = s.k + 1
         if progress is not None and s.k % every == 0:
             progress(t, time.perf_counter() - wall0)
-    return {'log': log[:n], 'weights': weights[:n], 'fields': np.array(LOG_FIELDS)}
+    return {'log': log[:n], 'weights': weights[:n], 'fields': np.array(LOG_FIELDS),
+            'halt_reason': halts[0] if halts else ''}

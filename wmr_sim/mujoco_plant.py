@@ -146,11 +146,6 @@ class MujocoPlant:
         mujoco.mj_forward(m, d)
 
     # -- Plant's contract -------------------------------------------------------------------
-    @property
-    def dynamics(self) -> PlantParams:
-        """Return the plant's parameters (the disturbance acts once armed)."""
-        return self.params
-
     def arm(self) -> bool:
         """Switch the disturbance torque on from the current time; True the first time."""
         if self.armed:

@@ -71,3 +71,14 @@ def test_a_robot_that_falls_inside_the_window_is_reported_halted(tmp_path, capsy
     metrics = json.loads((out / 'metrics.json').read_text())
     log = np.load(out / 'log.npz')['log']
     assert metrics['plant_halted_at_s'] == float(log[-1, 0]) < 10.0
+
+
+def test_the_loop_returns_why_the_plant_halted():
+    from wmr_adp_control.closed_loop import run_closed_loop
+    from wmr_adp_control.config import load_scenario
+    from wmr_adp_control.tools.paths import default_config
+
+    sc = load_scenario(default_config(), ['plant.mujoco.floor.extent=[-1.0,1.0,-3.0,3.0]'])
+    out = run_closed_loop(sc, 10.0, engine='mujoco')
+    assert 'fell off the floor' in out['halt_reason'] and len(out['log']) < 1000
+    assert run_closed_loop(sc, 0.5)['halt_reason'] == ''     # the analytic plant runs on

@@ -95,6 +95,11 @@ def log_metrics(sc: Scenario, out: Dict[str, np.ndarray]) -> Dict[str, Any]:
     return metrics
 
 
+def _arrays(out: Dict[str, Any]) -> Dict[str, np.ndarray]:
+    """Return the run's arrays for ``log.npz``: the log, the weights and the field names."""
+    return {k: out[k] for k in ('log', 'weights', 'fields')}
+
+
 def _progress(duration: float):
     tty = sys.stderr.isatty()
     state = {'last': -1}
@@ -155,7 +160,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     end = float(log[-1, 0]) if len(log) else 0.0
     if end < sc.simulation.eval_window_s[0]:
         # The plant halted (its reason is on stderr) before the window: keep the log.
-        np.savez(os.path.join(args.out, 'log.npz'), **out)
+        np.savez(os.path.join(args.out, 'log.npz'), **_arrays(out))
         print(f'simulate: the run ended at t = {end:.2f} s, before the evaluation window '
               f'starts ({sc.simulation.eval_window_s[0]:g} s): no metrics; the log is in '
               f"{os.path.join(args.out, 'log.npz')}", file=sys.stderr)
@@ -168,7 +173,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     if halted:
         print(f'simulate: the plant halted at t = {end:.2f} s, inside the evaluation window: '
               'the metrics cover what ran (plant_halted_at_s)', file=sys.stderr)
-    np.savez(os.path.join(args.out, 'log.npz'), **out)
+    np.savez(os.path.join(args.out, 'log.npz'), **_arrays(out))
     with open(os.path.join(args.out, 'config.yaml'), 'w', encoding='utf-8') as fh:
         yaml.safe_dump({name: {'ros__parameters': values} for name, values in sc.sections.items()},
                        fh,

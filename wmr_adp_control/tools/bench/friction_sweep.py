@@ -12,10 +12,7 @@ rest. Used by ``bench friction`` and by ``test/unit/test_friction_sweep.py``.
 """
 from __future__ import annotations
 
-import contextlib
-import io
 import math
-import sys
 from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
@@ -69,11 +66,7 @@ def run_friction(method: str, mu: float, duration: Optional[float] = None,
     duration = sc.simulation.duration_s if duration is None else duration
     dt = 1.0 / sc.controller.params.rate_hz
     steps = int(round(duration / dt))
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err):      # the loop reports a halt on stderr
-        out = run_closed_loop(sc, duration, engine='mujoco')
-    if err.getvalue():
-        sys.stderr.write(err.getvalue())
+    out = run_closed_loop(sc, duration, engine='mujoco')
     log = out['log']
     col = {name: log[:, i] for i, name in enumerate(LOG_FIELDS)}
     halted = len(log) < steps
@@ -96,7 +89,7 @@ def run_friction(method: str, mu: float, duration: Optional[float] = None,
             'torque_limit_Nm': sc.controller.params.torque_limit,
             'at_limit_s': at_limit * dt, 'saturated': at_limit > 0,
             'halted': halted, 'halted_at_s': float(col['t'][-1]) if halted else None,
-            'halt_reason': err.getvalue().strip() or None, 'lost': bool(lost)}
+            'halt_reason': out['halt_reason'] or None, 'lost': bool(lost)}
 
 
 def rest_loads(sc: Scenario) -> Dict[str, float]:
