@@ -187,6 +187,16 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
               0.0, 100.0),
     ParamSpec('traction.noise_sigmas', 4.5,
               "thresholds raised by this many std of the slip's measurement noise", 0.0, 100.0),
+    ParamSpec('traction.slip_damping', 10.0,
+              'k_d: dob_adp takes k_d times the slip off a wheel while its slip rises '
+              '[N m s/m] (0: off)', 0.0, 1e4),
+    ParamSpec('traction.damping_hold_s', 1.0,
+              'the slip damping stays on this long after the last rising slip [s]', 0.0, 60.0),
+    ParamSpec('traction.damping_onset_accel', 0.3,
+              'a_d: a slip growing faster than this switches the slip damping on [m/s^2]',
+              1e-3, 1e6),
+    ParamSpec('traction.damping_onset_slip', 0.02,
+              'slip below which the slip damping does not switch on [m/s]', 0.0, 100.0),
 ) + WHEEL_SPECS + (AUTOSTART,)
 
 SIMULATION_SPECS = (
@@ -337,7 +347,11 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
                 target_slip=v['traction.target_slip'],
                 target_ratio=v['traction.target_ratio'],
                 slip_gain=v['traction.slip_gain'], onset_accel=v['traction.onset_accel'],
-                onset_slip=v['traction.onset_slip'], noise_sigmas=v['traction.noise_sigmas']),
+                onset_slip=v['traction.onset_slip'], noise_sigmas=v['traction.noise_sigmas'],
+                slip_damping=v['traction.slip_damping'],
+                damping_hold_s=v['traction.damping_hold_s'],
+                damping_onset_accel=v['traction.damping_onset_accel'],
+                damping_onset_slip=v['traction.damping_onset_slip']),
             baseline=BaselineGains(
                 pid_kp=v['baseline.pid.kp'], pid_ki=v['baseline.pid.ki'],
                 pid_kd=v['baseline.pid.kd'],

@@ -66,6 +66,17 @@ class TractionParams:
     noise_sigmas : float
         ``n`` (>= 0): the spin threshold and the onset's rise are raised by ``n`` standard
         deviations of the slip's measurement noise (:meth:`TractionGuard.set_noise`).
+    slip_damping : float
+        ``k_d`` [N m s/m] (>= 0): the traction-aware law subtracts ``k_d s_i`` from each wheel's
+        torque while a slip rises (:meth:`TractionGuard.slip_rising`), DESIGN 13.6; 0: off.
+    damping_hold_s : float
+        Time [s] (>= 0) the damping stays on after the last rising slip.
+    damping_onset_accel : float
+        ``a_d`` [m/s^2] (> 0): a slip growing faster than this (above ``damping_onset_slip``)
+        switches the damping on; far below ``onset_accel``, since the damping only takes
+        torque out of a wheel that slips.
+    damping_onset_slip : float
+        ``s_d`` [m/s] (>= 0): the slip below which the damping does not switch on.
 
     """
 
@@ -80,6 +91,10 @@ class TractionParams:
     onset_accel: float = 2.5
     onset_slip: float = 0.05
     noise_sigmas: float = 4.5
+    slip_damping: float = 10.0
+    damping_hold_s: float = 1.0
+    damping_onset_accel: float = 0.3
+    damping_onset_slip: float = 0.02
 
     def __post_init__(self) -> None:
         if not self.slip_threshold > 0.0:
@@ -105,6 +120,14 @@ class TractionParams:
             raise ValueError('controller.traction.onset_slip must be >= 0')
         if not (math.isfinite(self.noise_sigmas) and self.noise_sigmas >= 0.0):
             raise ValueError('controller.traction.noise_sigmas must be >= 0')
+        if not (math.isfinite(self.slip_damping) and self.slip_damping >= 0.0):
+            raise ValueError('controller.traction.slip_damping must be >= 0')
+        if not self.damping_hold_s >= 0.0:
+            raise ValueError('controller.traction.damping_hold_s must be >= 0')
+        if not self.damping_onset_accel > 0.0:
+            raise ValueError('controller.traction.damping_onset_accel must be > 0')
+        if not self.damping_onset_slip >= 0.0:
+            raise ValueError('controller.traction.damping_onset_slip must be >= 0')
 
 
 class TractionGuard:
@@ -173,6 +196,24 @@ class TractionGuard:
         the last :meth:`limit` (and exceeds ``onset_slip``): the caller holds what it learns
         from then on, before the spin threshold trips. It changes no torque.
         """
+        p = self.params
+        return self._slip_test(w_R, w_L, chi, omega, p.onset_accel, p.onset_slip)
+
+    def slip_rising(self, w_R: float, w_L: float, chi: float, omega: float) -> bool:
+        """
+        Whether a wheel's slip rises the way a spin begins, for the slip damping (DESIGN 13.6).
+
+        The test of :meth:`spinning` with the damping's thresholds ``damping_onset_accel`` and
+        ``damping_onset_slip``: a slip above ``damping_onset_slip`` growing away from zero
+        faster than ``damping_onset_accel`` since the last :meth:`limit`, or a spin, or a limit
+        in force. It changes no torque.
+        """
+        p = self.params
+        return self._slip_test(w_R, w_L, chi, omega, p.damping_onset_accel,
+                               p.damping_onset_slip)
+
+    def _slip_test(self, w_R: float, w_L: float, chi: float, omega: float, accel: float,
+                   slip_min: float) -> bool:
         if not self.params.enabled:
             return False
         if self.active:
@@ -180,13 +221,13 @@ class TractionGuard:
         p = self.params
         bo = self.b * omega
         margin = p.noise_sigmas * self.noise_std
-        rise = p.onset_accel * self._dt + _SQRT2 * margin
+        rise = accel * self._dt + _SQRT2 * margin
         for w, v, last in ((w_R, chi + bo, self.slip[0]), (w_L, chi - bo, self.slip[1])):
             s = self.r * w - v
             size = abs(s)
             if size > p.slip_threshold + margin + p.slip_ratio * abs(v):
                 return True
-            if (self._dt > 0.0 and size > p.onset_slip
+            if (self._dt > 0.0 and size > slip_min
                     and (s - last if s > 0.0 else last - s) > rise):
                 return True
         return False

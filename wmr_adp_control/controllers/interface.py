@@ -61,7 +61,8 @@ class ControllerStatus:
 
     __slots__ = ('x', 'd_hat', 'u_op', 'tau', 'saturated', 'e1_clamped', 'rejected',
                  'nonfinite', 'steps', 'e1', 'e2', 'heading_error', 'unsafe_events',
-                 'closed_loop_margin', 'mode', 'traction_limited', 'handovers', 'fallbacks')
+                 'closed_loop_margin', 'mode', 'traction_limited', 'handovers', 'fallbacks',
+                 'slip_damped')
 
     def __init__(self) -> None:
         self.x = (0.0, 0.0, 0.0, 0.0)
@@ -82,6 +83,7 @@ class ControllerStatus:
         self.traction_limited = False  # the wheel-spin guard limits a torque (DESIGN 13)
         self.handovers = 0           # supervisor: recovery law -> local law (DESIGN 14.3)
         self.fallbacks = 0           # supervisor: local law -> recovery law
+        self.slip_damped = False     # the slip damping of DESIGN 13.6 is on
 
 
 @runtime_checkable

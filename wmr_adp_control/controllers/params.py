@@ -11,13 +11,16 @@ from wmr_adp_control.supervisor import SupervisorParams
 from wmr_adp_control.tracking import TrackingParams
 from wmr_adp_control.traction import TractionParams
 
-__all__ = ['METHODS', 'CRITIC_METHODS', 'OFFLINE_ONLY_METHODS', 'ProbingParams',
+__all__ = ['METHODS', 'CRITIC_METHODS', 'OFFLINE_ONLY_METHODS', 'TRACTION_AWARE_METHODS', 'ProbingParams',
            'BaselineGains', 'ControllerParams']
 
 # Every method make_controller builds (DESIGN 7).
-METHODS = ('dob_adp', 'adp', 'oracle', 'dob_pd', 'fl_pd', 'pid', 'backstepping')
+METHODS = ('dob_adp', 'dob_adp_paper', 'adp', 'oracle', 'dob_pd', 'fl_pd', 'pid',
+           'backstepping')
 # The methods with a critic (learned weights, W*).
-CRITIC_METHODS = ('dob_adp', 'adp', 'oracle')
+CRITIC_METHODS = ('dob_adp', 'dob_adp_paper', 'adp', 'oracle')
+# The traction-aware methods: slip damping while a wheel's slip rises (DESIGN 13.6).
+TRACTION_AWARE_METHODS = ('dob_adp',)
 # The methods that need what only a simulator knows (the true lumped disturbance).
 OFFLINE_ONLY_METHODS = ('oracle',)
 

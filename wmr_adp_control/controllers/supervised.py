@@ -37,11 +37,17 @@ class SupervisedController:
     params : ControllerParams
         ``params.supervisor`` configures the regions, the hand-over and the recovery law;
         with ``supervisor.enabled`` False the local method always drives.
+    slip_damping : bool
+        Whether the local law's torque gets the slip damping of DESIGN 13.6 while a wheel's
+        slip rises (the traction-aware method ``dob_adp``; ``traction.slip_damping`` its gain).
 
     """
 
-    def __init__(self, local: TrackingController, params: ControllerParams) -> None:
+    def __init__(self, local: TrackingController, params: ControllerParams,
+                 slip_damping: bool = False) -> None:
         self.local = local
+        self.slip_damping = slip_damping
+        self._damp_until = -math.inf  # the slip damping is on while t < this [s]
         self.status = local.status
         self.status.mode = ''
         self._configure(params)
@@ -113,6 +119,7 @@ class SupervisedController:
         self.local.reset()
         self.loop.reset()
         self.guard.reset()
+        self._damp_until = -math.inf
 
     def applied(self, tau: Sequence[float]) -> None:
         """Pass the torque the wheels got after the last step [N m] on to the local law."""
@@ -125,6 +132,7 @@ class SupervisedController:
         self.guard.reset()
         self.machine.reset()
         self._tau = (0.0, 0.0)
+        self._damp_until = -math.inf
 
     def set_params(self, params: ControllerParams) -> None:
         """Apply new gains at run time; the mode and what was learned carry over."""
@@ -152,11 +160,14 @@ class SupervisedController:
         finite = math.isfinite(t) and all_finite(meas) and all_finite(ref)
         spin = finite and self.guard.spinning(meas.w_R, meas.w_L, meas.chi, meas.omega)
         local.adapt = not spin
+        if (finite and self.slip_damping
+                and self.guard.slip_rising(meas.w_R, meas.w_L, meas.chi, meas.omega)):
+            self._damp_until = t + self.params.traction.damping_hold_s
         if not finite or not self.supervise:
             tau = local.step(t, meas, ref)
             if finite:
                 st.mode = TRACK
-                tau = self._limit(meas, tau)
+                tau = self._limit(meas, self._damp(t, meas, tau))
             self._tau = tau
             return tau
         try:
@@ -180,7 +191,7 @@ class SupervisedController:
         elif mode in (TRACK, BLEND) and before == RECOVER:
             local.reset()                       # the observer restarts at the hand-over
         if mode == TRACK:
-            tau = local.step(t, meas, ref)
+            tau = self._damp(t, meas, local.step(t, meas, ref))
         else:
             rec = self.loop.output(self._speed_errors(meas, ref), 0.0 if spin else self.dt,
                                    self.params.torque_limit)
@@ -204,6 +215,29 @@ class SupervisedController:
         tau = self._limit(meas, tau)
         self._tau = tau
         return tau
+
+    def _damp(self, t: float, meas: Measurement,
+              tau: Tuple[float, float]) -> Tuple[float, float]:
+        """
+        Return the local law's torque less the slip damping ``k_d s_i`` while it is on.
+
+        DESIGN 13.6: ``s_i = r w_i - (chi +- b omega)`` [m/s], the same slip the guard reads;
+        the damping is on for ``damping_hold_s`` after the last rising slip. The result is
+        saturated to ``torque_limit`` and handed to the local law as what was applied.
+        """
+        damped = t < self._damp_until
+        self.status.slip_damped = damped
+        k = self.params.traction.slip_damping
+        if not damped or k == 0.0:
+            return tau
+        n = self.params.tracking.nominal
+        bo = n.b * meas.omega
+        lim = self.params.torque_limit
+        tr = tau[0] - k * (n.r * meas.w_R - meas.chi - bo)
+        tl = tau[1] - k * (n.r * meas.w_L - meas.chi + bo)
+        out = (min(lim, max(-lim, tr)), min(lim, max(-lim, tl)))
+        self.local.applied(out)
+        return out
 
     def _limit(self, meas: Measurement, tau: Tuple[float, float]) -> Tuple[float, float]:
         """Return the guard's torque (DESIGN 13), telling the local law what was applied."""
