@@ -68,7 +68,7 @@ class TractionParams:
         deviations of the slip's measurement noise (:meth:`TractionGuard.set_noise`).
     slip_damping : float
         ``k_d`` [N m s/m] (>= 0): the traction-aware law subtracts ``k_d s_i`` from each wheel's
-        torque while a slip rises (:meth:`TractionGuard.slip_rising`), DESIGN 13.6; 0: off.
+        torque while a slip rises (:meth:`TractionGuard.slip_rising`), DESIGN 13.1; 0: off.
     damping_hold_s : float
         Time [s] (>= 0) the damping stays on after the last rising slip.
     damping_onset_accel : float
@@ -201,7 +201,7 @@ class TractionGuard:
 
     def slip_rising(self, w_R: float, w_L: float, chi: float, omega: float) -> bool:
         """
-        Whether a wheel's slip rises the way a spin begins, for the slip damping (DESIGN 13.6).
+        Whether a wheel's slip rises the way a spin begins, for the slip damping (DESIGN 13.1).
 
         The test of :meth:`spinning` with the damping's thresholds ``damping_onset_accel`` and
         ``damping_onset_slip``: a slip above ``damping_onset_slip`` growing away from zero

@@ -1,5 +1,5 @@
 """
-Oracles for the slip damping of the traction-aware DOB + ADP (DESIGN 13.6).
+Oracles for the slip damping of the traction-aware DOB + ADP (DESIGN 13.1).
 
 The detection as a function of its inputs (a slip that rises like a spin switches the damping
 on, the steady slip of the kinematic slip model does not); then the physics on the traction

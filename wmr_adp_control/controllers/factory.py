@@ -36,7 +36,7 @@ def make_controller(params: ControllerParams) -> TrackingController:
 
     Every method runs under the start-anywhere supervisor and the wheel-spin guard (DESIGN 13,
     14). ``dob_adp`` is the traction-aware DOB + ADP: the paper's law (``dob_adp_paper``) with
-    the slip damping of DESIGN 13.6. ``oracle`` is DOB + ADP with the observer replaced by the true lumped disturbance,
+    the slip damping of DESIGN 13.1. ``oracle`` is DOB + ADP with the observer replaced by the true lumped disturbance,
     which the caller supplies in ``true_disturbance`` before each step (offline only).
     """
     return SupervisedController(make_law(params), params,

@@ -83,7 +83,7 @@ class ControllerStatus:
         self.traction_limited = False  # the wheel-spin guard limits a torque (DESIGN 13)
         self.handovers = 0           # supervisor: recovery law -> local law (DESIGN 14.3)
         self.fallbacks = 0           # supervisor: local law -> recovery law
-        self.slip_damped = False     # the slip damping of DESIGN 13.6 is on
+        self.slip_damped = False     # the slip damping of DESIGN 13.1 is on
 
 
 @runtime_checkable

@@ -19,7 +19,7 @@ METHODS = ('dob_adp', 'dob_adp_paper', 'adp', 'oracle', 'dob_pd', 'fl_pd', 'pid'
            'backstepping')
 # The methods with a critic (learned weights, W*).
 CRITIC_METHODS = ('dob_adp', 'dob_adp_paper', 'adp', 'oracle')
-# The traction-aware methods: slip damping while a wheel's slip rises (DESIGN 13.6).
+# The traction-aware methods: slip damping while a wheel's slip rises (DESIGN 13.1).
 TRACTION_AWARE_METHODS = ('dob_adp',)
 # The methods that need what only a simulator knows (the true lumped disturbance).
 OFFLINE_ONLY_METHODS = ('oracle',)

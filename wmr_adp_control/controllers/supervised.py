@@ -38,7 +38,7 @@ class SupervisedController:
         ``params.supervisor`` configures the regions, the hand-over and the recovery law;
         with ``supervisor.enabled`` False the local method always drives.
     slip_damping : bool
-        Whether the local law's torque gets the slip damping of DESIGN 13.6 while a wheel's
+        Whether the local law's torque gets the slip damping of DESIGN 13.1 while a wheel's
         slip rises (the traction-aware method ``dob_adp``; ``traction.slip_damping`` its gain).
 
     """
@@ -221,7 +221,7 @@ class SupervisedController:
         """
         Return the local law's torque less the slip damping ``k_d s_i`` while it is on.
 
-        DESIGN 13.6: ``s_i = r w_i - (chi +- b omega)`` [m/s], the same slip the guard reads;
+        DESIGN 13.1: ``s_i = r w_i - (chi +- b omega)`` [m/s], the same slip the guard reads;
         the damping is on for ``damping_hold_s`` after the last rising slip. The result is
         saturated to ``torque_limit`` and handed to the local law as what was applied.
         """
