@@ -7,7 +7,8 @@ from wmr_adp_control.controllers.baselines import (BacksteppingController, Feedb
                                                    PidController)
 from wmr_adp_control.controllers.dob_adp import DobAdpController
 from wmr_adp_control.controllers.interface import TrackingController
-from wmr_adp_control.controllers.params import ControllerParams, METHODS, TRACTION_AWARE_METHODS
+from wmr_adp_control.controllers.params import (ControllerParams, METHODS,
+                                                TRACTION_AWARE_METHODS)
 from wmr_adp_control.controllers.supervised import SupervisedController
 
 __all__ = ['make_controller', 'make_law']
@@ -36,8 +37,9 @@ def make_controller(params: ControllerParams) -> TrackingController:
 
     Every method runs under the start-anywhere supervisor and the wheel-spin guard (DESIGN 13,
     14). ``dob_adp`` is the traction-aware DOB + ADP: the paper's law (``dob_adp_paper``) with
-    the slip damping of DESIGN 13.1. ``oracle`` is DOB + ADP with the observer replaced by the true lumped disturbance,
-    which the caller supplies in ``true_disturbance`` before each step (offline only).
+    the slip damping of DESIGN 13.1. ``oracle`` is DOB + ADP with the observer replaced by the
+    true lumped disturbance, which the caller supplies in ``true_disturbance`` before each step
+    (offline only).
     """
     return SupervisedController(make_law(params), params,
                                 slip_damping=params.method in TRACTION_AWARE_METHODS)

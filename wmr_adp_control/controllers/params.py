@@ -11,7 +11,8 @@ from wmr_adp_control.supervisor import SupervisorParams
 from wmr_adp_control.tracking import TrackingParams
 from wmr_adp_control.traction import TractionParams
 
-__all__ = ['METHODS', 'CRITIC_METHODS', 'OFFLINE_ONLY_METHODS', 'TRACTION_AWARE_METHODS', 'ProbingParams',
+__all__ = ['METHODS', 'CRITIC_METHODS', 'OFFLINE_ONLY_METHODS', 'TRACTION_AWARE_METHODS',
+           'ProbingParams',
            'BaselineGains', 'ControllerParams']
 
 # Every method make_controller builds (DESIGN 7).
