@@ -5,7 +5,7 @@ Also the loader of a scenario file: one ROS-style YAML per scenario.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 import math
 from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
@@ -187,16 +187,12 @@ CONTROLLER_SPECS = prefixed('nominal', ROBOT_SPECS) + (
               0.0, 100.0),
     ParamSpec('traction.noise_sigmas', 4.5,
               "thresholds raised by this many std of the slip's measurement noise", 0.0, 100.0),
-    ParamSpec('traction.slip_damping', 10.0,
-              'k_d: dob_adp takes k_d times the slip off a wheel while its slip rises '
-              '[N m s/m] (0: off)', 0.0, 1e4),
-    ParamSpec('traction.damping_hold_s', 1.0,
-              'the slip damping stays on this long after the last rising slip [s]', 0.0, 60.0),
-    ParamSpec('traction.damping_onset_accel', 0.3,
-              'a_d: a slip growing faster than this switches the slip damping on [m/s^2]',
-              1e-3, 1e6),
-    ParamSpec('traction.damping_onset_slip', 0.02,
-              'slip below which the slip damping does not switch on [m/s]', 0.0, 100.0),
+    ParamSpec('traction.slip_damping', 10.0, 'k_d: dob_adp_traction takes k_d times the slip '
+              'off a wheel while its slip rises [N m s/m] (0: off)', 0.0, 1e4),
+    ParamSpec('traction.damping_hold_s', 1.0, 'damping on after a rising slip [s]', 0.0, 60.0),
+    ParamSpec('traction.damping_onset_accel', 0.3, 'a_d: slip growth that damps [m/s^2]', 1e-3,
+              1e6),
+    ParamSpec('traction.damping_onset_slip', 0.02, 'no damping below this slip [m/s]', 0.0, 100.0),
 ) + WHEEL_SPECS + (AUTOSTART,)
 
 SIMULATION_SPECS = (
@@ -340,18 +336,8 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
             probing=ProbingParams(amplitude=v['probing.amplitude'], until_s=v['probing.until_s'],
                                   decay_s=v['probing.decay_s']),
             learn=v['critic.learn'], safety_check_period_s=v['critic.safety_check_period_s'],
-            traction=TractionParams(
-                enabled=v['traction.enabled'], slip_threshold=v['traction.slip_threshold'],
-                slip_ratio=v['traction.slip_ratio'],
-                release_fraction=v['traction.release_fraction'], hold_s=v['traction.hold_s'],
-                target_slip=v['traction.target_slip'],
-                target_ratio=v['traction.target_ratio'],
-                slip_gain=v['traction.slip_gain'], onset_accel=v['traction.onset_accel'],
-                onset_slip=v['traction.onset_slip'], noise_sigmas=v['traction.noise_sigmas'],
-                slip_damping=v['traction.slip_damping'],
-                damping_hold_s=v['traction.damping_hold_s'],
-                damping_onset_accel=v['traction.damping_onset_accel'],
-                damping_onset_slip=v['traction.damping_onset_slip']),
+            traction=TractionParams(**{f.name: v['traction.' + f.name]
+                                       for f in fields(TractionParams)}),
             baseline=BaselineGains(
                 pid_kp=v['baseline.pid.kp'], pid_ki=v['baseline.pid.ki'],
                 pid_kd=v['baseline.pid.kd'],

@@ -67,7 +67,7 @@ class TractionParams:
         ``n`` (>= 0): the spin threshold and the onset's rise are raised by ``n`` standard
         deviations of the slip's measurement noise (:meth:`TractionGuard.set_noise`).
     slip_damping : float
-        ``k_d`` [N m s/m] (>= 0): the traction-aware law subtracts ``k_d s_i`` from each wheel's
+        ``k_d`` [N m s/m] (>= 0): ``dob_adp_traction`` subtracts ``k_d s_i`` from each wheel's
         torque while a slip rises (:meth:`TractionGuard.slip_rising`), DESIGN 13.1; 0: off.
     damping_hold_s : float
         Time [s] (>= 0) the damping stays on after the last rising slip.

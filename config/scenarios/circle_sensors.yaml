@@ -138,7 +138,7 @@ controller:
       slip_gain: 8.0             # k_s [N m s/m]: ceiling = transmissible - k_s (slip - target)
       onset_accel: 2.5           # [m/s^2]: slip growing faster is a spin setting in (hold learning)
       onset_slip: 0.05           # [m/s]: no onset below this slip
-      slip_damping: 10.0         # k_d [N m s/m]: dob_adp takes k_d s off a wheel while its slip rises (DESIGN 13.1)
+      slip_damping: 10.0         # k_d [N m s/m]: dob_adp_traction takes k_d s off a wheel while its slip rises (DESIGN 13.1)
       damping_hold_s: 1.0        # the damping stays on this long after the last rising slip
       damping_onset_accel: 0.3   # [m/s^2]: a slip growing faster switches the damping on
       damping_onset_slip: 0.02   # [m/s]: not below this slip

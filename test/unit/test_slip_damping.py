@@ -5,10 +5,10 @@ The detection as a function of its inputs (a slip that rises like a spin switche
 on, the steady slip of the kinematic slip model does not); then the physics on the traction
 plant of DESIGN 2.6: on the mu 0.03 strip of ``circle_low_friction`` the plant's own slip
 (its state, not the controller's reading) stays far below the 0.3 m/s target while the paper's
-law in the same run spins its wheels, and over the scenario's evaluation window ``dob_adp``
-tracks within 5 mm and at least as well as backstepping, the best other method there. On the
-paper's scenario (kinematic slip, ``config/wmr.yaml``) the damping never switches on: the
-traction-aware law is the paper's law there, torque for torque.
+law in the same run spins its wheels, and over the scenario's evaluation window
+``dob_adp_traction`` tracks within 5 mm and at least as well as backstepping, the best other
+method there. On the paper's scenario (kinematic slip, ``config/wmr.yaml``) the damping never
+switches on: ``dob_adp_traction`` is ``dob_adp`` there, torque for torque.
 """
 
 import math
@@ -61,13 +61,13 @@ def test_traction_aware_dob_adp_crosses_the_icy_strip_without_a_spin(source_root
     """
     circle_low_friction's first crossing of the mu 0.03 strip (4.8-12 s), the plant's slip.
 
-    ``dob_adp``: peak slip below 0.3 m/s (the issue's target) and the guard never limits;
-    ``dob_adp_paper`` in the same run: its observer reads the lost traction as a disturbance and
+    ``dob_adp_traction``: peak slip below 0.3 m/s (the issue's target), the guard never limits;
+    ``dob_adp`` in the same run: its observer reads the lost traction as a disturbance and
     the wheels slip at over 0.3 m/s, the robot 0.3 m off the target.
     """
     path = str(source_root / 'config' / 'scenarios' / 'circle_low_friction.yaml')
     result = {}
-    for method in ('dob_adp', 'dob_adp_paper'):
+    for method in ('dob_adp_traction', 'dob_adp'):
         sc = load_scenario(path, [f'controller.method={method}'])
         ctrl = make_controller(sc.controller.params)
         peak = worst = 0.0
@@ -80,9 +80,9 @@ def test_traction_aware_dob_adp_crosses_the_icy_strip_without_a_spin(source_root
             limited += ctrl.status.traction_limited
             damped += ctrl.status.slip_damped
         result[method] = (peak, worst, limited, damped)
-    peak, worst, limited, damped = result['dob_adp']
+    peak, worst, limited, damped = result['dob_adp_traction']
     assert peak < 0.3 and limited == 0 and damped > 0 and worst < 0.05, result
-    peak, worst, limited, damped = result['dob_adp_paper']
+    peak, worst, limited, damped = result['dob_adp']
     assert peak > 0.3 and worst > 0.3 and damped == 0, result
 
 
@@ -90,24 +90,25 @@ def test_traction_aware_dob_adp_holds_the_low_friction_circle(source_root):
     """Over 60-120 s of circle_low_friction: RMS |x1| <= 5 mm and <= backstepping's."""
     path = str(source_root / 'config' / 'scenarios' / 'circle_low_friction.yaml')
     rms = {}
-    for method in ('dob_adp', 'backstepping'):
+    for method in ('dob_adp_traction', 'backstepping'):
         sc = load_scenario(path, [f'controller.method={method}'])
         log = run_closed_loop(sc, 120.0)['log']
         col = {n: log[:, i] for i, n in enumerate(LOG_FIELDS)}
         sel = col['t'] >= 60.0
         rms[method] = float(np.sqrt(np.mean(col['x1_1'][sel] ** 2 + col['x1_2'][sel] ** 2)))
-    assert rms['dob_adp'] <= 5e-3 and rms['dob_adp'] <= rms['backstepping'], rms
+    ours = rms['dob_adp_traction']
+    assert ours <= 5e-3 and ours <= rms['backstepping'], rms
 
 
 def test_on_the_paper_scenario_the_traction_aware_law_is_the_paper_s(source_root):
     """config/wmr.yaml (kinematic slip patch), 20 s: never damped, the same torques bit for bit."""
     path = str(source_root / 'config' / 'wmr.yaml')
     taus = {}
-    for method in ('dob_adp', 'dob_adp_paper'):
+    for method in ('dob_adp_traction', 'dob_adp'):
         sc = load_scenario(path, [f'controller.method={method}'])
         ctrl = make_controller(sc.controller.params)
         taus[method] = []
         for s in closed_loop_steps(sc, ctrl, 20.0):
             assert not ctrl.status.slip_damped, s.t
             taus[method].append(s.tau)
-    assert taus['dob_adp'] == taus['dob_adp_paper']
+    assert taus['dob_adp_traction'] == taus['dob_adp']

@@ -226,15 +226,13 @@ def test_on_ice_the_guard_keeps_the_slip_below_1_m_s_and_transmits_the_floor_s_f
 
 def test_dob_adp_through_the_guard_crosses_the_icy_strip(source_root):
     """
-    circle_low_friction, first crossing of the mu 0.03 strip (4.8-11.3 s), the paper's law.
+    circle_low_friction, first crossing of the mu 0.03 strip (4.8-11.3 s), dob_adp.
 
     The bare law (no guard): the observer asks for ever more torque and the wheels spin past
-    5 m/s; the guard and the supervisor (DESIGN 13, 14) keep the peak slip below 1 m/s and the
-    robot within 1 m of the target. ``dob_adp_paper``: the guard alone, without the slip
-    damping that keeps ``dob_adp`` from spinning at all (test_slip_damping.py).
+    5 m/s; the controller users get (guard and supervisor, DESIGN 13, 14) keeps the peak slip
+    below 1 m/s and the robot within 1 m of the target.
     """
-    sc = load_scenario(str(source_root / 'config' / 'scenarios' / 'circle_low_friction.yaml'),
-                       ['controller.method=dob_adp_paper'])
+    sc = load_scenario(str(source_root / 'config' / 'scenarios' / 'circle_low_friction.yaml'))
     cp = sc.controller.params
     free = max(max(abs(s.ev.delta_dot_R), abs(s.ev.delta_dot_L))
                for s in closed_loop_steps(sc, make_law(cp), 12.0))

@@ -15,7 +15,7 @@ __all__ = ['make_controller', 'make_law']
 
 _BUILDERS: Dict[str, Callable[[ControllerParams], TrackingController]] = {
     'dob_adp': DobAdpController,
-    'dob_adp_paper': DobAdpController,
+    'dob_adp_traction': DobAdpController,
     'adp': lambda p: DobAdpController(p, use_observer=False),
     'oracle': lambda p: DobAdpController(p, use_observer=False, oracle=True),
     'dob_pd': lambda p: FeedbackLinearisingPD(p, use_observer=True),
@@ -36,8 +36,8 @@ def make_controller(params: ControllerParams) -> TrackingController:
     Build the controller of ``params.method``.
 
     Every method runs under the start-anywhere supervisor and the wheel-spin guard (DESIGN 13,
-    14). ``dob_adp`` is the traction-aware DOB + ADP: the paper's law (``dob_adp_paper``) with
-    the slip damping of DESIGN 13.1. ``oracle`` is DOB + ADP with the observer replaced by the
+    14). ``dob_adp_traction`` is the paper's law (``dob_adp``) with the
+    slip damping of DESIGN 13.1. ``oracle`` is DOB + ADP with the observer replaced by the
     true lumped disturbance, which the caller supplies in ``true_disturbance`` before each step
     (offline only).
     """

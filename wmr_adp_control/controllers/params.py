@@ -16,12 +16,12 @@ __all__ = ['METHODS', 'CRITIC_METHODS', 'OFFLINE_ONLY_METHODS', 'TRACTION_AWARE_
            'BaselineGains', 'ControllerParams']
 
 # Every method make_controller builds (DESIGN 7).
-METHODS = ('dob_adp', 'dob_adp_paper', 'adp', 'oracle', 'dob_pd', 'fl_pd', 'pid',
+METHODS = ('dob_adp', 'dob_adp_traction', 'adp', 'oracle', 'dob_pd', 'fl_pd', 'pid',
            'backstepping')
 # The methods with a critic (learned weights, W*).
-CRITIC_METHODS = ('dob_adp', 'dob_adp_paper', 'adp', 'oracle')
+CRITIC_METHODS = ('dob_adp', 'dob_adp_traction', 'adp', 'oracle')
 # The traction-aware methods: slip damping while a wheel's slip rises (DESIGN 13.1).
-TRACTION_AWARE_METHODS = ('dob_adp',)
+TRACTION_AWARE_METHODS = ('dob_adp_traction',)
 # The methods that need what only a simulator knows (the true lumped disturbance).
 OFFLINE_ONLY_METHODS = ('oracle',)
 

@@ -39,7 +39,7 @@ class SupervisedController:
         with ``supervisor.enabled`` False the local method always drives.
     slip_damping : bool
         Whether the local law's torque gets the slip damping of DESIGN 13.1 while a wheel's
-        slip rises (the traction-aware method ``dob_adp``; ``traction.slip_damping`` its gain).
+        slip rises (the method ``dob_adp_traction``; ``traction.slip_damping`` its gain).
 
     """
 
